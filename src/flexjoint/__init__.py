@@ -1,0 +1,31 @@
+"""flexjoint: robust position-only control of uncertain flexible-joint manipulators.
+
+The equivalent-input-disturbance (EID) method: a time-derivative tracker,
+a converter, a full-order observer, an EID estimator with a low-pass filter
+and an LQR state feedback, designed from the nominal model and certified by
+the conditions after (46).
+
+>>> import flexjoint
+>>> scenario = flexjoint.load_scenario("paper-position")
+>>> scenario.design.certificate.certified
+True
+"""
+
+from .analysis.metrics import Metrics as Metrics
+from .analysis.metrics import compute_metrics as compute_metrics
+from .control.eid import EIDController as EIDController
+from .design.certificate import StabilityCertificate as StabilityCertificate
+from .design.eid import EIDDesign as EIDDesign
+from .design.eid import EIDSettings as EIDSettings
+from .errors import DesignError as DesignError
+from .errors import FlexjointError as FlexjointError
+from .errors import ParameterError as ParameterError
+from .errors import ScenarioError as ScenarioError
+from .scenario import Scenario as Scenario
+from .scenario import load_scenario as load_scenario
+from .scenario import preset_names as preset_names
+from .sim.continuous import simulate as simulate
+from .sim.result import SimulationResult as SimulationResult
+from .sim.result import Status as Status
+
+__version__ = "0.1.0"

@@ -1,0 +1,88 @@
+"""Typed reading of nested mappings (parsed TOML) with key-path error messages.
+
+Only plain data is read: numbers, booleans, strings, tables and arrays of
+tables. Nothing in a scenario is ever evaluated as code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ScenarioError
+
+_TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+
+
+@dataclass(frozen=True)
+class Key:
+    """One allowed key: its type, whether required, its default and allowed values."""
+
+    kind: type
+    required: bool = False
+    default: Any = None
+    choices: tuple[str, ...] | None = None
+
+
+class Table:
+    """A validated view of one table; :meth:`finish` rejects unknown keys."""
+
+    def __init__(self, data: object, path: str) -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(f"scenario key '{path}' must be a table, got {_describe(data)}")
+        self.data: Mapping[str, object] = data
+        self.path = path
+
+    def key_path(self, key: str) -> str:
+        """Dotted path of ``key`` inside this table."""
+        return f"{self.path}.{key}" if self.path else key
+
+    def read(self, spec: Mapping[str, Key]) -> dict[str, Any]:
+        """Values of the scalar keys in ``spec``; unknown keys raise with the allowed list."""
+        unknown = [k for k in self.data if k not in spec]
+        if unknown:
+            where = f"[{self.path}]" if self.path else "the top level"
+            raise ScenarioError(
+                f"scenario key '{self.key_path(unknown[0])}' is unknown; "
+                f"allowed keys in {where}: {', '.join(spec)}"
+            )
+        out: dict[str, Any] = {}
+        for key, rule in spec.items():
+            if key not in self.data:
+                if rule.required:
+                    raise ScenarioError(f"scenario key '{self.key_path(key)}' is required")
+                if rule.default is not None:
+                    out[key] = rule.default
+                continue
+            out[key] = self._check(key, self.data[key], rule)
+        return out
+
+    def _check(self, key: str, value: object, rule: Key) -> object:
+        path = self.key_path(key)
+        if rule.kind is Table:
+            return Table(value, path)
+        if rule.kind is list:
+            if not isinstance(value, list):
+                raise ScenarioError(
+                    f"scenario key '{path}' must be an array of tables, got {_describe(value)}"
+                )
+            return [Table(item, f"{path}[{i}]") for i, item in enumerate(value)]
+        ok = (
+            isinstance(value, (int, float)) and not isinstance(value, bool)
+            if rule.kind is float
+            else isinstance(value, rule.kind) and not (rule.kind is int and isinstance(value, bool))
+        )
+        if not ok:
+            raise ScenarioError(
+                f"scenario key '{path}' must be {_TYPE_NAMES[rule.kind]}, got {_describe(value)}"
+            )
+        if rule.choices is not None and value not in rule.choices:
+            raise ScenarioError(
+                f"scenario key '{path}' must be one of {', '.join(rule.choices)}, got {value!r}"
+            )
+        return float(value) if rule.kind is float else value  # type: ignore[arg-type]
+
+
+def _describe(value: object) -> str:
+    return f"{type(value).__name__} {value!r}"

@@ -1,0 +1,113 @@
+"""Performance metrics of a closed-loop run."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import trapezoid
+
+from .._validation import in_range, non_negative
+from ..sim.result import SimulationResult
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Scalar measures of one run (NaN where a measure is undefined).
+
+    Attributes
+    ----------
+    settling_time : float
+        First time after which ``|e| ≤ band`` for the rest of the run, s
+        (``inf`` if never). Band: ``settling_band · |q_d(0) − q(0)|`` (for a
+        zero initial error, ``settling_band`` rad).
+    overshoot : float
+        Largest excursion beyond the set-point in the direction of the move,
+        in % of the move (set-points only, else NaN).
+    steady_state_error : float
+        ``|mean(e)|`` over the last second (or the last 10 % if shorter), rad.
+    max_error_after : float
+        ``max |e(t)|`` for ``t ≥ after``, rad.
+    iae, ise, itae : float
+        ``∫|e|dt`` (rad·s), ``∫e²dt`` (rad²·s), ``∫t|e|dt`` (rad·s²).
+    rms_error : float
+        RMS of e over ``t ≥ after``, rad.
+    peak_torque, rms_torque : float
+        ``max|τ|`` and RMS of τ over the run, N·m.
+    peak_deflection : float
+        ``max|q − θ|``, spring deflection (vibration), rad.
+    after : float
+        Start of the "after" window, s.
+    """
+
+    settling_time: float
+    overshoot: float
+    steady_state_error: float
+    max_error_after: float
+    iae: float
+    ise: float
+    itae: float
+    rms_error: float
+    peak_torque: float
+    rms_torque: float
+    peak_deflection: float
+    after: float
+
+    def as_dict(self) -> dict[str, float | None]:
+        """JSON-ready mapping; NaN and inf become ``None``."""
+        return {k: (v if math.isfinite(v) else None) for k, v in asdict(self).items()}
+
+
+def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], band: float) -> float:
+    """First time after which ``|error| ≤ band`` holds to the end, s (``inf`` if never)."""
+    outside = np.nonzero(np.abs(error) > band)[0]
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == t.size - 1:
+        return math.inf
+    return float(t[outside[-1] + 1])
+
+
+def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 0.02) -> Metrics:
+    """Metrics of ``result``; see :class:`Metrics` for definitions and units.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run with at least two samples.
+    after : float
+        Start of the window for ``max_error_after`` and ``rms_error``, s (>= 0).
+    band : float
+        Relative settling band in (0, 1), e.g. 0.02 for 2 %.
+    """
+    after = non_negative("after", after)
+    band = in_range("band", band, 1e-9, 1.0)
+    t, e = result.t, result.error
+    if t.size < 2:
+        nan = math.nan
+        return Metrics(nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, after)
+    move = result.q_ref[0] - result.q[0]
+    scale = abs(move) if move != 0.0 else 1.0
+    constant = bool(np.ptp(result.q_ref) == 0.0)
+    overshoot = math.nan
+    if constant and move != 0.0:
+        overshoot = max(0.0, float(np.max(np.sign(move) * e)) / abs(move) * 100.0)
+    final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
+    window = t >= after
+    abs_e = np.abs(e)
+    return Metrics(
+        settling_time=settling_time(t, e, band * scale),
+        overshoot=overshoot,
+        steady_state_error=float(abs(np.mean(e[final]))),
+        max_error_after=float(np.max(abs_e[window])) if window.any() else math.nan,
+        iae=float(trapezoid(abs_e, t)),
+        ise=float(trapezoid(e**2, t)),
+        itae=float(trapezoid(t * abs_e, t)),
+        rms_error=float(np.sqrt(np.mean(e[window] ** 2))) if window.any() else math.nan,
+        peak_torque=float(np.max(np.abs(result.tau))),
+        rms_torque=float(np.sqrt(np.mean(result.tau**2))),
+        peak_deflection=float(np.max(np.abs(result.q - result.theta))),
+        after=after,
+    )

@@ -1,0 +1,154 @@
+"""The ``flexjoint`` command line.
+
+Exit codes: 0 success; 1 a simulation was refused or diverged; 2 bad input
+(unknown scenario, invalid file, out-of-range value). Errors go to stderr as
+one line, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import DesignError, FlexjointError
+from .scenario import load_scenario, preset_names
+
+EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="flexjoint",
+        description="EID control of uncertain flexible-joint manipulators (position-only).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser("scenarios", help="list the shipped scenario presets")
+    design = sub.add_parser("design", help="design the controller and print its certificate")
+    design.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    design.add_argument("--json", action="store_true", help="print one JSON object")
+    sim = sub.add_parser("simulate", help="simulate a scenario and print its metrics")
+    sim.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    sim.add_argument("--json", action="store_true", help="print one JSON object")
+    sim.add_argument("--out", type=Path, help="write timeseries.csv, metrics.json and a figure")
+    sim.add_argument(
+        "--allow-uncertified",
+        action="store_true",
+        help="simulate even if the design fails its stability certificate",
+    )
+    rep = sub.add_parser("reproduce", help="reproduce the paper's two simulations")
+    rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``flexjoint`` command; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "scenarios":
+            return _scenarios()
+        if args.command == "design":
+            return _design(args.scenario, args.json)
+        if args.command == "simulate":
+            return _simulate(args.scenario, args.json, args.out, args.allow_uncertified)
+        return _reproduce(args.out)
+    except (FlexjointError, DesignError) as exc:
+        print(f"flexjoint: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        print(f"flexjoint: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _scenarios() -> int:
+    for name in preset_names():
+        print(f"{name:20s} {load_scenario(name).description}")
+    return EXIT_OK
+
+
+def design_summary(scenario_name: str) -> dict[str, object]:
+    """The JSON object of ``flexjoint design``: certificate plus gains."""
+    scenario = load_scenario(scenario_name)
+    design = scenario.design
+    out: dict[str, object] = {"scenario": scenario.name, **design.certificate.as_dict()}
+    out["Kl"] = design.Kl.tolist()
+    out["Kf"] = design.Kf[0].tolist()
+    out["gamma"] = design.settings.gamma
+    return out
+
+
+def _design(scenario_name: str, as_json: bool) -> int:
+    summary = design_summary(scenario_name)
+    if as_json:
+        print(json.dumps(summary))
+        return EXIT_OK
+    print(f"scenario            {summary['scenario']}")
+    for key in ("observer_poles", "feedback_poles"):
+        poles = summary[key]
+        assert isinstance(poles, list)
+        print(f"{key:19s} " + ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in poles))
+    print(
+        f"||GF||inf           {summary['gf_hinf']:.5f} at {summary['gf_peak_frequency']:.4f} rad/s"
+    )
+    print(f"filter cut-off/w_r  {summary['filter_bandwidth_ratio']:.2f} (34) asks 5-10")
+    verdict = "certified" if summary["certified"] else "NOT certified"
+    print(f"verdict             {verdict} (conditions 1 and 2 after (46))")
+    return EXIT_OK
+
+
+def _simulate(scenario_name: str, as_json: bool, out: Path | None, allow: bool) -> int:
+    from .report import write_run
+    from .sim.continuous import simulate
+
+    scenario = load_scenario(scenario_name)
+    result = simulate(scenario, allow_uncertified=True if allow else None)
+    if not result.t.size:
+        print(f"flexjoint: {result.message}", file=sys.stderr)
+        if as_json:
+            print(json.dumps({"status": result.status.value, "message": result.message}))
+        return EXIT_FAILED_RUN
+    if out is not None:
+        summary = write_run(scenario, result, out, "response")
+    else:
+        metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+        summary = {
+            "status": result.status.value,
+            "message": result.message,
+            "metrics": metrics.as_dict(),
+        }
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
+        metrics_map = summary["metrics"]
+        assert isinstance(metrics_map, dict)
+        for key, value in metrics_map.items():
+            print(f"  {key:20s} {'n/a' if value is None else f'{value:.6g}'}")
+    if not result.ok:
+        print(f"flexjoint: {result.message}", file=sys.stderr)
+        return EXIT_FAILED_RUN
+    return EXIT_OK
+
+
+def _reproduce(out: Path) -> int:
+    from .report import reproduce
+
+    report = reproduce(out)
+    for name, entry in report.items():
+        dev = entry["deviation"]
+        m = entry["metrics"]
+        print(
+            f"{name}: ||GF||inf {entry['certificate']['gf_hinf']:.4f} "
+            f"(paper {entry['printed']['gf_hinf']}), pole deviation "
+            f"{max(dev['observer_poles_max_deviation'], dev['feedback_poles_max_deviation']):.1e}, "
+            f"settling {m['settling_time']} s, max|e| after 5 s {m['max_error_after']:.4f} rad, "
+            f"peak |tau| {m['peak_torque']:.1f} N·m"
+        )
+    print(f"wrote {out / 'report.md'} and the figures under {out}/")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

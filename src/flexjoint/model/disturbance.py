@@ -1,0 +1,164 @@
+"""External disturbances ε1 (link) and ε2 (motor) of (3)-(4).
+
+A disturbance is a sum of typed terms. Every term splits into a part that
+depends on time only and a part linear in the joint velocities; that split is
+what the compiled simulator consumes (a time table plus two velocity gains),
+so any composition of terms runs at compiled speed.
+
+Sign convention: every term is *added* to the right-hand side of (3), i.e.
+``Ĵ q̈ + ... = ε1`` and ``Î θ̈ + ... = τ + ε2``. A :class:`Viscous` term
+``c·q̇`` with ``c > 0`` therefore adds energy, as (54) is printed; a
+dissipative damper is ``c < 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import NoReturn
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validation import finite, non_negative
+from ..errors import ParameterError
+
+
+class Velocity(Enum):
+    """Which joint velocity a :class:`Viscous` term multiplies."""
+
+    LINK = "q_dot"
+    MOTOR = "theta_dot"
+
+
+class Term:
+    """Base of the disturbance terms; combine terms with ``+``."""
+
+    def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The time-only part at times ``t`` (s), N·m."""
+        raise NotImplementedError
+
+    def velocity_gains(self) -> tuple[float, float]:
+        """Gains (on q̇, on θ̇) of the velocity-dependent part, N·m·s/rad."""
+        return (0.0, 0.0)
+
+    def __add__(self, other: Term) -> Sum:
+        return Sum((*_terms(self), *_terms(other)))
+
+
+def _terms(term: Term) -> tuple[Term, ...]:
+    return term.terms if isinstance(term, Sum) else (term,)
+
+
+@dataclass(frozen=True)
+class Constant(Term):
+    """A constant torque ``value``, N·m."""
+
+    value: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", finite("constant.value", self.value))
+
+    def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.full(np.shape(t), self.value)
+
+
+@dataclass(frozen=True)
+class Sinusoid(Term):
+    """``amplitude · sin(frequency · t + phase)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        N·m (finite).
+    frequency : float
+        Angular frequency, rad/s (>= 0).
+    phase : float
+        rad (finite).
+    """
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "amplitude", finite("sinusoid.amplitude", self.amplitude))
+        object.__setattr__(self, "frequency", non_negative("sinusoid.frequency", self.frequency))
+        object.__setattr__(self, "phase", finite("sinusoid.phase", self.phase))
+
+    def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.amplitude * np.sin(self.frequency * np.asarray(t) + self.phase)
+
+
+@dataclass(frozen=True)
+class Viscous(Term):
+    """``coefficient · velocity`` with the sign convention of the module docstring.
+
+    Parameters
+    ----------
+    coefficient : float
+        N·m·s/rad (finite; > 0 adds energy as (54) is printed, < 0 damps).
+    velocity : Velocity
+        q̇ (link) or θ̇ (motor).
+    """
+
+    coefficient: float
+    velocity: Velocity = Velocity.LINK
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "coefficient", finite("viscous.coefficient", self.coefficient))
+        if not isinstance(self.velocity, Velocity):
+            allowed = ", ".join(v.value for v in Velocity)
+            _raise_value("viscous.velocity", self.velocity, allowed)
+
+    def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.zeros(np.shape(t))
+
+    def velocity_gains(self) -> tuple[float, float]:
+        if self.velocity is Velocity.LINK:
+            return (self.coefficient, 0.0)
+        return (0.0, self.coefficient)
+
+
+@dataclass(frozen=True)
+class Sum(Term):
+    """The sum of several terms; the empty sum is zero."""
+
+    terms: tuple[Term, ...] = ()
+
+    def __post_init__(self) -> None:
+        for term in self.terms:
+            if not isinstance(term, Term):
+                _raise_value("disturbance term", term, "a Constant, Sinusoid, Viscous or Sum")
+
+    def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        total = np.zeros(np.shape(t))
+        for term in self.terms:
+            total = total + term.time_signal(t)
+        return total
+
+    def velocity_gains(self) -> tuple[float, float]:
+        gains = np.zeros(2)
+        for term in self.terms:
+            gains += term.velocity_gains()
+        return (float(gains[0]), float(gains[1]))
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """The pair (ε1 on the link, ε2 on the motor) of (4)."""
+
+    link: Term = Sum()
+    motor: Term = Sum()
+
+    def time_signals(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Time-only parts, shape ``(2, len(t))``, N·m."""
+        return np.stack([self.link.time_signal(t), self.motor.time_signal(t)])
+
+    def velocity_matrix(self) -> NDArray[np.float64]:
+        """``V`` such that the velocity parts are ``V @ [q̇, θ̇]``, N·m·s/rad."""
+        return np.array([self.link.velocity_gains(), self.motor.velocity_gains()])
+
+
+def _raise_value(name: str, value: object, allowed: str) -> NoReturn:
+    raise ParameterError(f"{name} must be {allowed}, got {value!r}")

@@ -1,0 +1,179 @@
+"""Reference signals q_d(t) with their derivatives up to 4th order, as (15) needs.
+
+Every reference returns ``evaluate(t)`` of shape ``(5, len(t))`` holding
+``q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾`` (rad, rad/s, ..., rad/s⁴), computed in
+closed form, never by finite differences.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.polynomial import Polynomial
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import finite, non_negative, positive
+
+DERIVATIVES = 5
+"""Number of rows of ``evaluate``: q_d and its first four derivatives."""
+
+
+class Reference:
+    """Base of the reference signals."""
+
+    def evaluate(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``[q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾]`` at times ``t`` (s), shape ``(5, n)``."""
+        raise NotImplementedError
+
+    @property
+    def is_constant(self) -> bool:
+        """True for a set-point (overshoot and settling are then defined)."""
+        return False
+
+
+@dataclass(frozen=True)
+class SetPoint(Reference):
+    """Constant desired angle ``value`` (rad), Remark 1."""
+
+    value: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", finite("reference.value", self.value))
+
+    def evaluate(self, t: ArrayLike) -> NDArray[np.float64]:
+        n = np.size(t)
+        out = np.zeros((DERIVATIVES, n))
+        out[0] = self.value
+        return out
+
+    @property
+    def is_constant(self) -> bool:
+        return True
+
+
+@dataclass(frozen=True)
+class FilteredSinusoid(Reference):
+    """Solution of ``q̈_d + a1 q̇_d + a0 q_d = amplitude · sin(frequency·t + phase)``.
+
+    The paper's trajectory (52)-(53) is :func:`paper_trajectory`. The signal
+    is the output of the autonomous linear system ``X' = M X`` with
+    ``X = [q_d, q̇_d, sin(ωt+φ), cos(ωt+φ)]``, evaluated exactly by its modal
+    decomposition (or by the matrix exponential where M is not
+    diagonalisable, e.g. a critically damped filter).
+
+    Parameters
+    ----------
+    a0, a1 : float
+        Coefficients of the filter, 1/s² and 1/s (finite).
+    amplitude : float
+        rad/s² (finite).
+    frequency : float
+        rad/s (>= 0).
+    q0, q_dot0 : float
+        ``q_d(0)`` (rad) and ``q̇_d(0)`` (rad/s).
+    phase : float
+        rad.
+    """
+
+    a0: float
+    a1: float
+    amplitude: float
+    frequency: float
+    q0: float = 0.0
+    q_dot0: float = 0.0
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("a0", "a1", "amplitude", "q0", "q_dot0", "phase"):
+            object.__setattr__(self, name, finite(f"reference.{name}", getattr(self, name)))
+        object.__setattr__(self, "frequency", non_negative("reference.frequency", self.frequency))
+
+    def _system(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        w = self.frequency
+        M = np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [-self.a0, -self.a1, self.amplitude, 0.0],
+                [0.0, 0.0, 0.0, w],
+                [0.0, 0.0, -w, 0.0],
+            ]
+        )
+        X0 = np.array([self.q0, self.q_dot0, np.sin(self.phase), np.cos(self.phase)])
+        return M, X0
+
+    def evaluate(self, t: ArrayLike) -> NDArray[np.float64]:
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        M, X0 = self._system()
+        lam, V = np.linalg.eig(M)
+        if np.linalg.cond(V) < 1e8:
+            coeffs = np.linalg.solve(V, X0.astype(complex))
+            X = np.real(V @ (coeffs[:, None] * np.exp(np.outer(lam, times))))
+        else:
+            X = np.einsum("nij,j->in", scipy.linalg.expm(times[:, None, None] * M), X0)
+        rows = [np.linalg.matrix_power(M, k)[0] for k in range(DERIVATIVES)]
+        return np.asarray(np.stack(rows) @ X)
+
+
+def paper_trajectory() -> FilteredSinusoid:
+    """The desired trajectory (52) with its initial state (53).
+
+    ``q̈_d = 2 sin 1.5t − 0.5 q_d − 1.5 q̇_d``, ``q_d(0) = 0.5``, ``q̇_d(0) = 0.2``.
+    """
+    return FilteredSinusoid(a0=0.5, a1=1.5, amplitude=2.0, frequency=1.5, q0=0.5, q_dot0=0.2)
+
+
+# 9th-order rest-to-rest blend s(x), x in [0, 1]: s(0)=0, s(1)=1 and the
+# first four derivatives zero at both ends (so q_d⁽⁴⁾ is continuous).
+_BLEND = Polynomial([0, 0, 0, 0, 0, 126, -420, 540, -315, 70])
+
+
+@dataclass(frozen=True)
+class RestToRest(Reference):
+    """Smooth point-to-point move from ``start`` to ``end`` (rad).
+
+    A 9th-order polynomial in time with zero velocity, acceleration, jerk and
+    snap at both ends, so the converter's ``q_d⁽⁴⁾`` has no jump. Before
+    ``t_start`` the reference rests at ``start``, after ``t_start +
+    duration`` at ``end``.
+
+    Parameters
+    ----------
+    start, end : float
+        Initial and final angle, rad.
+    duration : float
+        Move time, s (> 0).
+    t_start : float
+        Start of the move, s (>= 0).
+    """
+
+    start: float
+    end: float
+    duration: float
+    t_start: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", finite("reference.start", self.start))
+        object.__setattr__(self, "end", finite("reference.end", self.end))
+        object.__setattr__(self, "duration", positive("reference.duration", self.duration))
+        object.__setattr__(self, "t_start", non_negative("reference.t_start", self.t_start))
+
+    def evaluate(self, t: ArrayLike) -> NDArray[np.float64]:
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        x = np.clip((times - self.t_start) / self.duration, 0.0, 1.0)
+        inside = (times > self.t_start) & (times < self.t_start + self.duration)
+        out = np.empty((DERIVATIVES, times.size))
+        blend = _BLEND
+        for k in range(DERIVATIVES):
+            value = blend(x) / self.duration**k
+            out[k] = value if k == 0 else np.where(inside, value, 0.0)
+            blend = blend.deriv()
+        out[0] = self.start + (self.end - self.start) * out[0]
+        out[1:] *= self.end - self.start
+        return out
+
+    @property
+    def peak_velocity(self) -> float:
+        """Largest |q̇_d| of the move, rad/s (at mid-move, 315/128 · Δ/duration)."""
+        return float(abs(self.end - self.start) * _BLEND.deriv()(0.5) / self.duration)

@@ -1,0 +1,159 @@
+"""The paper reproduction: design numbers beside the printed ones, metrics, figures."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .design.certificate import StabilityCertificate, sort_poles
+from .scenario import Scenario, load_scenario
+from .sim.continuous import simulate
+from .sim.result import SimulationResult
+
+
+@dataclass(frozen=True)
+class PrintedDesign:
+    """Design numbers as printed in the paper."""
+
+    equation: str
+    figure: str
+    observer_poles: tuple[complex, ...]
+    feedback_poles: tuple[complex, ...]
+    gf_hinf: float
+    claim: str
+
+
+PAPER = {
+    "paper-position": PrintedDesign(
+        equation="(51)",
+        figure="fig4",
+        observer_poles=(-9.1324 + 0.4278j, -9.1324 - 0.4278j, -9.1849 + 2.8473j, -9.1849 - 2.8473j),
+        feedback_poles=(-11.7790, -1.0688, -0.7171 + 0.6772j, -0.7171 - 0.6772j),
+        gf_hinf=0.7708,
+        claim="the link reaches the desired position in approximately 6 s",
+    ),
+    "paper-tracking": PrintedDesign(
+        equation="(56)",
+        figure="fig5",
+        observer_poles=(-6.4602 + 0.4277j, -6.4602 - 0.4277j, -6.5322 + 2.8335j, -6.5322 - 2.8335j),
+        feedback_poles=(-16.9964, -1.0321, -0.7126 + 0.6926j, -0.7126 - 0.6926j),
+        gf_hinf=0.8729,
+        claim="q follows the trajectory in approximately 5 s; the error converges "
+        "to a small neighbourhood of zero",
+    ),
+}
+"""Numbers printed in Section IV, equations (51) and (56)."""
+
+
+def pole_deviation(computed: np.ndarray, printed: tuple[complex, ...]) -> float:
+    """Largest |computed − printed| after sorting both sets the same way."""
+    a = sort_poles(np.asarray(computed))
+    b = sort_poles(np.asarray(printed, dtype=complex))
+    return float(np.max(np.abs(a - b)))
+
+
+def compare_design(certificate: StabilityCertificate, printed: PrintedDesign) -> dict[str, float]:
+    """Deviations of the computed design from the printed one."""
+    return {
+        "observer_poles_max_deviation": pole_deviation(
+            certificate.observer_poles, printed.observer_poles
+        ),
+        "feedback_poles_max_deviation": pole_deviation(
+            certificate.feedback_poles, printed.feedback_poles
+        ),
+        "gf_hinf_deviation": abs(certificate.gf_hinf - printed.gf_hinf),
+    }
+
+
+def write_run(scenario: Scenario, result: SimulationResult, out: Path, figure: str) -> dict:
+    """Write ``timeseries.csv``, ``metrics.json`` and the figure of one run into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_csv(out / "timeseries.csv")
+    metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band).as_dict()
+    summary = {"status": result.status.value, "message": result.message, "metrics": metrics}
+    (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 80))
+    fig = result.plot(title=title)
+    fig.savefig(out / f"{figure}.png", dpi=130)
+    return summary
+
+
+def reproduce(out_dir: str | Path) -> dict[str, dict]:
+    """Run both paper presets; write figures, series and ``report.md``/``report.json``.
+
+    Returns
+    -------
+    dict
+        Per preset: certificate, deviations from the printed numbers, metrics.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report: dict[str, dict] = {}
+    for name, printed in PAPER.items():
+        scenario = load_scenario(name)
+        certificate = scenario.design.certificate
+        result = simulate(scenario)
+        run = write_run(scenario, result, out / name, printed.figure)
+        report[name] = {
+            "certificate": certificate.as_dict(),
+            "printed": {
+                "equation": printed.equation,
+                "observer_poles": [[p.real, p.imag] for p in printed.observer_poles],
+                "feedback_poles": [[p.real, p.imag] for p in printed.feedback_poles],
+                "gf_hinf": printed.gf_hinf,
+                "claim": printed.claim,
+            },
+            "deviation": compare_design(certificate, printed),
+            **run,
+        }
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    (out / "report.md").write_text(_markdown(report), encoding="utf-8")
+    return report
+
+
+def _fmt_poles(poles: list[list[float]]) -> str:
+    return ", ".join(f"{re:.4f}{im:+.4f}i" if im else f"{re:.4f}" for re, im in poles)
+
+
+def _markdown(report: dict[str, dict]) -> str:
+    lines = ["# flexjoint: reproduction of the paper's simulations", ""]
+    for name, entry in report.items():
+        cert, printed, dev, m = (
+            entry["certificate"],
+            entry["printed"],
+            entry["deviation"],
+            entry["metrics"],
+        )
+        worst = max(dev["observer_poles_max_deviation"], dev["feedback_poles_max_deviation"])
+        lines += [
+            f"## {name} (design {printed['equation']})",
+            "",
+            "| quantity | computed | printed |",
+            "|---|---|---|",
+            f"| eig(A - Kl C) | {_fmt_poles(cert['observer_poles'])} "
+            f"| {_fmt_poles(printed['observer_poles'])} |",
+            f"| eig(A + B Kf) | {_fmt_poles(cert['feedback_poles'])} "
+            f"| {_fmt_poles(printed['feedback_poles'])} |",
+            f"| ‖GF‖∞ | {cert['gf_hinf']:.5f} at {cert['gf_peak_frequency']:.3f} rad/s "
+            f"| {printed['gf_hinf']} |",
+            f"| certified | {cert['certified']} | yes |",
+            "",
+            f"Largest pole deviation: {worst:.1e}; "
+            f"‖GF‖∞ deviation: {dev['gf_hinf_deviation']:.1e}.",
+            "",
+            f"Paper: {printed['claim']}. Simulation ({entry['status']}):",
+            "",
+            "| metric | value |",
+            "|---|---|",
+        ]
+        lines += [f"| {k} | {_fmt(v)} |" for k, v in m.items()]
+        lines += ["", f"![{name}]({name}/{PAPER[name].figure}.png)", ""]
+    return "\n".join(lines)
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.5g}"

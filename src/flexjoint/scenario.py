@@ -1,0 +1,148 @@
+"""Scenarios: a plant, its uncertainty, a reference and a controller, as data.
+
+A scenario is a frozen :class:`Scenario`, loaded from a TOML file (the paper
+presets ship in ``flexjoint/scenarios``) or built in Python.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+
+from ._validation import non_negative, positive
+from .design.eid import EIDDesign, EIDSettings
+from .errors import ScenarioError
+from .model.disturbance import Disturbances
+from .model.params import Perturbation, PlantParameters
+from .model.plant import InitialState
+from .reference import Reference
+from .sim.options import SolverOptions
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything one closed-loop simulation needs.
+
+    Parameters
+    ----------
+    name : str
+        Short identifier.
+    nominal : PlantParameters
+        The model the controller is designed from.
+    perturbation : Perturbation
+        Turns ``nominal`` into the true plant (5)-(6).
+    initial_state : InitialState
+        True plant state at t = 0.
+    disturbances : Disturbances
+        ε1, ε2 of (4).
+    reference : Reference
+        Desired link angle q_d(t).
+    controller : EIDSettings
+        Design choices of the EID controller.
+    duration : float
+        Simulated time, s (> 0).
+    output_step : float
+        Spacing of the returned samples, s (> 0, <= duration).
+    torque_limit : float
+        Actuator saturation |τ| <= torque_limit, N·m (> 0; ``inf`` for none).
+    allow_uncertified : bool
+        Simulate even if the stability certificate fails.
+    solver : SolverOptions
+    description : str
+    metrics_after : float
+        Start of the window of "after" metrics (max |e| after, RMS error), s.
+    settling_band : float
+        Relative band of the settling time (0.02 = 2 %).
+    """
+
+    name: str
+    nominal: PlantParameters
+    perturbation: Perturbation
+    initial_state: InitialState
+    disturbances: Disturbances
+    reference: Reference
+    controller: EIDSettings
+    duration: float = 20.0
+    output_step: float = 1e-3
+    torque_limit: float = math.inf
+    allow_uncertified: bool = False
+    solver: SolverOptions = field(default_factory=SolverOptions)
+    description: str = ""
+    metrics_after: float = 5.0
+    settling_band: float = 0.02
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "duration", positive("duration", self.duration))
+        object.__setattr__(self, "output_step", positive("output_step", self.output_step))
+        if self.output_step > self.duration:
+            raise ScenarioError(
+                f"output_step must be <= duration ({self.duration:g} s), got {self.output_step!r}"
+            )
+        if not (isinstance(self.torque_limit, (int, float)) and self.torque_limit > 0):
+            raise ScenarioError(
+                f"actuator.torque_limit must be > 0 (inf for none), got {self.torque_limit!r}"
+            )
+        if not 0 < self.settling_band < 1:
+            raise ScenarioError(
+                f"metrics.settling_band must lie in (0, 1), got {self.settling_band!r}"
+            )
+        object.__setattr__(self, "metrics_after", non_negative("metrics.after", self.metrics_after))
+
+    @cached_property
+    def true_plant(self) -> PlantParameters:
+        """Perturbed parameters the simulation uses, e.g. (48)."""
+        return self.perturbation.apply(self.nominal)
+
+    @cached_property
+    def design(self) -> EIDDesign:
+        """The EID design from the nominal model; ``.certificate`` holds (45)-(47)."""
+        return EIDDesign.from_settings(self.nominal, self.controller)
+
+
+PRESET_PACKAGE = "flexjoint.scenarios"
+
+
+def preset_names() -> list[str]:
+    """Names of the scenario files shipped with the package."""
+    files = resources.files(PRESET_PACKAGE).iterdir()
+    return sorted(f.name.removesuffix(".toml") for f in files if f.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a preset by name (see :func:`preset_names`) or a TOML file by path.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown preset, an unreadable file, invalid TOML, an unknown key,
+        a wrong type or a value out of range; the message names the key.
+    """
+    from .scenario_toml import scenario_from_mapping
+
+    text, source = _read_source(name_or_path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: invalid TOML: {exc}") from exc
+    return scenario_from_mapping(data, source=source)
+
+
+def _read_source(name_or_path: str | Path) -> tuple[str, str]:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        try:
+            return path.read_text(encoding="utf-8"), str(path)
+        except OSError as exc:
+            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from exc
+    name = str(name_or_path)
+    if name not in preset_names():
+        raise ScenarioError(
+            f"unknown scenario {name!r}: not a file and not a preset; "
+            f"presets: {', '.join(preset_names())}"
+        )
+    resource = resources.files(PRESET_PACKAGE).joinpath(f"{name}.toml")
+    return resource.read_text(encoding="utf-8"), f"preset {name}"

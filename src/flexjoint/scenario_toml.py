@@ -1,0 +1,250 @@
+"""Scenario files: the TOML layout, read into a validated :class:`Scenario`.
+
+Layout (every table optional unless marked; see the shipped presets)::
+
+    name, description, duration, output_step       top level
+    [plant]          m, L, I, J, K, g              (required)
+    [perturbation]   mode, m, L, I, J, K, tie_J_to_mL2
+    [initial_state]  q, theta, q_dot, theta_dot
+    [[disturbance.link]] / [[disturbance.motor]]   type = constant | sinusoid | viscous
+    [reference]      type = setpoint | filtered-sinusoid | rest-to-rest   (required)
+    [controller]     type = "eid", gamma, disturbance_bandwidth, tracker_start,
+                     observer_start, allow_uncertified          (required)
+    [controller.observer] rho, q1, r1, weighting
+    [controller.feedback] q2, r2
+    [controller.filter]   time_constant, order, kind
+    [actuator]       torque_limit
+    [solver]         step, state_bound
+    [metrics]        after, settling_band
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from ._schema import Key, Table
+from .design.eid import EIDSettings, ObserverStart, TrackerStart
+from .design.filters import FilterKind, LowPassFilter
+from .design.gains import FeedbackWeights, ObserverWeighting, ObserverWeights
+from .errors import ParameterError, ScenarioError
+from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Velocity, Viscous
+from .model.params import Perturbation, PerturbationMode, PlantParameters
+from .model.plant import InitialState
+from .reference import FilteredSinusoid, Reference, RestToRest, SetPoint
+from .scenario import Scenario
+from .sim.options import SolverOptions
+
+F = Key(float)
+
+
+def _choices(enum: Any) -> tuple[str, ...]:
+    return tuple(member.value for member in enum)
+
+
+TOP = {
+    "name": Key(str),
+    "description": Key(str, default=""),
+    "duration": Key(float, default=20.0),
+    "output_step": Key(float, default=1e-3),
+    "plant": Key(Table, required=True),
+    "perturbation": Key(Table),
+    "initial_state": Key(Table),
+    "disturbance": Key(Table),
+    "reference": Key(Table, required=True),
+    "controller": Key(Table, required=True),
+    "actuator": Key(Table),
+    "solver": Key(Table),
+    "metrics": Key(Table),
+}
+PLANT = {
+    "m": Key(float, True),
+    "L": Key(float, True),
+    "I": Key(float, True),
+    "J": Key(float, True),
+    "K": Key(float, True),
+    "g": Key(float, default=9.8),
+}
+PERTURBATION = {
+    "mode": Key(str, default="relative", choices=_choices(PerturbationMode)),
+    "m": F,
+    "L": F,
+    "I": F,
+    "J": F,
+    "K": F,
+    "tie_J_to_mL2": Key(bool),
+}
+INITIAL = {"q": F, "theta": F, "q_dot": F, "theta_dot": F}
+DISTURBANCE = {"link": Key(list), "motor": Key(list)}
+TERMS: dict[str, dict[str, Key]] = {
+    "constant": {"type": Key(str), "value": Key(float, True)},
+    "sinusoid": {
+        "type": Key(str),
+        "amplitude": Key(float, True),
+        "frequency": Key(float, True),
+        "phase": F,
+    },
+    "viscous": {
+        "type": Key(str),
+        "coefficient": Key(float, True),
+        "velocity": Key(str, choices=_choices(Velocity)),
+    },
+}
+REFERENCES: dict[str, dict[str, Key]] = {
+    "setpoint": {"type": Key(str), "value": Key(float, True)},
+    "filtered-sinusoid": {
+        "type": Key(str),
+        "a0": Key(float, True),
+        "a1": Key(float, True),
+        "amplitude": Key(float, True),
+        "frequency": Key(float, True),
+        "q0": F,
+        "q_dot0": F,
+        "phase": F,
+    },
+    "rest-to-rest": {
+        "type": Key(str),
+        "start": Key(float, True),
+        "end": Key(float, True),
+        "duration": Key(float, True),
+        "t_start": F,
+    },
+}
+TERM_CLASSES = {"constant": Constant, "sinusoid": Sinusoid, "viscous": Viscous}
+REFERENCE_CLASSES = {
+    "setpoint": SetPoint,
+    "filtered-sinusoid": FilteredSinusoid,
+    "rest-to-rest": RestToRest,
+}
+CONTROLLER = {
+    "type": Key(str, default="eid", choices=("eid",)),
+    "gamma": Key(float, True),
+    "disturbance_bandwidth": Key(float, default=5.0),
+    "tracker_start": Key(str, default="measured", choices=_choices(TrackerStart)),
+    "observer_start": Key(str, default="measured", choices=_choices(ObserverStart)),
+    "allow_uncertified": Key(bool, default=False),
+    "observer": Key(Table, True),
+    "feedback": Key(Table, True),
+    "filter": Key(Table, True),
+}
+OBSERVER = {
+    "rho": Key(float, True),
+    "q1": Key(float, default=3000.0),
+    "r1": Key(float, default=1.0),
+    "weighting": Key(str, default="swapped", choices=_choices(ObserverWeighting)),
+}
+FEEDBACK = {"q2": Key(float, True), "r2": Key(float, default=1.0)}
+FILTER = {
+    "time_constant": Key(float, True),
+    "order": Key(int, default=1),
+    "kind": Key(str, default="binomial", choices=_choices(FilterKind)),
+}
+ACTUATOR = {"torque_limit": Key(float, default=math.inf)}
+SOLVER = {"step": Key(float), "state_bound": Key(float, default=1e6)}
+METRICS = {"after": Key(float, default=5.0), "settling_band": Key(float, default=0.02)}
+
+
+def scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") -> Scenario:
+    """Validate parsed TOML and build the :class:`Scenario`.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source`` and the offending key.
+    """
+    try:
+        return _build(Table(data, ""), source)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _optional(table: dict[str, Any], key: str, path: str) -> Table:
+    return table[key] if key in table else Table({}, path)
+
+
+def _build(root: Table, source: str) -> Scenario:
+    top = root.read(TOP)
+    nominal = _construct(PlantParameters, top["plant"], top["plant"].read(PLANT))
+    pert_table = _optional(top, "perturbation", "perturbation")
+    pert = pert_table.read(PERTURBATION)
+    pert["mode"] = PerturbationMode(pert["mode"])
+    init_table = _optional(top, "initial_state", "initial_state")
+    initial = _construct(InitialState, init_table, init_table.read(INITIAL))
+    disturbance = _optional(top, "disturbance", "disturbance").read(DISTURBANCE)
+    metrics = _optional(top, "metrics", "metrics").read(METRICS)
+    solver = _optional(top, "solver", "solver").read(SOLVER)
+    controller = top["controller"].read(CONTROLLER)
+    return Scenario(
+        name=top.get("name", source),
+        description=top["description"],
+        nominal=nominal,
+        perturbation=_construct(Perturbation, pert_table, pert),
+        initial_state=initial,
+        disturbances=Disturbances(
+            link=_terms(disturbance.get("link", [])), motor=_terms(disturbance.get("motor", []))
+        ),
+        reference=_reference(top["reference"]),
+        controller=_controller(controller),
+        duration=top["duration"],
+        output_step=top["output_step"],
+        torque_limit=_optional(top, "actuator", "actuator").read(ACTUATOR)["torque_limit"],
+        allow_uncertified=controller["allow_uncertified"],
+        solver=SolverOptions(**solver),
+        metrics_after=metrics["after"],
+        settling_band=metrics["settling_band"],
+    )
+
+
+def _construct(cls: Any, table: Table, values: dict[str, Any]) -> Any:
+    """``cls(**values)`` with range errors prefixed by the table's path."""
+    try:
+        return cls(**values)
+    except ParameterError as exc:
+        raise ScenarioError(f"[{table.path}] {exc}") from None
+
+
+def _typed(table: Table, kinds: dict[str, dict[str, Key]], what: str) -> tuple[str, dict]:
+    kind = table.data.get("type")
+    if kind not in kinds:
+        raise ScenarioError(
+            f"scenario key '{table.key_path('type')}' must be one of {', '.join(kinds)} "
+            f"for a {what}, got {kind!r}"
+        )
+    values = table.read(kinds[kind])
+    values.pop("type")
+    return str(kind), values
+
+
+def _terms(tables: list[Table]) -> Term:
+    terms: list[Term] = []
+    for table in tables:
+        kind, values = _typed(table, TERMS, "disturbance term")
+        if kind == "viscous":
+            values["velocity"] = Velocity(values.get("velocity", Velocity.LINK.value))
+        terms.append(_construct(TERM_CLASSES[kind], table, values))
+    return Sum(tuple(terms))
+
+
+def _reference(table: Table) -> Reference:
+    kind, values = _typed(table, REFERENCES, "reference")
+    reference: Reference = _construct(REFERENCE_CLASSES[kind], table, values)
+    return reference
+
+
+def _controller(values: dict[str, Any]) -> EIDSettings:
+    observer = values["observer"].read(OBSERVER)
+    observer["weighting"] = ObserverWeighting(observer["weighting"])
+    lowpass = values["filter"].read(FILTER)
+    lowpass["kind"] = FilterKind(lowpass["kind"])
+    return EIDSettings(
+        gamma=values["gamma"],
+        observer=ObserverWeights(**observer),
+        feedback=FeedbackWeights(**values["feedback"].read(FEEDBACK)),
+        lowpass=LowPassFilter(**lowpass),
+        disturbance_bandwidth=values["disturbance_bandwidth"],
+        tracker_start=TrackerStart(values["tracker_start"]),
+        observer_start=ObserverStart(values["observer_start"]),
+    )

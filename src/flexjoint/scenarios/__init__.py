@@ -1,0 +1,1 @@
+"""Scenario files shipped with flexjoint (the paper presets)."""

@@ -1,0 +1,171 @@
+"""The result of a simulation: labelled time series and a status."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from ..analysis.metrics import Metrics
+
+
+class Status(Enum):
+    """How a simulation ended."""
+
+    OK = "ok"
+    DIVERGED = "diverged"
+    """The states blew up; the series stop at the last finite sample."""
+    REFUSED = "refused"
+    """The design failed its stability certificate and no override was given."""
+
+
+REFERENCE_LABELS = ("q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4")
+UNITS = {
+    "t": "s",
+    "q": "rad",
+    "theta": "rad",
+    "q_dot": "rad/s",
+    "theta_dot": "rad/s",
+    "tau": "N·m",
+    "q_ref": "rad",
+    "q_ref_d1": "rad/s",
+    "q_ref_d2": "rad/s²",
+    "q_ref_d3": "rad/s³",
+    "q_ref_d4": "rad/s⁴",
+    "error": "rad",
+    "delta_tilde": "rad/s⁴",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time series of one closed-loop run.
+
+    Attributes
+    ----------
+    t : ndarray
+        Sample times, s.
+    q, theta : ndarray
+        Link and motor angles, rad.
+    q_dot, theta_dot : ndarray
+        Link and motor velocities, rad/s (plant truth; the controller never sees them).
+    tau : ndarray
+        Applied motor torque, N·m.
+    reference : ndarray, shape (5, n)
+        ``q_d`` and its first four derivatives.
+    controller_states : ndarray, shape (n, n_c)
+        Tracker z, observer ê and filter states, labelled by ``controller_labels``.
+    delta_tilde : ndarray
+        Filtered EID estimate δ̃ of (33), rad/s⁴.
+    status : Status
+    message : str
+        Why the run ended (empty when OK).
+    failure_time : float or None
+        Time at which a diverged run was stopped, s.
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    theta: NDArray[np.float64]
+    q_dot: NDArray[np.float64]
+    theta_dot: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    controller_states: NDArray[np.float64]
+    controller_labels: tuple[str, ...]
+    delta_tilde: NDArray[np.float64]
+    status: Status = Status.OK
+    message: str = ""
+    failure_time: float | None = None
+    name: str = field(default="")
+
+    @classmethod
+    def refused(cls, message: str, name: str = "") -> SimulationResult:
+        """An empty result carrying the reason a design was refused."""
+        empty = np.zeros(0)
+        return cls(
+            t=empty,
+            q=empty,
+            theta=empty,
+            q_dot=empty,
+            theta_dot=empty,
+            tau=empty,
+            reference=np.zeros((5, 0)),
+            controller_states=np.zeros((0, 0)),
+            controller_labels=(),
+            delta_tilde=empty,
+            status=Status.REFUSED,
+            message=message,
+            name=name,
+        )
+
+    @property
+    def ok(self) -> bool:
+        """True if the run completed."""
+        return self.status is Status.OK
+
+    @property
+    def q_ref(self) -> NDArray[np.float64]:
+        """Desired link angle q_d, rad."""
+        return self.reference[0]
+
+    @property
+    def q_ref_dot(self) -> NDArray[np.float64]:
+        """Desired link velocity q̇_d, rad/s."""
+        return self.reference[1]
+
+    @property
+    def error(self) -> NDArray[np.float64]:
+        """Tracking error ``e1 = q − q_d``, rad."""
+        return self.q - self.q_ref
+
+    def signals(self) -> dict[str, NDArray[np.float64]]:
+        """All series by label, in the column order of :meth:`to_csv`."""
+        out = {
+            "t": self.t,
+            "q": self.q,
+            "theta": self.theta,
+            "q_dot": self.q_dot,
+            "theta_dot": self.theta_dot,
+            "tau": self.tau,
+        }
+        out.update(zip(REFERENCE_LABELS, self.reference, strict=True))
+        out["error"] = self.error
+        for k, label in enumerate(self.controller_labels):
+            out[label] = self.controller_states[:, k]
+        out["delta_tilde"] = self.delta_tilde
+        return out
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The series as a DataFrame indexed by nothing, one column per label."""
+        import pandas as pd
+
+        return pd.DataFrame(self.signals())
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write all series to ``path`` (header ``t,q,theta,q_dot,theta_dot,tau,q_ref,...``)."""
+        path = Path(path)
+        signals = self.signals()
+        data = np.column_stack(list(signals.values())) if self.t.size else np.zeros((0, 0))
+        np.savetxt(path, data, delimiter=",", header=",".join(signals), comments="", fmt="%.10g")
+        return path
+
+    def metrics(self, after: float = 5.0, band: float = 0.02) -> Metrics:
+        """Performance metrics; see :func:`flexjoint.analysis.compute_metrics`."""
+        from ..analysis.metrics import compute_metrics
+
+        return compute_metrics(self, after=after, band=band)
+
+    def plot(self, velocities: bool | None = None, title: str | None = None) -> Figure:
+        """Angles, error(s) and torque against time; see :func:`flexjoint.plots.plot_result`."""
+        from ..plots import plot_result
+
+        return plot_result(self, velocities=velocities, title=title)

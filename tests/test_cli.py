@@ -1,0 +1,55 @@
+"""The command line: contracts used by acceptance checks and error handling."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexjoint.cli import main
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "flexjoint.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.parametrize("name", ["paper-position", "paper-tracking"])
+def test_design_json_contract(name: str, capsys) -> None:
+    assert main(["design", name, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("observer_poles", "feedback_poles"):
+        assert len(out[key]) == 4 and all(len(p) == 2 for p in out[key])
+    assert isinstance(out["gf_hinf"], float) and isinstance(out["gf_peak_frequency"], float)
+    assert out["certified"] is True
+
+
+def test_simulate_writes_the_timeseries(tmp_path, capsys) -> None:
+    assert main(["simulate", "paper-position", "--out", str(tmp_path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["status"] == "ok"
+    lines = (tmp_path / "timeseries.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:7] == ["t", "q", "theta", "q_dot", "theta_dot", "tau", "q_ref"]
+    t = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, usecols=0)
+    assert np.max(np.diff(t)) <= 1e-3 + 1e-12
+    assert (tmp_path / "metrics.json").exists() and (tmp_path / "response.png").exists()
+
+
+def test_scenarios_lists_the_presets(capsys) -> None:
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    assert "paper-position" in out and "paper-tracking" in out
+
+
+def test_bad_input_exits_2_without_traceback(tmp_path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[plant]\nm = -1.0\n')
+    for args in (["design", "no-such-preset"], ["simulate", str(bad)]):
+        proc = _run(*args)
+        assert proc.returncode == 2
+        assert "Traceback" not in proc.stderr and proc.stderr.startswith("flexjoint: error:")

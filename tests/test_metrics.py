@@ -1,0 +1,66 @@
+"""Metrics against closed forms on synthetic signals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexjoint import SimulationResult, compute_metrics
+
+
+def _result(t: np.ndarray, q: np.ndarray, q_ref: float, tau: np.ndarray) -> SimulationResult:
+    reference = np.zeros((5, t.size))
+    reference[0] = q_ref
+    return SimulationResult(
+        t=t,
+        q=q,
+        theta=q - 0.1,
+        q_dot=np.gradient(q, t),
+        theta_dot=np.gradient(q, t),
+        tau=tau,
+        reference=reference,
+        controller_states=np.zeros((t.size, 0)),
+        controller_labels=(),
+        delta_tilde=np.zeros(t.size),
+    )
+
+
+def test_first_order_step_response() -> None:
+    """q = 1 − e^{−t} towards 1: e = −e^{−t}. Closed forms: 2 % settling at ln 50,
+    IAE → 1, ISE → 1/2, ITAE → 1, no overshoot."""
+    t = np.linspace(0.0, 30.0, 300_001)
+    run = _result(t, 1.0 - np.exp(-t), 1.0, 2.0 * np.cos(t))
+    m = compute_metrics(run, after=5.0, band=0.02)
+    assert m.settling_time == pytest.approx(math.log(50.0), abs=1e-4)
+    assert m.overshoot == 0.0
+    assert m.iae == pytest.approx(1.0, rel=1e-6)
+    assert m.ise == pytest.approx(0.5, rel=1e-6)
+    assert m.itae == pytest.approx(1.0, rel=1e-5)
+    assert m.max_error_after == pytest.approx(math.exp(-5.0), rel=1e-6)
+    assert m.peak_torque == pytest.approx(2.0)
+    # mean of 4cos²t over [0, 30] is 2 + sin(60)/30
+    assert m.rms_torque == pytest.approx(math.sqrt(2.0 + math.sin(60.0) / 30.0), rel=1e-6)
+    assert m.peak_deflection == pytest.approx(0.1)
+
+
+def test_overshoot_of_an_underdamped_response() -> None:
+    """q = 1 − e^{−ζωt}(cos ω_d t + ...) has overshoot exp(−πζ/√(1−ζ²))."""
+    zeta, wn = 0.3, 2.0
+    wd = wn * math.sqrt(1 - zeta**2)
+    t = np.linspace(0.0, 20.0, 200_001)
+    q = 1 - np.exp(-zeta * wn * t) * (
+        np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * t)
+    )
+    m = compute_metrics(_result(t, q, 1.0, np.zeros_like(t)))
+    assert m.overshoot == pytest.approx(
+        100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-6
+    )
+
+
+def test_never_settling_signal_reports_inf_and_json_null() -> None:
+    t = np.linspace(0.0, 10.0, 1001)
+    m = compute_metrics(_result(t, 0.5 * np.sin(t), 1.0, np.zeros_like(t)))
+    assert m.settling_time == math.inf
+    assert m.as_dict()["settling_time"] is None

@@ -1,0 +1,167 @@
+"""Continuous-time engine: accuracy against an independent solve, the paper's
+claims about Fig. 4 and Fig. 5, tracker start, divergence handling."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from independent_solver import POSITION, TRACKING, solve
+
+import flexjoint
+from flexjoint.design import TrackerStart
+
+
+def test_position_matches_an_independent_tight_solve(
+    position_run: flexjoint.SimulationResult,
+) -> None:
+    """Independent code (tests/independent_solver.py), DOP853 at rtol 1e-10.
+
+    Agreement seen: ~3e-11 rad; the issue's requirement is 1e-6 rad.
+    """
+    t, y = solve(POSITION, 20.0)
+    np.testing.assert_allclose(position_run.t, t, atol=1e-12)
+    assert np.max(np.abs(position_run.q - y[0])) <= 1e-6
+    assert np.max(np.abs(position_run.theta - y[1])) <= 1e-6
+
+
+def test_tracking_matches_an_independent_tight_solve(
+    tracking_run: flexjoint.SimulationResult,
+) -> None:
+    """Same on the first 3 s of the tracking preset (γ = 1000 makes the
+    reference solve slow; the transient, where errors would show, is inside)."""
+    t, y = solve(TRACKING, 3.0)
+    n = t.size
+    assert np.max(np.abs(tracking_run.q[:n] - y[0])) <= 1e-6
+    assert np.max(np.abs(tracking_run.theta[:n] - y[1])) <= 1e-6
+    assert np.max(np.abs(tracking_run.q_dot[:n] - y[2])) <= 1e-5
+
+
+def test_position_reaches_pi_over_2_by_about_6_s(
+    position: flexjoint.Scenario, position_run: flexjoint.SimulationResult
+) -> None:
+    """Section IV-A: 'reaches the desired position in approximately 6 s'."""
+    m = position_run.metrics(band=0.02)
+    assert position_run.ok
+    assert 4.5 <= m.settling_time <= 6.5
+    assert m.overshoot < 2.0
+    assert abs(position_run.q[-1] - np.pi / 2) < 0.02 * np.pi / 2
+
+
+def test_tracking_error_enters_a_small_neighbourhood_by_about_5_s(
+    tracking_run: flexjoint.SimulationResult,
+) -> None:
+    """Section IV-B: 'follow the trajectory in approximately 5 s, and trajectory
+    errors are converging to a small neighborhood of zero'. The initial error
+    is 0.3 rad (53); after 5 s it stays below a quarter of that."""
+    assert tracking_run.ok
+    m = tracking_run.metrics(after=5.0)
+    assert abs(tracking_run.error[0]) == pytest.approx(0.3)
+    assert m.max_error_after < 0.075
+    assert m.rms_error < 0.04
+
+
+def test_tracker_start_sets_the_torque_peak(tracking: flexjoint.Scenario) -> None:
+    """DESIGN notes: z(0) = [q(0), 0, 0, 0] peaks near 70 N·m; z(0) = 0 with
+    q(0) = 0.2 makes the converter ask for about 1e6 N·m in the first 10 ms."""
+    short = dataclasses.replace(tracking, duration=0.5)
+    measured = flexjoint.simulate(short)
+    zero = flexjoint.simulate(
+        dataclasses.replace(
+            short,
+            controller=dataclasses.replace(tracking.controller, tracker_start=TrackerStart.ZERO),
+        )
+    )
+    assert 60 < np.max(np.abs(measured.tau)) < 80
+    peak = np.max(np.abs(zero.tau[zero.t <= 0.01]))
+    assert 3e5 < peak < 3e6
+
+
+def test_saturation_bounds_the_applied_torque(tracking: flexjoint.Scenario) -> None:
+    run = flexjoint.simulate(dataclasses.replace(tracking, duration=2.0, torque_limit=30.0))
+    assert np.max(np.abs(run.tau)) <= 30.0
+
+
+def test_divergence_stops_with_a_reason_and_no_nan(position: flexjoint.Scenario) -> None:
+    """A step far beyond RK4's stability limit (h·1.17γ ≈ 2.8) must blow up;
+    the engine stops at once and returns only finite samples."""
+    unstable = dataclasses.replace(
+        position, solver=flexjoint.sim.SolverOptions(step=0.02), duration=5.0
+    )
+    run = flexjoint.simulate(unstable)
+    assert run.status is flexjoint.Status.DIVERGED
+    assert run.failure_time is not None and 0 < run.failure_time < 5.0
+    assert "diverged" in run.message
+    assert np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.tau))
+    assert run.t.size < 5001
+
+
+def test_step_size_convergence(position: flexjoint.Scenario) -> None:
+    """RK4 is 4th order: halving h from 4 ms to 2 ms changes q by far less than 1e-6."""
+    runs = [
+        flexjoint.simulate(
+            dataclasses.replace(position, solver=flexjoint.sim.SolverOptions(step=h))
+        )
+        for h in (0.004, 0.002)
+    ]
+    assert np.max(np.abs(runs[0].q - runs[1].q)) < 1e-8
+
+
+def test_same_scenario_same_result_bit_for_bit(position: flexjoint.Scenario) -> None:
+    a = flexjoint.simulate(position)
+    b = flexjoint.simulate(position)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
+
+
+def test_output_grid_is_1_ms_and_labelled(position_run: flexjoint.SimulationResult) -> None:
+    assert np.allclose(np.diff(position_run.t), 1e-3)
+    assert position_run.t[-1] == pytest.approx(20.0)
+    frame = position_run.to_pandas()
+    for column in (
+        "t",
+        "q",
+        "theta",
+        "q_dot",
+        "theta_dot",
+        "tau",
+        "q_ref",
+        "z1",
+        "e_hat1",
+        "delta_tilde",
+    ):
+        assert column in frame.columns
+    assert len(frame) == position_run.t.size
+
+
+def test_csv_round_trip(tmp_path, position_run: flexjoint.SimulationResult) -> None:
+    path = position_run.to_csv(tmp_path / "run.csv")
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:7] == ["t", "q", "theta", "q_dot", "theta_dot", "tau", "q_ref"]
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(data[:, 1], position_run.q, rtol=1e-9, atol=1e-12)
+
+
+def test_delta_tilde_is_the_integral_of_the_innovation(position: flexjoint.Scenario) -> None:
+    """DESIGN notes: with (19), (32) and (40), T δ̃' = B⁺K_l(y − ê), y = [q − q_d,
+    z2 − q̇_d, z3 − q̈_d, z4 − q_d⁽³⁾]. Checked on random controller states."""
+    controller = flexjoint.EIDController(position.design)
+    design = position.design
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        state = rng.normal(size=controller.state_size)
+        q = float(rng.normal())
+        reference = rng.normal(size=5)
+        z, e_hat = state[:4], state[4:8]
+        y = np.array([q - reference[0], *(z[1:4] - reference[1:4])])
+        v = (np.linalg.pinv(design.system.B) @ design.Kl @ (y - e_hat))[0]
+        d_state = controller.derivative(state, q, reference)
+        cf = controller.linear.C[3, 8:]
+        assert cf @ d_state[8:] == pytest.approx(v / 0.03, rel=1e-10, abs=1e-10)
+        # and the observer is driven by û_e = K_f ê as (19) writes it
+        expected = (
+            design.system.A @ e_hat
+            + design.system.B[:, 0] * (design.Kf @ e_hat)[0]
+            + design.Kl @ (y - e_hat)
+        )
+        np.testing.assert_allclose(d_state[4:8], expected, rtol=1e-10, atol=1e-9)
