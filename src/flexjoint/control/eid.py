@@ -44,6 +44,11 @@ class EIDController:
         return len(self.linear.states)
 
     @cached_property
+    def csr(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """Compressed rows of the linear part, for the compiled kernel."""
+        return self.linear.csr()
+
+    @cached_property
     def converter_constants(self) -> NDArray[np.float64]:
         """``[IJ/K, K, I, mgL/J]`` of the nominal model, for (15)."""
         p = self.design.nominal

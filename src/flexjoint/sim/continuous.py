@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -12,6 +13,7 @@ from . import kernel
 from .result import SimulationResult, Status
 
 if TYPE_CHECKING:
+    from ..design.eid import EIDDesign
     from ..scenario import Scenario
 
 
@@ -51,12 +53,12 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
             + " (pass allow_uncertified to simulate anyway)",
             name=scenario.name,
         )
-    controller = EIDController(design)
+    controller = _controller(design)
     grid = scenario.solver.grid(scenario.output_step, scenario.controller.gamma, scenario.duration)
     fine = scenario.reference.evaluate(grid.fine_times())
     half_times = np.asarray(np.arange(2 * grid.n_steps + 1) * (0.5 * grid.step), dtype=np.float64)
     plant = scenario.true_plant
-    indptr, indices, data = controller.linear.csr()
+    indptr, indices, data = controller.csr
     states, tau, delta_tilde, status, emitted = kernel.integrate(
         _initial_state(scenario, controller),
         grid.step,
@@ -103,6 +105,16 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
         failure_time=failure_time,
         name=scenario.name,
     )
+
+
+_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, EIDController] = weakref.WeakKeyDictionary()
+
+
+def _controller(design: EIDDesign) -> EIDController:
+    """The controller of ``design``, built once per design object."""
+    if design not in _CONTROLLERS:
+        _CONTROLLERS[design] = EIDController(design)
+    return _CONTROLLERS[design]
 
 
 def _initial_state(scenario: Scenario, controller: EIDController) -> NDArray[np.float64]:

@@ -15,8 +15,8 @@ import numpy as np
 from ..control.converter import converter_torque
 from ..model.plant import plant_accelerations
 
-_plant = numba.njit(cache=True)(plant_accelerations)
-_converter = numba.njit(cache=True)(converter_torque)
+_plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
+_converter = numba.njit(cache=True, inline="always", error_model="numpy")(converter_torque)
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -26,7 +26,7 @@ PLANT_STATES = 4
 N_REFERENCE_INPUTS = 4  # q_d .. q_d⁽³⁾ drive the linear part; q_d⁽⁴⁾ only the converter
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _derivative(
     x,
     j,
@@ -87,10 +87,11 @@ def _derivative(
     out[3] = theta_ddot
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _emit(o, y, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit):
     """Write output sample ``o``: state ``y``, its torque and δ̃."""
-    Y[o] = y
+    for i in range(y.shape[0]):
+        Y[o, i] = y[i]
     for i in range(n_ctrl):
         work[i] = y[PLANT_STATES + i]
     base = n_ctrl + 1 + N_REFERENCE_INPUTS
@@ -116,7 +117,7 @@ def _emit(o, y, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv
     DTIL[o] = work[base + 3]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def integrate(
     x0,
     h,
@@ -158,23 +159,81 @@ def integrate(
     x_new = np.empty(n)
     work = np.empty(n_ctrl + 1 + N_REFERENCE_INPUTS + 4)
     x = x0.copy()
-    args = (plant, visc, dist_tab, ref_tab, indptr, indices, data, n_ctrl, conv, tau_limit)
-    out_args = (indptr, indices, data, n_ctrl, conv, tau_limit)
-    _derivative(x, 0, k1, work, *args)
-    _emit(0, x, ref_out, Y, TAU, DTIL, work, *out_args)
+    _derivative(
+        x,
+        0,
+        k1,
+        work,
+        plant,
+        visc,
+        dist_tab,
+        ref_tab,
+        indptr,
+        indices,
+        data,
+        n_ctrl,
+        conv,
+        tau_limit,
+    )
+    _emit(0, x, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit)
     o = 1
     half = 0.5 * h
     for step in range(n_steps):
         j = 2 * step
         for i in range(n):
             tmp[i] = x[i] + half * k1[i]
-        _derivative(tmp, j + 1, k2, work, *args)
+        _derivative(
+            tmp,
+            j + 1,
+            k2,
+            work,
+            plant,
+            visc,
+            dist_tab,
+            ref_tab,
+            indptr,
+            indices,
+            data,
+            n_ctrl,
+            conv,
+            tau_limit,
+        )
         for i in range(n):
             tmp[i] = x[i] + half * k2[i]
-        _derivative(tmp, j + 1, k3, work, *args)
+        _derivative(
+            tmp,
+            j + 1,
+            k3,
+            work,
+            plant,
+            visc,
+            dist_tab,
+            ref_tab,
+            indptr,
+            indices,
+            data,
+            n_ctrl,
+            conv,
+            tau_limit,
+        )
         for i in range(n):
             tmp[i] = x[i] + h * k3[i]
-        _derivative(tmp, j + 2, k4, work, *args)
+        _derivative(
+            tmp,
+            j + 2,
+            k4,
+            work,
+            plant,
+            visc,
+            dist_tab,
+            ref_tab,
+            indptr,
+            indices,
+            data,
+            n_ctrl,
+            conv,
+            tau_limit,
+        )
         status = STATUS_OK
         for i in range(n):
             x_new[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -185,7 +244,22 @@ def integrate(
                 status = STATUS_BOUND
         if status != STATUS_OK:
             return Y, TAU, DTIL, status, o
-        _derivative(x_new, j + 2, k4, work, *args)  # k4 now holds f at the new node
+        _derivative(
+            x_new,
+            j + 2,
+            k4,
+            work,
+            plant,
+            visc,
+            dist_tab,
+            ref_tab,
+            indptr,
+            indices,
+            data,
+            n_ctrl,
+            conv,
+            tau_limit,
+        )  # k4 now holds f at the new node
         # outputs in (t_k, t_k+1]: o·down/up in units of h, s = position inside the step
         while o <= n_out and o * down <= (step + 1) * up:
             s = (o * down - step * up) / up
@@ -195,7 +269,9 @@ def integrate(
             h11 = s * s * (s - 1.0) * h
             for i in range(n):
                 tmp[i] = h00 * x[i] + h10 * k1[i] + h01 * x_new[i] + h11 * k4[i]
-            _emit(o, tmp, ref_out, Y, TAU, DTIL, work, *out_args)
+            _emit(
+                o, tmp, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit
+            )
             o += 1
         for i in range(n):
             x[i] = x_new[i]

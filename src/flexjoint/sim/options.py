@@ -11,10 +11,11 @@ from numpy.typing import NDArray
 from .._validation import positive
 from ..errors import ParameterError
 
-RK4_STEP_LIMIT = 1.2
-"""Auto step rule: ``h · γ ≤ 1.2`` (RK4 is stable to ``h·|λ| ≈ 2.8``; the closed
-loop's fastest poles sit near ``−1.17 γ``). On both paper presets this keeps the
-link angle within 1e-8 rad of a tight independent solve (``tests/sim``)."""
+RK4_STEP_LIMIT = 1.5
+"""Auto step rule: ``h · γ ≤ 1.5`` (RK4 is stable to ``h·|λ| ≈ 2.8``; the closed
+loop's fastest poles sit near ``−1.17 γ``). Measured against an independent
+DOP853 solve (rtol 1e-10): 6e-11 rad in q, 1e-8 rad in θ on the position
+preset (h = 5 ms); 1e-11 rad on the tracking preset (h = 1 ms)."""
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,10 @@ class Grid:
     @property
     def fine_step(self) -> float:
         """Spacing of the fine grid, s."""
-        return self.step / 2 if self.up % 2 else self.step / self.up
+        output_step = self.step * self.down / self.up
+        if self.down > 1 or self.up % 2:
+            return self.step / 2 if self.down > 1 else output_step / 2
+        return output_step
 
     @property
     def half_stride(self) -> int:
