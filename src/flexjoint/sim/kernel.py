@@ -27,22 +27,9 @@ N_REFERENCE_INPUTS = 4  # q_d .. q_d⁽³⁾ drive the linear part; q_d⁽⁴⁾
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _derivative(
-    x,
-    j,
-    out,
-    work,
-    plant,
-    visc,
-    dist_tab,
-    ref_tab,
-    indptr,
-    indices,
-    data,
-    n_ctrl,
-    conv,
-    tau_limit,
-):  # pragma: no cover - compiled
+def _derivative(x, j, out, work, model):  # pragma: no cover - compiled
+    """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
+    plant, visc, dist_tab, ref_tab, indptr, indices, data, n_ctrl, conv, tau_limit = model
     q = x[0]
     theta = x[1]
     q_dot = x[2]
@@ -159,22 +146,8 @@ def integrate(
     x_new = np.empty(n)
     work = np.empty(n_ctrl + 1 + N_REFERENCE_INPUTS + 4)
     x = x0.copy()
-    _derivative(
-        x,
-        0,
-        k1,
-        work,
-        plant,
-        visc,
-        dist_tab,
-        ref_tab,
-        indptr,
-        indices,
-        data,
-        n_ctrl,
-        conv,
-        tau_limit,
-    )
+    model = (plant, visc, dist_tab, ref_tab, indptr, indices, data, n_ctrl, conv, tau_limit)
+    _derivative(x, 0, k1, work, model)
     _emit(0, x, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit)
     o = 1
     half = 0.5 * h
@@ -182,58 +155,13 @@ def integrate(
         j = 2 * step
         for i in range(n):
             tmp[i] = x[i] + half * k1[i]
-        _derivative(
-            tmp,
-            j + 1,
-            k2,
-            work,
-            plant,
-            visc,
-            dist_tab,
-            ref_tab,
-            indptr,
-            indices,
-            data,
-            n_ctrl,
-            conv,
-            tau_limit,
-        )
+        _derivative(tmp, j + 1, k2, work, model)
         for i in range(n):
             tmp[i] = x[i] + half * k2[i]
-        _derivative(
-            tmp,
-            j + 1,
-            k3,
-            work,
-            plant,
-            visc,
-            dist_tab,
-            ref_tab,
-            indptr,
-            indices,
-            data,
-            n_ctrl,
-            conv,
-            tau_limit,
-        )
+        _derivative(tmp, j + 1, k3, work, model)
         for i in range(n):
             tmp[i] = x[i] + h * k3[i]
-        _derivative(
-            tmp,
-            j + 2,
-            k4,
-            work,
-            plant,
-            visc,
-            dist_tab,
-            ref_tab,
-            indptr,
-            indices,
-            data,
-            n_ctrl,
-            conv,
-            tau_limit,
-        )
+        _derivative(tmp, j + 2, k4, work, model)
         status = STATUS_OK
         for i in range(n):
             x_new[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -244,22 +172,7 @@ def integrate(
                 status = STATUS_BOUND
         if status != STATUS_OK:
             return Y, TAU, DTIL, status, o
-        _derivative(
-            x_new,
-            j + 2,
-            k4,
-            work,
-            plant,
-            visc,
-            dist_tab,
-            ref_tab,
-            indptr,
-            indices,
-            data,
-            n_ctrl,
-            conv,
-            tau_limit,
-        )  # k4 now holds f at the new node
+        _derivative(x_new, j + 2, k4, work, model)  # k4 now holds f at the new node
         # outputs in (t_k, t_k+1]: o·down/up in units of h, s = position inside the step
         while o <= n_out and o * down <= (step + 1) * up:
             s = (o * down - step * up) / up
