@@ -69,11 +69,8 @@ class EIDController:
             x[4:8] = measured_error(z, q0, reference0)
         return x
 
-    def outputs(
-        self, state: NDArray[np.float64], q: float, reference: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """``[u_e, z2, z3, δ̃]`` of the linear part (u_e from (35) with (41))."""
-        del q, reference  # the linear part is strictly proper
+    def outputs(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``[u_e, z2, z3, δ̃]`` of the linear part (strictly proper: state only)."""
         return np.asarray(self.linear.C @ state)
 
     def derivative(
@@ -87,7 +84,7 @@ class EIDController:
         self, state: NDArray[np.float64], q: float, theta: float, reference: NDArray[np.float64]
     ) -> float:
         """Motor torque τ of the converter (15), N·m."""
-        u_e, z2, z3, _ = self.outputs(state, q, reference)
+        u_e, z2, z3, _ = self.outputs(state)
         c = self.converter_constants
         return float(
             converter_torque(

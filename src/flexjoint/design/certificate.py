@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import control
 import numpy as np
+import slycot
 from numpy.typing import NDArray
 
 from ..errors import DesignError
@@ -111,8 +113,6 @@ def gf_system(
     ``sI − A = [sI − (A − K_l C)] − K_l C`` this is
     ``G(s) = B⁺B − B⁺K_l C [sI − (A − K_l C)]⁻¹ B``, realised exactly.
     """
-    import control
-
     Bp = system.B_pinv
     G = control.ss(system.A - Kl @ system.C, system.B, -Bp @ Kl @ system.C, Bp @ system.B)
     num, den = lowpass.transfer_function()
@@ -128,7 +128,6 @@ def hinf_norm(
     Uses SLICOT AB13DD (Bruinsma–Steinbuch, a certified Hamiltonian method)
     through slycot, with tolerance 1e-10.
     """
-    import slycot
 
     if not np.all(np.linalg.eigvals(A).real < 0.0):
         return float("inf"), float("nan")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import control
 import numpy as np
 from numpy.typing import NDArray
 
@@ -51,14 +52,10 @@ class ErrorSystem:
 
     def is_controllable(self) -> bool:
         """Rank test of the controllability matrix ``[B, AB, A²B, A³B]``."""
-        import control
-
         return bool(np.linalg.matrix_rank(control.ctrb(self.A, self.B)) == self.A.shape[0])
 
     def is_observable(self) -> bool:
         """Rank test of the observability matrix ``[C; CA; CA²; CA³]``."""
-        import control
-
         return bool(np.linalg.matrix_rank(control.obsv(self.A, self.C)) == self.A.shape[0])
 
     @property
