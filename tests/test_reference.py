@@ -69,3 +69,22 @@ def test_rest_to_rest_derivatives_integrate_back() -> None:
         integral = r[k, 0] + cumulative_trapezoid(r[k + 1], t, initial=0.0)
         np.testing.assert_allclose(integral, r[k], atol=1e-6)
     assert np.max(np.abs(r[1])) == pytest.approx(ref.peak_velocity, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("a0", "a1", "w"),
+    [(4.0, 0.4, 1.5), (0.5, 1.5, 1.5), (1.0, 2.0, 0.5), (100.0, 30.0, 3.0), (2.25, 0.0, 1.5)],
+    ids=["complex roots", "paper", "repeated root", "stiff real roots", "resonance"],
+)
+def test_filtered_sinusoid_solves_its_ode_in_every_root_case(
+    a0: float, a1: float, w: float
+) -> None:
+    ref = FilteredSinusoid(a0=a0, a1=a1, amplitude=1.3, frequency=w, q0=0.4, q_dot0=-0.2, phase=0.3)
+    r = ref.evaluate(T)
+    forcing = 1.3 * np.sin(w * T + 0.3)
+    scale = max(1.0, float(np.max(np.abs(r))))
+    np.testing.assert_allclose(r[2], forcing - a0 * r[0] - a1 * r[1], atol=1e-10 * scale)
+    assert r[0, 0] == pytest.approx(0.4) and r[1, 0] == pytest.approx(-0.2)
+    # the 4th derivative from the closed form equals the twice-differentiated ODE
+    d2_forcing = -1.3 * w**2 * np.sin(w * T + 0.3)
+    np.testing.assert_allclose(r[4], d2_forcing - a0 * r[2] - a1 * r[3], atol=1e-9 * scale)

@@ -59,9 +59,10 @@ class FilteredSinusoid(Reference):
 
     The paper's trajectory (52)-(53) is :func:`paper_trajectory`. The signal
     is the output of the autonomous linear system ``X' = M X`` with
-    ``X = [q_d, q̇_d, sin(ωt+φ), cos(ωt+φ)]``, evaluated exactly by its modal
-    decomposition (or by the matrix exponential where M is not
-    diagonalisable, e.g. a critically damped filter).
+    ``X = [q_d, q̇_d, sin(ωt+φ), cos(ωt+φ)]``, evaluated in closed form with
+    real arithmetic (particular sinusoid plus the homogeneous solution, for
+    distinct real, repeated or complex roots), or by the matrix exponential
+    at resonance.
 
     Parameters
     ----------
@@ -103,17 +104,62 @@ class FilteredSinusoid(Reference):
         X0 = np.array([self.q0, self.q_dot0, np.sin(self.phase), np.cos(self.phase)])
         return M, X0
 
+    def _particular(self) -> tuple[float, float] | None:
+        """``(A_s, A_c)`` of ``q_p = A_s sin(ωt+φ) + A_c cos(ωt+φ)``; None at resonance."""
+        w = self.frequency
+        matrix = np.array([[self.a0 - w * w, -self.a1 * w], [self.a1 * w, self.a0 - w * w]])
+        if abs(np.linalg.det(matrix)) < 1e-12 * max(1.0, self.a0**2, (self.a1 * w) ** 2):
+            return None
+        a_s, a_c = np.linalg.solve(matrix, [self.amplitude, 0.0])
+        return float(a_s), float(a_c)
+
     def evaluate(self, t: ArrayLike) -> NDArray[np.float64]:
         times = np.atleast_1d(np.asarray(t, dtype=float))
         M, X0 = self._system()
-        lam, V = np.linalg.eig(M)
-        if np.linalg.cond(V) < 1e8:
-            coeffs = np.linalg.solve(V, X0.astype(complex))
-            X = np.real(V @ (coeffs[:, None] * np.exp(np.outer(lam, times))))
-        else:
+        particular = self._particular()
+        if particular is None:  # resonance: the exact matrix exponential, point by point
             X = np.einsum("nij,j->in", scipy.linalg.expm(times[:, None, None] * M), X0)
+        else:
+            X = self._closed_form(times, *particular)
         rows = [np.linalg.matrix_power(M, k)[0] for k in range(DERIVATIVES)]
         return np.asarray(np.stack(rows) @ X)
+
+    def _closed_form(
+        self, times: NDArray[np.float64], a_s: float, a_c: float
+    ) -> NDArray[np.float64]:
+        """``X(t) = [q_d, q̇_d, sin, cos]``: particular sinusoid + the homogeneous
+        2x2 solution ``e^{Ft} x_h(0)``, ``e^{Ft} = e^{μt}[C(t) I + S(t)(F − μI)]``."""
+        w, phase = self.frequency, self.phase
+        sin, cos = np.sin(w * times + phase), np.cos(w * times + phase)
+        q_p = a_s * sin + a_c * cos
+        q_p_dot = w * (a_s * cos - a_c * sin)
+        x_h0 = np.array(
+            [
+                self.q0 - (a_s * np.sin(phase) + a_c * np.cos(phase)),
+                self.q_dot0 - w * (a_s * np.cos(phase) - a_c * np.sin(phase)),
+            ]
+        )
+        mu = -0.5 * self.a1
+        delta2 = 0.25 * self.a1**2 - self.a0
+        delta = np.sqrt(abs(delta2))
+        t_max = float(np.max(np.abs(times))) if times.size else 0.0
+        if delta2 > 0 and delta * t_max > 1.0:  # distinct real roots: exp form, no overflow
+            fast, slow = np.exp((mu + delta) * times), np.exp((mu - delta) * times)
+            C, S = 0.5 * (fast + slow), 0.5 * (fast - slow) / delta
+        else:
+            x = delta * times
+            decay = np.exp(mu * times)
+            if delta2 > 0:
+                C, S = np.cosh(x), np.sinh(x)
+            else:
+                C, S = np.cos(x), np.sin(x)
+            ratio = np.divide(S, x, out=np.ones_like(x), where=x != 0.0)
+            C, S = decay * C, decay * times * ratio
+        Fm = np.array([[-mu, 1.0], [-self.a0, -self.a1 - mu]])  # F − μI
+        v = Fm @ x_h0
+        q_h = C * x_h0[0] + S * v[0]
+        q_h_dot = C * x_h0[1] + S * v[1]
+        return np.stack([q_p + q_h, q_p_dot + q_h_dot, sin, cos])
 
 
 def paper_trajectory() -> FilteredSinusoid:

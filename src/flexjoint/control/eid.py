@@ -44,9 +44,14 @@ class EIDController:
         return len(self.linear.states)
 
     @cached_property
-    def csr(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-        """Compressed rows of the linear part, for the compiled kernel."""
-        return self.linear.csr()
+    def fastest_mode(self) -> float:
+        """Largest eigenvalue modulus of the linear part, rad/s (sets the RK4 step)."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.linear.A))))
+
+    @cached_property
+    def block_transposed(self) -> NDArray[np.float64]:
+        """The linear part as the compiled kernel takes it."""
+        return self.linear.block_transposed()
 
     @cached_property
     def converter_constants(self) -> NDArray[np.float64]:

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import NDArray
 
 
@@ -39,23 +38,14 @@ class LinearPart:
                 f"do not match {n} states, {m} inputs, {p} outputs"
             )
 
-    def csr(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-        """Compressed rows of ``[[A, B], [C, 0]]`` acting on ``[x; w]``.
-
-        The compiled kernel multiplies only the non-zeros: the EID controller's
-        block matrix is mostly zeros (tracker chain, identity C).
-        """
+    def block_transposed(self) -> NDArray[np.float64]:
+        """``[[A, B], [C, 0]]ᵀ`` acting on ``[x; w]``, C-contiguous, for the compiled kernel."""
         n, m = self.B.shape
         full = np.zeros((n + self.C.shape[0], n + m))
         full[:n, :n] = self.A
         full[:n, n:] = self.B
         full[n:, :n] = self.C
-        sparse = scipy.sparse.csr_array(full)
-        return (
-            sparse.indptr.astype(np.int64),
-            sparse.indices.astype(np.int64),
-            sparse.data.astype(np.float64),
-        )
+        return np.ascontiguousarray(full.T)
 
     def index(self, label: str) -> int:
         """Position of state ``label``."""

@@ -54,11 +54,17 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
             name=scenario.name,
         )
     controller = _controller(design)
-    grid = scenario.solver.grid(scenario.output_step, scenario.controller.gamma, scenario.duration)
-    fine = scenario.reference.evaluate(grid.fine_times())
-    half_times = np.asarray(np.arange(2 * grid.n_steps + 1) * (0.5 * grid.step), dtype=np.float64)
     plant = scenario.true_plant
-    indptr, indices, data = controller.csr
+    spring = float(np.sqrt(plant.K / plant.I + plant.K / plant.J))
+    fastest = max(controller.fastest_mode, spring)
+    grid = scenario.solver.grid(scenario.output_step, fastest, scenario.duration)
+    fine_times = grid.fine_times()
+    fine = scenario.reference.evaluate(fine_times)
+    n_half = 2 * grid.n_steps + 1
+    half = slice(0, grid.half_stride * n_half, grid.half_stride)
+    out = slice(0, grid.out_stride * (grid.n_out + 1), grid.out_stride)
+    # rows 2 and 4 (q̈_d, q_d⁽⁴⁾) feed the converter; rows 0-3 drive the linear part
+    drive = (controller.linear.B[:, 1:] @ fine[:4, half]).T
     states, tau, delta_tilde, status, emitted = kernel.integrate(
         _initial_state(scenario, controller),
         grid.step,
@@ -68,12 +74,11 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
         grid.n_out,
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         scenario.disturbances.velocity_matrix(),
-        np.ascontiguousarray(scenario.disturbances.time_signals(half_times)),
-        np.ascontiguousarray(fine[:, :: grid.half_stride][:, : 2 * grid.n_steps + 1]),
-        np.ascontiguousarray(fine[:, :: grid.out_stride][:, : grid.n_out + 1]),
-        indptr,
-        indices,
-        data,
+        np.ascontiguousarray(scenario.disturbances.time_signals(fine_times[half])),
+        np.ascontiguousarray(fine[[2, 4], half]),
+        np.ascontiguousarray(drive),
+        np.ascontiguousarray(fine[[2, 4], out]),
+        controller.block_transposed,
         controller.state_size,
         controller.converter_constants,
         float(scenario.torque_limit),
@@ -96,7 +101,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
         q_dot=states[:emitted, 2],
         theta_dot=states[:emitted, 3],
         tau=tau[:emitted],
-        reference=fine[:, :: grid.out_stride][:, :emitted],
+        reference=fine[:, out][:, :emitted],
         controller_states=xc,
         controller_labels=controller.linear.states,
         delta_tilde=delta_tilde[:emitted],

@@ -2,8 +2,9 @@
 
 The plant and converter sources are the same functions the rest of the
 package uses, compiled here with numba; the controller's linear part arrives
-as compressed rows. Time-only inputs (reference derivatives, the time part of
-the disturbances) are tabulated at every half step, so any reference or
+as the dense transposed block matrix ``[[A, B], [C, 0]]ᵀ``. The reference's
+contribution to the controller derivative and the time part of the
+disturbances are tabulated at every half step, so any reference or
 disturbance runs at compiled speed.
 """
 
@@ -23,13 +24,23 @@ STATUS_NONFINITE = 1
 STATUS_BOUND = 2
 
 PLANT_STATES = 4
-N_REFERENCE_INPUTS = 4  # q_d .. q_d⁽³⁾ drive the linear part; q_d⁽⁴⁾ only the converter
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _block_product(blockT, work, n_columns, first, last, acc):  # pragma: no cover - compiled
+    """Rows ``first:last`` of ``acc = blockT[:n_columns].T @ work[:n_columns]``."""
+    for r in range(first, last):
+        acc[r] = 0.0
+    for c in range(n_columns):
+        w = work[c]
+        for r in range(first, last):
+            acc[r] += blockT[c, r] * w
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _derivative(x, j, out, work, model):  # pragma: no cover - compiled
     """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
-    plant, visc, dist_tab, ref_tab, indptr, indices, data, n_ctrl, conv, tau_limit = model
+    plant, visc, dist_tab, ref_tab, drive, blockT, acc, n_ctrl, conv, tau_limit = model
     q = x[0]
     theta = x[1]
     q_dot = x[2]
@@ -37,26 +48,19 @@ def _derivative(x, j, out, work, model):  # pragma: no cover - compiled
     for i in range(n_ctrl):
         work[i] = x[PLANT_STATES + i]
     work[n_ctrl] = q  # the controller reads the measured angle only
-    for k in range(N_REFERENCE_INPUTS):
-        work[n_ctrl + 1 + k] = ref_tab[k, j]
-    # rows 0..n_ctrl-1: controller derivative; next rows: u_e, z2, z3 (δ̃ is not needed)
-    for row in range(n_ctrl + 3):
-        acc = 0.0
-        for p in range(indptr[row], indptr[row + 1]):
-            acc += data[p] * work[indices[p]]
-        if row < n_ctrl:
-            out[PLANT_STATES + row] = acc
-        else:
-            work[n_ctrl + 1 + N_REFERENCE_INPUTS + row - n_ctrl] = acc
-    base = n_ctrl + 1 + N_REFERENCE_INPUTS
+    # acc = blockT.T @ work: rows 0..n_ctrl-1 are the controller derivative, then
+    # u_e, z2, z3, δ̃
+    _block_product(blockT, work, n_ctrl + 1, 0, n_ctrl + 3, acc)
+    for row in range(n_ctrl):
+        out[PLANT_STATES + row] = acc[row] + drive[j, row]
     tau = _converter(
-        work[base],
+        acc[n_ctrl],
         q,
         theta,
-        work[base + 1],
-        work[base + 2],
-        ref_tab[2, j],
-        ref_tab[4, j],
+        acc[n_ctrl + 1],
+        acc[n_ctrl + 2],
+        ref_tab[0, j],
+        ref_tab[1, j],
         conv[0],
         conv[1],
         conv[2],
@@ -75,33 +79,25 @@ def _derivative(x, j, out, work, model):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _emit(o, y, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit):
-    """Write output sample ``o``: state ``y``, its torque and δ̃."""
-    for i in range(y.shape[0]):
-        Y[o, i] = y[i]
-    for i in range(n_ctrl):
-        work[i] = y[PLANT_STATES + i]
-    base = n_ctrl + 1 + N_REFERENCE_INPUTS
-    for row in range(n_ctrl, n_ctrl + 4):
-        acc = 0.0
-        for p in range(indptr[row], indptr[row + 1]):
-            acc += data[p] * work[indices[p]]  # output rows read controller states only
-        work[base + row - n_ctrl] = acc
+def _emit(o, ref_out, Y, TAU, DTIL, blockT, acc, n_ctrl, conv, tau_limit):
+    """Complete output sample ``o`` from its state ``Y[o]``: torque and δ̃."""
+    # output rows read controller states only: the state columns suffice
+    _block_product(blockT, Y[o, PLANT_STATES:], n_ctrl, n_ctrl, n_ctrl + 4, acc)
     tau = _converter(
-        work[base],
-        y[0],
-        y[1],
-        work[base + 1],
-        work[base + 2],
-        ref_out[2, o],
-        ref_out[4, o],
+        acc[n_ctrl],
+        Y[o, 0],
+        Y[o, 1],
+        acc[n_ctrl + 1],
+        acc[n_ctrl + 2],
+        ref_out[0, o],
+        ref_out[1, o],
         conv[0],
         conv[1],
         conv[2],
         conv[3],
     )
     TAU[o] = min(max(tau, -tau_limit), tau_limit)
-    DTIL[o] = work[base + 3]
+    DTIL[o] = acc[n_ctrl + 3]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -116,10 +112,9 @@ def integrate(
     visc,
     dist_tab,
     ref_tab,
+    drive,
     ref_out,
-    indptr,
-    indices,
-    data,
+    blockT,
     n_ctrl,
     conv,
     tau_limit,
@@ -127,8 +122,10 @@ def integrate(
 ):  # pragma: no cover - compiled
     """Classical RK4 with step ``h``; outputs on the grid ``o · h · down / up``.
 
-    ``dist_tab`` and ``ref_tab`` hold the time-only inputs at the half steps
-    ``j·h/2``; ``ref_out`` the reference at the output samples. Between RK4
+    ``dist_tab`` and ``ref_tab`` (rows q̈_d, q_d⁽⁴⁾) hold the time-only inputs at
+    the half steps ``j·h/2``, ``drive[j]`` the reference's contribution ``B_r r(t_j)`` to the
+    controller derivative (so the kernel multiplies only the ``[x; q]`` columns
+    of ``blockT``); ``ref_out`` holds q̈_d, q_d⁽⁴⁾ at the output samples. Between RK4
     nodes the outputs are cubic Hermite interpolants (exact at the nodes).
 
     Returns ``(Y, TAU, DTIL, status, n_emitted)``: states, torque and δ̃ at the
@@ -144,11 +141,14 @@ def integrate(
     k4 = np.empty(n)
     tmp = np.empty(n)
     x_new = np.empty(n)
-    work = np.empty(n_ctrl + 1 + N_REFERENCE_INPUTS + 4)
+    work = np.empty(n_ctrl + 1)
+    acc = np.empty(blockT.shape[1])
     x = x0.copy()
-    model = (plant, visc, dist_tab, ref_tab, indptr, indices, data, n_ctrl, conv, tau_limit)
+    model = (plant, visc, dist_tab, ref_tab, drive, blockT, acc, n_ctrl, conv, tau_limit)
     _derivative(x, 0, k1, work, model)
-    _emit(0, x, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit)
+    for i in range(n):
+        Y[0, i] = x[i]
+    _emit(0, ref_out, Y, TAU, DTIL, blockT, acc, n_ctrl, conv, tau_limit)
     o = 1
     half = 0.5 * h
     for step in range(n_steps):
@@ -181,10 +181,8 @@ def integrate(
             h01 = s * s * (3.0 - 2.0 * s)
             h11 = s * s * (s - 1.0) * h
             for i in range(n):
-                tmp[i] = h00 * x[i] + h10 * k1[i] + h01 * x_new[i] + h11 * k4[i]
-            _emit(
-                o, tmp, ref_out, Y, TAU, DTIL, work, indptr, indices, data, n_ctrl, conv, tau_limit
-            )
+                Y[o, i] = h00 * x[i] + h10 * k1[i] + h01 * x_new[i] + h11 * k4[i]
+            _emit(o, ref_out, Y, TAU, DTIL, blockT, acc, n_ctrl, conv, tau_limit)
             o += 1
         for i in range(n):
             x[i] = x_new[i]

@@ -11,11 +11,14 @@ from numpy.typing import NDArray
 from .._validation import positive
 from ..errors import ParameterError
 
-RK4_STEP_LIMIT = 1.5
-"""Auto step rule: ``h · γ ≤ 1.5`` (RK4 is stable to ``h·|λ| ≈ 2.8``; the closed
-loop's fastest poles sit near ``−1.17 γ``). Measured against an independent
-DOP853 solve (rtol 1e-10): 6e-11 rad in q, 1e-8 rad in θ on the position
-preset (h = 5 ms); 1e-11 rad on the tracking preset (h = 1 ms)."""
+RK4_STEP_LIMIT = 1.8
+"""Auto step rule: ``h · λ_max ≤ 1.8`` with λ_max the largest of the controller's
+linear-part eigenvalue moduli (the tracker's γ on the presets) and the joint's
+spring frequency. RK4 is stable to ``h·|λ| ≈ 2.8`` and the closed loop's fastest
+poles sit near ``−1.17 γ`` on the presets, so this keeps a margin of 1.3.
+Measured against an independent DOP853 solve (rtol 1e-10): 1.3e-10 rad in q,
+5e-8 rad in θ on the position preset (h = 6 ms); 1e-11 rad on the tracking
+preset (h = 1 ms, the output step)."""
 
 
 @dataclass(frozen=True)
@@ -25,7 +28,7 @@ class SolverOptions:
     Parameters
     ----------
     step : float or None
-        RK4 step h, s (> 0). ``None`` chooses ``h`` from the tracker bandwidth
+        RK4 step h, s (> 0). ``None`` chooses ``h`` from the fastest mode
         (:data:`RK4_STEP_LIMIT`) and makes it commensurate with the output grid.
     state_bound : float
         A run whose |q|, |θ| (rad) or |q̇|, |θ̇| (rad/s) exceeds this is stopped
@@ -40,14 +43,19 @@ class SolverOptions:
             object.__setattr__(self, "step", positive("solver.step", self.step))
         object.__setattr__(self, "state_bound", positive("solver.state_bound", self.state_bound))
 
-    def grid(self, output_step: float, gamma: float, duration: float) -> Grid:
-        """The RK4 step and its relation to the output grid; see :class:`Grid`."""
-        wanted = self.step if self.step is not None else RK4_STEP_LIMIT / gamma
+    def grid(self, output_step: float, fastest_mode: float, duration: float) -> Grid:
+        """The RK4 step and its relation to the output grid; see :class:`Grid`.
+
+        ``fastest_mode`` (rad/s) sets the automatic step.
+        """
+        wanted = self.step if self.step is not None else RK4_STEP_LIMIT / fastest_mode
         n_out = round(duration / output_step)
-        if wanted >= output_step:
-            up = max(1, math.floor(wanted / output_step + 1e-9))
+        # 0.1 % slack: eigenvalue moduli of the repeated tracker pole carry ~1e-4 error
+        ratio = wanted / output_step * (1 + 1e-3)
+        if ratio >= 1.0:
+            up = math.floor(ratio)
             return Grid(up * output_step, up, 1, n_out)
-        down = math.ceil(output_step / wanted - 1e-9)
+        down = math.ceil(1.0 / ratio)
         if down > 10_000:
             raise ParameterError(
                 f"solver.step {wanted:g} s is too small for output_step {output_step:g} s "
