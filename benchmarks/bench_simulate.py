@@ -1,11 +1,13 @@
 """Speed of one 20 s paper scenario against scipy solve_ivp, in the same process.
 
 Baseline: scipy.integrate.solve_ivp, LSODA, with the plain-Python right-hand
-side of tests/independent_solver.py, at the loosest tolerance whose link angle
-is within 1e-6 rad of a DOP853 rtol-1e-10 reference (the accuracy bar the
-flexjoint engine is tested to). Both are timed here, medians of repeated runs,
-and the ratio is printed. Cold and warm whole-process times (numba cache
-empty, then filled) are measured with fresh interpreters.
+side of tests/independent_solver.py (absolute tolerances scaled by γ^k on the
+tracker states, which makes LSODA much faster), at the loosest tolerance whose
+link angle is (a) within 1e-6 rad, the accuracy bar of the tests, and (b) as
+accurate as flexjoint's run, both against a DOP853 rtol-1e-10 reference.
+Both are timed here, medians of repeated runs, and the ratio is printed.
+Cold and warm whole-process times (numba cache empty, then filled) are
+measured with fresh interpreters.
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_simulate.py``.
 """
@@ -41,6 +43,17 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def loosest_lsoda(case: ind.PaperCase, q_ref: np.ndarray, bar: float) -> tuple[float, float]:
+    """Loosest LSODA rtol (decades from 1e-6) whose |q error| is within ``bar``."""
+    rtol = 1e-6
+    while True:
+        _, y = ind.solve(case, 20.0, method="LSODA", rtol=rtol)
+        error = float(np.max(np.abs(y[0] - q_ref)))
+        if error <= bar or rtol <= 1e-12:
+            return rtol, error
+        rtol /= 10
+
+
 def whole_process(code: str, cache_dir: str) -> float:
     env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
     start = time.perf_counter()
@@ -56,19 +69,19 @@ def main() -> None:
         ours = median_time(lambda s=scenario: flexjoint.simulate(s), 51)
         _, y_ref = ind.solve(case, 20.0, method="DOP853", rtol=1e-10)
         our_error = float(np.max(np.abs(result.q - y_ref[0])))
-        rtol = 1e-6
-        while True:
-            _, y = ind.solve(case, 20.0, method="LSODA", rtol=rtol)
-            base_error = float(np.max(np.abs(y[0] - y_ref[0])))
-            if base_error <= 1e-6 or rtol <= 1e-10:
-                break
-            rtol /= 10
-        base = median_time(lambda c=case, r=rtol: ind.solve(c, 20.0, method="LSODA", rtol=r), 3)
-        print(
-            f"{name:15s} flexjoint {ours * 1e3:7.2f} ms (|q err| {our_error:.1e} rad)   "
-            f"LSODA rtol {rtol:.0e} {base * 1e3:8.1f} ms (|q err| {base_error:.1e})   "
-            f"ratio {base / ours:6.0f}x"
-        )
+        # the baseline at two accuracies: the tested bar (1e-6 rad) and equal to ours
+        # (floored at 1e-9 rad: tighter tolerances only chase the γ³ rounding)
+        for label, bar in (("1e-6 bar", 1e-6), ("equal accuracy", max(our_error, 1e-9))):
+            rtol, base_error = loosest_lsoda(case, y_ref[0], bar)
+            repeats = 3 if rtol >= 1e-8 else 1
+            base = median_time(
+                lambda c=case, r=rtol: ind.solve(c, 20.0, method="LSODA", rtol=r), repeats
+            )
+            print(
+                f"{name:15s} {label:14s} flexjoint {ours * 1e3:6.2f} ms "
+                f"(|q err| {our_error:.1e} rad) | LSODA rtol {rtol:.0e} {base * 1e3:8.1f} ms "
+                f"(|q err| {base_error:.1e}) | ratio {base / ours:6.0f}x"
+            )
     with tempfile.TemporaryDirectory() as cache:
         code = "import flexjoint; flexjoint.simulate(flexjoint.load_scenario('paper-position'))"
         cold = whole_process(code, cache)

@@ -165,3 +165,22 @@ def test_delta_tilde_is_the_integral_of_the_innovation(position: flexjoint.Scena
             + design.Kl @ (y - e_hat)
         )
         np.testing.assert_allclose(d_state[4:8], expected, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("name", "tau_tol", "theta_dot_tol"),
+    # tolerances: the preset's own step against a 0.1 ms run (RK4 error ~h⁴); both
+    # well below what a plot or the peak-torque metric can show
+    [("paper-position", 1e-2, 1e-4), ("paper-tracking", 5e-2, 1e-4)],
+)
+def test_preset_step_resolves_torque_and_velocities(
+    name: str, tau_tol: float, theta_dot_tol: float
+) -> None:
+    scenario = flexjoint.load_scenario(name)
+    run = flexjoint.simulate(scenario)
+    fine = flexjoint.simulate(
+        dataclasses.replace(scenario, solver=flexjoint.sim.SolverOptions(step=1e-4))
+    )
+    assert np.max(np.abs(run.tau - fine.tau)) < tau_tol
+    assert np.max(np.abs(run.theta_dot - fine.theta_dot)) < theta_dot_tol
+    assert np.max(np.abs(run.q - fine.q)) < 1e-8

@@ -58,13 +58,11 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     spring = float(np.sqrt(plant.K / plant.I + plant.K / plant.J))
     fastest = max(controller.fastest_mode, spring)
     grid = scenario.solver.grid(scenario.output_step, fastest, scenario.duration)
-    fine_times = grid.fine_times()
-    fine = scenario.reference.evaluate(fine_times)
-    n_half = 2 * grid.n_steps + 1
-    half = slice(0, grid.half_stride * n_half, grid.half_stride)
-    out = slice(0, grid.out_stride * (grid.n_out + 1), grid.out_stride)
-    # rows 2 and 4 (q̈_d, q_d⁽⁴⁾) feed the converter; rows 0-3 drive the linear part
-    drive = (controller.linear.B[:, 1:] @ fine[:4, half]).T
+    half_times, out_times = grid.half_step_times(), grid.output_times()
+    reference_half = scenario.reference.evaluate(half_times)
+    reference_out = scenario.reference.evaluate(out_times)
+    # rows 0-3 of the reference drive the linear part; rows 2 and 4 the converter
+    drive = (controller.linear.B[:, 1:] @ reference_half[:4]).T
     states, tau, delta_tilde, status, emitted = kernel.integrate(
         _initial_state(scenario, controller),
         grid.step,
@@ -74,10 +72,10 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
         grid.n_out,
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         scenario.disturbances.velocity_matrix(),
-        np.ascontiguousarray(scenario.disturbances.time_signals(fine_times[half])),
-        np.ascontiguousarray(fine[[2, 4], half]),
+        np.ascontiguousarray(scenario.disturbances.time_signals(half_times)),
+        np.ascontiguousarray(reference_half[[2, 4]]),
         np.ascontiguousarray(drive),
-        np.ascontiguousarray(fine[[2, 4], out]),
+        np.ascontiguousarray(reference_out[[2, 4]]),
         controller.block_transposed,
         controller.state_size,
         controller.converter_constants,
@@ -95,13 +93,13 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
         message = f"diverged before t = {failure_time:.6g} s: {why}"
     xc = states[:emitted, 4:]
     return SimulationResult(
-        t=np.arange(emitted) * scenario.output_step,
+        t=out_times[:emitted],
         q=states[:emitted, 0],
         theta=states[:emitted, 1],
         q_dot=states[:emitted, 2],
         theta_dot=states[:emitted, 3],
         tau=tau[:emitted],
-        reference=fine[:, out][:, :emitted],
+        reference=reference_out[:, :emitted],
         controller_states=xc,
         controller_labels=controller.linear.states,
         delta_tilde=delta_tilde[:emitted],

@@ -11,14 +11,15 @@ from numpy.typing import NDArray
 from .._validation import positive
 from ..errors import ParameterError
 
-RK4_STEP_LIMIT = 1.8
-"""Auto step rule: ``h · λ_max ≤ 1.8`` with λ_max the largest of the controller's
+RK4_STEP_LIMIT = 1.0
+"""Automatic step: ``h · λ_max ≤ 1`` with λ_max the largest of the controller's
 linear-part eigenvalue moduli (the tracker's γ on the presets) and the joint's
-spring frequency. RK4 is stable to ``h·|λ| ≈ 2.8`` and the closed loop's fastest
-poles sit near ``−1.17 γ`` on the presets, so this keeps a margin of 1.3.
-Measured against an independent DOP853 solve (rtol 1e-10): 1.3e-10 rad in q,
-5e-8 rad in θ on the position preset (h = 6 ms); 1e-11 rad on the tracking
-preset (h = 1 ms, the output step)."""
+spring frequency. RK4 is stable to ``h·|λ| ≈ 2.8`` and the presets' fastest
+closed-loop poles sit near ``−1.17 γ``; up to ``h·γ ≈ 1.8`` the link angle stays
+within 1e-9 rad, but a start that excites the tracker (the tracking preset's
+first 0.1 s) needs ``h·γ ≲ 0.5`` for the torque to be right to 0.03 N·m. A
+scenario with a smooth start may set a larger ``solver.step`` (the position
+preset uses 6 ms; ``tests/test_simulation.py`` checks both presets)."""
 
 
 @dataclass(frozen=True)
@@ -46,62 +47,58 @@ class SolverOptions:
     def grid(self, output_step: float, fastest_mode: float, duration: float) -> Grid:
         """The RK4 step and its relation to the output grid; see :class:`Grid`.
 
-        ``fastest_mode`` (rad/s) sets the automatic step.
+        ``fastest_mode`` (rad/s) sets the automatic step. The step is the largest
+        ``output_step · up/down`` (``down ≤ 8``) not above the wanted one, so
+        outputs fall at fixed fractions of a step.
         """
         wanted = self.step if self.step is not None else RK4_STEP_LIMIT / fastest_mode
         n_out = round(duration / output_step)
-        # 0.1 % slack: eigenvalue moduli of the repeated tracker pole carry ~1e-4 error
-        ratio = wanted / output_step * (1 + 1e-3)
+        # automatic steps get 0.1 % slack: the repeated tracker pole's computed
+        # moduli carry ~1e-4 relative error
+        slack = 1e-3 if self.step is None else 1e-12
+        ratio = wanted / output_step * (1 + slack)
         if ratio >= 1.0:
-            up = math.floor(ratio)
-            return Grid(up * output_step, up, 1, n_out)
-        down = math.ceil(1.0 / ratio)
+            up, down = max(
+                ((math.floor(ratio * d), d) for d in range(1, MAX_DENOMINATOR + 1)),
+                key=lambda pair: (pair[0] / pair[1], -pair[1]),
+            )
+        else:
+            up, down = 1, math.ceil(1.0 / ratio)
         if down > 10_000:
             raise ParameterError(
                 f"solver.step {wanted:g} s is too small for output_step {output_step:g} s "
                 "(at most 10000 steps per output sample)"
             )
-        return Grid(output_step / down, 1, down, n_out)
+        return Grid(output_step * up / down, up, down, n_out, output_step)
+
+
+MAX_DENOMINATOR = 8
+"""Largest ``down`` of a step ``output_step · up/down`` above one output step."""
 
 
 @dataclass(frozen=True)
 class Grid:
-    """RK4 nodes and output samples on one time axis.
+    """RK4 nodes ``k·step`` and output samples ``o·output_step`` on one time axis.
 
-    Either ``step = up · output_step`` (outputs interpolated between nodes) or
-    ``step = output_step / down``. Time-only inputs are tabulated once on a
-    fine grid that contains both the half steps and the output samples.
+    ``step = output_step · up / down``: output ``o`` lies at ``o·down/up`` steps,
+    so its position inside a step is an exact fraction.
     """
 
     step: float
     up: int
     down: int
     n_out: int
+    output_step: float
 
     @property
     def n_steps(self) -> int:
         """RK4 steps covering ``n_out`` output samples."""
         return -(-self.n_out * self.down // self.up)
 
-    @property
-    def fine_step(self) -> float:
-        """Spacing of the fine grid, s."""
-        output_step = self.step * self.down / self.up
-        if self.down > 1 or self.up % 2:
-            return self.step / 2 if self.down > 1 else output_step / 2
-        return output_step
+    def half_step_times(self) -> NDArray[np.float64]:
+        """``j · step/2`` for ``j = 0 .. 2·n_steps``, s."""
+        return np.asarray(np.arange(2 * self.n_steps + 1) * (0.5 * self.step), dtype=np.float64)
 
-    @property
-    def half_stride(self) -> int:
-        """Fine-grid samples per half step."""
-        return round(0.5 * self.step / self.fine_step)
-
-    @property
-    def out_stride(self) -> int:
-        """Fine-grid samples per output sample."""
-        return round(self.step * self.down / self.up / self.fine_step)
-
-    def fine_times(self) -> NDArray[np.float64]:
-        """Times of the fine grid, covering the last node and the last output, s."""
-        count = max(2 * self.n_steps * self.half_stride, self.n_out * self.out_stride) + 1
-        return np.asarray(np.arange(count) * self.fine_step, dtype=np.float64)
+    def output_times(self) -> NDArray[np.float64]:
+        """``o · output_step`` for ``o = 0 .. n_out``, s."""
+        return np.asarray(np.arange(self.n_out + 1) * self.output_step, dtype=np.float64)
