@@ -66,7 +66,12 @@ def gains(case: PaperCase) -> tuple[np.ndarray, np.ndarray]:
 
 
 def solve(
-    case: PaperCase, t_end: float, dt: float = 1e-3, rtol: float = 1e-10, method: str = "DOP853"
+    case: PaperCase,
+    t_end: float,
+    dt: float = 1e-3,
+    rtol: float = 1e-10,
+    method: str = "DOP853",
+    scaled_atol: bool = True,
 ):
     """Return (t, y) with y rows q, θ, q̇, θ̇, z1..z4, ê1..ê4, δ̃."""
     m, L, I, J, K, g = (NOMINAL[k] for k in ("m", "L", "I", "J", "K", "g"))  # noqa: E741
@@ -116,7 +121,8 @@ def solve(
     # The tracker's z_k carry rounding noise of order eps·γ^(k-1) (γ⁴ multiplies
     # z1 − q); absolute tolerances scaled alike keep the solver from chasing it.
     scale = np.ones(13)
-    scale[4:8] = gam ** np.arange(4.0)
+    if scaled_atol:
+        scale[4:8] = gam ** np.arange(4.0)
     sol = solve_ivp(f, (0.0, t[-1]), x0, method=method, rtol=rtol, atol=rtol * scale, t_eval=t)
     assert sol.success, sol.message
     return t, sol.y

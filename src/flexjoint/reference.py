@@ -27,11 +27,6 @@ class Reference:
         """``[q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾]`` at times ``t`` (s), shape ``(5, n)``."""
         raise NotImplementedError
 
-    @property
-    def is_constant(self) -> bool:
-        """True for a set-point (overshoot and settling are then defined)."""
-        return False
-
 
 @dataclass(frozen=True)
 class SetPoint(Reference):
@@ -47,10 +42,6 @@ class SetPoint(Reference):
         out = np.zeros((DERIVATIVES, n))
         out[0] = self.value
         return out
-
-    @property
-    def is_constant(self) -> bool:
-        return True
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,3 @@ class LinearPart:
         full[:n, n:] = self.B
         full[n:, :n] = self.C
         return np.ascontiguousarray(full.T)
-
-    def index(self, label: str) -> int:
-        """Position of state ``label``."""
-        return self.states.index(label)

@@ -28,21 +28,6 @@ class Status(Enum):
 
 
 REFERENCE_LABELS = ("q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4")
-UNITS = {
-    "t": "s",
-    "q": "rad",
-    "theta": "rad",
-    "q_dot": "rad/s",
-    "theta_dot": "rad/s",
-    "tau": "N·m",
-    "q_ref": "rad",
-    "q_ref_d1": "rad/s",
-    "q_ref_d2": "rad/s²",
-    "q_ref_d3": "rad/s³",
-    "q_ref_d4": "rad/s⁴",
-    "error": "rad",
-    "delta_tilde": "rad/s⁴",
-}
 
 
 @dataclass(frozen=True, eq=False)
