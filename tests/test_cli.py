@@ -53,3 +53,13 @@ def test_bad_input_exits_2_without_traceback(tmp_path) -> None:
         proc = _run(*args)
         assert proc.returncode == 2
         assert "Traceback" not in proc.stderr and proc.stderr.startswith("flexjoint: error:")
+
+
+def test_figures_have_the_papers_panels(position_run, tracking_run) -> None:
+    """Fig. 4 (a)-(c) for the set-point, Fig. 5 (a)-(e) for the trajectory."""
+    fig4 = position_run.plot(title="fig 4")
+    assert [ax.get_title(loc="left")[:3] for ax in fig4.axes] == ["(a)", "(b)", "(c)"]
+    fig5 = tracking_run.plot(title="fig 5")
+    assert [ax.get_title(loc="left") for ax in fig5.axes][-1] == "(e) Control torque"
+    assert fig5.get_suptitle() == "fig 5"
+    assert all(ax.get_ylabel() for ax in fig5.axes)

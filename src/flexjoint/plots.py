@@ -5,7 +5,9 @@ Uses matplotlib's object API (no pyplot state), so it works headless.
 
 from __future__ import annotations
 
+import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from .sim.result import SimulationResult
 
@@ -32,43 +34,65 @@ def plot_result(
     """
     if velocities is None:
         velocities = bool(result.t.size) and float(abs(result.q_ref_dot).max()) > 0.0
-    panels = ["angles", "velocities", "error", "velocity_error", "torque"]
+    names = ["angles", "velocities", "error", "velocity_error", "torque"]
     if not velocities:
-        panels = ["angles", "error", "torque"]
-    fig = Figure(figsize=(7.5, 2.1 * len(panels) + 0.6), layout="constrained")
-    axes = fig.subplots(len(panels), 1, sharex=True)
-    t = result.t
-    for letter, (ax, panel) in zip("abcde", zip(axes, panels, strict=True), strict=False):
-        if panel == "angles":
-            ax.plot(t, result.q_ref, "k--", lw=1.2, label=r"$q_d$")
-            ax.plot(t, result.q, lw=1.4, label=r"$q$")
-            ax.plot(t, result.theta, lw=1.0, label=r"$\theta$")
-            ax.set_ylabel("angle (rad)")
-            name = "Angles"
-        elif panel == "velocities":
-            ax.plot(t, result.q_ref_dot, "k--", lw=1.2, label=r"$\dot q_d$")
-            ax.plot(t, result.q_dot, lw=1.4, label=r"$\dot q$")
-            ax.plot(t, result.theta_dot, lw=1.0, label=r"$\dot\theta$")
-            ax.set_ylabel("velocity (rad/s)")
-            name = "Angular velocities"
-        elif panel == "error":
-            ax.plot(t, result.error, lw=1.4, label=r"$e_1 = q - q_d$")
-            ax.set_ylabel("error (rad)")
-            name = "Angular error"
-        elif panel == "velocity_error":
-            ax.plot(t, result.q_dot - result.q_ref_dot, lw=1.4, label=r"$\dot q - \dot q_d$")
-            ax.set_ylabel("error (rad/s)")
-            name = "Angular velocity error"
-        else:
-            ax.plot(t, result.tau, lw=1.4, label=r"$\tau$")
-            ax.set_ylabel("torque (N·m)")
-            name = "Control torque"
+        names = ["angles", "error", "torque"]
+    panels = _panels(result)
+    fig = Figure(figsize=(7.5, 2.1 * len(names) + 0.6), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True)
+    for letter, ax, name in zip("abcde", axes, names, strict=False):
+        heading, ylabel, lines = panels[name]
+        for values, style, width, label in lines:
+            ax.plot(result.t, values, style, lw=width, label=label)
+        ax.set_ylabel(ylabel)
         ax.axhline(0.0, color="0.6", lw=0.6)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-        ax.set_title(f"({letter}) {name}", loc="left", fontsize=10)
+        ax.set_title(f"({letter}) {heading}", loc="left", fontsize=10)
     axes[-1].set_xlabel("time (s)")
-    if t.size:
-        axes[-1].set_xlim(t[0], t[-1])
+    if result.t.size:
+        axes[-1].set_xlim(result.t[0], result.t[-1])
     fig.suptitle(title if title is not None else result.name)
     return fig
+
+
+Line = tuple[NDArray[np.float64], str, float, str]
+
+
+def _panels(result: SimulationResult) -> dict[str, tuple[str, str, list[Line]]]:
+    """Title, y label and lines (values, style, width, legend) of each panel."""
+    return {
+        "angles": (
+            "Angles",
+            "angle (rad)",
+            [
+                (result.q_ref, "k--", 1.2, r"$q_d$"),
+                (result.q, "-", 1.4, r"$q$"),
+                (result.theta, "-", 1.0, r"$\theta$"),
+            ],
+        ),
+        "velocities": (
+            "Angular velocities",
+            "velocity (rad/s)",
+            [
+                (result.q_ref_dot, "k--", 1.2, r"$\dot q_d$"),
+                (result.q_dot, "-", 1.4, r"$\dot q$"),
+                (result.theta_dot, "-", 1.0, r"$\dot\theta$"),
+            ],
+        ),
+        "error": (
+            "Angular error",
+            "error (rad)",
+            [
+                (result.error, "-", 1.4, r"$e_1 = q - q_d$"),
+            ],
+        ),
+        "velocity_error": (
+            "Angular velocity error",
+            "error (rad/s)",
+            [
+                (result.q_dot - result.q_ref_dot, "-", 1.4, r"$\dot q - \dot q_d$"),
+            ],
+        ),
+        "torque": ("Control torque", "torque (N·m)", [(result.tau, "-", 1.4, r"$\tau$")]),
+    }
