@@ -145,7 +145,7 @@ def test_csv_round_trip(tmp_path, position_run: flexjoint.SimulationResult) -> N
 def test_delta_tilde_is_the_integral_of_the_innovation(position: flexjoint.Scenario) -> None:
     """DESIGN notes: with (19), (32) and (40), T δ̃' = B⁺K_l(y − ê), y = [q − q_d,
     z2 − q̇_d, z3 − q̈_d, z4 − q_d⁽³⁾]. Checked on random controller states."""
-    controller = flexjoint.EIDController(position.design)
+    controller = flexjoint.eid_controller(position.design)
     design = position.design
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -155,7 +155,7 @@ def test_delta_tilde_is_the_integral_of_the_innovation(position: flexjoint.Scena
         z, e_hat = state[:4], state[4:8]
         y = np.array([q - reference[0], *(z[1:4] - reference[1:4])])
         v = (np.linalg.pinv(design.system.B) @ design.Kl @ (y - e_hat))[0]
-        d_state = controller.derivative(state, q, reference)
+        d_state = controller.derivative(state, np.array([q, 0.0, 0.0, 0.0]), 0.0, reference)
         cf = controller.linear.C[3, 8:]
         assert cf @ d_state[8:] == pytest.approx(v / 0.03, rel=1e-10, abs=1e-10)
         # and the observer is driven by û_e = K_f ê as (19) writes it

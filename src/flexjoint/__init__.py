@@ -13,7 +13,8 @@ True
 
 from .analysis.metrics import Metrics as Metrics
 from .analysis.metrics import compute_metrics as compute_metrics
-from .control.eid import EIDController as EIDController
+from .control.base import Controller as Controller
+from .control.eid import eid_controller as eid_controller
 from .design.certificate import StabilityCertificate as StabilityCertificate
 from .design.eid import EIDDesign as EIDDesign
 from .design.eid import EIDSettings as EIDSettings

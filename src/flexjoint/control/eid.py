@@ -1,72 +1,38 @@
 """The EID controller: tracker (13), observer (19), estimator (32), filter (33),
 feedback (41) and control law (35) as one linear part, plus the converter (15).
 
-The controller sees only the measured angles q, θ and the reference: its
-interface has no argument through which a velocity could reach it.
+The controller reads only the measured angles q, θ and the reference
+(``n_meas = 1``: its linear part sees q, the converter q and θ).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..design.eid import EIDDesign, ObserverStart, TrackerStart
-from .converter import converter_torque
+from ..model.params import PlantParameters
+from .base import Controller, controller_inputs
+from .laws import TorqueLaw
 from .linear import LinearPart
 from .tracker import tracker_matrices
 
-LINEAR_INPUTS = ("q", "q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3")
 LINEAR_OUTPUTS = ("u_e", "z2", "z3", "delta_tilde")
 
 
-@dataclass(frozen=True, eq=False)
-class EIDController:
-    """Position-only EID controller built from a design.
+def eid_controller(design: EIDDesign) -> Controller:
+    """The position-only EID controller of ``design`` in the :class:`Controller` form.
 
-    Parameters
-    ----------
-    design : EIDDesign
-        Gains and settings; the converter uses ``design.nominal``.
+    The linear part holds the tracker (13), observer (19), EID estimate (32),
+    filter (33) and the laws (35), (41); the torque law is the converter (15)
+    with the nominal constants of ``design.nominal``. It measures q only.
     """
+    p = design.nominal
+    settings = design.settings
 
-    design: EIDDesign
-    linear: LinearPart = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "linear", _build_linear_part(self.design))
-
-    @property
-    def state_size(self) -> int:
-        """Number of controller states (4 tracker + 4 observer + filter order)."""
-        return len(self.linear.states)
-
-    @cached_property
-    def fastest_mode(self) -> float:
-        """Largest eigenvalue modulus of the linear part, rad/s (sets the RK4 step)."""
-        return float(np.max(np.abs(np.linalg.eigvals(self.linear.A))))
-
-    @cached_property
-    def block_transposed(self) -> NDArray[np.float64]:
-        """The linear part as the compiled kernel takes it."""
-        return self.linear.block_transposed()
-
-    @cached_property
-    def converter_constants(self) -> NDArray[np.float64]:
-        """``[IJ/K, K, I, mgL/J]`` of the nominal model, for (15)."""
-        p = self.design.nominal
-        return np.array([p.I * p.J / p.K, p.K, p.I, p.mgL / p.J])
-
-    def initial_state(self, q0: float, reference0: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Controller state at t = 0 from the measured ``q(0)`` and ``q_d⁽ᵏ⁾(0)``.
-
-        The tracker starts per :class:`TrackerStart`, the observer per
-        :class:`ObserverStart`, the filter at zero (no disturbance estimate).
-        """
-        settings = self.design.settings
-        x = np.zeros(self.state_size)
+    def start(q0: float, theta0: float, reference0: NDArray[np.float64]) -> NDArray[np.float64]:
+        # tracker per TrackerStart, observer per ObserverStart, filter at zero
+        x = np.zeros(len(linear.states))
         z = x[:4]
         if settings.tracker_start is TrackerStart.MEASURED:
             z[0] = q0
@@ -74,38 +40,20 @@ class EIDController:
             x[4:8] = measured_error(z, q0, reference0)
         return x
 
-    def outputs(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``[u_e, z2, z3, δ̃]`` of the linear part (strictly proper: state only)."""
-        return np.asarray(self.linear.C @ state)
+    linear = _build_linear_part(design)
+    return Controller(
+        name="eid",
+        linear=linear,
+        law=TorqueLaw.CONVERTER,
+        law_params=converter_constants(p),
+        start=start,
+        estimate_output="delta_tilde",
+    )
 
-    def derivative(
-        self, state: NDArray[np.float64], q: float, reference: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Time derivative of the controller state, driven by the measured q only."""
-        w = np.concatenate(([q], reference[:4]))
-        return np.asarray(self.linear.A @ state + self.linear.B @ w)
 
-    def torque(
-        self, state: NDArray[np.float64], q: float, theta: float, reference: NDArray[np.float64]
-    ) -> float:
-        """Motor torque τ of the converter (15), N·m."""
-        u_e, z2, z3, _ = self.outputs(state)
-        c = self.converter_constants
-        return float(
-            converter_torque(
-                float(u_e),
-                q,
-                theta,
-                float(z2),
-                float(z3),
-                float(reference[2]),
-                float(reference[4]),
-                c[0],
-                c[1],
-                c[2],
-                c[3],
-            )
-        )
+def converter_constants(p: PlantParameters) -> NDArray[np.float64]:
+    """``[IJ/K, K, I, mgL/J]`` of the nominal model ``p``, for the converter (15)."""
+    return np.array([p.I * p.J / p.K, p.K, p.I, p.mgL / p.J])
 
 
 def measured_error(
@@ -129,17 +77,18 @@ def _build_linear_part(design: EIDDesign) -> LinearPart:
     Af, Bf, Cf = design.settings.lowpass.estimator_realization()
     nf = Af.shape[0]
 
-    # y = Ey_z z + Ey_w w with w = [q, q_d, q̇_d, q̈_d, q_d⁽³⁾]
+    # y = Ey_z z + Ey_w w with w = [q, τ, q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾]; the observer
+    # is driven by û_e as (19) writes it, so the τ column stays zero
     Ey_z = np.diag([0.0, 1.0, 1.0, 1.0])
-    Ey_w = np.zeros((4, 5))
+    Ey_w = np.zeros((4, 7))
     Ey_w[0, 0] = 1.0
-    Ey_w[np.arange(4), np.arange(1, 5)] = -1.0
+    Ey_w[np.arange(4), np.arange(2, 6)] = -1.0
     # v = B⁺K_l(y − Cê) drives F/(1 − F); δ̃ = Cf x_f.
     v_y = Bp @ Kl
 
     n = 8 + nf
     Ac = np.zeros((n, n))
-    Bc = np.zeros((n, 5))
+    Bc = np.zeros((n, 7))
     Ac[:4, :4] = Az
     Bc[:4, 0] = bz
     Ac[4:8, :4] = Kl @ Ey_z
@@ -167,4 +116,4 @@ def _build_linear_part(design: EIDDesign) -> LinearPart:
         "e_hat4",
         *(f"filter{k + 1}" for k in range(nf)),
     )
-    return LinearPart(Ac, Bc, Cc, states, LINEAR_INPUTS, LINEAR_OUTPUTS)
+    return LinearPart(Ac, Bc, Cc, states, controller_inputs(1), LINEAR_OUTPUTS)

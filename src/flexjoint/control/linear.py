@@ -1,4 +1,4 @@
-"""A controller's linear part: ``ẋ = A x + B w``, ``v = C x`` with labelled signals."""
+"""A controller's linear part: ``ẋ = A x + B w``, ``v = C x + D w`` with labelled signals."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 @dataclass(frozen=True, eq=False)
 class LinearPart:
-    """Strictly proper LTI block of a controller.
+    """LTI block of a controller.
 
     Attributes
     ----------
@@ -21,6 +21,8 @@ class LinearPart:
         Outputs named by :attr:`outputs`.
     states, inputs, outputs : tuple of str
         Labels.
+    D : ndarray, shape (p, m), optional
+        Feed-through; zeros (strictly proper) if omitted.
     """
 
     A: NDArray[np.float64]
@@ -29,20 +31,15 @@ class LinearPart:
     states: tuple[str, ...]
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
+    D: NDArray[np.float64] = None  # type: ignore[assignment]  # zeros, set below
 
     def __post_init__(self) -> None:
         n, m, p = len(self.states), len(self.inputs), len(self.outputs)
-        if self.A.shape != (n, n) or self.B.shape != (n, m) or self.C.shape != (p, n):
+        if self.D is None:
+            object.__setattr__(self, "D", np.zeros((p, m)))
+        shapes = (self.A.shape, self.B.shape, self.C.shape, self.D.shape)
+        if shapes != ((n, n), (n, m), (p, n), (p, m)):
             raise ValueError(
                 f"LinearPart shapes A{self.A.shape} B{self.B.shape} C{self.C.shape} "
-                f"do not match {n} states, {m} inputs, {p} outputs"
+                f"D{self.D.shape} do not match {n} states, {m} inputs, {p} outputs"
             )
-
-    def block_transposed(self) -> NDArray[np.float64]:
-        """``[[A, B], [C, 0]]ᵀ`` acting on ``[x; w]``, C-contiguous, for the compiled kernel."""
-        n, m = self.B.shape
-        full = np.zeros((n + self.C.shape[0], n + m))
-        full[:n, :n] = self.A
-        full[:n, n:] = self.B
-        full[n:, :n] = self.C
-        return np.ascontiguousarray(full.T)

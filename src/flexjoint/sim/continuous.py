@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.eid import EIDController
+from ..control.base import Controller
+from ..control.eid import eid_controller
 from . import kernel
 from .result import SimulationResult, Status
 
@@ -53,7 +54,15 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
             + " (pass allow_uncertified to simulate anyway)",
             name=scenario.name,
         )
-    controller = _controller(design)
+    return run_controller(scenario, _controller(design))
+
+
+def run_controller(scenario: Scenario, controller: Controller) -> SimulationResult:
+    """Simulate the true plant of ``scenario`` under any ``controller``.
+
+    The same engine as :func:`simulate` with no certificate check: use it for
+    the baselines or a hand-built :class:`~flexjoint.control.base.Controller`.
+    """
     plant = scenario.true_plant
     spring = float(np.sqrt(plant.K / plant.I + plant.K / plant.J))
     fastest = max(controller.fastest_mode, spring)
@@ -61,26 +70,27 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     half_times, out_times = grid.half_step_times(), grid.output_times()
     reference_half = scenario.reference.evaluate(half_times)
     reference_out = scenario.reference.evaluate(out_times)
-    # rows 0-3 of the reference drive the linear part; rows 2 and 4 the converter
-    drive = (controller.linear.B[:, 1:] @ reference_half[:4]).T
-    states, tau, delta_tilde, status, emitted = kernel.integrate(
-        _initial_state(scenario, controller),
-        grid.step,
-        grid.n_steps,
-        grid.up,
-        grid.down,
-        grid.n_out,
+    tables = (
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         scenario.disturbances.velocity_matrix(),
         np.ascontiguousarray(scenario.disturbances.time_signals(half_times)),
-        np.ascontiguousarray(reference_half[[2, 4]]),
-        np.ascontiguousarray(drive),
-        np.ascontiguousarray(reference_out[[2, 4]]),
+        np.ascontiguousarray(reference_half.T),
+        controller.state_drive(reference_half),
+        controller.output_drive(reference_half),
+        np.ascontiguousarray(reference_out.T),
+        controller.output_drive(reference_out),
+    )
+    parts = (
         controller.block_transposed,
         controller.state_size,
-        controller.converter_constants,
+        controller.n_meas,
+        controller.b_tau,
+        controller.law_params,
         float(scenario.torque_limit),
-        scenario.solver.state_bound,
+    )
+    steps = (grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, scenario.solver.state_bound)
+    states, tau, outputs, status, emitted = kernel.KERNELS[controller.law](
+        _initial_state(scenario, controller), steps, tables, parts
     )
     message, failure_time = "", None
     if status != kernel.STATUS_OK:
@@ -102,7 +112,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
         reference=reference_out[:, :emitted],
         controller_states=xc,
         controller_labels=controller.linear.states,
-        delta_tilde=delta_tilde[:emitted],
+        delta_tilde=_estimate(controller, outputs[:emitted]),
         status=Status.OK if failure_time is None else Status.DIVERGED,
         message=message,
         failure_time=failure_time,
@@ -110,17 +120,26 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     )
 
 
-_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, EIDController] = weakref.WeakKeyDictionary()
+_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, Controller] = weakref.WeakKeyDictionary()
 
 
-def _controller(design: EIDDesign) -> EIDController:
-    """The controller of ``design``, built once per design object."""
+def _controller(design: EIDDesign) -> Controller:
+    """The EID controller of ``design``, built once per design object."""
     if design not in _CONTROLLERS:
-        _CONTROLLERS[design] = EIDController(design)
+        _CONTROLLERS[design] = eid_controller(design)
     return _CONTROLLERS[design]
 
 
-def _initial_state(scenario: Scenario, controller: EIDController) -> NDArray[np.float64]:
+def _estimate(controller: Controller, outputs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The disturbance-estimate output (δ̃ for EID), NaN if the controller has none."""
+    if controller.estimate_output is None:
+        return np.full(outputs.shape[0], np.nan)
+    return np.ascontiguousarray(
+        outputs[:, controller.linear.outputs.index(controller.estimate_output)]
+    )
+
+
+def _initial_state(scenario: Scenario, controller: Controller) -> NDArray[np.float64]:
     plant0 = scenario.initial_state.as_array()
     reference0 = scenario.reference.evaluate(0.0)[:, 0]
-    return np.concatenate([plant0, controller.initial_state(plant0[0], reference0)])
+    return np.concatenate([plant0, controller.initial_state(plant0[0], plant0[1], reference0)])

@@ -1,11 +1,11 @@
-"""Compiled fixed-step RK4 kernel of plant (4)-(5) + a "linear part + converter" controller.
+"""Compiled fixed-step RK4 kernel of plant (4)-(5) under any :class:`Controller`.
 
-The plant and converter sources are the same functions the rest of the
-package uses, compiled here with numba; the controller's linear part arrives
-as the dense transposed block matrix ``[[A, B], [C, 0]]ᵀ``. The reference's
-contribution to the controller derivative and the time part of the
-disturbances are tabulated at every half step, so any reference or
-disturbance runs at compiled speed.
+The plant source is the function the rest of the package uses, compiled here
+with numba; the controller arrives as the dense transposed block matrix
+``[[A, B_y], [C, D_y]]ᵀ`` plus its torque law. The reference's contribution to
+the controller derivative and outputs, the reference itself and the time
+part of the disturbances are tabulated at every half step, so any reference
+or disturbance runs at compiled speed.
 """
 
 from __future__ import annotations
@@ -13,11 +13,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..control.converter import converter_torque
+from ..control.laws import torque_law
 from ..model.plant import plant_accelerations
 
 _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
-_converter = numba.njit(cache=True, inline="always", error_model="numpy")(converter_torque)
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -38,39 +37,64 @@ def _block_product(blockT, work, n_columns, first, last, acc):  # pragma: no cov
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _derivative(x, j, out, work, model):  # pragma: no cover - compiled
-    """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
-    plant, visc, dist_tab, ref_tab, drive, blockT, acc, n_ctrl, conv, tau_limit = model
-    q = x[0]
-    theta = x[1]
-    q_dot = x[2]
-    theta_dot = x[3]
+def _output(acc, out_drive, j, n_ctrl, k):  # pragma: no cover - compiled
+    """Linear output ``v[k]`` at table row ``j`` (controllers pad to 4 outputs: a
+    bounds branch here made the kernel three times slower)."""
+    return acc[n_ctrl + k] + out_drive[j, k]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, ctrl):  # pragma: no cover - compiled
+    """Limited torque from the block product ``acc`` (outputs in ``acc[n:n+p]``).
+
+    Tables are indexed, never sliced: a slice costs a reference count in the loop.
+    """
+    n_ctrl, law, law_params, tau_limit = ctrl[1], ctrl[4], ctrl[5], ctrl[6]
+    tau = torque_law(
+        law,
+        _output(acc, out_drive, j, n_ctrl, 0),
+        _output(acc, out_drive, j, n_ctrl, 1),
+        _output(acc, out_drive, j, n_ctrl, 2),
+        _output(acc, out_drive, j, n_ctrl, 3),
+        y0,
+        y1,
+        y2,
+        y3,
+        ref[j, 0],
+        ref[j, 1],
+        ref[j, 2],
+        ref[j, 3],
+        ref[j, 4],
+        law_params,
+    )
+    return min(max(tau, -tau_limit), tau_limit)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _load(x, work, n_ctrl, n_meas):  # pragma: no cover - compiled
+    """``work = [x_c; y]``: controller states then the measured plant signals."""
     for i in range(n_ctrl):
         work[i] = x[PLANT_STATES + i]
-    work[n_ctrl] = q  # the controller reads the measured angle only
-    # acc = blockT.T @ work: rows 0..n_ctrl-1 are the controller derivative, then
-    # u_e, z2, z3, δ̃
-    _block_product(blockT, work, n_ctrl + 1, 0, n_ctrl + 3, acc)
+    for i in range(n_meas):
+        work[n_ctrl + i] = x[i]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _derivative(x, j, out, work, acc, model, ctrl):  # pragma: no cover - compiled
+    """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
+    plant, visc, dist_tab, ref_tab, drive, out_drive = model
+    blockT, n_ctrl, n_meas, b_tau = ctrl[0], ctrl[1], ctrl[2], ctrl[3]
+    _load(x, work, n_ctrl, n_meas)
+    _block_product(blockT, work, n_ctrl + n_meas, 0, blockT.shape[1], acc)
+    tau = _torque(x[0], x[1], x[2], x[3], acc, out_drive, ref_tab, j, ctrl)
     for row in range(n_ctrl):
-        out[PLANT_STATES + row] = acc[row] + drive[j, row]
-    tau = _converter(
-        acc[n_ctrl],
-        q,
-        theta,
-        acc[n_ctrl + 1],
-        acc[n_ctrl + 2],
-        ref_tab[0, j],
-        ref_tab[1, j],
-        conv[0],
-        conv[1],
-        conv[2],
-        conv[3],
-    )
-    tau = min(max(tau, -tau_limit), tau_limit)
+        out[PLANT_STATES + row] = acc[row] + drive[j, row] + b_tau[row] * tau
+    q_dot = x[2]
+    theta_dot = x[3]
     eps_link = dist_tab[0, j] + visc[0, 0] * q_dot + visc[0, 1] * theta_dot
     eps_motor = dist_tab[1, j] + visc[1, 0] * q_dot + visc[1, 1] * theta_dot
     q_ddot, theta_ddot = _plant(
-        q, theta, tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
+        x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
     )
     out[0] = q_dot
     out[1] = theta_dot
@@ -79,89 +103,72 @@ def _derivative(x, j, out, work, model):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _emit(o, ref_out, Y, TAU, DTIL, blockT, acc, n_ctrl, conv, tau_limit):
-    """Complete output sample ``o`` from its state ``Y[o]``: torque and δ̃."""
-    # output rows read controller states only: the state columns suffice
-    _block_product(blockT, Y[o, PLANT_STATES:], n_ctrl, n_ctrl, n_ctrl + 4, acc)
-    tau = _converter(
-        acc[n_ctrl],
-        Y[o, 0],
-        Y[o, 1],
-        acc[n_ctrl + 1],
-        acc[n_ctrl + 2],
-        ref_out[0, o],
-        ref_out[1, o],
-        conv[0],
-        conv[1],
-        conv[2],
-        conv[3],
-    )
-    TAU[o] = min(max(tau, -tau_limit), tau_limit)
-    DTIL[o] = acc[n_ctrl + 3]
+def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl):  # pragma: no cover
+    """Complete output sample ``o`` from its state ``Y[o]``: torque and linear outputs."""
+    blockT, n_ctrl, n_meas = ctrl[0], ctrl[1], ctrl[2]
+    for i in range(n_ctrl):  # indexed, not sliced (a slice costs a reference count)
+        work[i] = Y[o, PLANT_STATES + i]
+    for i in range(n_meas):
+        work[n_ctrl + i] = Y[o, i]
+    _block_product(blockT, work, n_ctrl + n_meas, n_ctrl, blockT.shape[1], acc)
+    TAU[o] = _torque(Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, ctrl)
+    for r in range(V.shape[1]):
+        V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
-@numba.njit(cache=True, error_model="numpy")
-def integrate(
-    x0,
-    h,
-    n_steps,
-    up,
-    down,
-    n_out,
-    plant,
-    visc,
-    dist_tab,
-    ref_tab,
-    drive,
-    ref_out,
-    blockT,
-    n_ctrl,
-    conv,
-    tau_limit,
-    bound,
-):  # pragma: no cover - compiled
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compiled
     """Classical RK4 with step ``h``; outputs on the grid ``o · h · down / up``.
 
-    ``dist_tab`` and ``ref_tab`` (rows q̈_d, q_d⁽⁴⁾) hold the time-only inputs at
-    the half steps ``j·h/2``, ``drive[j]`` the reference's contribution ``B_r r(t_j)`` to the
-    controller derivative (so the kernel multiplies only the ``[x; q]`` columns
-    of ``blockT``); ``ref_out`` holds q̈_d, q_d⁽⁴⁾ at the output samples. Between RK4
-    nodes the outputs are cubic Hermite interpolants (exact at the nodes).
+    ``grid = (h, n_steps, up, down, n_out, bound)``; ``tables = (plant, visc,
+    dist_tab, ref_tab, drive, out_drive, ref_out, out_drive_out)``;
+    ``controller = (blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit)``.
+    Tables at the half steps ``j·h/2`` (row j): ``dist_tab`` (2, ·) the time part
+    of ε1, ε2; ``ref_tab`` the reference and its 4 derivatives; ``drive`` and
+    ``out_drive`` the reference's part of the controller derivative and of its
+    outputs. ``ref_out`` and ``out_drive_out`` hold the same at the output
+    samples. Between RK4 nodes the outputs are cubic Hermite interpolants
+    (exact at the nodes); torque and outputs are re-evaluated there.
 
-    Returns ``(Y, TAU, DTIL, status, n_emitted)``: states, torque and δ̃ at the
-    output samples, the status code, and how many samples are valid.
+    Returns ``(Y, TAU, V, status, n_emitted)``: states, torque and linear
+    outputs at the output samples, the status code, and how many are valid.
     """
+    h, n_steps, up, down, n_out, bound = grid
+    plant, visc, dist_tab, ref_tab, drive, out_drive, ref_out, out_drive_out = tables
+    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit = controller
     n = x0.shape[0]
+    p = blockT.shape[1] - n_ctrl
     Y = np.empty((n_out + 1, n))
     TAU = np.empty(n_out + 1)
-    DTIL = np.empty(n_out + 1)
+    V = np.empty((n_out + 1, p))
     k1 = np.empty(n)
     k2 = np.empty(n)
     k3 = np.empty(n)
     k4 = np.empty(n)
     tmp = np.empty(n)
     x_new = np.empty(n)
-    work = np.empty(n_ctrl + 1)
+    work = np.empty(n_ctrl + n_meas)
     acc = np.empty(blockT.shape[1])
     x = x0.copy()
-    model = (plant, visc, dist_tab, ref_tab, drive, blockT, acc, n_ctrl, conv, tau_limit)
-    _derivative(x, 0, k1, work, model)
+    model = (plant, visc, dist_tab, ref_tab, drive, out_drive)
+    ctrl = (blockT, n_ctrl, n_meas, b_tau, law, law_params, tau_limit)
+    _derivative(x, 0, k1, work, acc, model, ctrl)
     for i in range(n):
         Y[0, i] = x[i]
-    _emit(0, ref_out, Y, TAU, DTIL, blockT, acc, n_ctrl, conv, tau_limit)
+    _emit(0, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl)
     o = 1
     half = 0.5 * h
     for step in range(n_steps):
         j = 2 * step
         for i in range(n):
             tmp[i] = x[i] + half * k1[i]
-        _derivative(tmp, j + 1, k2, work, model)
+        _derivative(tmp, j + 1, k2, work, acc, model, ctrl)
         for i in range(n):
             tmp[i] = x[i] + half * k2[i]
-        _derivative(tmp, j + 1, k3, work, model)
+        _derivative(tmp, j + 1, k3, work, acc, model, ctrl)
         for i in range(n):
             tmp[i] = x[i] + h * k3[i]
-        _derivative(tmp, j + 2, k4, work, model)
+        _derivative(tmp, j + 2, k4, work, acc, model, ctrl)
         status = STATUS_OK
         for i in range(n):
             x_new[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -171,8 +178,8 @@ def integrate(
             if status == STATUS_OK and abs(x_new[i]) > bound:
                 status = STATUS_BOUND
         if status != STATUS_OK:
-            return Y, TAU, DTIL, status, o
-        _derivative(x_new, j + 2, k4, work, model)  # k4 now holds f at the new node
+            return Y, TAU, V, status, o
+        _derivative(x_new, j + 2, k4, work, acc, model, ctrl)  # k4 = f at the new node
         # outputs in (t_k, t_k+1]: o·down/up in units of h, s = position inside the step
         while o <= n_out and o * down <= (step + 1) * up:
             s = (o * down - step * up) / up
@@ -182,9 +189,39 @@ def integrate(
             h11 = s * s * (s - 1.0) * h
             for i in range(n):
                 Y[o, i] = h00 * x[i] + h10 * k1[i] + h01 * x_new[i] + h11 * k4[i]
-            _emit(o, ref_out, Y, TAU, DTIL, blockT, acc, n_ctrl, conv, tau_limit)
+            _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl)
             o += 1
         for i in range(n):
             x[i] = x_new[i]
             k1[i] = k4[i]
-    return Y, TAU, DTIL, STATUS_OK, o
+    return Y, TAU, V, STATUS_OK, o
+
+
+# One compiled kernel per torque law: ``law`` is a constant inside each, so the
+# other laws' branches (and unused outputs) compile away.
+@numba.njit(cache=True, error_model="numpy")
+def integrate_linear(x0, grid, tables, controller):  # pragma: no cover - compiled
+    """:func:`_integrate` for :attr:`TorqueLaw.LINEAR`."""
+    return _integrate(0, x0, grid, tables, controller)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def integrate_converter(x0, grid, tables, controller):  # pragma: no cover - compiled
+    """:func:`_integrate` for :attr:`TorqueLaw.CONVERTER`."""
+    return _integrate(1, x0, grid, tables, controller)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def integrate_sliding(x0, grid, tables, controller):  # pragma: no cover - compiled
+    """:func:`_integrate` for :attr:`TorqueLaw.SLIDING`."""
+    return _integrate(2, x0, grid, tables, controller)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def integrate_oracle(x0, grid, tables, controller):  # pragma: no cover - compiled
+    """:func:`_integrate` for :attr:`TorqueLaw.ORACLE`."""
+    return _integrate(3, x0, grid, tables, controller)
+
+
+KERNELS = (integrate_linear, integrate_converter, integrate_sliding, integrate_oracle)
+"""The kernel of each :class:`~flexjoint.control.laws.TorqueLaw`, by value."""

@@ -1,0 +1,179 @@
+"""The controller contract: a linear part plus a static torque law.
+
+Every controller flexjoint simulates (EID and the baselines) has the form
+
+    ẋ_c = A x_c + B_y y + b_τ τ + B_r r(t)
+    v   = C x_c + D_y y + f(r(t))
+    τ   = sat(law(v, y, r(t)))
+
+with ``y`` the first ``n_meas`` of the plant's ``[q, θ, q̇, θ̇]`` (position-only
+controllers measure q, θ at most), ``τ`` the applied (limited) torque, ``r``
+the reference and its four derivatives and ``f`` a feed-forward of the
+reference (linear, ``D_r r``, unless a controller supplies its own). One
+compiled kernel then simulates every controller, and the same matrices give
+the digital form.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .laws import TorqueLaw, torque_law
+from .linear import LinearPart
+
+MEASUREMENTS = ("q", "theta", "q_dot", "theta_dot")
+REFERENCE_INPUTS = ("q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4")
+KERNEL_OUTPUTS = 4
+"""The kernels read 4 outputs; fewer are padded with zeros."""
+
+Array = NDArray[np.float64]
+Start = Callable[[float, float, Array], Array]
+Feedforward = Callable[[Array], Array]
+
+
+def controller_inputs(n_meas: int) -> tuple[str, ...]:
+    """Input labels of a linear part measuring the first ``n_meas`` plant signals."""
+    return (*MEASUREMENTS[:n_meas], "tau", *REFERENCE_INPUTS)
+
+
+@dataclass(frozen=True, eq=False)
+class Controller:
+    """A controller in the form of the module docstring.
+
+    Parameters
+    ----------
+    name : str
+        Short name (``"eid"``, ``"pd"``, ...).
+    linear : LinearPart
+        Inputs labelled by :func:`controller_inputs`; its ``D`` may feed the
+        measurements through, never τ (no algebraic loop).
+    law : TorqueLaw
+    law_params : ndarray
+    start : callable
+        ``start(q0, theta0, reference0) -> x_c(0)`` from the first measurement
+        and the reference's 5 values at t = 0.
+    feedforward : callable, optional
+        ``f(r)`` for a (5, n) array of reference samples, shape (p, n);
+        default ``D_r r``.
+    estimate_output : str, optional
+        Label of the output holding a disturbance estimate (δ̃ of EID).
+    """
+
+    name: str
+    linear: LinearPart
+    law: TorqueLaw
+    law_params: Array
+    start: Start
+    feedforward: Feedforward | None = None
+    estimate_output: str | None = None
+    n_meas: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        inputs = self.linear.inputs
+        n_meas = inputs.index("tau") if "tau" in inputs else -1
+        if n_meas < 0 or inputs != controller_inputs(n_meas):
+            raise ValueError(
+                f"controller inputs must be {controller_inputs(1)} or alike, got {inputs}"
+            )
+        if np.any(self.linear.D[:, n_meas] != 0.0):
+            raise ValueError("the torque input may not feed through to the outputs")
+        object.__setattr__(self, "n_meas", n_meas)
+        object.__setattr__(self, "law_params", np.ascontiguousarray(self.law_params, dtype=float))
+
+    @property
+    def measures_velocity(self) -> bool:
+        """True if the controller reads q̇ or θ̇ (an oracle, not position-only)."""
+        return self.n_meas > 2 or self.law is TorqueLaw.ORACLE
+
+    @property
+    def state_size(self) -> int:
+        """Number of controller states."""
+        return len(self.linear.states)
+
+    @cached_property
+    def fastest_mode(self) -> float:
+        """Largest eigenvalue modulus of ``A``, rad/s (sets the RK4 step)."""
+        if not self.state_size:
+            return 0.0
+        return float(np.max(np.abs(np.linalg.eigvals(self.linear.A))))
+
+    @cached_property
+    def B_meas(self) -> Array:
+        """Columns of B acting on the measurements, shape (n, n_meas)."""
+        return self.linear.B[:, : self.n_meas]
+
+    @cached_property
+    def b_tau(self) -> Array:
+        """Column of B acting on the applied torque, shape (n,)."""
+        return np.ascontiguousarray(self.linear.B[:, self.n_meas])
+
+    @cached_property
+    def B_ref(self) -> Array:
+        """Columns of B acting on the reference, shape (n, 5)."""
+        return self.linear.B[:, self.n_meas + 1 :]
+
+    @cached_property
+    def block_transposed(self) -> Array:
+        """``[[A, B_y], [C, D_y]]ᵀ`` acting on ``[x_c; y]``, for the compiled kernels."""
+        n, m = self.state_size, self.n_meas
+        full = np.zeros((n + self._padded_outputs, n + m))
+        full[:n, :n] = self.linear.A
+        full[:n, n:] = self.B_meas
+        p = len(self.linear.outputs)
+        full[n : n + p, :n] = self.linear.C
+        full[n : n + p, n:] = self.linear.D[:, :m]
+        return np.ascontiguousarray(full.T)
+
+    def state_drive(self, reference: Array) -> Array:
+        """``B_r r`` for reference samples ``(5, n)``, shape (n, n_c)."""
+        return np.ascontiguousarray((self.B_ref @ reference).T)
+
+    @property
+    def _padded_outputs(self) -> int:
+        return max(len(self.linear.outputs), KERNEL_OUTPUTS)
+
+    def output_drive(self, reference: Array) -> Array:
+        """The reference's part of the outputs ``v``, shape (n, max(p, 4)), zero-padded."""
+        if self.feedforward is not None:
+            drive = np.asarray(self.feedforward(reference))
+        else:
+            drive = self.linear.D[:, self.n_meas + 1 :] @ reference
+        out = np.zeros((reference.shape[1], self._padded_outputs))
+        out[:, : drive.shape[0]] = drive.T
+        return out
+
+    def initial_state(self, q0: float, theta0: float, reference0: Array) -> Array:
+        """Controller state at t = 0 from the first measurement."""
+        x = np.asarray(self.start(q0, theta0, reference0), dtype=float)
+        if x.shape != (self.state_size,):
+            raise ValueError(f"start of {self.name} gave shape {x.shape}")
+        return x
+
+    def outputs(self, state: Array, plant: Array, reference: Array) -> Array:
+        """Linear outputs ``v`` at controller state ``state``, plant ``[q, θ, q̇, θ̇]``."""
+        v = self.linear.C @ state + self.linear.D[:, : self.n_meas] @ plant[: self.n_meas]
+        return np.asarray(v + self.output_drive(reference.reshape(5, 1))[0, : v.size])
+
+    def torque(self, state: Array, plant: Array, reference: Array, limit: float = np.inf) -> float:
+        """Applied torque τ, N·m, limited to ``|τ| ≤ limit``."""
+        v = np.zeros(4)
+        outputs = self.outputs(state, plant, reference)[:4]
+        v[: outputs.size] = outputs
+        tau = torque_law(  # type: ignore[call-arg]  # a numba dispatcher
+            int(self.law), *v, *map(float, plant), *map(float, reference), self.law_params
+        )
+        return float(min(max(tau, -limit), limit))
+
+    def derivative(self, state: Array, plant: Array, tau: float, reference: Array) -> Array:
+        """``ẋ_c`` given the plant signals, the applied torque and the reference."""
+        return np.asarray(
+            self.linear.A @ state
+            + self.B_meas @ plant[: self.n_meas]
+            + self.b_tau * tau
+            + self.B_ref @ reference
+        )
