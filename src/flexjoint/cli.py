@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
 from .scenario import load_scenario, preset_names
 
@@ -38,6 +39,17 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="simulate even if the design fails its stability certificate",
     )
+    cmp = sub.add_parser(
+        "compare", help="run EID and the baselines on one scenario, perturbed and nominal"
+    )
+    cmp.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    cmp.add_argument(
+        "--controllers",
+        default=",".join(CONTROLLER_NAMES),
+        help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all)",
+    )
+    cmp.add_argument("--json", action="store_true", help="print one JSON object")
+    cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
     rep = sub.add_parser("reproduce", help="reproduce the paper's two simulations")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     return parser
@@ -53,6 +65,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _design(args.scenario, args.json)
         if args.command == "simulate":
             return _simulate(args.scenario, args.json, args.out, args.allow_uncertified)
+        if args.command == "compare":
+            return _compare(args.scenario, args.controllers, args.json, args.out)
         return _reproduce(args.out)
     except (FlexjointError, DesignError) as exc:
         print(f"flexjoint: error: {exc}", file=sys.stderr)
@@ -129,6 +143,27 @@ def _simulate(scenario_name: str, as_json: bool, out: Path | None, allow: bool) 
     if not result.ok:
         print(f"flexjoint: {result.message}", file=sys.stderr)
         return EXIT_FAILED_RUN
+    return EXIT_OK
+
+
+def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:
+    """Exit 0 even if a controller diverges: that is a finding, shown in its status."""
+    from .analysis.compare import compare, parse_controllers
+    from .analysis.compare_report import markdown_table, summary, write_comparison
+
+    names = parse_controllers(controllers)
+    scenario = load_scenario(scenario_name)
+    runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr))
+    if out is not None:
+        data = write_comparison(runs, out, scenario.name, scenario.metrics_after)
+    else:
+        data = summary(runs)
+    if as_json:
+        print(json.dumps(data))
+    else:
+        print(markdown_table(runs, scenario.metrics_after), end="")
+        if out is not None:
+            print(f"wrote {out / 'comparison.md'}, .csv, .json and comparison.png")
     return EXIT_OK
 
 

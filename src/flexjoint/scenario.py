@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._validation import non_negative, positive
 from .design.eid import EIDDesign, EIDSettings
@@ -21,6 +22,9 @@ from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .reference import Reference
 from .sim.options import SolverOptions
+
+if TYPE_CHECKING:
+    from .control.registry import ControllerSettings
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,8 +45,8 @@ class Scenario:
         ε1, ε2 of (4).
     reference : Reference
         Desired link angle q_d(t).
-    controller : EIDSettings
-        Design choices of the EID controller.
+    controller : EIDSettings or a baseline's settings
+        The controller and its design choices (``[controller] type``).
     duration : float
         Simulated time, s (> 0).
     output_step : float
@@ -65,7 +69,7 @@ class Scenario:
     initial_state: InitialState
     disturbances: Disturbances
     reference: Reference
-    controller: EIDSettings
+    controller: ControllerSettings
     duration: float = 20.0
     output_step: float = 1e-3
     torque_limit: float = math.inf
@@ -99,7 +103,18 @@ class Scenario:
 
     @cached_property
     def design(self) -> EIDDesign:
-        """The EID design from the nominal model; ``.certificate`` holds (45)-(47)."""
+        """The EID design from the nominal model; ``.certificate`` holds (45)-(47).
+
+        Raises
+        ------
+        ScenarioError
+            If the scenario's controller is not EID.
+        """
+        if not isinstance(self.controller, EIDSettings):
+            raise ScenarioError(
+                f"scenario {self.name!r} uses controller type {self.controller.type!r}; "
+                "the EID design and its certificate need type 'eid'"
+            )
         return EIDDesign.from_settings(self.nominal, self.controller)
 
 

@@ -8,11 +8,15 @@ Layout (every table optional unless marked; see the shipped presets)::
     [initial_state]  q, theta, q_dot, theta_dot
     [[disturbance.link]] / [[disturbance.motor]]   type = constant | sinusoid | viscous
     [reference]      type = setpoint | filtered-sinusoid | rest-to-rest   (required)
-    [controller]     type = "eid", gamma, disturbance_bandwidth, tracker_start,
-                     observer_start, allow_uncertified          (required)
-    [controller.observer] rho, q1, r1, weighting
-    [controller.feedback] q2, r2
-    [controller.filter]   time_constant, order, kind
+    [controller]     type = "eid" (default): gamma, disturbance_bandwidth,
+                     tracker_start, observer_start, allow_uncertified  (required)
+      [controller.observer] rho, q1, r1, weighting
+      [controller.feedback] q2, r2
+      [controller.filter]   time_constant, order, kind
+                     type = "pd": kp, kd, derivative_time_constant
+                     type = "fl": gamma, measurement, [controller.feedback] q2, r2
+                     type = "eso": observer_bandwidth, controller_bandwidth
+                     type = "smc": surface_pole, switching_gain, boundary_layer, gamma
     [actuator]       torque_limit
     [solver]         step, state_bound
     [metrics]        after, settling_band
@@ -25,6 +29,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from ._schema import Key, Table
+from .control.baselines import ESOSettings, FLMeasurement, FLSettings, PDSettings, SMCSettings
+from .control.registry import ControllerSettings
 from .design.eid import EIDSettings, ObserverStart, TrackerStart
 from .design.filters import FilterKind, LowPassFilter
 from .design.gains import FeedbackWeights, ObserverWeighting, ObserverWeights
@@ -118,7 +124,7 @@ REFERENCE_CLASSES = {
     "rest-to-rest": RestToRest,
 }
 CONTROLLER = {
-    "type": Key(str, default="eid", choices=("eid",)),
+    "type": Key(str),
     "gamma": Key(float, True),
     "disturbance_bandwidth": Key(float, default=5.0),
     "tracker_start": Key(str, default="measured", choices=_choices(TrackerStart)),
@@ -140,6 +146,24 @@ FILTER = {
     "order": Key(int, default=1),
     "kind": Key(str, default="binomial", choices=_choices(FilterKind)),
 }
+BASELINES: dict[str, dict[str, Key]] = {
+    "pd": {"type": Key(str), "kp": F, "kd": F, "derivative_time_constant": F},
+    "fl": {
+        "type": Key(str),
+        "gamma": F,
+        "measurement": Key(str, choices=_choices(FLMeasurement)),
+        "feedback": Key(Table),
+    },
+    "eso": {"type": Key(str), "observer_bandwidth": F, "controller_bandwidth": F},
+    "smc": {
+        "type": Key(str),
+        "surface_pole": F,
+        "switching_gain": F,
+        "boundary_layer": F,
+        "gamma": F,
+    },
+}
+BASELINE_CLASSES = {"pd": PDSettings, "fl": FLSettings, "eso": ESOSettings, "smc": SMCSettings}
 ACTUATOR = {"torque_limit": Key(float, default=math.inf)}
 SOLVER = {"step": Key(float), "state_bound": Key(float, default=1e6)}
 METRICS = {"after": Key(float, default=5.0), "settling_band": Key(float, default=0.02)}
@@ -176,7 +200,7 @@ def _build(root: Table, source: str) -> Scenario:
     disturbance = _optional(top, "disturbance", "disturbance").read(DISTURBANCE)
     metrics = _optional(top, "metrics", "metrics").read(METRICS)
     solver = _optional(top, "solver", "solver").read(SOLVER)
-    controller = top["controller"].read(CONTROLLER)
+    controller, allow_uncertified = _controller(top["controller"])
     return Scenario(
         name=top.get("name", source),
         description=top["description"],
@@ -187,11 +211,11 @@ def _build(root: Table, source: str) -> Scenario:
             link=_terms(disturbance.get("link", [])), motor=_terms(disturbance.get("motor", []))
         ),
         reference=_reference(top["reference"]),
-        controller=_controller(controller),
+        controller=controller,
         duration=top["duration"],
         output_step=top["output_step"],
         torque_limit=_optional(top, "actuator", "actuator").read(ACTUATOR)["torque_limit"],
-        allow_uncertified=controller["allow_uncertified"],
+        allow_uncertified=allow_uncertified,
         solver=SolverOptions(**solver),
         metrics_after=metrics["after"],
         settling_band=metrics["settling_band"],
@@ -234,7 +258,30 @@ def _reference(table: Table) -> Reference:
     return reference
 
 
-def _controller(values: dict[str, Any]) -> EIDSettings:
+def _controller(table: Table) -> tuple[ControllerSettings, bool]:
+    """The controller settings of ``[controller]`` and its ``allow_uncertified``."""
+    kind = table.data.get("type", "eid")
+    if kind == "eid":
+        values = table.read(CONTROLLER)
+        return _eid(values), values["allow_uncertified"]
+    if kind not in BASELINES:
+        raise ScenarioError(
+            f"scenario key '{table.key_path('type')}' must be one of "
+            f"eid, {', '.join(BASELINES)}, got {kind!r}"
+        )
+    values = table.read(BASELINES[kind])
+    values.pop("type")
+    if "measurement" in values:
+        values["measurement"] = FLMeasurement(values["measurement"])
+    if "feedback" in values:
+        values["feedback"] = _construct(
+            FeedbackWeights, values["feedback"], values["feedback"].read(FEEDBACK)
+        )
+    settings: ControllerSettings = _construct(BASELINE_CLASSES[kind], table, values)
+    return settings, False
+
+
+def _eid(values: dict[str, Any]) -> EIDSettings:
     observer = values["observer"].read(OBSERVER)
     observer["weighting"] = ObserverWeighting(observer["weighting"])
     lowpass = values["filter"].read(FILTER)

@@ -15,7 +15,7 @@ from ..model.params import PlantParameters
 from .base import Controller, controller_inputs
 from .laws import TorqueLaw
 from .linear import LinearPart
-from .tracker import tracker_matrices
+from .tracker import tracker_error_maps, tracker_matrices
 
 LINEAR_OUTPUTS = ("u_e", "z2", "z3", "delta_tilde")
 
@@ -77,12 +77,9 @@ def _build_linear_part(design: EIDDesign) -> LinearPart:
     Af, Bf, Cf = design.settings.lowpass.estimator_realization()
     nf = Af.shape[0]
 
-    # y = Ey_z z + Ey_w w with w = [q, τ, q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾]; the observer
-    # is driven by û_e as (19) writes it, so the τ column stays zero
-    Ey_z = np.diag([0.0, 1.0, 1.0, 1.0])
-    Ey_w = np.zeros((4, 7))
-    Ey_w[0, 0] = 1.0
-    Ey_w[np.arange(4), np.arange(2, 6)] = -1.0
+    # y = Ey_z z + Ey_w w; the observer is driven by û_e as (19) writes it, so the
+    # τ column of B stays zero
+    Ey_z, Ey_w = tracker_error_maps()
     # v = B⁺K_l(y − Cê) drives F/(1 − F); δ̃ = Cf x_f.
     v_y = Bp @ Kl
 

@@ -26,3 +26,24 @@ def tracker_matrices(gamma: float) -> tuple[NDArray[np.float64], NDArray[np.floa
     b = np.zeros(ORDER)
     b[ORDER - 1] = gamma**ORDER
     return A, b
+
+
+def tracker_error_maps() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(E_z, E_w)`` with the tracker's error estimate ``e_s = E_z z + E_w w``.
+
+    ``e_s = [q − q_d, z2 − q̇_d, z3 − q̈_d, z4 − q_d⁽³⁾]`` (the y of (18)), for the
+    controller inputs ``w = [q, τ, q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾]``: e1 is measured,
+    e2..e4 come from the tracker (15).
+    """
+    E_z = np.diag([0.0, 1.0, 1.0, 1.0])
+    E_w = np.zeros((ORDER, 7))
+    E_w[0, 0] = 1.0
+    E_w[np.arange(ORDER), np.arange(2, 6)] = -1.0
+    return E_z, E_w
+
+
+def tracker_start(q0: float) -> NDArray[np.float64]:
+    """``z(0) = [q(0), 0, 0, 0]``: the tracker starts at rest on the measured angle."""
+    z = np.zeros(ORDER)
+    z[0] = q0
+    return z

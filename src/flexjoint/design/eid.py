@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +58,7 @@ class EIDSettings:
         Initial states of tracker and observer.
     """
 
+    type: ClassVar[str] = "eid"
     gamma: float
     observer: ObserverWeights
     feedback: FeedbackWeights

@@ -10,6 +10,8 @@ from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..control.eid import eid_controller
+from ..control.registry import build_controller
+from ..design.eid import EIDSettings
 from . import kernel
 from .result import SimulationResult, Status
 
@@ -19,7 +21,10 @@ if TYPE_CHECKING:
 
 
 def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> SimulationResult:
-    """Simulate ``scenario``: its true plant under the EID controller of its nominal design.
+    """Simulate ``scenario``: its true plant under its controller, designed from the nominal.
+
+    An EID design is checked against its certificate first; the baselines
+    have none and run as designed.
 
     Parameters
     ----------
@@ -44,6 +49,8 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     order as the method, and the torque is re-evaluated from the interpolated
     state. See :class:`~flexjoint.sim.options.SolverOptions`.
     """
+    if not isinstance(scenario.controller, EIDSettings):
+        return run_controller(scenario, build_controller(scenario))
     design = scenario.design
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     certificate = design.certificate

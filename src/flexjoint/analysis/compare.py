@@ -1,0 +1,101 @@
+"""Side-by-side runs of several controllers on one scenario, perturbed and nominal."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from ..control.base import Controller
+from ..control.registry import CONTROLLER_NAMES, build_controller, settings_for
+from ..errors import ScenarioError
+from ..model.disturbance import Disturbances
+from ..model.params import Perturbation
+from ..scenario import Scenario
+from ..sim.continuous import run_controller, simulate
+from ..sim.options import RK4_STEP_LIMIT, SolverOptions
+from ..sim.result import SimulationResult
+from .metrics import Metrics
+
+PLANTS = ("perturbed", "nominal")
+"""``perturbed``: the scenario as given; ``nominal``: the design model itself
+(no parameter perturbation, no external disturbance)."""
+
+
+@dataclass(frozen=True)
+class ComparisonRun:
+    """One controller on one plant."""
+
+    controller: str
+    plant: str
+    result: SimulationResult
+    metrics: Metrics
+
+
+def parse_controllers(text: str) -> tuple[str, ...]:
+    """``"eid,pd"`` -> ``("eid", "pd")``, refusing unknown or repeated names."""
+    names = tuple(part.strip() for part in text.split(",") if part.strip())
+    unknown = [n for n in names if n not in CONTROLLER_NAMES]
+    if not names or unknown:
+        raise ScenarioError(
+            f"--controllers must be a comma-separated list of {', '.join(CONTROLLER_NAMES)}, "
+            f"got {text!r}"
+        )
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"--controllers lists a controller twice: {text!r}")
+    return names
+
+
+def nominal_plant(scenario: Scenario) -> Scenario:
+    """``scenario`` on its design model: no perturbation, no external disturbance."""
+    return dataclasses.replace(scenario, perturbation=Perturbation(), disturbances=Disturbances())
+
+
+def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptions:
+    """The scenario's solver with a step every controller resolves.
+
+    A preset's fixed step is tested for its own controller only, so each run
+    uses ``min(scenario step, RK4_STEP_LIMIT/λ_max, output_step)`` (λ_max: the
+    controller's fastest mode or the spring's frequency); the output step caps
+    controllers whose fast dynamics live in the closed loop, not in their states.
+    """
+    plant = scenario.true_plant
+    spring = (plant.K / plant.I + plant.K / plant.J) ** 0.5
+    step = min(RK4_STEP_LIMIT / max(controller.fastest_mode, spring), scenario.output_step)
+    if scenario.solver.step is not None:
+        step = min(step, scenario.solver.step)
+    return dataclasses.replace(scenario.solver, step=step)
+
+
+def run_one(scenario: Scenario, name: str) -> SimulationResult:
+    """Controller ``name`` (see :data:`CONTROLLER_NAMES`) on ``scenario``."""
+    variant = dataclasses.replace(scenario, controller=settings_for(name, scenario))
+    controller = build_controller(variant)
+    variant = dataclasses.replace(variant, solver=comparison_solver(variant, controller))
+    if name == "eid":
+        return simulate(variant)  # checks the certificate
+    return run_controller(variant, controller)
+
+
+def compare(
+    scenario: Scenario,
+    names: Sequence[str] = CONTROLLER_NAMES,
+    progress: Callable[[str], None] | None = None,
+) -> list[ComparisonRun]:
+    """Run every controller in ``names`` on the perturbed and the nominal plant.
+
+    Returns
+    -------
+    list of ComparisonRun
+        Controller-major: ``names[0]`` perturbed, ``names[0]`` nominal, ...
+    """
+    runs = []
+    for name in names:
+        for plant in PLANTS:
+            if progress is not None:
+                progress(f"{name} on the {plant} plant")
+            target = scenario if plant == "perturbed" else nominal_plant(scenario)
+            result = run_one(target, name)
+            metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+            runs.append(ComparisonRun(name, plant, result, metrics))
+    return runs

@@ -1,0 +1,132 @@
+"""What ``flexjoint compare`` writes: a JSON-ready summary, a table, a figure."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from .compare import PLANTS, ComparisonRun
+
+TABLE_METRICS = (
+    ("settling_time", "settling (s)"),
+    ("overshoot", "overshoot (%)"),
+    ("steady_state_error", "steady-state |e| (rad)"),
+    ("iae", "IAE (rad·s)"),
+    ("max_error_after", "max |e| after (rad)"),
+    ("rms_error", "RMS e after (rad)"),
+    ("peak_torque", "peak |τ| (N·m)"),
+    ("rms_torque", "RMS τ (N·m)"),
+    ("peak_deflection", "peak |q−θ| (rad)"),
+)
+"""Metric keys of the table, with their column headings."""
+
+
+def summary(runs: list[ComparisonRun]) -> dict[str, dict[str, object]]:
+    """One object per controller: status and metrics on the perturbed plant at the top
+    level, the same under ``"nominal"`` for the nominal plant."""
+    out: dict[str, dict[str, object]] = {}
+    for run in runs:
+        entry: dict[str, object] = {
+            "status": run.result.status.value,
+            "message": run.result.message,
+            **run.metrics.as_dict(),
+        }
+        if run.plant == "perturbed":
+            out.setdefault(run.controller, {}).update(entry)
+        else:
+            out.setdefault(run.controller, {})["nominal"] = entry
+    return out
+
+
+def _cell(value: float) -> str:
+    if math.isnan(value):
+        return "n/a"
+    if math.isinf(value):
+        return "never"
+    return f"{value:.4g}"
+
+
+def markdown_table(runs: list[ComparisonRun], after: float) -> str:
+    """The metrics as a markdown table, one row per controller and plant."""
+    head = ["controller", "plant", "status"] + [
+        label.replace("after", f"after {after:g} s").replace("|", "\\|")
+        for _, label in TABLE_METRICS
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for run in runs:
+        values = [_cell(getattr(run.metrics, key)) for key, _ in TABLE_METRICS]
+        lines.append(
+            "| " + " | ".join([run.controller, run.plant, run.result.status.value, *values]) + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(runs: list[ComparisonRun], path: Path) -> None:
+    """The table as CSV (empty cells for undefined metrics, ``inf`` for never)."""
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["controller", "plant", "status", *(key for key, _ in TABLE_METRICS)])
+        for run in runs:
+            values = [getattr(run.metrics, key) for key, _ in TABLE_METRICS]
+            writer.writerow(
+                [run.controller, run.plant, run.result.status.value]
+                + ["" if math.isnan(v) else repr(v) for v in values]
+            )
+
+
+def comparison_figure(runs: list[ComparisonRun], title: str) -> Figure:
+    """Angle, error and torque of every controller, perturbed plant left, nominal right."""
+    fig = Figure(figsize=(12.0, 8.5), layout="constrained")
+    axes = fig.subplots(3, 2, sharex=True, sharey="row")
+    rows = (("q", "angle q (rad)"), ("error", "error q − q_d (rad)"), ("tau", "torque τ (N·m)"))
+    for col, plant in enumerate(PLANTS):
+        chosen = [r for r in runs if r.plant == plant]
+        for row, (signal, label) in enumerate(rows):
+            ax = axes[row, col]
+            if signal == "q" and chosen and chosen[0].result.t.size:
+                ax.plot(chosen[0].result.t, chosen[0].result.q_ref, "k--", lw=1.0, label="$q_d$")
+            for run in chosen:
+                values = getattr(run.result, signal)
+                ax.plot(run.result.t, values, lw=1.2, label=run.controller)
+            ax.grid(True, alpha=0.3)
+            if col == 0:
+                ax.set_ylabel(label)
+            if row == 0:
+                ax.set_title(f"{plant} plant", fontsize=11)
+        axes[2, col].set_xlabel("time (s)")
+    _limit_torque_axis(axes[2, 0], runs)
+    axes[0, 1].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    return fig
+
+
+def _limit_torque_axis(ax: object, runs: list[ComparisonRun]) -> None:
+    """Clip the torque axis at 3× the median peak so one start transient hides nothing."""
+    peaks = sorted(r.metrics.peak_torque for r in runs if math.isfinite(r.metrics.peak_torque))
+    if peaks:
+        bound = 3.0 * peaks[len(peaks) // 2]
+        ax.set_ylim(-bound, bound)  # type: ignore[attr-defined]
+
+
+def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: float) -> dict:
+    """Write ``comparison.md``, ``comparison.csv``, ``comparison.json``, ``comparison.png``."""
+    out.mkdir(parents=True, exist_ok=True)
+    data = summary(runs)
+    (out / "comparison.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    write_csv(runs, out / "comparison.csv")
+    table = markdown_table(runs, after)
+    text = (
+        f"# {name}: controllers compared\n\n"
+        "Perturbed: the scenario's true plant and disturbances. Nominal: the design model\n"
+        "(no perturbation, no disturbance). Metrics as in `flexjoint simulate`.\n\n"
+        f"{table}\n![comparison](comparison.png)\n"
+    )
+    (out / "comparison.md").write_text(text, encoding="utf-8")
+    comparison_figure(runs, f"{name}: controllers compared").savefig(
+        out / "comparison.png", dpi=120
+    )
+    return data

@@ -1,0 +1,90 @@
+"""``flexjoint compare`` and the ``[controller] type`` scenario key."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import flexjoint
+from flexjoint.analysis.compare import parse_controllers
+from flexjoint.cli import main
+from flexjoint.control.baselines import PDSettings, SMCSettings
+from flexjoint.errors import ScenarioError
+
+PRESET = Path(flexjoint.__file__).parent / "scenarios" / "paper-position.toml"
+METRIC_KEYS = {
+    "settling_time",
+    "overshoot",
+    "steady_state_error",
+    "iae",
+    "max_error_after",
+    "rms_error",
+    "peak_torque",
+    "rms_torque",
+    "peak_deflection",
+}
+
+
+def test_compare_json_is_one_object_keyed_by_controller(capsys: pytest.CaptureFixture) -> None:
+    assert main(["compare", "paper-position", "--controllers", "eid,pd,smc", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert list(data) == ["eid", "pd", "smc"]
+    for entry in data.values():
+        assert set(entry) >= METRIC_KEYS and set(entry["nominal"]) >= METRIC_KEYS
+    # EID's perturbed run is the one `flexjoint simulate` gives (same metrics)
+    single = flexjoint.simulate(flexjoint.load_scenario("paper-position")).metrics()
+    assert data["eid"]["settling_time"] == pytest.approx(single.settling_time, abs=2e-3)
+    assert data["eid"]["peak_torque"] == pytest.approx(single.peak_torque, rel=1e-4)
+
+
+def test_compare_writes_table_csv_json_and_figure(tmp_path: Path) -> None:
+    assert (
+        main(["compare", "paper-position", "--controllers", "eid,eso", "--out", str(tmp_path)]) == 0
+    )
+    for name in ("comparison.md", "comparison.csv", "comparison.json", "comparison.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    rows = (tmp_path / "comparison.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 2  # header, 2 controllers × (perturbed, nominal)
+    assert rows[1].startswith("eid,perturbed,ok,")
+
+
+@pytest.mark.parametrize("text", ["", "eid,foo", "eid,eid"])
+def test_bad_controller_lists_are_refused(text: str) -> None:
+    with pytest.raises(ScenarioError, match="--controllers"):
+        parse_controllers(text)
+
+
+def _with_controller(tmp_path: Path, table: str) -> Path:
+    text = PRESET.read_text()
+    start = text.index("[controller]")
+    end = text.index("[solver]")
+    path = tmp_path / "custom.toml"
+    path.write_text(text[:start] + table + "\n" + text[end:])
+    return path
+
+
+def test_scenario_key_selects_a_baseline(tmp_path: Path) -> None:
+    path = _with_controller(tmp_path, '[controller]\ntype = "smc"\nswitching_gain = 50.0\n')
+    scenario = flexjoint.load_scenario(path)
+    assert scenario.controller == SMCSettings(switching_gain=50.0)
+    assert flexjoint.simulate(scenario).ok
+    pd = flexjoint.load_scenario(_with_controller(tmp_path, '[controller]\ntype = "pd"\n'))
+    assert pd.controller == PDSettings()
+    with pytest.raises(ScenarioError, match="uses controller type 'pd'"):
+        _ = pd.design
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ('type = "lqg"', "must be one of eid, pd, fl, eso, smc"),
+        ('type = "pd"\nkp = -1.0', "controller.kp must be a finite number > 0"),
+        ('type = "eso"\nrho = 1.0', "allowed keys in \\[controller\\]: type, observer_bandwidth"),
+        ('type = "fl"\nmeasurement = "psychic"', "must be one of tracker, oracle"),
+    ],
+)
+def test_bad_controller_tables_are_refused(tmp_path: Path, table: str, message: str) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        flexjoint.load_scenario(_with_controller(tmp_path, "[controller]\n" + table + "\n"))
