@@ -21,22 +21,13 @@ def test_tracker_is_gamma4_over_s_plus_gamma_to_the_4(gamma: float) -> None:
     np.testing.assert_allclose(np.linalg.eigvals(A), -gamma, rtol=1e-3)  # 4-fold: ~eps^(1/4)
 
 
-def test_eid_controller_reads_positions_only() -> None:
-    """The EID controller's linear part is driven by q (n_meas = 1) and its torque does
-    not change when the plant velocities handed to it change."""
+def test_eid_controller_measures_q_only() -> None:
+    """The EID linear part is driven by q alone (n_meas = 1); that its torque ignores the
+    velocities is checked for every position-only controller in test_baselines.py."""
     controller = flexjoint.eid_controller(flexjoint.load_scenario("paper-position").design)
     assert controller.n_meas == 1 and not controller.measures_velocity
     assert controller.linear.inputs[:2] == ("q", "tau")
-    rng = np.random.default_rng(5)
-    state = rng.normal(size=controller.state_size)
-    reference = rng.normal(size=5)
-    plant = np.array([0.3, 0.2, 0.0, 0.0])
-    moving = np.array([0.3, 0.2, 5.0, -7.0])
-    assert controller.torque(state, plant, reference) == controller.torque(state, moving, reference)
-    np.testing.assert_array_equal(
-        controller.derivative(state, plant, 1.0, reference),
-        controller.derivative(state, moving, 1.0, reference),
-    )
+    assert not controller.b_tau.any()  # the observer is driven by û_e, as (19) writes it
 
 
 def test_converter_inverts_the_nominal_model() -> None:

@@ -264,13 +264,7 @@ def _controller(table: Table) -> tuple[ControllerSettings, bool]:
     if kind == "eid":
         values = table.read(CONTROLLER)
         return _eid(values), values["allow_uncertified"]
-    if kind not in BASELINES:
-        raise ScenarioError(
-            f"scenario key '{table.key_path('type')}' must be one of "
-            f"eid, {', '.join(BASELINES)}, got {kind!r}"
-        )
-    values = table.read(BASELINES[kind])
-    values.pop("type")
+    kind, values = _typed(table, {"eid": CONTROLLER, **BASELINES}, "controller")
     if "measurement" in values:
         values["measurement"] = FLMeasurement(values["measurement"])
     if "feedback" in values:
