@@ -42,8 +42,13 @@ def tracker_error_maps() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return E_z, E_w
 
 
-def tracker_start(q0: float) -> NDArray[np.float64]:
-    """``z(0) = [q(0), 0, 0, 0]``: the tracker starts at rest on the measured angle."""
+def tracker_start(
+    q0: float, theta0: float = 0.0, reference0: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
+    """``z(0) = [q(0), 0, 0, 0]``: the tracker starts at rest on the measured angle.
+
+    Takes the arguments of a controller's ``start`` so tracker-only controllers use it as is.
+    """
     z = np.zeros(ORDER)
     z[0] = q0
     return z

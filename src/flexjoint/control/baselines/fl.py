@@ -25,7 +25,6 @@ from enum import Enum
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..._validation import positive
 from ...design.error_system import ErrorSystem
@@ -120,9 +119,5 @@ def fl_controller(nominal: PlantParameters, settings: FLSettings) -> Controller:
         ),
         law=TorqueLaw.CONVERTER,
         law_params=conv,
-        start=_start,
+        start=tracker_start,
     )
-
-
-def _start(q0: float, theta0: float, r0: NDArray[np.float64]) -> NDArray[np.float64]:
-    return tracker_start(q0)

@@ -85,5 +85,5 @@ def smc_controller(nominal: PlantParameters, settings: SMCSettings) -> Controlle
         ),
         law=TorqueLaw.SLIDING,
         law_params=params,
-        start=lambda q0, theta0, r0: tracker_start(q0),
+        start=tracker_start,
     )
