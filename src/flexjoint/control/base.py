@@ -62,6 +62,13 @@ class Controller:
         default ``D_r r``.
     estimate_output : str, optional
         Label of the output holding a disturbance estimate (δ̃ of EID).
+    windup_column : ndarray, optional
+        ``b_w`` (n,) with which the deficit ``τ_demanded − τ_applied`` drives the
+        state under the applied-input anti-windup rule; ``None`` if the
+        controller has no estimate that saturation could wind up.
+    estimator_states : tuple of int
+        ``(first, last)``: the states of the disturbance estimate (EID's filter),
+        held under the conditional-integration anti-windup rule; ``(0, 0)`` for none.
     """
 
     name: str
@@ -71,6 +78,8 @@ class Controller:
     start: Start
     feedforward: Feedforward | None = None
     estimate_output: str | None = None
+    windup_column: Array | None = None
+    estimator_states: tuple[int, int] = (0, 0)
     n_meas: int = field(init=False)
 
     def __post_init__(self) -> None:

@@ -41,13 +41,21 @@ def eid_controller(design: EIDDesign) -> Controller:
         return x
 
     linear = _build_linear_part(design)
+    constants = converter_constants(p)
+    _, Bf, _ = settings.lowpass.estimator_realization()
+    windup = np.zeros(len(linear.states))
+    # applied-input rule: the estimator (32) sees u_e,applied = u_e − (τ_dem − τ)·K/(IJ),
+    # so δ̃ = F/(1 − F)·(v + deficit·K/(IJ)) (the converter (15) is affine in u_e)
+    windup[8:] = Bf[:, 0] / constants[0]
     return Controller(
         name="eid",
         linear=linear,
         law=TorqueLaw.CONVERTER,
-        law_params=converter_constants(p),
+        law_params=constants,
         start=start,
         estimate_output="delta_tilde",
+        windup_column=windup,
+        estimator_states=(8, len(linear.states)),
     )
 
 
