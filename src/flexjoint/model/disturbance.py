@@ -87,7 +87,12 @@ class Sinusoid(Term):
         object.__setattr__(self, "phase", finite("sinusoid.phase", self.phase))
 
     def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self.amplitude * np.sin(self.frequency * np.asarray(t) + self.phase)
+        # in place: the sampled-data engine tabulates 10⁵-10⁶ times
+        y = np.multiply(self.frequency, t, dtype=float)
+        y += self.phase
+        np.sin(y, out=y)
+        y *= self.amplitude
+        return y
 
 
 @dataclass(frozen=True)
@@ -134,7 +139,8 @@ class Sum(Term):
     def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         total = np.zeros(np.shape(t))
         for term in self.terms:
-            total = total + term.time_signal(t)
+            if not isinstance(term, Viscous):  # no time part: skip the zeros
+                total += term.time_signal(t)
         return total
 
     def velocity_gains(self) -> tuple[float, float]:

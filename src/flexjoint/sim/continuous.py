@@ -12,6 +12,7 @@ from ..control.base import Controller
 from ..control.eid import eid_controller
 from ..control.registry import build_controller
 from ..design.eid import EIDSettings
+from ..errors import ScenarioError
 from . import kernel
 from .result import SimulationResult, Status
 
@@ -24,7 +25,9 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     """Simulate ``scenario``: its true plant under its controller, designed from the nominal.
 
     An EID design is checked against its certificate first; the baselines
-    have none and run as designed.
+    have none and run as designed. A scenario with ``sampling`` (``[controller]
+    sample_time``) runs the digital controller in the sampled-data engine
+    (:func:`~flexjoint.sim.sampled.simulate_sampled`).
 
     Parameters
     ----------
@@ -37,7 +40,8 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     Returns
     -------
     SimulationResult
-        Samples every ``scenario.output_step`` s. Status is ``REFUSED`` (no
+        Samples every ``scenario.output_step`` s (at the sample instants for a
+        digital controller). Status is ``REFUSED`` (no
         samples) for an uncertified design without override, ``DIVERGED`` (samples
         up to the failure) if the plant state left ``solver.state_bound`` or
         became non-finite.
@@ -49,19 +53,38 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     order as the method, and the torque is re-evaluated from the interpolated
     state. See :class:`~flexjoint.sim.options.SolverOptions`.
     """
+    if scenario.sampling is not None:
+        from .sampled import simulate_sampled
+
+        return simulate_sampled(scenario, allow_uncertified=allow_uncertified)
+    if not (scenario.sensor.ideal and scenario.actuator.ideal):
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has a sensor or actuator model, which only a digital "
+            "controller reads: set [controller] sample_time (or --sample-time)"
+        )
+    controller, refusal = scenario_controller(scenario, allow_uncertified)
+    if controller is None:
+        return SimulationResult.refused(refusal, name=scenario.name)
+    return run_controller(scenario, controller)
+
+
+def scenario_controller(
+    scenario: Scenario, allow_uncertified: bool | None = None
+) -> tuple[Controller | None, str]:
+    """The controller of ``scenario``, or ``None`` and why an EID design is refused.
+
+    An EID design must pass its certificate unless overridden (argument, else
+    ``scenario.allow_uncertified``); the baselines have no certificate.
+    """
     if not isinstance(scenario.controller, EIDSettings):
-        return run_controller(scenario, build_controller(scenario))
+        return build_controller(scenario), ""
     design = scenario.design
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     certificate = design.certificate
     if not certificate.certified and not override:
-        return SimulationResult.refused(
-            "design refused: "
-            + "; ".join(certificate.failures())
-            + " (pass allow_uncertified to simulate anyway)",
-            name=scenario.name,
-        )
-    return run_controller(scenario, _controller(design))
+        reasons = "; ".join(certificate.failures())
+        return None, f"design refused: {reasons} (pass allow_uncertified to simulate anyway)"
+    return _controller(design), ""
 
 
 def run_controller(scenario: Scenario, controller: Controller) -> SimulationResult:
@@ -102,12 +125,7 @@ def run_controller(scenario: Scenario, controller: Controller) -> SimulationResu
     message, failure_time = "", None
     if status != kernel.STATUS_OK:
         failure_time = float(emitted * scenario.output_step)
-        why = (
-            "a state became non-finite"
-            if status == kernel.STATUS_NONFINITE
-            else f"|q|, |theta|, |q_dot| or |theta_dot| exceeded {scenario.solver.state_bound:g}"
-        )
-        message = f"diverged before t = {failure_time:.6g} s: {why}"
+        message = divergence_message(status, failure_time, scenario.solver.state_bound)
     xc = states[:emitted, 4:]
     return SimulationResult(
         t=out_times[:emitted],
@@ -125,6 +143,16 @@ def run_controller(scenario: Scenario, controller: Controller) -> SimulationResu
         failure_time=failure_time,
         name=scenario.name,
     )
+
+
+def divergence_message(status: int, failure_time: float, bound: float) -> str:
+    """Why and when a run was stopped, for a kernel status other than OK."""
+    why = (
+        "a state became non-finite"
+        if status == kernel.STATUS_NONFINITE
+        else f"|q|, |theta|, |q_dot| or |theta_dot| exceeded {bound:g}"
+    )
+    return f"diverged before t = {failure_time:.6g} s: {why}"
 
 
 _CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, Controller] = weakref.WeakKeyDictionary()

@@ -55,6 +55,13 @@ class SimulationResult:
         Why the run ended (empty when OK).
     failure_time : float or None
         Time at which a diverged run was stopped, s.
+    sample_times : ndarray or None
+        Sample instants of a digital controller, s (``None`` for a continuous one).
+    extra : dict
+        Further series by label (a sampled-data run: the readings the controller
+        used and its torque command).
+    events : dict
+        Event counts (a sampled-data run: held readings, limited commands, faults).
     """
 
     t: NDArray[np.float64]
@@ -71,6 +78,9 @@ class SimulationResult:
     message: str = ""
     failure_time: float | None = None
     name: str = field(default="")
+    sample_times: NDArray[np.float64] | None = None
+    extra: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    events: dict[str, int] = field(default_factory=dict)
 
     @classmethod
     def refused(cls, message: str, name: str = "") -> SimulationResult:
@@ -127,6 +137,7 @@ class SimulationResult:
         for k, label in enumerate(self.controller_labels):
             out[label] = self.controller_states[:, k]
         out["delta_tilde"] = self.delta_tilde
+        out.update(self.extra)
         return out
 
     def to_pandas(self) -> pd.DataFrame:

@@ -1,0 +1,199 @@
+"""Sampled-data simulation: the continuous plant under a digital controller.
+
+The plant (4)-(5) is integrated accurately between samples (compiled RK4,
+``h·ω_spring ≤ 0.05``, at least :data:`MIN_SUBSTEPS` steps a sample) with the
+torque held; the controller runs at Ts on encoder readings
+(:class:`~flexjoint.sim.sensors.SensorModel`), optionally one sample late,
+and its command passes the actuator (:class:`~flexjoint.sim.actuator.ActuatorDynamics`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..control.digital import DigitalController, DigitalSettings
+from ..errors import DesignError, ScenarioError
+from . import kernel
+from .continuous import divergence_message, scenario_controller
+from .result import SimulationResult, Status
+from .sampled_kernel import run_sampled
+from .sensors import READING_OK
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+MIN_SUBSTEPS = 4
+"""Fewest RK4 plant steps per sample."""
+SPRING_STEP = 0.05
+"""Plant step bound ``h · ω_spring``: RK4's local error is then ~3e-9 of a swing."""
+
+
+def digital_controller(
+    scenario: Scenario,
+    sample_time: float | None = None,
+    *,
+    allow_uncertified: bool | None = None,
+) -> DigitalController:
+    """The controller of ``scenario`` as a digital loop at ``sample_time``.
+
+    Use ``ctrl.reset(q0, theta0)``, then ``tau = ctrl.step(q, theta)`` once per
+    sample; see :class:`~flexjoint.control.digital.DigitalController`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Design, reference, actuator limits and (``scenario.sampling``) the
+        discretisation, delay and anti-windup rule.
+    sample_time : float, optional
+        Ts, s; overrides ``scenario.sampling.sample_time``. Required if the
+        scenario has no ``sampling``.
+    allow_uncertified : bool, optional
+        Build an EID design even if its certificate fails.
+
+    Raises
+    ------
+    ParameterError
+        For a missing or bad sample time, or a controller that reads velocities.
+    DesignError
+        For an EID design refused by its certificate.
+    """
+    settings = _settings(scenario, sample_time)
+    controller, refusal = scenario_controller(scenario, allow_uncertified)
+    if controller is None:
+        raise DesignError(refusal)
+    return DigitalController(
+        controller,
+        scenario.reference,
+        settings,
+        torque_limit=scenario.torque_limit,
+        rate_limit=scenario.actuator.rate_limit,
+    )
+
+
+def simulate_sampled(
+    scenario: Scenario,
+    sample_time: float | None = None,
+    *,
+    allow_uncertified: bool | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` with its controller as a digital loop.
+
+    Parameters as :func:`digital_controller`. Returns the same result as the
+    continuous engine, sampled at the sample instants (``sample_times``), with
+    the readings and commands in ``extra`` and the event counts in ``events``.
+    """
+    settings = _settings(scenario, sample_time)
+    try:
+        ctrl = digital_controller(
+            scenario, settings.sample_time, allow_uncertified=allow_uncertified
+        )
+    except DesignError as exc:
+        return SimulationResult.refused(str(exc), name=scenario.name)
+    return run_digital(scenario, ctrl)
+
+
+def run_digital(scenario: Scenario, ctrl: DigitalController) -> SimulationResult:
+    """Simulate the true plant of ``scenario`` under the digital controller ``ctrl``.
+
+    ``ctrl`` is reset from the first readings; its sample time sets the grid.
+    """
+    Ts = ctrl.sample_time
+    n_samples = max(1, round(scenario.duration / Ts))
+    plant = scenario.true_plant
+    spring = math.sqrt(plant.K / plant.I + plant.K / plant.J)
+    n_sub = max(MIN_SUBSTEPS, math.ceil(Ts * spring / SPRING_STEP))
+    h = Ts / n_sub
+    half_times = np.arange(2 * n_sub * n_samples + 1, dtype=np.float64) * (0.5 * h)
+    sensor = scenario.sensor
+    noise, kind, corrupt = sensor.draws(n_samples + 1)
+    bias = np.array([sensor.bias_q, sensor.bias_theta])
+    x0 = scenario.initial_state.as_array()
+    ctrl.reset(*_first_reading(x0[:2], bias, noise[0], kind[0], sensor.quantum))
+    ctrl.fill_tables(0, n_samples + 1)
+    lag = scenario.actuator.time_constant
+    factors = (
+        np.exp(-np.arange(2 * n_sub + 1) * (0.5 * h) / lag) if lag > 0 else np.zeros(2 * n_sub + 1)
+    )
+    records = run_sampled(
+        x0,
+        (n_samples, n_sub, h, scenario.solver.state_bound),
+        (
+            np.array([plant.mgL, plant.I, plant.J, plant.K]),
+            scenario.disturbances.velocity_matrix(),
+            np.ascontiguousarray(scenario.disturbances.time_signals(half_times)),
+        ),
+        (bias, noise, kind, corrupt, sensor.quantum),
+        (0.0, factors),
+        ctrl.kernel_arguments(),
+    )
+    return _result(scenario, ctrl, records)
+
+
+def _settings(scenario: Scenario, sample_time: float | None) -> DigitalSettings:
+    if sample_time is not None:
+        base = scenario.sampling or DigitalSettings(sample_time)
+        return dataclasses.replace(base, sample_time=sample_time)
+    if scenario.sampling is None:
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
+        )
+    return scenario.sampling
+
+
+def _first_reading(
+    angles: np.ndarray, bias: np.ndarray, noise: np.ndarray, kind: np.ndarray, quantum: float
+) -> tuple[float, float]:
+    """The readings the controller is reset from (the true angles where the first is bad)."""
+    out = angles + bias + noise
+    if quantum:
+        out = np.round(out / quantum) * quantum
+    out = np.where(kind == READING_OK, out, angles)
+    return float(out[0]), float(out[1])
+
+
+def _result(scenario: Scenario, ctrl: DigitalController, records: tuple) -> SimulationResult:
+    X, TAU, XI, READ, COMMAND, status, n_valid = records
+    Ts = ctrl.sample_time
+    t = np.arange(n_valid) * Ts
+    _, out_table, ref = ctrl.tables
+    reference = np.ascontiguousarray(ref[:n_valid].T)
+    m = ctrl.controller.n_meas
+    readings = READ[:n_valid, :m]
+    d = ctrl.discrete
+    states = XI[:n_valid] @ d.M.T + np.hstack([readings, reference.T]) @ d.S.T
+    estimate = np.full(n_valid, np.nan)
+    if ctrl.controller.estimate_output is not None:
+        row = ctrl.controller.linear.outputs.index(ctrl.controller.estimate_output)
+        # v = C_d ξ + D_y y + (the reference's part, tabulated)
+        estimate = XI[:n_valid] @ d.C_d[row] + readings @ d.D_d[row, :m] + out_table[:n_valid, row]
+    message, failure_time = "", None
+    if status != kernel.STATUS_OK:
+        failure_time = float(n_valid * Ts)
+        message = divergence_message(status, failure_time, scenario.solver.state_bound)
+    return SimulationResult(
+        t=t,
+        q=X[:n_valid, 0].copy(),
+        theta=X[:n_valid, 1].copy(),
+        q_dot=X[:n_valid, 2].copy(),
+        theta_dot=X[:n_valid, 3].copy(),
+        tau=TAU[:n_valid].copy(),
+        reference=reference,
+        controller_states=states,
+        controller_labels=ctrl.labels,
+        delta_tilde=estimate,
+        status=Status.OK if failure_time is None else Status.DIVERGED,
+        message=message,
+        failure_time=failure_time,
+        name=scenario.name,
+        sample_times=t,
+        extra={
+            "q_measured": READ[:n_valid, 0].copy(),
+            "theta_measured": READ[:n_valid, 1].copy(),
+            "tau_command": COMMAND[:n_valid].copy(),
+        },
+        events=ctrl.events,
+    )

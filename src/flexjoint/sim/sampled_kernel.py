@@ -1,0 +1,130 @@
+"""Compiled sampled-data loop: encoder readings, the digital controller, held torque.
+
+Per sample k: the encoders read the true angles (bias, noise, quantisation,
+dropouts and corrupt values from pre-drawn tables); the controller's compiled
+step (the very function :meth:`DigitalController.step` calls) gives the
+command; the plant (4)-(5) is integrated over the sample by ``n_sub`` RK4
+steps with the torque held, through the motor lag if any.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..control.digital_step import HELD_Q, HELD_THETA, digital_step
+from ..model.plant import plant_accelerations
+from .kernel import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
+
+_plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _accelerations(x, tau, j, plant, visc, dist_tab, out):  # pragma: no cover - compiled
+    """Plant derivative at state ``x`` (4,), torque ``tau``, half-step row ``j``."""
+    eps_link = dist_tab[0, j] + visc[0, 0] * x[2] + visc[0, 1] * x[3]
+    eps_motor = dist_tab[1, j] + visc[1, 0] * x[2] + visc[1, 1] * x[3]
+    q_ddot, theta_ddot = _plant(
+        x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
+    )
+    out[0] = x[2]
+    out[1] = x[3]
+    out[2] = q_ddot
+    out[3] = theta_ddot
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _reading(value, bias, noise, quantum, kind, corrupt):  # pragma: no cover - compiled
+    """One encoder reading (see :mod:`flexjoint.sim.sensors`)."""
+    if kind == 1:
+        return np.nan
+    if kind == 2:
+        return corrupt
+    y = value + bias + noise
+    if quantum > 0.0:
+        y = np.round(y / quantum) * quantum
+    return y
+
+
+@numba.njit(cache=True, error_model="numpy")
+def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover - compiled
+    """Simulate ``n_samples`` samples; return the records and the status.
+
+    ``grid = (n_samples, n_sub, h, bound)``; ``model = (plant, visc, dist_tab)``
+    with ``dist_tab`` at the half steps ``j·h/2``; ``sensor = (bias (2,),
+    noise (N+1, 2), kind (N+1, 2), corrupt (N+1, 2), quantum)``; ``lag =
+    (tau0, factors)`` with ``factors[j] = exp(−(j·h/2)/T_m)`` (all 0 without a
+    lag); ``controller`` is :meth:`DigitalController.kernel_arguments`.
+
+    Returns ``(X, TAU, XI, READ, COMMAND, status, n_valid)``: plant state, motor
+    torque just after each sample, the controller's discrete state before each
+    update, the readings it used, its command, the status code and the number
+    of valid samples.
+    """
+    n_samples, n_sub, h, bound = grid
+    plant, visc, dist_tab = model
+    bias, noise, kind, corrupt, quantum = sensor
+    tau_m, factors = lag
+    block, xi, scratch, tables, law, law_params, limits, memory = controller
+    delay = limits[3] > 0.0
+    X = np.empty((n_samples + 1, 4))
+    TAU = np.empty(n_samples + 1)
+    XI = np.empty((n_samples + 1, xi.shape[0]))
+    READ = np.empty((n_samples + 1, 2))
+    COMMAND = np.empty(n_samples + 1)
+    x = x0.copy()
+    tmp = np.empty(4)
+    k1 = np.empty(4)
+    k2 = np.empty(4)
+    k3 = np.empty(4)
+    k4 = np.empty(4)
+    acting = 0.0  # command acting before the first sample (motor at rest)
+    for k in range(n_samples + 1):
+        for i in range(4):
+            X[k, i] = x[i]
+        for i in range(xi.shape[0]):
+            XI[k, i] = xi[i]
+        q_read = _reading(x[0], bias[0], noise[k, 0], quantum, kind[k, 0], corrupt[k, 0])
+        theta_read = _reading(x[1], bias[1], noise[k, 1], quantum, kind[k, 1], corrupt[k, 1])
+        command = digital_step(
+            q_read, theta_read, k, block, xi, scratch, tables, law, law_params, limits, memory
+        )
+        READ[k, 0] = memory[HELD_Q]
+        READ[k, 1] = memory[HELD_THETA]
+        COMMAND[k] = command
+        if not delay:
+            acting = command
+        # motor torque over the sample: tau_m(s) = acting + (tau_m0 − acting)·factors
+        gap = tau_m - acting
+        TAU[k] = acting + gap * factors[0]
+        if k == n_samples:
+            break
+        base = 2 * n_sub * k
+        for sub in range(n_sub):
+            j = 2 * sub
+            _accelerations(x, acting + gap * factors[j], base + j, plant, visc, dist_tab, k1)
+            for i in range(4):
+                tmp[i] = x[i] + 0.5 * h * k1[i]
+            tau_half = acting + gap * factors[j + 1]
+            _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k2)
+            for i in range(4):
+                tmp[i] = x[i] + 0.5 * h * k2[i]
+            _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k3)
+            for i in range(4):
+                tmp[i] = x[i] + h * k3[i]
+            tau_end = acting + gap * factors[j + 2]
+            _accelerations(tmp, tau_end, base + j + 2, plant, visc, dist_tab, k4)
+            for i in range(4):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        tau_m = acting + gap * factors[2 * n_sub]
+        if delay:
+            acting = command
+        status = STATUS_OK
+        for i in range(4):
+            if not np.isfinite(x[i]):
+                status = STATUS_NONFINITE
+            elif status == STATUS_OK and abs(x[i]) > bound:
+                status = STATUS_BOUND
+        if status != STATUS_OK:
+            return X, TAU, XI, READ, COMMAND, status, k + 1
+    return X, TAU, XI, READ, COMMAND, STATUS_OK, n_samples + 1
