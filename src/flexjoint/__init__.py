@@ -14,6 +14,10 @@ True
 from .analysis.metrics import Metrics as Metrics
 from .analysis.metrics import compute_metrics as compute_metrics
 from .control.base import Controller as Controller
+from .control.digital import AntiWindup as AntiWindup
+from .control.digital import DigitalController as DigitalController
+from .control.digital import DigitalSettings as DigitalSettings
+from .control.discretize import Discretization as Discretization
 from .control.eid import eid_controller as eid_controller
 from .design.certificate import StabilityCertificate as StabilityCertificate
 from .design.eid import EIDDesign as EIDDesign
@@ -25,8 +29,12 @@ from .errors import ScenarioError as ScenarioError
 from .scenario import Scenario as Scenario
 from .scenario import load_scenario as load_scenario
 from .scenario import preset_names as preset_names
+from .sim.actuator import ActuatorDynamics as ActuatorDynamics
 from .sim.continuous import simulate as simulate
 from .sim.result import SimulationResult as SimulationResult
 from .sim.result import Status as Status
+from .sim.sampled import digital_controller as digital_controller
+from .sim.sampled import simulate_sampled as simulate_sampled
+from .sim.sensors import SensorModel as SensorModel
 
 __version__ = "0.1.0"

@@ -35,6 +35,12 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.add_argument("--out", type=Path, help="write timeseries.csv, metrics.json and a figure")
     sim.add_argument(
+        "--sample-time",
+        type=float,
+        metavar="TS",
+        help="run the controller as a digital loop at TS seconds (e.g. 1e-3)",
+    )
+    sim.add_argument(
         "--allow-uncertified",
         action="store_true",
         help="simulate even if the design fails its stability certificate",
@@ -64,7 +70,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "design":
             return _design(args.scenario, args.json)
         if args.command == "simulate":
-            return _simulate(args.scenario, args.json, args.out, args.allow_uncertified)
+            return _simulate(
+                args.scenario, args.json, args.out, args.allow_uncertified, args.sample_time
+            )
         if args.command == "compare":
             return _compare(args.scenario, args.controllers, args.json, args.out)
         return _reproduce(args.out)
@@ -112,12 +120,23 @@ def _design(scenario_name: str, as_json: bool) -> int:
     return EXIT_OK
 
 
-def _simulate(scenario_name: str, as_json: bool, out: Path | None, allow: bool) -> int:
-    from .report import write_run
+def _simulate(
+    scenario_name: str,
+    as_json: bool,
+    out: Path | None,
+    allow: bool,
+    sample_time: float | None = None,
+) -> int:
+    from .report import run_summary, write_run
     from .sim.continuous import simulate
+    from .sim.sampled import simulate_sampled
 
     scenario = load_scenario(scenario_name)
-    result = simulate(scenario, allow_uncertified=True if allow else None)
+    override = True if allow else None
+    if sample_time is not None:
+        result = simulate_sampled(scenario, sample_time, allow_uncertified=override)
+    else:
+        result = simulate(scenario, allow_uncertified=override)
     if not result.t.size:
         print(f"flexjoint: {result.message}", file=sys.stderr)
         if as_json:
@@ -126,12 +145,7 @@ def _simulate(scenario_name: str, as_json: bool, out: Path | None, allow: bool) 
     if out is not None:
         summary = write_run(scenario, result, out, "response")
     else:
-        metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
-        summary = {
-            "status": result.status.value,
-            "message": result.message,
-            "metrics": metrics.as_dict(),
-        }
+        summary = run_summary(scenario, result)
     if as_json:
         print(json.dumps(summary))
     else:
@@ -140,6 +154,10 @@ def _simulate(scenario_name: str, as_json: bool, out: Path | None, allow: bool) 
         assert isinstance(metrics_map, dict)
         for key, value in metrics_map.items():
             print(f"  {key:20s} {'n/a' if value is None else f'{value:.6g}'}")
+        if "sample_time" in summary:
+            print(f"  {'sample_time':20s} {summary['sample_time']:.6g}")
+            for key, count in summary["events"].items():
+                print(f"  {'events.' + key:20s} {count}")
     if not result.ok:
         print(f"flexjoint: {result.message}", file=sys.stderr)
         return EXIT_FAILED_RUN

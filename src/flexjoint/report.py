@@ -69,12 +69,21 @@ def compare_design(certificate: StabilityCertificate, printed: PrintedDesign) ->
     }
 
 
+def run_summary(scenario: Scenario, result: SimulationResult) -> dict:
+    """Status, message and metrics of one run; a digital loop adds its sample time and events."""
+    metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band).as_dict()
+    summary: dict = {"status": result.status.value, "message": result.message, "metrics": metrics}
+    if result.sample_times is not None and result.sample_times.size > 1:
+        summary["sample_time"] = float(result.sample_times[1] - result.sample_times[0])
+        summary["events"] = dict(result.events)
+    return summary
+
+
 def write_run(scenario: Scenario, result: SimulationResult, out: Path, figure: str) -> dict:
     """Write ``timeseries.csv``, ``metrics.json`` and the figure of one run into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     result.to_csv(out / "timeseries.csv")
-    metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band).as_dict()
-    summary = {"status": result.status.value, "message": result.message, "metrics": metrics}
+    summary = run_summary(scenario, result)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 80))
     fig = result.plot(title=title)

@@ -15,13 +15,16 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ._validation import non_negative, positive
+from .control.digital import DigitalSettings
 from .design.eid import EIDDesign, EIDSettings
 from .errors import ScenarioError
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .reference import Reference
+from .sim.actuator import ActuatorDynamics
 from .sim.options import SolverOptions
+from .sim.sensors import SensorModel
 
 if TYPE_CHECKING:
     from .control.registry import ControllerSettings
@@ -61,6 +64,13 @@ class Scenario:
         Start of the window of "after" metrics (max |e| after, RMS error), s.
     settling_band : float
         Relative band of the settling time (0.02 = 2 %).
+    sampling : DigitalSettings or None
+        Run the controller as a digital loop (``[controller] sample_time`` and
+        companions); ``None`` for the continuous controller.
+    sensor : SensorModel
+        Encoders read by a digital controller (``[sensor]``); exact by default.
+    actuator : ActuatorDynamics
+        Rate limit and motor lag (``[actuator]``) of a digital loop.
     """
 
     name: str
@@ -78,6 +88,9 @@ class Scenario:
     description: str = ""
     metrics_after: float = 5.0
     settling_band: float = 0.02
+    sampling: DigitalSettings | None = None
+    sensor: SensorModel = field(default_factory=SensorModel)
+    actuator: ActuatorDynamics = field(default_factory=ActuatorDynamics)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", positive("duration", self.duration))

@@ -17,7 +17,11 @@ Layout (every table optional unless marked; see the shipped presets)::
                      type = "fl": gamma, measurement, [controller.feedback] q2, r2
                      type = "eso": observer_bandwidth, controller_bandwidth
                      type = "smc": surface_pole, switching_gain, boundary_layer, gamma
-    [actuator]       torque_limit
+                     any type, as a digital loop: sample_time, discretization,
+                     computation_delay, anti_windup, measurement_bound
+    [sensor]         counts_per_revolution, noise_std, bias_q, bias_theta,
+                     dropout_probability, corrupt_probability, seed
+    [actuator]       torque_limit, rate_limit, time_constant
     [solver]         step, state_bound
     [metrics]        after, settling_band
 """
@@ -30,6 +34,8 @@ from typing import Any
 
 from ._schema import Key, Table
 from .control.baselines import ESOSettings, FLMeasurement, FLSettings, PDSettings, SMCSettings
+from .control.digital import AntiWindup, DigitalSettings
+from .control.discretize import Discretization
 from .control.registry import ControllerSettings
 from .design.eid import EIDSettings, ObserverStart, TrackerStart
 from .design.filters import FilterKind, LowPassFilter
@@ -40,7 +46,9 @@ from .model.params import Perturbation, PerturbationMode, PlantParameters
 from .model.plant import InitialState
 from .reference import FilteredSinusoid, Reference, RestToRest, SetPoint
 from .scenario import Scenario
+from .sim.actuator import ActuatorDynamics
 from .sim.options import SolverOptions
+from .sim.sensors import SensorModel
 
 F = Key(float)
 
@@ -61,6 +69,7 @@ TOP = {
     "reference": Key(Table, required=True),
     "controller": Key(Table, required=True),
     "actuator": Key(Table),
+    "sensor": Key(Table),
     "solver": Key(Table),
     "metrics": Key(Table),
 }
@@ -164,7 +173,27 @@ BASELINES: dict[str, dict[str, Key]] = {
     },
 }
 BASELINE_CLASSES = {"pd": PDSettings, "fl": FLSettings, "eso": ESOSettings, "smc": SMCSettings}
-ACTUATOR = {"torque_limit": Key(float, default=math.inf)}
+DIGITAL = {
+    "sample_time": F,
+    "discretization": Key(str, default="zoh", choices=_choices(Discretization)),
+    "computation_delay": Key(bool, default=False),
+    "anti_windup": Key(str, default="none", choices=_choices(AntiWindup)),
+    "measurement_bound": Key(float, default=1e3),
+}
+SENSOR = {
+    "counts_per_revolution": Key(int),
+    "noise_std": F,
+    "bias_q": F,
+    "bias_theta": F,
+    "dropout_probability": F,
+    "corrupt_probability": F,
+    "seed": Key(int),
+}
+ACTUATOR = {
+    "torque_limit": Key(float, default=math.inf),
+    "rate_limit": F,
+    "time_constant": F,
+}
 SOLVER = {"step": Key(float), "state_bound": Key(float, default=1e6)}
 METRICS = {"after": Key(float, default=5.0), "settling_band": Key(float, default=0.02)}
 
@@ -200,7 +229,12 @@ def _build(root: Table, source: str) -> Scenario:
     disturbance = _optional(top, "disturbance", "disturbance").read(DISTURBANCE)
     metrics = _optional(top, "metrics", "metrics").read(METRICS)
     solver = _optional(top, "solver", "solver").read(SOLVER)
-    controller, allow_uncertified = _controller(top["controller"])
+    controller_table = top["controller"]
+    controller, allow_uncertified = _controller(_without(controller_table, DIGITAL))
+    actuator_table = _optional(top, "actuator", "actuator")
+    actuator = actuator_table.read(ACTUATOR)
+    torque_limit = actuator.pop("torque_limit")
+    sensor_table = _optional(top, "sensor", "sensor")
     return Scenario(
         name=top.get("name", source),
         description=top["description"],
@@ -214,12 +248,44 @@ def _build(root: Table, source: str) -> Scenario:
         controller=controller,
         duration=top["duration"],
         output_step=top["output_step"],
-        torque_limit=_optional(top, "actuator", "actuator").read(ACTUATOR)["torque_limit"],
+        torque_limit=torque_limit,
         allow_uncertified=allow_uncertified,
         solver=SolverOptions(**solver),
         metrics_after=metrics["after"],
         settling_band=metrics["settling_band"],
+        sampling=_sampling(controller_table),
+        sensor=_construct(SensorModel, sensor_table, sensor_table.read(SENSOR)),
+        actuator=_construct(ActuatorDynamics, actuator_table, actuator),
     )
+
+
+def _without(table: Table, keys: dict[str, Key]) -> Table:
+    """``table`` without ``keys`` (read elsewhere)."""
+    return Table({k: v for k, v in table.data.items() if k not in keys}, table.path)
+
+
+def _sampling(table: Table) -> DigitalSettings | None:
+    """``[controller]``'s digital-loop keys, or ``None`` without a sample time."""
+    spec = {"type": Key(str), **DIGITAL}
+    values = _only(table, spec).read(spec)
+    values.pop("type", None)
+    if "sample_time" not in values:
+        extra = [k for k in DIGITAL if k in table.data]
+        if extra:
+            raise ScenarioError(
+                f"scenario key '{table.key_path(extra[0])}' needs "
+                f"'{table.key_path('sample_time')}' (a digital loop)"
+            )
+        return None
+    values["discretization"] = Discretization(values["discretization"])
+    values["anti_windup"] = AntiWindup(values["anti_windup"])
+    settings: DigitalSettings = _construct(DigitalSettings, table, values)
+    return settings
+
+
+def _only(table: Table, keys: dict[str, Key]) -> Table:
+    """``table`` restricted to ``keys``."""
+    return Table({k: v for k, v in table.data.items() if k in keys}, table.path)
 
 
 def _construct(cls: Any, table: Table, values: dict[str, Any]) -> Any:
