@@ -1,0 +1,207 @@
+"""The digital controller: exact discretisation, convergence to the continuous
+loop, its real-time interface and the sampled-data engine's accuracy."""
+
+from __future__ import annotations
+
+import dataclasses
+import tracemalloc
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import flexjoint
+from flexjoint import AntiWindup, DigitalSettings, Discretization
+from flexjoint.errors import ParameterError
+
+
+def _digital(scenario: flexjoint.Scenario, **settings: object) -> flexjoint.Scenario:
+    return dataclasses.replace(scenario, sampling=DigitalSettings(**settings))  # type: ignore[arg-type]
+
+
+def _distance(a: flexjoint.SimulationResult, b: flexjoint.SimulationResult, every: float) -> float:
+    """max |q_a − q_b| at the common instants ``k · every``."""
+    t = np.arange(0.0, min(a.t[-1], b.t[-1]) + 1e-9, every)
+    ia = np.round(t / (a.t[1] - a.t[0])).astype(int)
+    ib = np.round(t / (b.t[1] - b.t[0])).astype(int)
+    return float(np.max(np.abs(a.q[ia] - b.q[ib])))
+
+
+@pytest.mark.parametrize("method", [Discretization.ZOH, Discretization.FOH])
+def test_discrete_state_matches_continuous_solution_at_samples(
+    position: flexjoint.Scenario, method: Discretization
+) -> None:
+    """Invariance: with each input as the method assumes it (q held for zoh,
+    linear between samples for foh; torque held for both), the discrete state
+    equals the continuous linear part's at every sample. Reference: scipy's
+    Radau at rtol 1e-11 on the continuous matrices, sample by sample."""
+    scenario = _digital(position, sample_time=2e-3, discretization=method)
+    ctrl = flexjoint.digital_controller(scenario)
+    c = ctrl.controller
+    rng = np.random.default_rng(1)
+    readings = 0.05 + 0.02 * rng.standard_normal(26)
+    ctrl.reset(readings[0], 0.0)
+    r = position.reference.evaluate(0.0)[:, 0]  # a set-point: constant
+    x = ctrl.state
+    worst = 0.0
+    for k in range(25):
+        tau = ctrl.step(readings[k], 0.0)
+        q0, q1 = readings[k], readings[k + 1]
+
+        def rhs(
+            t: float, x: np.ndarray, q0: float = q0, q1: float = q1, tau: float = tau
+        ) -> np.ndarray:
+            q = q0 if method is Discretization.ZOH else q0 + (q1 - q0) * t / 2e-3
+            return c.linear.A @ x + c.B_meas[:, 0] * q + c.b_tau * tau + c.B_ref @ r
+
+        sol = solve_ivp(
+            rhs, (0.0, 2e-3), x, method="Radau", rtol=1e-11, atol=1e-12 * (1 + np.abs(x))
+        )
+        x = sol.y[:, -1]
+        got = ctrl.state_with(q1, 0.0)  # foh: the state at k+1 depends on reading k+1
+        worst = max(worst, float(np.max(np.abs(got - x) / (1.0 + np.abs(x)))))
+    assert worst < 1e-7
+
+
+def test_digital_loop_converges_at_first_order(position: flexjoint.Scenario) -> None:
+    """Held torque makes the sampled loop first-order in Ts: halving Ts halves
+    the distance to the continuous loop (foh; measured ratios 2.02, 2.01)."""
+    continuous = flexjoint.simulate(position)
+    distances = [
+        _distance(
+            flexjoint.simulate(
+                _digital(position, sample_time=Ts, discretization=Discretization.FOH)
+            ),
+            continuous,
+            4e-3,
+        )
+        for Ts in (2e-3, 1e-3, 5e-4)
+    ]
+    ratios = np.array(distances[:-1]) / np.array(distances[1:])
+    assert np.all((ratios > 1.7) & (ratios < 2.4)), ratios
+
+
+@pytest.mark.parametrize(
+    ("preset", "method", "bound"),
+    [
+        # measured: 7.1e-3 (zoh: a half-sample lag on q inside a γ = 300 loop),
+        # 1.2e-4 (foh), 1.1e-4 (tustin); tracking at γ·Ts = 1: zoh diverges, tustin 2.1e-4
+        ("paper-position", Discretization.ZOH, 1e-2),
+        ("paper-position", Discretization.FOH, 2e-4),
+        ("paper-position", Discretization.TUSTIN, 2e-4),
+        ("paper-tracking", Discretization.TUSTIN, 4e-4),
+    ],
+)
+def test_distance_to_continuous_loop_at_1_ms(
+    preset: str, method: Discretization, bound: float
+) -> None:
+    """Regression bounds on the measured distances (docs/digital.md), about 1.5× each."""
+    scenario = flexjoint.load_scenario(preset)
+    digital = flexjoint.simulate(_digital(scenario, sample_time=1e-3, discretization=method))
+    assert digital.ok
+    assert _distance(digital, flexjoint.simulate(scenario), 1e-3) < bound
+
+
+def test_zoh_of_the_tracking_preset_at_1_ms_is_reported_as_diverged(
+    tracking: flexjoint.Scenario,
+) -> None:
+    """γ·Ts = 1 with a held q is past the stability limit: a clear status, not NaNs."""
+    run = flexjoint.simulate(_digital(tracking, sample_time=1e-3))
+    assert run.status is flexjoint.Status.DIVERGED
+    assert "diverged before t =" in run.message
+    assert np.all(np.isfinite(run.q))
+
+
+def test_position_meets_spec_with_a_16_bit_encoder_delay_and_50_nm(
+    position: flexjoint.Scenario,
+) -> None:
+    """The issue's deployment case: 2^16 counts, one-sample delay, |τ| ≤ 50 N·m,
+    Ts = 1 ms on the perturbed plant: within 2 % of π/2 by 6 s (measured 5.67 s)."""
+    scenario = dataclasses.replace(
+        _digital(position, sample_time=1e-3, computation_delay=True),
+        torque_limit=50.0,
+        sensor=flexjoint.SensorModel(counts_per_revolution=2**16),
+    )
+    run = flexjoint.simulate(scenario)
+    metrics = run.metrics()
+    assert run.ok and metrics.settling_time <= 6.0
+    assert np.max(np.abs(run.tau)) <= 50.0
+
+
+def test_step_allocates_nothing_per_call(position: flexjoint.Scenario) -> None:
+    ctrl = flexjoint.digital_controller(position, 1e-3)
+    ctrl.reset(0.0, 0.0)
+    for _ in range(10):
+        ctrl.step(0.0, 0.0)
+    tracemalloc.start()
+    before, _ = tracemalloc.get_traced_memory()
+    for k in range(2000):
+        ctrl.step(1e-4 * k, 0.0)
+    after, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert after - before < 256  # bytes: no array or list grows with the calls
+
+
+def test_step_k_is_sample_time_k_ts(tracking: flexjoint.Scenario) -> None:
+    """The reference seen at call k is q_d(k·Ts), also past a table refill."""
+    ctrl = flexjoint.digital_controller(
+        _digital(tracking, sample_time=1e-3, discretization=Discretization.TUSTIN)
+    )
+    ctrl.reset(0.2, 0.2)
+    for _ in range(5000):
+        ctrl.step(0.2, 0.2)
+    assert ctrl.sample_index == 5000
+    start = ctrl.table_start
+    row = 4999 - start
+    np.testing.assert_allclose(
+        ctrl.tables[2][row], tracking.reference.evaluate(4.999)[:, 0], rtol=1e-12
+    )
+
+
+def test_inspectable_state(position: flexjoint.Scenario) -> None:
+    ctrl = flexjoint.digital_controller(position, 1e-3)
+    ctrl.reset(0.3, 0.1)
+    assert ctrl.signal("z1") == pytest.approx(0.3)  # tracker starts on the reading
+    ctrl.step(0.3, 0.1)
+    assert ctrl.labels[:4] == ("z1", "z2", "z3", "z4")
+    assert np.isfinite(ctrl.estimate)
+    assert ctrl.outputs[3] == pytest.approx(ctrl.estimate)
+
+
+def test_velocity_reading_controller_has_no_digital_form(position: flexjoint.Scenario) -> None:
+    from flexjoint.control.registry import settings_for
+
+    oracle = dataclasses.replace(position, controller=settings_for("fl-oracle", position))
+    with pytest.raises(ParameterError, match="reads velocities"):
+        flexjoint.digital_controller(oracle, 1e-3)
+
+
+def test_tustin_refuses_held_inputs(position: flexjoint.Scenario) -> None:
+    scenario = _digital(
+        position,
+        sample_time=1e-3,
+        discretization=Discretization.TUSTIN,
+        anti_windup=AntiWindup.APPLIED_INPUT,
+    )
+    with pytest.raises(ParameterError, match="tustin"):
+        flexjoint.digital_controller(scenario)
+
+
+@pytest.mark.parametrize("name", ["pd", "eso", "smc", "fl"])
+def test_baselines_run_as_digital_loops(position: flexjoint.Scenario, name: str) -> None:
+    """Each position-only baseline at 1 ms (foh) reaches π/2 on the nominal model
+    (as its continuous form does in test_baselines.py), within 2 %. With zoh,
+    fl and smc diverge even at 0.1-0.2 ms: see docs/digital.md."""
+    from flexjoint.analysis.compare import nominal_plant
+    from flexjoint.control.registry import settings_for
+
+    nominal = nominal_plant(position)
+    scenario = dataclasses.replace(
+        nominal,
+        controller=settings_for(name, nominal),
+        duration=30.0,
+        sampling=DigitalSettings(1e-3, discretization=Discretization.FOH),
+    )
+    run = flexjoint.simulate(scenario)
+    assert run.ok
+    assert abs(run.error[-1]) < 0.02 * np.pi / 2
