@@ -57,18 +57,19 @@ def sample_rate_table() -> str:
         scenario = flexjoint.load_scenario(preset)
         continuous = flexjoint.simulate(scenario)
         for method in Discretization:
-            ok = [
-                Ts
-                for Ts in SAMPLE_TIMES
-                if meets_spec(
-                    scenario, flexjoint.simulate(digital(scenario, Ts, discretization=method))
-                )
-            ]
+            ok = []  # from the fastest rate down, up to the first failure
+            for Ts in sorted(SAMPLE_TIMES):
+                run = flexjoint.simulate(digital(scenario, Ts, discretization=method))
+                if not meets_spec(scenario, run):
+                    break
+                ok.append(Ts)
             at_1ms = flexjoint.simulate(digital(scenario, 1e-3, discretization=method))
             every = round(1e-3 / scenario.output_step)
             gap = np.max(np.abs(at_1ms.q - continuous.q[::every])) if at_1ms.ok else None
             distance = f"{gap:.2e} rad" if gap is not None else "diverges"
-            best = f"{max(ok) * 1e3:g} ms ({1 / max(ok):.0f} Hz)" if ok else "none of those tried"
+            best = f"{max(ok) * 1e3:g} ms ({1 / max(ok):.0f} Hz)" if ok else f"none down to {min(SAMPLE_TIMES) * 1e3:g} ms"
+            if ok and max(ok) == max(SAMPLE_TIMES):
+                best += ", the largest tried"
             lines.append(f"| {preset} | {method.value} | {best} | {distance} |")
     return "\n".join(lines)
 
