@@ -67,7 +67,12 @@ def sample_rate_table() -> str:
             every = round(1e-3 / scenario.output_step)
             gap = np.max(np.abs(at_1ms.q - continuous.q[::every])) if at_1ms.ok else None
             distance = f"{gap:.2e} rad" if gap is not None else "diverges"
-            best = f"{max(ok) * 1e3:g} ms ({1 / max(ok):.0f} Hz)" if ok else f"none down to {min(SAMPLE_TIMES) * 1e3:g} ms"
+            fastest = min(SAMPLE_TIMES) * 1e3
+            best = (
+                f"{max(ok) * 1e3:g} ms ({1 / max(ok):.0f} Hz)"
+                if ok
+                else f"none down to {fastest:g} ms"
+            )
             if ok and max(ok) == max(SAMPLE_TIMES):
                 best += ", the largest tried"
             lines.append(f"| {preset} | {method.value} | {best} | {distance} |")
