@@ -26,6 +26,20 @@ PLANT_STATES = 4
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
+def plant_derivative(x, tau, j, plant, visc, dist_tab, out):  # pragma: no cover - compiled
+    """``out[:4] = d/dt [q, θ, q̇, θ̇]`` at state ``x``, torque ``tau``, table row ``j``."""
+    eps_link = dist_tab[0, j] + visc[0, 0] * x[2] + visc[0, 1] * x[3]
+    eps_motor = dist_tab[1, j] + visc[1, 0] * x[2] + visc[1, 1] * x[3]
+    q_ddot, theta_ddot = _plant(
+        x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
+    )
+    out[0] = x[2]
+    out[1] = x[3]
+    out[2] = q_ddot
+    out[3] = theta_ddot
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _block_product(blockT, work, n_columns, first, last, acc):  # pragma: no cover - compiled
     """Rows ``first:last`` of ``acc = blockT[:n_columns].T @ work[:n_columns]``."""
     for r in range(first, last):
@@ -89,17 +103,7 @@ def _derivative(x, j, out, work, acc, model, ctrl):  # pragma: no cover - compil
     tau = _torque(x[0], x[1], x[2], x[3], acc, out_drive, ref_tab, j, ctrl)
     for row in range(n_ctrl):
         out[PLANT_STATES + row] = acc[row] + drive[j, row] + b_tau[row] * tau
-    q_dot = x[2]
-    theta_dot = x[3]
-    eps_link = dist_tab[0, j] + visc[0, 0] * q_dot + visc[0, 1] * theta_dot
-    eps_motor = dist_tab[1, j] + visc[1, 0] * q_dot + visc[1, 1] * theta_dot
-    q_ddot, theta_ddot = _plant(
-        x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
-    )
-    out[0] = q_dot
-    out[1] = theta_dot
-    out[2] = q_ddot
-    out[3] = theta_ddot
+    plant_derivative(x, tau, j, plant, visc, dist_tab, out)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")

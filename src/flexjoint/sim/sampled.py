@@ -112,7 +112,10 @@ def run_digital(scenario: Scenario, ctrl: DigitalController) -> SimulationResult
     noise, kind, corrupt = sensor.draws(n_samples + 1)
     bias = np.array([sensor.bias_q, sensor.bias_theta])
     x0 = scenario.initial_state.as_array()
-    ctrl.reset(*_first_reading(x0[:2], bias, noise[0], kind[0], sensor.quantum))
+    # reset from the first readings, or the true angles where a first reading is bad
+    first = sensor.apply(x0[None, :2], noise[:1], kind[:1], corrupt[:1])[0]
+    first = np.where(kind[0] == READING_OK, first, x0[:2])
+    ctrl.reset(float(first[0]), float(first[1]))
     ctrl.fill_tables(0, n_samples + 1)
     lag = scenario.actuator.time_constant
     factors = (
@@ -142,17 +145,6 @@ def _settings(scenario: Scenario, sample_time: float | None) -> DigitalSettings:
             f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
         )
     return scenario.sampling
-
-
-def _first_reading(
-    angles: np.ndarray, bias: np.ndarray, noise: np.ndarray, kind: np.ndarray, quantum: float
-) -> tuple[float, float]:
-    """The readings the controller is reset from (the true angles where the first is bad)."""
-    out = angles + bias + noise
-    if quantum:
-        out = np.round(out / quantum) * quantum
-    out = np.where(kind == READING_OK, out, angles)
-    return float(out[0]), float(out[1])
 
 
 def _result(scenario: Scenario, ctrl: DigitalController, records: tuple) -> SimulationResult:

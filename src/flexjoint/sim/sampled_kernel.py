@@ -13,24 +13,8 @@ import numba
 import numpy as np
 
 from ..control.digital_step import HELD_Q, HELD_THETA, digital_step
-from ..model.plant import plant_accelerations
 from .kernel import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
-
-_plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _accelerations(x, tau, j, plant, visc, dist_tab, out):  # pragma: no cover - compiled
-    """Plant derivative at state ``x`` (4,), torque ``tau``, half-step row ``j``."""
-    eps_link = dist_tab[0, j] + visc[0, 0] * x[2] + visc[0, 1] * x[3]
-    eps_motor = dist_tab[1, j] + visc[1, 0] * x[2] + visc[1, 1] * x[3]
-    q_ddot, theta_ddot = _plant(
-        x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
-    )
-    out[0] = x[2]
-    out[1] = x[3]
-    out[2] = q_ddot
-    out[3] = theta_ddot
+from .kernel import plant_derivative as _accelerations
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")

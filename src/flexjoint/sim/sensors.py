@@ -109,10 +109,12 @@ class SensorModel:
         """
         q = np.atleast_1d(np.asarray(q, dtype=float))
         theta = np.atleast_1d(np.asarray(theta, dtype=float))
-        noise, kind, corrupt = self.draws(q.size)
-        out = np.column_stack([q + self.bias_q, theta + self.bias_theta]) + noise
+        return self.apply(np.column_stack([q, theta]), *self.draws(q.size))
+
+    def apply(self, angles: Array, noise: Array, kind: NDArray[np.int8], corrupt: Array) -> Array:
+        """Readings of true ``angles`` (n, 2) given the random parts of :meth:`draws`."""
+        out = angles + np.array([self.bias_q, self.bias_theta]) + noise
         if self.quantum:
             out = np.round(out / self.quantum) * self.quantum
-        out[kind == READING_DROPPED] = math.nan
-        out[kind == READING_CORRUPT] = corrupt[kind == READING_CORRUPT]
-        return out
+        out = np.where(kind == READING_DROPPED, math.nan, out)
+        return np.where(kind == READING_CORRUPT, corrupt, out)
