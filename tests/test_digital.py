@@ -34,7 +34,9 @@ def test_discrete_state_matches_continuous_solution_at_samples(
     """Invariance: with each input as the method assumes it (q held for zoh,
     linear between samples for foh; torque held for both), the discrete state
     equals the continuous linear part's at every sample. Reference: scipy's
-    Radau at rtol 1e-11 on the continuous matrices, sample by sample."""
+    Radau at rtol 1e-11 on the continuous matrices, sample by sample. Measured
+    worst relative deviation 7.8e-10 (zoh), 6.8e-10 (foh); the 1e-7 bound leaves
+    room for Radau's tolerance on states scaled up to γ³ = 2.7e7."""
     scenario = _digital(position, sample_time=2e-3, discretization=method)
     ctrl = flexjoint.digital_controller(scenario)
     c = ctrl.controller
@@ -65,7 +67,7 @@ def test_discrete_state_matches_continuous_solution_at_samples(
 
 def test_digital_loop_converges_at_first_order(position: flexjoint.Scenario) -> None:
     """Held torque makes the sampled loop first-order in Ts: halving Ts halves
-    the distance to the continuous loop (foh; measured ratios 2.02, 2.01)."""
+    the distance to the continuous loop (foh; measured ratios 2.20, 2.02)."""
     continuous = flexjoint.simulate(position)
     distances = [
         _distance(
