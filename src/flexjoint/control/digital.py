@@ -180,8 +180,12 @@ class DigitalController:
         )
 
     # -- the real-time interface ---------------------------------------------------
-    def reset(self, q0: float, theta0: float) -> None:
-        """Start at sample 0 from the first readings ``q0``, ``theta0`` (rad)."""
+    def reset(self, q0: float, theta0: float, *, table_samples: int = TABLE_BLOCK) -> None:
+        """Start at sample 0 from the first readings ``q0``, ``theta0`` (rad).
+
+        ``table_samples``: how many samples of reference to tabulate now (a
+        whole run for the sampled-data engine; later blocks are added as needed).
+        """
         q0 = float(q0)
         theta0 = float(theta0)
         if not (math.isfinite(q0) and math.isfinite(theta0)):
@@ -193,7 +197,7 @@ class DigitalController:
         self._memory[core.HELD_Q] = q0
         self._memory[core.HELD_THETA] = theta0
         self._k = 0
-        self.fill_tables(0, TABLE_BLOCK)
+        self.fill_tables(0, max(1, table_samples))
 
     def step(self, q: float, theta: float) -> float:
         """Torque command for readings ``q``, ``theta`` (rad) at sample ``k``, N·m.

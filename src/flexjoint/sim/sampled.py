@@ -115,8 +115,7 @@ def run_digital(scenario: Scenario, ctrl: DigitalController) -> SimulationResult
     # reset from the first readings, or the true angles where a first reading is bad
     first = sensor.apply(x0[None, :2], noise[:1], kind[:1], corrupt[:1])[0]
     first = np.where(kind[0] == READING_OK, first, x0[:2])
-    ctrl.reset(float(first[0]), float(first[1]))
-    ctrl.fill_tables(0, n_samples + 1)
+    ctrl.reset(float(first[0]), float(first[1]), table_samples=n_samples + 1)
     lag = scenario.actuator.time_constant
     factors = (
         np.exp(-np.arange(2 * n_sub + 1) * (0.5 * h) / lag) if lag > 0 else np.zeros(2 * n_sub + 1)
