@@ -82,15 +82,30 @@ def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 
     band : float
         Relative settling band in (0, 1), e.g. 0.02 for 2 %.
     """
+    return metrics_from_series(
+        result.t, result.q, result.theta, result.tau, result.q_ref, after=after, band=band
+    )
+
+
+def metrics_from_series(
+    t: NDArray[np.float64],
+    q: NDArray[np.float64],
+    theta: NDArray[np.float64],
+    tau: NDArray[np.float64],
+    q_ref: NDArray[np.float64],
+    after: float = 5.0,
+    band: float = 0.02,
+) -> Metrics:
+    """:func:`compute_metrics` on bare series (times s, angles rad, torque N·m)."""
     after = non_negative("after", after)
     band = in_range("band", band, 1e-9, 1.0)
-    t, e = result.t, result.error
+    e = q - q_ref
     if t.size < 2:
         nan = math.nan
         return Metrics(nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, after)
-    move = result.q_ref[0] - result.q[0]
+    move = q_ref[0] - q[0]
     scale = abs(move) if move != 0.0 else 1.0
-    constant = bool(np.ptp(result.q_ref) == 0.0)
+    constant = bool(np.ptp(q_ref) == 0.0)
     overshoot = math.nan
     if constant and move != 0.0:
         overshoot = max(0.0, float(np.max(np.sign(move) * e)) / abs(move) * 100.0)
@@ -106,8 +121,8 @@ def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 
         ise=float(trapezoid(e**2, t)),
         itae=float(trapezoid(t * abs_e, t)),
         rms_error=float(np.sqrt(np.mean(e[window] ** 2))) if window.any() else math.nan,
-        peak_torque=float(np.max(np.abs(result.tau))),
-        rms_torque=float(np.sqrt(np.mean(result.tau**2))),
-        peak_deflection=float(np.max(np.abs(result.q - result.theta))),
+        peak_torque=float(np.max(np.abs(tau))),
+        rms_torque=float(np.sqrt(np.mean(tau**2))),
+        peak_deflection=float(np.max(np.abs(q - theta))),
         after=after,
     )
