@@ -13,6 +13,7 @@ from typing import Any
 from .errors import ScenarioError
 
 _TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+Interval = tuple  # a Key kind: an array of two numbers [low, high]
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,19 @@ class Table:
         path = self.key_path(key)
         if rule.kind is Table:
             return Table(value, path)
+        if rule.kind is Interval:
+            ok = (
+                isinstance(value, list)
+                and len(value) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            )
+            if not ok:
+                raise ScenarioError(
+                    f"scenario key '{path}' must be an array of two numbers [low, high], "
+                    f"got {_describe(value)}"
+                )
+            assert isinstance(value, list)
+            return (float(value[0]), float(value[1]))
         if rule.kind is list:
             if not isinstance(value, list):
                 raise ScenarioError(

@@ -21,10 +21,12 @@ from .errors import ScenarioError
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
+from .model.uncertainty import UncertaintySet
 from .reference import Reference
 from .sim.actuator import ActuatorDynamics
 from .sim.options import SolverOptions
 from .sim.sensors import SensorModel
+from .specification import Specification
 
 if TYPE_CHECKING:
     from .control.registry import ControllerSettings
@@ -71,6 +73,10 @@ class Scenario:
         Encoders read by a digital controller (``[sensor]``); exact by default.
     actuator : ActuatorDynamics
         Rate limit and motor lag (``[actuator]``) of a digital loop.
+    uncertainty : UncertaintySet or None
+        The box a Monte Carlo study draws true plants from (``[uncertainty]``).
+    specification : Specification
+        What a run must achieve to meet the specification (``[specification]``).
     """
 
     name: str
@@ -91,6 +97,8 @@ class Scenario:
     sampling: DigitalSettings | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     actuator: ActuatorDynamics = field(default_factory=ActuatorDynamics)
+    uncertainty: UncertaintySet | None = None
+    specification: Specification = field(default_factory=Specification)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", positive("duration", self.duration))

@@ -22,6 +22,10 @@ Layout (every table optional unless marked; see the shipped presets)::
     [sensor]         counts_per_revolution, noise_std, bias_q, bias_theta,
                      dropout_probability, corrupt_probability, seed
     [actuator]       torque_limit, rate_limit, time_constant
+    [uncertainty]    mode = relative (± fractions) | absolute ([low, high]): m, L, I, J, K,
+                     tie_J_to_mL2, disturbance_amplitude, disturbance_frequency,
+                     disturbance_phase (± rad | [low, high] rad)
+    [specification]  settling_time, max_error_after, peak_torque
     [solver]         step, state_bound
     [metrics]        after, settling_band
 """
@@ -32,7 +36,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ._schema import Key, Table
+from ._schema import Interval, Key, Table
 from .control.baselines import ESOSettings, FLMeasurement, FLSettings, PDSettings, SMCSettings
 from .control.digital import AntiWindup, DigitalSettings
 from .control.discretize import Discretization
@@ -44,11 +48,13 @@ from .errors import ParameterError, ScenarioError
 from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Velocity, Viscous
 from .model.params import Perturbation, PerturbationMode, PlantParameters
 from .model.plant import InitialState
+from .model.uncertainty import UncertaintySet
 from .reference import FilteredSinusoid, Reference, RestToRest, SetPoint
 from .scenario import Scenario
 from .sim.actuator import ActuatorDynamics
 from .sim.options import SolverOptions
 from .sim.sensors import SensorModel
+from .specification import Specification
 
 F = Key(float)
 
@@ -70,6 +76,8 @@ TOP = {
     "controller": Key(Table, required=True),
     "actuator": Key(Table),
     "sensor": Key(Table),
+    "uncertainty": Key(Table),
+    "specification": Key(Table),
     "solver": Key(Table),
     "metrics": Key(Table),
 }
@@ -195,6 +203,8 @@ ACTUATOR = {
     "time_constant": F,
 }
 SOLVER = {"step": Key(float), "state_bound": Key(float, default=1e6)}
+UNCERTAIN = ("m", "L", "I", "J", "K", "disturbance_amplitude", "disturbance_frequency")
+SPECIFICATION = {"settling_time": F, "max_error_after": F, "peak_torque": F}
 METRICS = {"after": Key(float, default=5.0), "settling_band": Key(float, default=0.02)}
 
 
@@ -256,7 +266,49 @@ def _build(root: Table, source: str) -> Scenario:
         sampling=_sampling(controller_table),
         sensor=_construct(SensorModel, sensor_table, sensor_table.read(SENSOR)),
         actuator=_construct(ActuatorDynamics, actuator_table, actuator),
+        uncertainty=_uncertainty(top["uncertainty"], nominal) if "uncertainty" in top else None,
+        specification=_construct(
+            Specification,
+            spec_table := _optional(top, "specification", "specification"),
+            spec_table.read(SPECIFICATION),
+        ),
     )
+
+
+def _uncertainty(table: Table, nominal: PlantParameters) -> UncertaintySet:
+    """``[uncertainty]``: ± fractions of the nominal (relative) or [low, high] (absolute)."""
+    mode = table.data.get("mode", "relative")
+    if mode not in ("relative", "absolute"):
+        raise ScenarioError(
+            f"scenario key '{table.key_path('mode')}' must be one of relative, absolute, "
+            f"got {mode!r}"
+        )
+    kind = float if mode == "relative" else Interval
+    spec = {
+        "mode": Key(str, default="relative"),
+        **{k: Key(kind) for k in UNCERTAIN},
+        "disturbance_phase": Key(kind),
+        "tie_J_to_mL2": Key(bool, default=False),
+    }
+    values = table.read(spec)
+    values.pop("mode")
+    if mode == "relative":
+        for key in list(values):
+            if key == "tie_J_to_mL2":
+                continue
+            spread = values[key]
+            if not 0.0 <= spread < 1.0 and key != "disturbance_phase":
+                raise ScenarioError(
+                    f"scenario key '{table.key_path(key)}' must lie in [0, 1) (a ± fraction), "
+                    f"got {spread!r}"
+                )
+            if key == "disturbance_phase":
+                values[key] = (-spread, spread)
+            else:
+                centre = getattr(nominal, key) if key in ("m", "L", "I", "J", "K") else 1.0
+                values[key] = (centre * (1 - spread), centre * (1 + spread))
+    uncertainty: UncertaintySet = _construct(UncertaintySet, table, values)
+    return uncertainty
 
 
 def _without(table: Table, keys: dict[str, Key]) -> Table:
