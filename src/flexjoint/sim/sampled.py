@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..control.digital import DigitalController, DigitalSettings
 from ..errors import DesignError, ScenarioError
+from ..model.params import PlantParameters
 from . import kernel
 from .continuous import divergence_message, scenario_controller
 from .result import SimulationResult, Status
@@ -101,16 +103,46 @@ def run_digital(scenario: Scenario, ctrl: DigitalController) -> SimulationResult
 
     ``ctrl`` is reset from the first readings; its sample time sets the grid.
     """
+    plant = scenario.true_plant
+    inputs = sampled_inputs(scenario, ctrl, spring_frequency(plant))
+    model = (
+        np.array([plant.mgL, plant.I, plant.J, plant.K]),
+        scenario.disturbances.velocity_matrix(),
+        np.ascontiguousarray(scenario.disturbances.time_signals(inputs.half_times)),
+    )
+    records = run_sampled(
+        inputs.x0, inputs.grid, model, inputs.sensor, inputs.lag, ctrl.kernel_arguments()
+    )
+    return _result(scenario, ctrl, records)
+
+
+def spring_frequency(plant: PlantParameters) -> float:
+    """``√(K/I + K/J)``, rad/s: the plant's fastest mode, which sets the substeps."""
+    return math.sqrt(plant.K / plant.I + plant.K / plant.J)
+
+
+@dataclass(frozen=True, eq=False)
+class SampledInputs:
+    """What the compiled loop needs besides the plant: see :func:`run_sampled`."""
+
+    x0: np.ndarray
+    grid: tuple[int, int, float, float]
+    half_times: np.ndarray
+    sensor: tuple
+    lag: tuple[float, np.ndarray]
+
+
+def sampled_inputs(scenario: Scenario, ctrl: DigitalController, spring: float) -> SampledInputs:
+    """Grid, encoder tables and lag factors of ``scenario``; resets ``ctrl`` for the run.
+
+    ``spring`` (rad/s) is the fastest plant mode the substeps must resolve.
+    """
     Ts = ctrl.sample_time
     n_samples = max(1, round(scenario.duration / Ts))
-    plant = scenario.true_plant
-    spring = math.sqrt(plant.K / plant.I + plant.K / plant.J)
     n_sub = max(MIN_SUBSTEPS, math.ceil(Ts * spring / SPRING_STEP))
     h = Ts / n_sub
-    half_times = np.arange(2 * n_sub * n_samples + 1, dtype=np.float64) * (0.5 * h)
     sensor = scenario.sensor
     noise, kind, corrupt = sensor.draws(n_samples + 1)
-    bias = np.array([sensor.bias_q, sensor.bias_theta])
     x0 = scenario.initial_state.as_array()
     # reset from the first readings, or the true angles where a first reading is bad
     first = sensor.apply(x0[None, :2], noise[:1], kind[:1], corrupt[:1])[0]
@@ -120,19 +152,13 @@ def run_digital(scenario: Scenario, ctrl: DigitalController) -> SimulationResult
     factors = (
         np.exp(-np.arange(2 * n_sub + 1) * (0.5 * h) / lag) if lag > 0 else np.zeros(2 * n_sub + 1)
     )
-    records = run_sampled(
-        x0,
-        (n_samples, n_sub, h, scenario.solver.state_bound),
-        (
-            np.array([plant.mgL, plant.I, plant.J, plant.K]),
-            scenario.disturbances.velocity_matrix(),
-            np.ascontiguousarray(scenario.disturbances.time_signals(half_times)),
-        ),
-        (bias, noise, kind, corrupt, sensor.quantum),
-        (0.0, factors),
-        ctrl.kernel_arguments(),
+    return SampledInputs(
+        x0=x0,
+        grid=(n_samples, n_sub, h, scenario.solver.state_bound),
+        half_times=np.arange(2 * n_sub * n_samples + 1, dtype=np.float64) * (0.5 * h),
+        sensor=(np.array([sensor.bias_q, sensor.bias_theta]), noise, kind, corrupt, sensor.quantum),
+        lag=(0.0, factors),
     )
-    return _result(scenario, ctrl, records)
 
 
 def _settings(scenario: Scenario, sample_time: float | None) -> DigitalSettings:
