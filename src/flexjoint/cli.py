@@ -1,23 +1,24 @@
 """The ``flexjoint`` command line.
 
 Exit codes: 0 success; 1 a simulation was refused or diverged; 2 bad input
-(unknown scenario, invalid file, out-of-range value). Errors go to stderr as
-one line, never a traceback.
+(unknown scenario, invalid file, out-of-range value); 130 interrupted (Ctrl-C).
+Errors go to stderr as one line, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
 from .scenario import load_scenario, preset_names
 
-EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -56,6 +57,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
+    mc = sub.add_parser(
+        "montecarlo", help="simulate many plants from the scenario's [uncertainty] box"
+    )
+    mc.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    mc.add_argument("--runs", type=int, required=True, help="number of runs")
+    mc.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    mc.add_argument(
+        "--design", choices=("uniform", "lhs", "corners"), default="lhs", help="sampling design"
+    )
+    mc.add_argument("--out", type=Path, default=Path("montecarlo"), help="results directory")
+    mc.add_argument("--workers", type=int, help="compiled threads (default: one per core)")
+    mc.add_argument("--resume", action="store_true", help="complete an interrupted study")
+    mc.add_argument("--chunk-size", type=int, default=500, help="runs per chunk (default 500)")
+    where = mc.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster")
+    where.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster")
     rep = sub.add_parser("reproduce", help="reproduce the paper's two simulations")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     return parser
@@ -75,6 +92,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         if args.command == "compare":
             return _compare(args.scenario, args.controllers, args.json, args.out)
+        if args.command == "montecarlo":
+            return _montecarlo(args)
         return _reproduce(args.out)
     except (FlexjointError, DesignError) as exc:
         print(f"flexjoint: error: {exc}", file=sys.stderr)
@@ -82,6 +101,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"flexjoint: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("flexjoint: interrupted (a study continues with --resume)", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def _scenarios() -> int:
@@ -183,6 +205,50 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
         if out is not None:
             print(f"wrote {out / 'comparison.md'}, .csv, .json and comparison.png")
     return EXIT_OK
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .analysis.montecarlo import Study, execute
+    from .analysis.montecarlo_report import write_report
+    from .model.uncertainty import SamplingDesign
+
+    scenario = load_scenario(args.scenario)
+    study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)
+    bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
+    with bar, _dask_client(args.scheduler, args.dask_local) as client:
+        directory = execute(
+            study, args.out, resume=args.resume, workers=args.workers, client=client,
+            progress=bar.update,
+        )  # fmt: skip
+    data = write_report(directory)
+    print(
+        f"{scenario.name}: {data['runs']} runs, stable {data['fraction_stable']:.1%}, "
+        f"meeting the spec {data['fraction_meeting_spec']:.1%}"
+    )
+    print(
+        f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, worst.png"
+    )
+    return EXIT_OK
+
+
+@contextlib.contextmanager
+def _dask_client(address: str | None, local: int | None) -> Iterator[object | None]:
+    """A Dask client on ``address``, on a new local cluster of ``local`` workers, or None."""
+    if address is None and local is None:
+        yield None
+        return
+    from dask.distributed import Client, LocalCluster
+
+    if address is not None:
+        with Client(address) as client:
+            yield client
+        return
+    if local is not None and local < 1:
+        raise FlexjointError(f"--dask-local must be >= 1, got {local}")
+    with LocalCluster(n_workers=local, threads_per_worker=1) as cluster, Client(cluster) as client:
+        yield client
 
 
 def _reproduce(out: Path) -> int:

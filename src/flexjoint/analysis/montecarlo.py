@@ -1,0 +1,403 @@
+"""Monte Carlo robustness studies: many plants from the scenario's uncertainty box.
+
+A study is (scenario, runs, seed, design, chunk size). Runs are computed in
+chunks by the batch engine (:func:`~flexjoint.sim.batch.simulate_batch`); each
+chunk is a pure function of the study and its index, so the result does not
+depend on the order, the executor (local threads or a Dask cluster) or on
+interruptions. Chunks are written atomically (temporary file, then rename),
+which makes ``resume`` recompute only the missing ones.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from .._validation import positive_int
+from ..errors import ParameterError, ScenarioError
+from ..model.uncertainty import PLANT_KEYS, SamplingDesign, UncertaintySet
+from ..sim.batch import BatchResult, simulate_batch
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+MANIFEST = "study.json"
+CHUNK_DIR = "chunks"
+FORMAT = 1
+STABLE_BAND = 0.1
+"""A completed run counts as stable if |e| stays within this (rad) over its last second."""
+METRIC_COLUMNS = (
+    "settling_time",
+    "overshoot",
+    "steady_state_error",
+    "max_error_after",
+    "iae",
+    "peak_torque",
+    "rms_torque",
+    "peak_deflection",
+)
+
+
+@dataclass(frozen=True)
+class Study:
+    """One Monte Carlo study of ``scenario`` over ``scenario.uncertainty``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Must hold an ``[uncertainty]`` box; its own true plant is not used.
+    runs : int
+        Number of runs (≥ 1; exactly 2^d for the ``corners`` design).
+    seed : int
+        Seed of the draws (≥ 0).
+    design : SamplingDesign
+    chunk_size : int
+        Runs per chunk (≥ 1): the unit of work, of storage and of resumption.
+    """
+
+    scenario: Scenario
+    runs: int
+    seed: int = 0
+    design: SamplingDesign = SamplingDesign.LHS
+    chunk_size: int = 500
+
+    def __post_init__(self) -> None:
+        if self.scenario.uncertainty is None or self.scenario.uncertainty.is_empty:
+            raise ScenarioError(
+                f"scenario {self.scenario.name!r} has no [uncertainty] box to draw plants from"
+            )
+        positive_int("runs", self.runs)
+        positive_int("chunk_size", self.chunk_size)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.design is SamplingDesign.CORNERS and self.runs != self.box.corner_count():
+            raise ParameterError(
+                f"the corners design has 2^{len(self.box.dimensions)} = "
+                f"{self.box.corner_count()} runs; pass runs = {self.box.corner_count()}"
+            )
+
+    @property
+    def box(self) -> UncertaintySet:
+        """The uncertainty set the runs are drawn from."""
+        assert self.scenario.uncertainty is not None
+        return self.scenario.uncertainty
+
+    @property
+    def n_chunks(self) -> int:
+        """Number of chunks."""
+        return -(-self.runs // self.chunk_size)
+
+    def chunk_runs(self, index: int) -> range:
+        """Run indices of chunk ``index``."""
+        first = index * self.chunk_size
+        return range(first, min(self.runs, first + self.chunk_size))
+
+    def manifest(self) -> dict[str, object]:
+        """What identifies the study; a results directory must match it to be resumed."""
+        return {
+            "format": FORMAT,
+            "flexjoint": __version__,
+            "scenario": self.scenario.name,
+            "scenario_sha256": hashlib.sha256(repr(self.scenario).encode()).hexdigest(),
+            "runs": self.runs,
+            "seed": self.seed,
+            "design": self.design.value,
+            "chunk_size": self.chunk_size,
+            "dimensions": list(self.box.dimensions),
+        }
+
+
+def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.DataFrame, dict]:
+    """Rows and envelope of chunk ``index``: a pure function of the study and the index.
+
+    Returns a DataFrame (one row per run: ``run``, the drawn values, the five
+    plant parameters, metrics, ``stable``, ``meets_spec``, ``status``,
+    ``message``) and the chunk's envelopes of q and e on the node grid.
+    """
+    runs = study.chunk_runs(index)
+    box, scenario = study.box, study.scenario
+    values = box.draw(study.design, study.runs, study.seed, runs.start, runs.stop)
+    rows = [dict(zip(box.dimensions, map(float, v), strict=True)) for v in values]
+    plants = [box.plant(scenario.nominal, row) for row in rows]
+    disturbances = None
+    if any(k.startswith("disturbance_") for k in box.dimensions):
+        disturbances = [box.disturbances(scenario.disturbances, row) for row in rows]
+    batch = simulate_batch(scenario, plants, disturbances, threads=threads)
+    table = _table(study, runs, values, plants, batch)
+    return table, _envelope(batch)
+
+
+def _table(
+    study: Study, runs: range, values: np.ndarray, plants: list, batch: BatchResult
+) -> pd.DataFrame:
+    scenario = study.scenario
+    data: dict[str, object] = {"run": np.arange(runs.start, runs.stop, dtype=np.int64)}
+    for k, name in enumerate(study.box.dimensions):
+        data[f"drawn_{name}"] = values[:, k]
+    for name in PLANT_KEYS:
+        data[name] = np.array([getattr(p, name) for p in plants])
+    metrics = [
+        batch.metrics(i, after=scenario.metrics_after, band=scenario.settling_band)
+        for i in range(len(plants))
+    ]
+    for name in METRIC_COLUMNS:
+        data[name] = np.array([getattr(m, name) for m in metrics])
+    ok = batch.ok
+    tail = batch.t >= batch.t[-1] - 1.0
+    final_error = np.max(np.abs(batch.q[:, tail] - batch.q_ref[tail]), axis=1)
+    data["stable"] = ok & (final_error <= STABLE_BAND)
+    spec = scenario.specification
+    data["meets_spec"] = data["stable"] & np.array(
+        [spec.met(m.settling_time, m.max_error_after, m.peak_torque) for m in metrics]
+    )
+    data["status"] = np.where(ok, "ok", "diverged")
+    data["message"] = list(batch.messages)
+    return pd.DataFrame(data)
+
+
+def _envelope(batch: BatchResult) -> dict[str, np.ndarray]:
+    """Elementwise min/max of q and e over the chunk's completed runs."""
+    q = batch.q[batch.ok]
+    e = q - batch.q_ref
+    empty = np.full(batch.t.size, np.nan)
+    return {
+        "t": batch.t,
+        "count": np.array([q.shape[0]]),
+        "q_min": q.min(axis=0) if q.size else empty,
+        "q_max": q.max(axis=0) if q.size else empty,
+        "e_min": e.min(axis=0) if e.size else empty,
+        "e_max": e.max(axis=0) if e.size else empty,
+    }
+
+
+# -- storage -----------------------------------------------------------------------
+class StudyDirectory:
+    """A results directory: ``study.json``, ``chunks/chunk-NNNNN.parquet`` and ``.npz``."""
+
+    def __init__(self, path: Path, study: Study) -> None:
+        self.path = Path(path)
+        self.study = study
+
+    def open(self, resume: bool) -> None:
+        """Create the directory, or check that it holds this very study (``resume``).
+
+        Raises
+        ------
+        ParameterError
+            For a directory holding another study, something else, or a study
+            without ``resume``; nothing is written or removed then.
+        """
+        manifest = self.path / MANIFEST
+        if self.path.exists() and not self.path.is_dir():
+            raise ParameterError(f"--out {self.path} exists and is not a directory")
+        if not self.path.exists() or not any(self.path.iterdir()):
+            self.path.mkdir(parents=True, exist_ok=True)
+            (self.path / CHUNK_DIR).mkdir(exist_ok=True)
+            _atomic_write(manifest, json.dumps(self.study.manifest(), indent=2).encode())
+            return
+        if not manifest.is_file():
+            raise ParameterError(
+                f"--out {self.path} is not empty and holds no {MANIFEST}: not a flexjoint "
+                "study; choose an empty or new directory"
+            )
+        try:
+            found = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ParameterError(
+                f"{manifest} is unreadable ({exc}); refusing to touch it"
+            ) from None
+        expected = self.study.manifest()
+        if not isinstance(found, dict) or found.get("format") != FORMAT:
+            raise ParameterError(f"{manifest} is not a flexjoint study manifest (format {FORMAT})")
+        differ = [k for k in expected if found.get(k) != expected[k]]
+        if differ:
+            detail = ", ".join(f"{k}: {found.get(k)!r} there, {expected[k]!r} here" for k in differ)
+            raise ParameterError(f"--out {self.path} holds a different study ({detail})")
+        if not resume:
+            raise ParameterError(
+                f"--out {self.path} already holds this study; pass --resume to complete it"
+            )
+        self._check_files()
+
+    def _check_files(self) -> None:
+        allowed = {MANIFEST, CHUNK_DIR, *REPORT_FILES}
+        foreign = [p.name for p in self.path.iterdir() if p.name not in allowed]
+        chunk_dir = self.path / CHUNK_DIR
+        names = {self.chunk_file(i, ext).name for i in range(self.study.n_chunks) for ext in EXTS}
+        for p in chunk_dir.iterdir() if chunk_dir.is_dir() else ():
+            if p.name.endswith(".tmp"):
+                p.unlink()  # an interrupted write of ours: never renamed, never counted
+            elif p.name not in names:
+                foreign.append(f"{CHUNK_DIR}/{p.name}")
+        if foreign:
+            raise ParameterError(
+                f"--out {self.path} holds files that are not part of this study: "
+                f"{', '.join(sorted(foreign))}"
+            )
+        (self.path / CHUNK_DIR).mkdir(exist_ok=True)
+
+    def chunk_file(self, index: int, ext: str) -> Path:
+        """Path of chunk ``index``'s ``.parquet`` or ``.npz``."""
+        return self.path / CHUNK_DIR / f"chunk-{index:05d}{ext}"
+
+    def done(self) -> set[int]:
+        """Chunks already stored (the parquet is written last, so it marks completion)."""
+        return {
+            i
+            for i in range(self.study.n_chunks)
+            if self.chunk_file(i, ".parquet").is_file() and self.chunk_file(i, ".npz").is_file()
+        }
+
+    def store(self, index: int, table: pd.DataFrame, envelope: dict[str, np.ndarray]) -> None:
+        """Write chunk ``index`` atomically: envelope first, then the table."""
+        npz = self.chunk_file(index, ".npz")
+        tmp = npz.with_name(npz.name + ".tmp")
+        with open(tmp, "wb") as handle:
+            np.savez(handle, **envelope)  # type: ignore[arg-type]
+        os.replace(tmp, npz)
+        parquet = self.chunk_file(index, ".parquet")
+        tmp = parquet.with_name(parquet.name + ".tmp")
+        table.to_parquet(tmp, index=False)
+        os.replace(tmp, parquet)
+
+    def table(self) -> pd.DataFrame:
+        """All stored rows, ordered by run."""
+        parts = [pd.read_parquet(self.chunk_file(i, ".parquet")) for i in sorted(self.done())]
+        return pd.concat(parts, ignore_index=True).sort_values("run", ignore_index=True)
+
+    def envelope(self) -> dict[str, np.ndarray]:
+        """Envelopes of q and e over all stored chunks."""
+        out: dict[str, np.ndarray] = {}
+        for i in sorted(self.done()):
+            with np.load(self.chunk_file(i, ".npz")) as part:
+                if not out:
+                    out = {k: part[k].copy() for k in part.files}
+                    continue
+                out["count"] = out["count"] + part["count"]
+                for k in ("q_min", "e_min"):
+                    out[k] = np.fmin(out[k], part[k])
+                for k in ("q_max", "e_max"):
+                    out[k] = np.fmax(out[k], part[k])
+        return out
+
+
+EXTS = (".parquet", ".npz")
+REPORT_FILES = (
+    "results.parquet",
+    "summary.json",
+    "envelope.png",
+    "histograms.png",
+    "worst.png",
+)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+# -- executors ---------------------------------------------------------------------
+Progress = Callable[[int], None]
+
+
+def run_local(
+    study: Study, chunks: list[int], threads: int | None
+) -> Iterator[tuple[int, pd.DataFrame, dict]]:
+    """Chunks one after the other in this process, ``threads`` compiled threads each."""
+    for index in chunks:
+        table, envelope = run_chunk(study, index, threads)
+        yield index, table, envelope
+
+
+def run_dask(
+    study: Study, chunks: list[int], client: object
+) -> Iterator[tuple[int, pd.DataFrame, dict]]:
+    """Chunks as tasks of a Dask distributed ``client`` (one compiled thread per task)."""
+    from dask.distributed import as_completed
+
+    futures = {
+        client.submit(run_chunk, study, index, 1, key=f"flexjoint-chunk-{index}", pure=False): index  # type: ignore[attr-defined]
+        for index in chunks
+    }
+    for future in as_completed(futures):
+        table, envelope = future.result()
+        yield futures[future], table, envelope
+
+
+def execute(
+    study: Study,
+    out: Path,
+    *,
+    resume: bool = False,
+    workers: int | None = None,
+    client: object | None = None,
+    progress: Progress | None = None,
+) -> StudyDirectory:
+    """Run the missing chunks of ``study`` into ``out``; return the directory.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Compiled threads of the local executor (default: one per core).
+    client : dask.distributed.Client, optional
+        Run the chunks on this cluster instead.
+    progress : callable, optional
+        Called with the number of runs of each chunk as it is stored.
+    """
+    if workers is not None:
+        positive_int("workers", workers)
+    directory = StudyDirectory(out, study)
+    directory.open(resume)
+    missing = [i for i in range(study.n_chunks) if i not in directory.done()]
+    if progress is not None:
+        progress(sum(len(study.chunk_runs(i)) for i in directory.done()))
+    source = (
+        run_dask(study, missing, client)
+        if client is not None
+        else run_local(study, missing, workers)
+    )
+    for index, table, envelope in source:
+        directory.store(index, table, envelope)
+        if progress is not None:
+            progress(len(study.chunk_runs(index)))
+    return directory
+
+
+def quantiles(values: pd.Series) -> dict[str, float | None]:
+    """5/50/95 % quantiles and the maximum of the finite values (None where none)."""
+    finite = values[np.isfinite(values.to_numpy(dtype=float))]
+    if finite.empty:
+        return {"p05": None, "p50": None, "p95": None, "max": None, "n_infinite": int(values.size)}
+    q = finite.quantile([0.05, 0.5, 0.95]).to_numpy()
+    return {
+        "p05": float(q[0]),
+        "p50": float(q[1]),
+        "p95": float(q[2]),
+        "max": float(finite.max()),
+        "n_infinite": int(values.size - finite.size),
+    }
+
+
+def summary(study: Study, table: pd.DataFrame) -> dict[str, object]:
+    """The JSON summary: fractions stable and meeting the spec, metric quantiles."""
+    spec = study.scenario.specification
+    return {
+        "study": study.manifest(),
+        "runs": len(table),
+        "fraction_completed": float((table["status"] == "ok").mean()),
+        "fraction_stable": float(table["stable"].mean()),
+        "fraction_meeting_spec": float(table["meets_spec"].mean()),
+        "specification": {k: v for k, v in vars(spec).items() if v is not None},
+        "stable_definition": f"completed and |e| <= {STABLE_BAND} rad over the last second",
+        "metrics": {name: quantiles(table[name]) for name in METRIC_COLUMNS},
+    }

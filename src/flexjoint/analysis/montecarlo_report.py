@@ -1,0 +1,96 @@
+"""The report of a Monte Carlo study: results table, JSON summary and figures."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from .montecarlo import Study, StudyDirectory, summary
+
+WORST_FRACTION = 0.05
+
+
+def write_report(directory: StudyDirectory) -> dict[str, object]:
+    """Write ``results.parquet``, ``summary.json`` and the figures; return the summary."""
+    table = directory.table()
+    study = directory.study
+    data = summary(study, table)
+    out = directory.path
+    tmp = out / "results.parquet.tmp"
+    table.to_parquet(tmp, index=False)
+    os.replace(tmp, out / "results.parquet")
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, out / "summary.json")
+    _envelope_figure(directory.envelope(), study, out / "envelope.png")
+    _histograms(table, out / "histograms.png")
+    _worst(table, study, out / "worst.png")
+    return data
+
+
+def _envelope_figure(envelope: dict[str, np.ndarray], study: Study, path: Path) -> None:
+    fig = Figure(figsize=(8, 6))
+    ax_q, ax_e = fig.subplots(2, 1, sharex=True)
+    t = envelope["t"]
+    ref = study.scenario.reference.evaluate(t)[0]
+    ax_q.fill_between(t, envelope["q_min"], envelope["q_max"], alpha=0.4, label="all runs")
+    ax_q.plot(t, ref, "k--", lw=0.8, label="q_d")
+    ax_q.set_ylabel("q, rad")
+    ax_q.legend()
+    ax_e.fill_between(t, envelope["e_min"], envelope["e_max"], alpha=0.4, color="C3")
+    ax_e.axhline(0.0, color="k", lw=0.5)
+    ax_e.set_ylabel("e = q − q_d, rad")
+    ax_e.set_xlabel("t, s")
+    ax_q.set_title(
+        f"{study.scenario.name}: envelope of {int(envelope['count'][0])} completed runs "
+        f"({study.design.value}, seed {study.seed})"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def _histograms(table: pd.DataFrame, path: Path) -> None:
+    fig = Figure(figsize=(12, 3.5))
+    axes = fig.subplots(1, 3)
+    for ax, (name, unit) in zip(
+        axes,
+        (("settling_time", "s"), ("max_error_after", "rad"), ("peak_torque", "N·m")),
+        strict=True,
+    ):
+        values = table[name].to_numpy(dtype=float)
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            ax.hist(finite, bins=40)
+        never = values.size - finite.size
+        ax.set_title(f"{name}" + (f" ({never} never/undefined)" if never else ""))
+        ax.set_xlabel(unit)
+    axes[0].set_ylabel("runs")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
+    """Each drawn quantity against the runs' max error after, worst 5 % highlighted."""
+    dims = study.box.dimensions
+    metric = table["max_error_after"].to_numpy(dtype=float)
+    score = np.where(np.isfinite(metric), metric, np.inf)
+    worst = score >= np.quantile(score, 1 - WORST_FRACTION)
+    fig = Figure(figsize=(3 * len(dims), 3.2))
+    axes = fig.subplots(1, len(dims), sharey=True, squeeze=False)
+    shown = np.where(
+        np.isfinite(metric), metric, np.nanmax(metric[np.isfinite(metric)], initial=1.0)
+    )
+    for ax, name in zip(axes[0], dims, strict=True):
+        x = table[f"drawn_{name}"].to_numpy()
+        ax.scatter(x[~worst], shown[~worst], s=4, alpha=0.4, label="others")
+        ax.scatter(x[worst], shown[worst], s=10, color="C3", label=f"worst {WORST_FRACTION:.0%}")
+        ax.set_xlabel(name)
+    axes[0, 0].set_ylabel("max |e| after, rad")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
