@@ -1,0 +1,278 @@
+"""Monte Carlo studies: batch engine accuracy, draws, determinism across
+executors, resumption after a kill, and refusal of foreign directories."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flexjoint
+from flexjoint.analysis.montecarlo import Study, execute
+from flexjoint.analysis.montecarlo_report import write_report
+from flexjoint.errors import ParameterError, ScenarioError
+from flexjoint.model.uncertainty import SamplingDesign, UncertaintySet
+from flexjoint.sim.batch import simulate_batch, single_run_scenario
+
+
+@pytest.fixture(scope="module")
+def short(position: flexjoint.Scenario) -> flexjoint.Scenario:
+    """The position preset over 8 s: enough to settle, cheap to repeat."""
+    return dataclasses.replace(position, duration=8.0)
+
+
+def _plants(scenario: flexjoint.Scenario, n: int, seed: int = 3) -> list:
+    box = scenario.uncertainty
+    assert box is not None
+    values = box.draw(SamplingDesign.LHS, n, seed, 0, n)
+    return [box.plant(scenario.nominal, dict(zip(box.dimensions, v, strict=True))) for v in values]
+
+
+@pytest.mark.parametrize("preset", ["paper-position", "paper-tracking"])
+def test_batch_rows_equal_single_runs(preset: str) -> None:
+    """Row i of the batch is the single-run engine on plants[i]: the same RK4 step
+    and scheme, so they agree to rounding (measured 6e-15 and 1.2e-14 rad over 20 s;
+    bound 1e-9 rad, far inside the issue's 1e-6)."""
+    scenario = dataclasses.replace(flexjoint.load_scenario(preset), duration=6.0)
+    plants = _plants(scenario, 11)
+    batch = simulate_batch(scenario, plants)
+    assert batch.ok.all()
+    index = np.round(batch.t / scenario.output_step).astype(int)
+    for i in (0, 5, 10):  # lanes 0 and 5 of block 0, lane 2 of the padded block 1
+        single = flexjoint.simulate(single_run_scenario(scenario, plants[i]))
+        assert np.max(np.abs(single.q[index] - batch.q[i])) < 1e-9
+        assert np.max(np.abs(single.tau[index] - batch.tau[i])) < 1e-6
+
+
+def test_sampled_data_batch_rows_equal_single_runs(short: flexjoint.Scenario) -> None:
+    """With ``[controller] sample_time`` the batch runs the sampled-data engine per plant
+    (same compiled loop, same encoder tables): rows equal single runs bit for bit."""
+    scenario = dataclasses.replace(
+        short,
+        sampling=flexjoint.DigitalSettings(1e-3, computation_delay=True),
+        torque_limit=50.0,
+        sensor=flexjoint.SensorModel(counts_per_revolution=2**16),
+    )
+    plants = _plants(scenario, 5)
+    batch = simulate_batch(scenario, plants)
+    index = np.round(batch.t / 1e-3).astype(int)
+    for i in (0, 4):
+        single = flexjoint.simulate(single_run_scenario(scenario, plants[i]))
+        np.testing.assert_array_equal(single.q[index], batch.q[i])
+
+
+def test_batch_does_not_depend_on_threads(short: flexjoint.Scenario) -> None:
+    plants = _plants(short, 37)
+    one = simulate_batch(short, plants, threads=1)
+    two = simulate_batch(short, plants, threads=2)
+    np.testing.assert_array_equal(one.q, two.q)
+    np.testing.assert_array_equal(one.tau, two.tau)
+
+
+def test_a_diverging_run_is_marked_and_the_others_go_on(short: flexjoint.Scenario) -> None:
+    """A motor inertia 100× below nominal puts the spring mode past RK4's stability
+    at the preset's 6 ms step: that run diverges, its neighbours in the block do not."""
+    plants = _plants(short, 8)
+    plants[3] = dataclasses.replace(plants[3], I=0.005)
+    batch = simulate_batch(short, plants)
+    assert list(batch.ok) == [True, True, True, False, True, True, True, True]
+    assert "diverged before t =" in batch.messages[3]
+    assert np.all(np.isfinite(batch.q[batch.ok]))
+
+
+def test_uniform_draw_depends_only_on_seed_and_run_index(position: flexjoint.Scenario) -> None:
+    box = position.uncertainty
+    assert box is not None
+    whole = box.draw(SamplingDesign.UNIFORM, 100, 5, 0, 100)
+    np.testing.assert_array_equal(whole[40:60], box.draw(SamplingDesign.UNIFORM, 60, 5, 40, 60))
+    assert not np.array_equal(whole, box.draw(SamplingDesign.UNIFORM, 100, 6, 0, 100))
+    low = np.array([b[0] for b in (box.m, box.L, box.I, box.J, box.K)])  # type: ignore[index]
+    high = np.array([b[1] for b in (box.m, box.L, box.I, box.J, box.K)])  # type: ignore[index]
+    assert np.all((whole >= low) & (whole <= high))
+
+
+def test_lhs_fills_every_stratum_once(position: flexjoint.Scenario) -> None:
+    box = position.uncertainty
+    assert box is not None
+    n = 64
+    values = box.draw(SamplingDesign.LHS, n, 2, 0, n)
+    low = np.array([1.6, 0.8, 0.4, 1.6, 8.0])  # ±20 % of (48)'s nominal m, L, I, J, K
+    unit = (values - low) / (0.4 * low / 0.8)
+    for column in unit.T:
+        assert sorted(np.floor(column * n).astype(int)) == list(range(n))
+
+
+def test_corners_are_the_box_vertices(position: flexjoint.Scenario) -> None:
+    box = UncertaintySet(m=(1.0, 3.0), K=(9.0, 11.0))
+    corners = box.draw(SamplingDesign.CORNERS, 4, 0, 0, 4)
+    np.testing.assert_array_equal(corners, [[1, 9], [1, 11], [3, 9], [3, 11]])
+    with pytest.raises(ParameterError, match="2\\^5 = 32 runs"):
+        Study(position, 100, design=SamplingDesign.CORNERS)
+
+
+def test_tied_J_follows_m_and_L() -> None:
+    nominal = flexjoint.load_scenario("paper-position").nominal
+    box = UncertaintySet.relative(nominal, 0.2, tie_J_to_mL2=True)
+    assert box.dimensions == ("m", "L", "I", "K")
+    plant = box.plant(nominal, {"m": 2.2, "L": 1.1})
+    assert pytest.approx(2.2 * 1.1**2) == plant.J
+
+
+def test_same_seed_same_table_for_1_and_2_workers_and_dask(
+    short: flexjoint.Scenario, tmp_path: Path
+) -> None:
+    from dask.distributed import Client, LocalCluster
+
+    study = Study(short, 60, seed=11, chunk_size=16)
+    one = execute(study, tmp_path / "one", workers=1).table()
+    two = execute(study, tmp_path / "two", workers=2).table()
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=False)
+    with cluster, Client(cluster) as client:
+        dask = execute(study, tmp_path / "dask", client=client).table()
+    pd.testing.assert_frame_equal(one, two, check_exact=True)
+    pd.testing.assert_frame_equal(one, dask, check_exact=True)
+    assert list(one["run"]) == list(range(60))
+
+
+def _cli(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "flexjoint.cli", "montecarlo", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+def test_interrupted_study_resumes_bit_identical(tmp_path: Path, sig: signal.Signals) -> None:
+    args = [
+        "paper-position",
+        "--runs",
+        "3000",
+        "--seed",
+        "4",
+        "--chunk-size",
+        "25",
+        "--workers",
+        "1",
+    ]
+    whole = tmp_path / "whole"
+    assert _cli(*args, "--out", str(whole)).wait(timeout=600) == 0
+    cut = tmp_path / "cut"
+    proc = _cli(*args, "--out", str(cut))
+
+    def stored() -> int:
+        chunks = cut / "chunks"
+        return len(list(chunks.glob("*.parquet"))) if chunks.is_dir() else 0
+
+    deadline = time.monotonic() + 300
+    while stored() < 3:
+        assert time.monotonic() < deadline and proc.poll() is None, "study ended before the cut"
+        time.sleep(0.005)
+    os.kill(proc.pid, sig)
+    proc.wait(timeout=60)
+    assert 3 <= stored() < 120  # interrupted part-way
+    assert not (cut / "results.parquet").exists()
+    resumed = _cli(*args, "--out", str(cut), "--resume")
+    assert resumed.wait(timeout=600) == 0, resumed.stderr.read() if resumed.stderr else ""  # type: ignore[union-attr]
+    a = pd.read_parquet(whole / "results.parquet")
+    b = pd.read_parquet(cut / "results.parquet")
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_foreign_or_other_directories_are_refused_untouched(
+    short: flexjoint.Scenario, tmp_path: Path
+) -> None:
+    study = Study(short, 20, seed=1, chunk_size=10)
+    stranger = tmp_path / "stranger"
+    stranger.mkdir()
+    (stranger / "notes.txt").write_text("mine")
+    with pytest.raises(ParameterError, match="not a flexjoint study"):
+        execute(study, stranger)
+    assert [p.name for p in stranger.iterdir()] == ["notes.txt"]
+
+    done = tmp_path / "done"
+    execute(study, done)
+    before = {p: p.stat().st_mtime_ns for p in done.rglob("*") if p.is_file()}
+    with pytest.raises(ParameterError, match="pass --resume"):
+        execute(study, done)
+    with pytest.raises(ParameterError, match="seed: 1 there, 2 here"):
+        execute(dataclasses.replace(study, seed=2), done, resume=True)
+    (done / "chunks" / "extra.parquet").write_text("x")
+    with pytest.raises(ParameterError, match=r"not part of this study: chunks/extra\.parquet"):
+        execute(study, done, resume=True)
+    (done / "chunks" / "extra.parquet").unlink()
+    assert {p: p.stat().st_mtime_ns for p in done.rglob("*") if p.is_file()} == before
+
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "study.json").write_text("{not json")
+    with pytest.raises(ParameterError, match="unreadable"):
+        execute(study, broken, resume=True)
+
+
+def test_report_summary_and_figures(short: flexjoint.Scenario, tmp_path: Path) -> None:
+    study = Study(short, 40, seed=2, chunk_size=20)
+    directory = execute(study, tmp_path / "mc")
+    data = write_report(directory)
+    assert data["runs"] == 40
+    table = pd.read_parquet(tmp_path / "mc" / "results.parquet")
+    assert data["fraction_meeting_spec"] == pytest.approx(table["meets_spec"].mean())
+    spec_ok = table["stable"] & (table["settling_time"] <= 6.0)
+    assert (table["meets_spec"] == spec_ok).all()  # the preset's [specification]
+    assert set(data["metrics"]["settling_time"]) == {"p05", "p50", "p95", "max", "n_infinite"}
+    for name in ("summary.json", "envelope.png", "histograms.png", "worst.png"):
+        assert (tmp_path / "mc" / name).stat().st_size > 0
+    assert json.loads((tmp_path / "mc" / "summary.json").read_text())["runs"] == 40
+
+
+def test_scenario_without_box_is_refused(position: flexjoint.Scenario) -> None:
+    with pytest.raises(ScenarioError, match="no \\[uncertainty\\] box"):
+        Study(dataclasses.replace(position, uncertainty=None), 10)
+
+
+PRESET = Path(flexjoint.__file__).parent / "scenarios" / "paper-position.toml"
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ('mode = "absolute"\nm = [2.5, 1.5]\n', "low <= high"),
+        ('mode = "absolute"\nm = 0.2\n', "array of two numbers"),
+        ("m = 1.5\n", r"must lie in \[0, 1\)"),
+        ("J = 0.1\ntie_J_to_mL2 = true\n", "J must be absent"),
+        ('mode = "sideways"\n', "relative, absolute"),
+    ],
+)
+def test_bad_uncertainty_tables_are_refused(tmp_path: Path, table: str, message: str) -> None:
+    text = PRESET.read_text(encoding="utf-8").split("[uncertainty]")[0]
+    path = tmp_path / "box.toml"
+    path.write_text(text + "[uncertainty]\n" + table, encoding="utf-8")
+    with pytest.raises(ScenarioError, match=message):
+        flexjoint.load_scenario(path)
+
+
+def test_absolute_box_and_disturbance_ranges(tmp_path: Path) -> None:
+    text = PRESET.read_text(encoding="utf-8").split("[uncertainty]")[0]
+    path = tmp_path / "box.toml"
+    path.write_text(
+        text + '[uncertainty]\nmode = "absolute"\nK = [9.0, 11.0]\n'
+        "disturbance_amplitude = [0.0, 2.0]\ndisturbance_phase = [0.0, 3.0]\n",
+        encoding="utf-8",
+    )
+    box = flexjoint.load_scenario(path).uncertainty
+    assert box is not None
+    assert box.dimensions == ("K", "disturbance_amplitude", "disturbance_phase")
+    base = flexjoint.load_scenario("paper-position").disturbances
+    scaled = box.disturbances(base, {"disturbance_amplitude": 2.0, "disturbance_phase": 1.0})
+    t = np.linspace(0, 3, 7)
+    expected = 2.0 * 0.2 * np.sin(t + 1.0)  # (48): ε1 = 0.2 sin t
+    np.testing.assert_allclose(scaled.time_signals(t)[0], expected, rtol=1e-14)
