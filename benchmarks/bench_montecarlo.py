@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from timing import median_time
 
 import flexjoint
 from flexjoint.analysis.montecarlo import Study, execute
@@ -79,15 +79,6 @@ def numpy_batch(scenario: flexjoint.Scenario, runs: list) -> np.ndarray:
         k1 = f(X, j + 2)
         Q[:, step + 1] = X[:, 0]
     return Q
-
-
-def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:

@@ -29,19 +29,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import independent_solver as ind  # noqa: E402
+from timing import median_time  # noqa: E402
 
 import flexjoint  # noqa: E402
 
 CASES = {"paper-position": ind.POSITION, "paper-tracking": ind.TRACKING}
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def loosest_lsoda(

@@ -22,7 +22,12 @@ from ..errors import DesignError, ParameterError
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from .batch_kernel import BATCH_KERNELS
-from .continuous import _initial_state, divergence_message, scenario_controller
+from .continuous import (
+    _initial_state,
+    divergence_message,
+    kernel_controller,
+    scenario_controller,
+)
 from .kernel import STATUS_OK
 
 if TYPE_CHECKING:
@@ -178,14 +183,7 @@ def _run(
         controller.state_drive(reference),
         controller.output_drive(reference),
     )
-    parts = (
-        controller.block_transposed,
-        controller.state_size,
-        controller.n_meas,
-        controller.b_tau,
-        controller.law_params,
-        float(scenario.torque_limit),
-    )
+    parts = kernel_controller(controller, scenario.torque_limit)
     every = max(1, round(record_step / grid.step))
     x0 = _initial_state(scenario, controller)
     X0 = np.ascontiguousarray(np.broadcast_to(x0, (len(plants), x0.size)))

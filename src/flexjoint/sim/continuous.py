@@ -110,14 +110,7 @@ def run_controller(scenario: Scenario, controller: Controller) -> SimulationResu
         np.ascontiguousarray(reference_out.T),
         controller.output_drive(reference_out),
     )
-    parts = (
-        controller.block_transposed,
-        controller.state_size,
-        controller.n_meas,
-        controller.b_tau,
-        controller.law_params,
-        float(scenario.torque_limit),
-    )
+    parts = kernel_controller(controller, scenario.torque_limit)
     steps = (grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, scenario.solver.state_bound)
     states, tau, outputs, status, emitted = kernel.KERNELS[controller.law](
         _initial_state(scenario, controller), steps, tables, parts
@@ -142,6 +135,19 @@ def run_controller(scenario: Scenario, controller: Controller) -> SimulationResu
         message=message,
         failure_time=failure_time,
         name=scenario.name,
+    )
+
+
+def kernel_controller(controller: Controller, torque_limit: float) -> tuple[object, ...]:
+    """The controller as the compiled kernels take it: ``(blockT, n_ctrl, n_meas, b_tau,
+    law_params, tau_limit)``."""
+    return (
+        controller.block_transposed,
+        controller.state_size,
+        controller.n_meas,
+        controller.b_tau,
+        controller.law_params,
+        float(torque_limit),
     )
 
 
