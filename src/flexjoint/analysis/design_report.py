@@ -1,0 +1,124 @@
+"""``flexjoint analyze``: the figures and numbers of :mod:`design_analysis`, written to a folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .design_analysis import (
+    FREQUENCIES,
+    closed_loop_poles,
+    disturbance_response,
+    gf_response,
+    sensitivity,
+)
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+RHO_SWEEP = np.logspace(3, 8, 26)
+T_SWEEP = np.logspace(-3, -0.7, 24)
+
+
+def _real(p: complex) -> float:
+    return p.real
+
+
+def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
+    """Write ``gf.png``, ``poles.png``, ``disturbance.png``, ``sensitivity.png`` and
+    ``analysis.json`` for the EID design of ``scenario``; return the JSON data."""
+    out.mkdir(parents=True, exist_ok=True)
+    design = scenario.design
+    cert = design.certificate
+    settings = design.settings
+
+    gf = gf_response(design)
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
+    ax.loglog(FREQUENCIES, gf, label="|G(jω)F(jω)|")
+    ax.axhline(1.0, color="k", ls="--", lw=0.8, label="1 (small-gain bound)")
+    ax.plot([cert.gf_peak_frequency], [cert.gf_hinf], "ro")
+    ax.annotate(
+        f"‖GF‖∞ = {cert.gf_hinf:.4f}\nat {cert.gf_peak_frequency:.3g} rad/s",
+        (cert.gf_peak_frequency, cert.gf_hinf), textcoords="offset points", xytext=(10, -30),
+    )  # fmt: skip
+    ax.set_xlabel("ω, rad/s")
+    ax.set_ylabel("gain")
+    ax.set_title(f"{scenario.name}: condition 2 after (46)")
+    ax.legend(loc="lower left")
+    fig.tight_layout()
+    fig.savefig(out / "gf.png", dpi=120)
+
+    loop = closed_loop_poles(design)
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2)
+    for ax, poles, title in (
+        (axes[0], cert.observer_poles, "A − K_l C (observer)"),
+        (axes[1], cert.feedback_poles, "A + B K_f (feedback)"),
+    ):
+        ax.plot(poles.real, poles.imag, "x", ms=9, mew=2, label=title)
+        ax.axvline(0.0, color="k", lw=0.5)
+        ax.set_xlabel("Re, rad/s")
+        ax.set_ylabel("Im, rad/s")
+        ax.set_title(title)
+        ax.set_xlim(min(poles.real.min(), -1.0) * 1.3, 0.5)
+    axes[1].plot(loop.real, loop.imag, ".", color="C2", label="whole linear EID loop")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "poles.png", dpi=120)
+
+    with_eid, without = disturbance_response(design)
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
+    ax.loglog(FREQUENCIES, with_eid, label="with the EID estimate")
+    ax.loglog(FREQUENCIES, without, "--", label="observer + feedback only")
+    ax.axvline(settings.disturbance_bandwidth, color="k", lw=0.5, ls=":", label="ω_r")
+    ax.set_xlabel("ω, rad/s")
+    ax.set_ylabel("|e1 / δ|, rad per rad/s⁴")
+    ax.set_title("Disturbance at the input of (18) to the tracking error")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "disturbance.png", dpi=120)
+
+    by_rho = sensitivity(design.nominal, settings, "rho", RHO_SWEEP)
+    by_T = sensitivity(design.nominal, settings, "time_constant", T_SWEEP)
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2)
+    for ax, sweep, label, current in (
+        (axes[0], by_rho, "ρ", settings.observer.rho),
+        (axes[1], by_T, "T, s", settings.lowpass.time_constant),
+    ):
+        ax.semilogx(sweep.values, sweep.gf_hinf, "o-", ms=3, label="‖GF‖∞")
+        ax.axhline(1.0, color="k", ls="--", lw=0.8)
+        ax.axvline(current, color="C3", lw=0.8, label="this design")
+        ax.set_xlabel(label)
+        ax.set_ylabel("‖GF‖∞")
+        twin = ax.twinx()
+        twin.semilogx(sweep.values, sweep.slowest_pole, "s-", ms=3, color="C2")
+        twin.set_ylabel("slowest closed-loop pole, rad/s", color="C2")
+        twin.ticklabel_format(axis="y", useOffset=False)
+        ax.legend(loc="upper center", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "sensitivity.png", dpi=120)
+
+    data: dict[str, object] = {
+        "scenario": scenario.name,
+        **cert.as_dict(),
+        "closed_loop_poles": [[float(p.real), float(p.imag)] for p in sorted(loop, key=_real)],
+        "disturbance_gain_at_1_rad_s": {
+            "with_eid": float(np.interp(1.0, FREQUENCIES, with_eid)),
+            "without": float(np.interp(1.0, FREQUENCIES, without)),
+        },
+        "sensitivity": {
+            "rho": {"values": by_rho.values.tolist(), "gf_hinf": by_rho.gf_hinf.tolist(),
+                    "slowest_pole": by_rho.slowest_pole.tolist()},
+            "time_constant": {"values": by_T.values.tolist(), "gf_hinf": by_T.gf_hinf.tolist(),
+                              "slowest_pole": by_T.slowest_pole.tolist()},
+        },
+    }  # fmt: skip
+    (out / "analysis.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    return data
