@@ -57,6 +57,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
+    ana = sub.add_parser("analyze", help="figures of why the EID design works (GF, poles, ...)")
+    ana.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    ana.add_argument("--out", type=Path, default=Path("analysis"), help="output folder")
+    tune = sub.add_parser("tune", help="search a better EID design under its certificate")
+    tune.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    tune.add_argument("--budget", type=int, default=400, help="evaluations (default 400)")
+    tune.add_argument("--seed", type=int, default=0, help="seed of the search and plants")
+    tune.add_argument("--out", type=Path, default=Path("tuned"), help="output folder")
     mc = sub.add_parser(
         "montecarlo", help="simulate many plants from the scenario's [uncertainty] box"
     )
@@ -92,6 +100,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         if args.command == "compare":
             return _compare(args.scenario, args.controllers, args.json, args.out)
+        if args.command == "analyze":
+            return _analyze(args.scenario, args.out)
+        if args.command == "tune":
+            return _tune(args.scenario, args.budget, args.seed, args.out)
         if args.command == "montecarlo":
             return _montecarlo(args)
         return _reproduce(args.out)
@@ -204,6 +216,53 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
         print(markdown_table(runs, scenario.metrics_after), end="")
         if out is not None:
             print(f"wrote {out / 'comparison.md'}, .csv, .json and comparison.png")
+    return EXIT_OK
+
+
+def _analyze(scenario_name: str, out: Path) -> int:
+    from .analysis.design_report import write_analysis
+
+    data = write_analysis(load_scenario(scenario_name), out)
+    slowest = max(p[0] for p in data["closed_loop_poles"])  # type: ignore[attr-defined]
+    print(
+        f"{data['scenario']}: ||GF||inf {data['gf_hinf']:.4f} at {data['gf_peak_frequency']:.3g} "
+        f"rad/s, slowest closed-loop pole {slowest:.3f} rad/s"
+    )
+    print(f"wrote {out}/gf.png, poles.png, disturbance.png, sensitivity.png, analysis.json")
+    return EXIT_OK
+
+
+def _tune(scenario_name: str, budget: int, seed: int, out: Path) -> int:
+    from tqdm import tqdm
+
+    from ._validation import positive_int
+    from .analysis.tuning import TuneOptions, tune
+    from .analysis.tuning_report import write_tuning
+    from .scenario import read_scenario_text
+
+    positive_int("--budget", budget)
+    if seed < 0:
+        raise FlexjointError(f"--seed must be >= 0, got {seed}")
+    text, _ = read_scenario_text(scenario_name)
+    scenario = load_scenario(scenario_name)
+    options = TuneOptions(budget=budget, seed=seed)
+    with tqdm(total=budget, unit="design", desc=f"tuning {scenario.name}", file=sys.stderr) as bar:
+        best = [float("inf")]
+
+        def progress(evaluation: object) -> None:
+            best[0] = min(best[0], evaluation.cost)  # type: ignore[attr-defined]
+            bar.set_postfix(best=f"{best[0]:.4g}", refresh=False)
+            bar.update()
+
+        result = tune(scenario, options, progress)
+    data = write_tuning(scenario, text, result, options, out)
+    tuned = data["designs"]["tuned"]  # type: ignore[index]
+    print(
+        f"{scenario.name}: cost {result.paper.cost:.4g} (paper) -> {result.best.cost:.4g} (tuned), "
+        f"||GF||inf {tuned['gf_hinf']:.3f}, stable on {tuned['box']['fraction_stable']:.1%} of "
+        "1000 plants from the box"
+    )
+    print(f"wrote {out}/tuned.toml, report.md, tune.json")
     return EXIT_OK
 
 

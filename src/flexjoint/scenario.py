@@ -159,7 +159,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """
     from .scenario_toml import scenario_from_mapping
 
-    text, source = _read_source(name_or_path)
+    text, source = read_scenario_text(name_or_path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -167,7 +167,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return scenario_from_mapping(data, source=source)
 
 
-def _read_source(name_or_path: str | Path) -> tuple[str, str]:
+def read_scenario_text(name_or_path: str | Path) -> tuple[str, str]:
+    """The TOML text of a preset or file and a label of its source (for messages)."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         try:

@@ -1,0 +1,217 @@
+"""Tuning the EID design under its stability certificate.
+
+Searched (log-scaled): ρ of (21), the filter's T of (40), the scale q2 of
+Q2 = q2·I of (42) and the tracker's γ of (13), within :data:`BOUNDS`.
+
+Cost of a candidate, evaluated on the nominal plant and on ``plants`` draws
+from the scenario's ``[uncertainty]`` box (Latin hypercube, ``seed``), never
+on the scenario's one true plant alone:
+
+* a moving reference: the mean, over those plants, of max |e| after
+  ``after`` s (rad);
+* a set-point: the mean 2 % settling time (s), plus 1 s per % of the worst
+  overshoot beyond ``overshoot_limit``;
+
+plus ``10 × (peak|τ| / limit − 1)`` when the worst peak torque exceeds
+``limit`` (default: the paper design's worst peak over the same plants, with
+its tracker started at the first reading). A design whose certificate fails
+(‖GF‖∞ > ``margin`` or a non-Hurwitz matrix), whose Riccati equations fail or
+whose run diverges on any plant costs :data:`REFUSED` plus its ‖GF‖∞.
+
+The search is :func:`scipy.optimize.differential_evolution`, seeded, one
+process, no polishing: the same seed gives the same design.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.optimize
+
+from ..control.eid import eid_controller
+from ..design.eid import EIDDesign, EIDSettings
+from ..errors import DesignError, ScenarioError
+from ..model.uncertainty import SamplingDesign
+from ..sim.batch import simulate_batch
+from .compare import comparison_solver
+
+if TYPE_CHECKING:
+    from ..model.params import PlantParameters
+    from ..scenario import Scenario
+
+BOUNDS = {
+    "rho": (1e3, 1e8),
+    "time_constant": (2e-3, 0.2),
+    "q2": (10.0, 1e5),
+    "gamma": (100.0, 3000.0),
+}
+"""Search ranges (all searched in log10)."""
+REFUSED = 1e3
+POPULATION = 8
+"""Differential-evolution population per searched parameter."""
+
+
+@dataclass(frozen=True)
+class TuneOptions:
+    """How :func:`tune` searches; see the module docstring for the cost."""
+
+    budget: int = 200
+    seed: int = 0
+    plants: int = 12
+    margin: float = 0.95
+    after: float = 3.0
+    overshoot_limit: float = 2.0
+    torque_limit: float | None = None
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One candidate's cost and its parts."""
+
+    settings: EIDSettings
+    cost: float
+    gf_hinf: float
+    mean_error: float
+    mean_settling: float
+    worst_overshoot: float
+    worst_peak_torque: float
+    refused: str = ""
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The best design found, the paper's for reference, and the search's record."""
+
+    best: Evaluation
+    paper: Evaluation
+    torque_limit: float
+    evaluations: int
+    history: tuple[float, ...]
+
+
+def settings_at(base: EIDSettings, x: np.ndarray) -> EIDSettings:
+    """``base`` with the searched parameters at ``10**x`` (order of :data:`BOUNDS`)."""
+    rho, T, q2, gamma = (float(10.0**v) for v in x)
+    return dataclasses.replace(
+        base,
+        gamma=gamma,
+        observer=dataclasses.replace(base.observer, rho=rho),
+        feedback=dataclasses.replace(base.feedback, q2=q2),
+        lowpass=dataclasses.replace(base.lowpass, time_constant=T),
+    )
+
+
+def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParameters]:
+    """The nominal plant and ``count`` Latin-hypercube draws from the box."""
+    box = scenario.uncertainty
+    if box is None or box.is_empty:
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning plants from"
+        )
+    values = box.draw(SamplingDesign.LHS, count, seed, 0, count)
+    drawn = [box.plant(scenario.nominal, dict(zip(box.dimensions, v, strict=True))) for v in values]
+    return [scenario.nominal, *drawn]
+
+
+def evaluate(
+    scenario: Scenario,
+    settings: EIDSettings,
+    plants: list[PlantParameters],
+    options: TuneOptions,
+    torque_limit: float,
+) -> Evaluation:
+    """Cost of ``settings`` on ``plants`` (module docstring)."""
+    nan = math.nan
+    try:
+        design = EIDDesign.from_settings(scenario.nominal, settings)
+        cert = design.certificate
+    except DesignError as exc:
+        return Evaluation(settings, REFUSED + 10.0, nan, nan, nan, nan, nan, str(exc))
+    hurwitz = cert.observer_stable and cert.feedback_stable
+    if not hurwitz or not cert.gf_hinf <= options.margin:
+        why = "not Hurwitz" if not hurwitz else f"||GF||inf {cert.gf_hinf:.3f} > {options.margin}"
+        penalty = REFUSED + min(cert.gf_hinf, 10.0)
+        return Evaluation(settings, penalty, cert.gf_hinf, nan, nan, nan, nan, why)
+    variant = dataclasses.replace(scenario, controller=settings)
+    variant = dataclasses.replace(
+        variant, solver=comparison_solver(variant, eid_controller(design)), allow_uncertified=True
+    )
+    batch = simulate_batch(variant, plants)
+    if not batch.ok.all():
+        return Evaluation(
+            settings, REFUSED + cert.gf_hinf, cert.gf_hinf, nan, nan, nan, nan, "diverged"
+        )
+    metrics = [
+        batch.metrics(i, after=options.after, band=scenario.settling_band)
+        for i in range(len(plants))
+    ]
+    error = float(np.mean([m.max_error_after for m in metrics]))
+    settling = float(np.mean([min(m.settling_time, 1e2) for m in metrics]))
+    overshoot = max((m.overshoot for m in metrics if math.isfinite(m.overshoot)), default=nan)
+    peak = max(m.peak_torque for m in metrics)
+    if math.isfinite(overshoot):  # a set-point
+        cost = settling + max(0.0, overshoot - options.overshoot_limit)
+    else:
+        cost = error
+    cost += 10.0 * max(0.0, peak / torque_limit - 1.0)
+    return Evaluation(settings, cost, cert.gf_hinf, error, settling, overshoot, peak)
+
+
+def tune(
+    scenario: Scenario,
+    options: TuneOptions = TuneOptions(),
+    progress: Callable[[Evaluation], None] | None = None,
+) -> TuneResult:
+    """Search the EID design of ``scenario`` (module docstring); deterministic in the seed."""
+    base = scenario.controller
+    if not isinstance(base, EIDSettings):
+        raise ScenarioError(f"tuning needs an EID controller, scenario has {base.type!r}")
+    plants = tuning_plants(scenario, options.plants, options.seed)
+    paper = evaluate(scenario, base, plants, options, math.inf)
+    limit = options.torque_limit if options.torque_limit is not None else paper.worst_peak_torque
+    paper = evaluate(scenario, base, plants, options, limit)
+    history: list[float] = []
+    best: list[Evaluation] = [paper]
+
+    def cost(x: np.ndarray) -> float:
+        evaluation = evaluate(scenario, settings_at(base, x), plants, options, limit)
+        history.append(evaluation.cost)
+        if evaluation.cost < best[0].cost:
+            best[0] = evaluation
+        if progress is not None:
+            progress(evaluation)
+        return evaluation.cost
+
+    bounds = [(math.log10(lo), math.log10(hi)) for lo, hi in BOUNDS.values()]
+    per_generation = POPULATION * len(bounds)
+    scipy.optimize.differential_evolution(
+        cost,
+        bounds,
+        maxiter=max(0, options.budget // per_generation - 1),
+        popsize=POPULATION,
+        rng=np.random.default_rng(options.seed),
+        polish=False,
+        init="latinhypercube",
+        updating="immediate",
+        tol=0.0,
+        x0=np.array([math.log10(v) for v in _current(base)]),
+    )
+    return TuneResult(best[0], paper, limit, len(history), tuple(history))
+
+
+def _current(settings: EIDSettings) -> tuple[float, float, float, float]:
+    """The searched parameters of ``settings``, clipped into :data:`BOUNDS`."""
+    values = (
+        settings.observer.rho,
+        settings.lowpass.time_constant,
+        settings.feedback.q2,
+        settings.gamma,
+    )
+    return tuple(  # type: ignore[return-value]
+        min(max(v, lo), hi) for v, (lo, hi) in zip(values, BOUNDS.values(), strict=True)
+    )

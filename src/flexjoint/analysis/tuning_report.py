@@ -1,0 +1,153 @@
+"""``flexjoint tune``'s outputs: ``tuned.toml`` (a complete scenario) and a report."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import tomli_w
+
+from ..model.uncertainty import SamplingDesign
+from ..sim.continuous import simulate
+from .compare import comparison_solver
+from .montecarlo import Study, run_chunk
+from .tuning import BOUNDS, Evaluation, TuneOptions, TuneResult
+
+if TYPE_CHECKING:
+    from ..design.eid import EIDSettings
+    from ..scenario import Scenario
+
+CHECK_RUNS = 1000
+"""Plants of the closing robustness check (Latin hypercube over the box)."""
+
+
+def tuned_scenario(scenario: Scenario, settings: EIDSettings) -> Scenario:
+    """``scenario`` with the tuned design and a solver step it resolves."""
+    from ..control.eid import eid_controller
+
+    variant = dataclasses.replace(scenario, controller=settings)
+    return dataclasses.replace(
+        variant, solver=comparison_solver(variant, eid_controller(variant.design))
+    )
+
+
+def tuned_toml(source_text: str, scenario: Scenario, settings: EIDSettings) -> str:
+    """The scenario file ``source_text`` with the tuned design written into it."""
+    data = tomllib.loads(source_text)
+    tuned = tuned_scenario(scenario, settings)
+    data["name"] = f"{scenario.name}-tuned"
+    data["description"] = f"{data.get('description', scenario.name)} (tuned by flexjoint tune)"
+    controller = data.setdefault("controller", {})
+    controller["gamma"] = settings.gamma
+    controller.setdefault("observer", {})["rho"] = settings.observer.rho
+    controller.setdefault("feedback", {})["q2"] = settings.feedback.q2
+    controller.setdefault("filter", {})["time_constant"] = settings.lowpass.time_constant
+    data.setdefault("solver", {})["step"] = tuned.solver.step
+    header = "# Written by `flexjoint tune`: the source scenario with the tuned EID design.\n"
+    return header + tomli_w.dumps(data)
+
+
+def robustness(scenario: Scenario, seed: int) -> dict[str, float]:
+    """Fractions stable / meeting the spec over :data:`CHECK_RUNS` plants from the box."""
+    study = Study(scenario, CHECK_RUNS, seed=seed, design=SamplingDesign.LHS, chunk_size=250)
+    tables = [run_chunk(study, i)[0] for i in range(study.n_chunks)]
+    stable = np.concatenate([t["stable"].to_numpy() for t in tables])
+    spec = np.concatenate([t["meets_spec"].to_numpy() for t in tables])
+    return {"fraction_stable": float(stable.mean()), "fraction_meeting_spec": float(spec.mean())}
+
+
+def _row(evaluation: Evaluation) -> dict[str, object]:
+    s = evaluation.settings
+    return {
+        "rho": s.observer.rho,
+        "time_constant": s.lowpass.time_constant,
+        "q2": s.feedback.q2,
+        "gamma": s.gamma,
+        "cost": evaluation.cost,
+        "gf_hinf": evaluation.gf_hinf,
+        "mean_error_after": evaluation.mean_error,
+        "mean_settling_time": evaluation.mean_settling,
+        "worst_overshoot": evaluation.worst_overshoot,
+        "worst_peak_torque": evaluation.worst_peak_torque,
+    }
+
+
+def write_tuning(
+    scenario: Scenario, source_text: str, result: TuneResult, options: TuneOptions, out: Path
+) -> dict[str, object]:
+    """Write ``tuned.toml``, ``tune.json`` and ``report.md``; return the JSON data."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tuned.toml").write_text(
+        tuned_toml(source_text, scenario, result.best.settings), encoding="utf-8"
+    )
+    designs = {"paper": result.paper, "tuned": result.best}
+    checks: dict[str, dict[str, object]] = {}
+    for name, evaluation in designs.items():
+        variant = tuned_scenario(scenario, evaluation.settings)
+        run = simulate(dataclasses.replace(variant, allow_uncertified=True))
+        m3 = run.metrics(after=options.after, band=scenario.settling_band)
+        m = run.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+        checks[name] = {
+            **_row(evaluation),
+            "certified": variant.design.certificate.certified,
+            "scenario_plant": {
+                "status": run.status.value,
+                f"max_error_after_{options.after:g}s": m3.max_error_after,
+                f"max_error_after_{scenario.metrics_after:g}s": m.max_error_after,
+                "settling_time": m.settling_time,
+                "overshoot": m.overshoot,
+                "peak_torque": m.peak_torque,
+            },
+            "box": robustness(variant, options.seed),
+        }
+    data: dict[str, object] = {
+        "scenario": scenario.name,
+        "options": dataclasses.asdict(options),
+        "bounds": BOUNDS,
+        "torque_limit": result.torque_limit,
+        "evaluations": result.evaluations,
+        "designs": checks,
+    }
+    (out / "tune.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    (out / "report.md").write_text(_markdown(data, options), encoding="utf-8")
+    return data
+
+
+def _markdown(data: dict[str, object], options: TuneOptions) -> str:
+    designs = data["designs"]
+    assert isinstance(designs, dict)
+    keys = [
+        ("rho", "ρ"),
+        ("time_constant", "T, s"),
+        ("q2", "q2 (Q2 = q2·I)"),
+        ("gamma", "γ, rad/s"),
+        ("gf_hinf", "‖GF‖∞"),
+        ("cost", "cost (tuning plants)"),
+        ("worst_peak_torque", "worst peak |τ| (tuning plants), N·m"),
+    ]
+    lines = [
+        f"# Tuning of {data['scenario']}",
+        "",
+        f"Differential evolution, budget {options.budget}, seed {options.seed}; cost on the "
+        f"nominal plant and {options.plants} plants from the box (see "
+        "`flexjoint.analysis.tuning`); torque limit "
+        f"{data['torque_limit']:.1f} N·m, certificate margin ‖GF‖∞ ≤ {options.margin}.",
+        "",
+        "| | paper | tuned |",
+        "|---|---|---|",
+    ]
+    for key, label in keys:
+        lines.append(f"| {label} | {designs['paper'][key]:.4g} | {designs['tuned'][key]:.4g} |")
+    for key in designs["paper"]["scenario_plant"]:
+        if key == "status":
+            continue
+        row = [designs[d]["scenario_plant"][key] for d in ("paper", "tuned")]
+        lines.append(f"| scenario's plant: {key} | {row[0]:.4g} | {row[1]:.4g} |")
+    for key in ("fraction_stable", "fraction_meeting_spec"):
+        row = [designs[d]["box"][key] for d in ("paper", "tuned")]
+        lines.append(f"| {CHECK_RUNS} plants from the box: {key} | {row[0]:.1%} | {row[1]:.1%} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,132 @@
+"""Design analysis (GF, loop, sensitivity) and the tuner (determinism, outputs)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint.analysis.design_analysis import (
+    closed_loop_poles,
+    disturbance_response,
+    eid_loop,
+    gf_response,
+    sensitivity,
+)
+from flexjoint.analysis.tuning import TuneOptions, evaluate, tune, tuning_plants
+from flexjoint.analysis.tuning_report import tuned_toml, write_tuning
+from flexjoint.scenario import read_scenario_text
+
+
+def test_gf_response_peaks_at_the_certified_norm(position: flexjoint.Scenario) -> None:
+    """The sampled |GF(jω)| maximum agrees with SLICOT's ‖GF‖∞ (51): 0.7710 at the
+    peak frequency; a 600-point grid resolves the peak to 1e-3."""
+    cert = position.design.certificate
+    omega = np.linspace(0.5, 2.0, 3001) * cert.gf_peak_frequency
+    gains = gf_response(position.design, omega)
+    assert np.max(gains) == pytest.approx(cert.gf_hinf, rel=1e-6)
+    assert omega[np.argmax(gains)] == pytest.approx(cert.gf_peak_frequency, rel=1e-3)
+
+
+def test_eid_loop_against_a_direct_solve(position: flexjoint.Scenario) -> None:
+    """python-control's response of the loop equals C(jωI − A)⁻¹B solved directly
+    with numpy, and the EID estimate cuts low-frequency δ by more than 100×."""
+    loop = eid_loop(position.design)
+    A, B, C = np.asarray(loop.A), np.asarray(loop.B), np.asarray(loop.C)
+    omega = np.array([0.1, 1.0, 10.0])
+    h = [(C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B))[0, 0] for w in omega]
+    with_eid, without = disturbance_response(position.design, omega)
+    np.testing.assert_allclose(with_eid, np.abs(h), rtol=1e-8)
+    assert with_eid[0] < without[0] / 100
+
+
+def test_loop_poles_are_feedback_poles_and_the_small_gain_loop(
+    position: flexjoint.Scenario,
+) -> None:
+    """In (e, e − ê, x_f) the loop is block triangular: its poles are A + BK_f's and
+    those of the estimation-error/filter loop that condition 2 certifies, all stable."""
+    poles = closed_loop_poles(position.design)
+    for p in position.design.certificate.feedback_poles:
+        assert np.min(np.abs(poles - p)) < 1e-6 * max(1.0, abs(p))
+    assert np.all(poles.real < 0.0)
+
+
+def test_sensitivity_to_rho_crosses_the_small_gain_bound(position: flexjoint.Scenario) -> None:
+    """Lowering ρ weakens the observer: ‖GF‖∞ rises past 1 (measured 1.04 at ρ = 1e3) and
+    the loop loses stability; at the paper's ρ = 1e6 it is 0.771 as in (51)."""
+    sweep = sensitivity(position.nominal, position.design.settings, "rho", np.array([1e3, 1e6]))
+    assert sweep.gf_hinf[0] > 1.0 > sweep.gf_hinf[1]
+    assert sweep.gf_hinf[1] == pytest.approx(0.7710, abs=1e-4)
+    assert sweep.slowest_pole[0] > 0.0 > sweep.slowest_pole[1]
+
+
+def test_analyze_cli_writes_figures(tmp_path: Path) -> None:
+    from flexjoint.cli import main
+
+    assert main(["analyze", "paper-position", "--out", str(tmp_path)]) == 0
+    for name in ("gf.png", "poles.png", "disturbance.png", "sensitivity.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    assert data["gf_hinf"] == pytest.approx(0.7710, abs=1e-4)
+
+
+@pytest.fixture(scope="module")
+def quick() -> flexjoint.Scenario:
+    """The tracking preset over 4 s: a cheap tuning problem."""
+    return dataclasses.replace(flexjoint.load_scenario("paper-tracking"), duration=4.0)
+
+
+OPTIONS = TuneOptions(budget=40, seed=3, plants=2, after=2.0)
+
+
+def test_tuner_is_deterministic_for_a_seed(quick: flexjoint.Scenario) -> None:
+    first = tune(quick, OPTIONS)
+    second = tune(quick, OPTIONS)
+    assert first.history == second.history
+    assert first.best.settings == second.best.settings
+    other = tune(quick, dataclasses.replace(OPTIONS, seed=4))
+    assert other.history != first.history
+
+
+def test_tuner_never_returns_a_refused_design(quick: flexjoint.Scenario) -> None:
+    result = tune(quick, OPTIONS)
+    assert result.best.cost <= result.paper.cost
+    assert not result.best.refused
+    assert result.best.gf_hinf <= OPTIONS.margin or result.best is result.paper
+
+
+def test_uncertified_candidates_are_refused(quick: flexjoint.Scenario) -> None:
+    """ρ = 1e3 fails condition 2 (‖GF‖∞ 1.04 > 0.95): refused without simulating."""
+    c = quick.controller
+    weak = dataclasses.replace(c, observer=dataclasses.replace(c.observer, rho=1e3))  # type: ignore[type-var]
+    ev = evaluate(quick, weak, tuning_plants(quick, 1, 0), OPTIONS, 100.0)
+    assert ev.cost >= 1e3 and "GF" in ev.refused
+
+
+def test_tuned_toml_is_a_complete_scenario(quick: flexjoint.Scenario, tmp_path: Path) -> None:
+    result = tune(quick, OPTIONS)
+    text, _ = read_scenario_text("paper-tracking")
+    path = tmp_path / "tuned.toml"
+    path.write_text(tuned_toml(text, quick, result.best.settings), encoding="utf-8")
+    loaded = flexjoint.load_scenario(path)
+    assert loaded.controller == result.best.settings
+    assert loaded.uncertainty == quick.uncertainty
+    assert flexjoint.simulate(dataclasses.replace(loaded, duration=1.0)).ok
+
+
+def test_write_tuning_report(
+    quick: flexjoint.Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import flexjoint.analysis.tuning_report as report
+
+    monkeypatch.setattr(report, "CHECK_RUNS", 16)  # the 1000-plant check is for the CLI
+    result = tune(quick, OPTIONS)
+    text, _ = read_scenario_text("paper-tracking")
+    data = write_tuning(quick, text, result, OPTIONS, tmp_path)
+    assert set(data["designs"]) == {"paper", "tuned"}  # type: ignore[arg-type]
+    assert "| ‖GF‖∞ |" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "tuned.toml").exists()
