@@ -103,7 +103,7 @@ def test_uncertified_candidates_are_refused(quick: flexjoint.Scenario) -> None:
     """ρ = 1e3 fails condition 2 (‖GF‖∞ 1.04 > 0.95): refused without simulating."""
     c = quick.controller
     weak = dataclasses.replace(c, observer=dataclasses.replace(c.observer, rho=1e3))  # type: ignore[type-var]
-    ev = evaluate(quick, weak, tuning_plants(quick, 1, 0), OPTIONS, 100.0)
+    ev = evaluate(quick, weak, tuning_plants(quick, 1, 0), OPTIONS, np.full(3, 100.0))
     assert ev.cost >= 1e3 and "GF" in ev.refused
 
 
@@ -130,3 +130,22 @@ def test_write_tuning_report(
     assert set(data["designs"]) == {"paper", "tuned"}  # type: ignore[arg-type]
     assert "| ‖GF‖∞ |" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "tuned.toml").exists()
+
+
+def test_equal_weights_cap_the_feedback_bandwidth(position: flexjoint.Scenario) -> None:
+    """With Q2 = q2·I, as q2 grows three poles tend to the stable roots of
+    1 − s² + s⁴ − s⁶ (the cheap-control limit: spectral factor of Σ|s^k|², k < 4);
+    bandwidth ω scales that limit to ω · roots."""
+    from flexjoint.design.error_system import ErrorSystem
+    from flexjoint.design.gains import FeedbackWeights, feedback_gain
+
+    system = ErrorSystem.from_nominal(position.nominal)
+    roots = np.roots([-1.0, 0.0, 1.0, 0.0, -1.0, 0.0, 1.0])
+    limit = np.sort_complex(roots[roots.real < 0])
+    for omega in (None, 3.0):
+        Kf = feedback_gain(system, FeedbackWeights(q2=1e8, bandwidth=omega))
+        poles = np.linalg.eigvals(system.A + system.B @ Kf)
+        slow = np.sort_complex(poles[np.argsort(np.abs(poles))[:3]])
+        np.testing.assert_allclose(slow, (omega or 1.0) * limit, rtol=0.02)
+    same = feedback_gain(system, FeedbackWeights(q2=150.0, bandwidth=1.0))
+    np.testing.assert_allclose(same, feedback_gain(system, FeedbackWeights(q2=150.0)), rtol=1e-12)

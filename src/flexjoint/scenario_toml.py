@@ -11,7 +11,7 @@ Layout (every table optional unless marked; see the shipped presets)::
     [controller]     type = "eid" (default): gamma, disturbance_bandwidth,
                      tracker_start, observer_start, allow_uncertified  (required)
       [controller.observer] rho, q1, r1, weighting
-      [controller.feedback] q2, r2
+      [controller.feedback] q2, r2, bandwidth
       [controller.filter]   time_constant, order, kind
                      type = "pd": kp, kd, derivative_time_constant
                      type = "fl": gamma, measurement, [controller.feedback] q2, r2
@@ -157,7 +157,7 @@ OBSERVER = {
     "r1": Key(float, default=1.0),
     "weighting": Key(str, default="swapped", choices=_choices(ObserverWeighting)),
 }
-FEEDBACK = {"q2": Key(float, True), "r2": Key(float, default=1.0)}
+FEEDBACK = {"q2": Key(float, True), "r2": Key(float, default=1.0), "bandwidth": F}
 FILTER = {
     "time_constant": Key(float, True),
     "order": Key(int, default=1),

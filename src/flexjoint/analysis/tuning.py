@@ -1,20 +1,24 @@
 """Tuning the EID design under its stability certificate.
 
-Searched (log-scaled): ρ of (21), the filter's T of (40), the scale q2 of
-Q2 = q2·I of (42) and the tracker's γ of (13), within :data:`BOUNDS`.
+Searched (log-scaled): ρ of (21), the filter's T of (40), the scale q2 and
+the bandwidth ω of Q2 = q2·diag(ω⁶, ω⁴, ω², 1) of (42) (ω = 1 is the paper's
+Q2 = q2·I; see :class:`~flexjoint.design.gains.FeedbackWeights` for why the
+scale alone cannot speed the loop up) and the tracker's γ of (13), within
+:data:`BOUNDS`.
 
-Cost of a candidate, evaluated on the nominal plant and on ``plants`` draws
-from the scenario's ``[uncertainty]`` box (Latin hypercube, ``seed``), never
-on the scenario's one true plant alone:
+Cost of a candidate, evaluated on the nominal plant, the scenario's true
+plant and ``plants`` draws from the scenario's ``[uncertainty]`` box (Latin
+hypercube, ``seed``), never on the one true plant alone:
 
 * a moving reference: the mean, over those plants, of max |e| after
   ``after`` s (rad);
 * a set-point: the mean 2 % settling time (s), plus 1 s per % of the worst
   overshoot beyond ``overshoot_limit``;
 
-plus ``10 × (peak|τ| / limit − 1)`` when the worst peak torque exceeds
-``limit`` (default: the paper design's worst peak over the same plants, with
-its tracker started at the first reading). A design whose certificate fails
+plus ``10 × (r − 1)`` when ``r``, the largest ratio over the plants of the
+candidate's peak |τ| to the scenario design's peak |τ| on the same plant
+(tracker started at the first reading), exceeds 1: the tuned design may not
+ask for more torque than the design it replaces, on any of them. A design whose certificate fails
 (‖GF‖∞ > ``margin`` or a non-Hurwitz matrix), whose Riccati equations fail or
 whose run diverges on any plant costs :data:`REFUSED` plus its ‖GF‖∞.
 
@@ -49,6 +53,7 @@ BOUNDS = {
     "time_constant": (2e-3, 0.2),
     "q2": (10.0, 1e5),
     "gamma": (100.0, 3000.0),
+    "bandwidth": (0.5, 10.0),
 }
 """Search ranges (all searched in log10)."""
 REFUSED = 1e3
@@ -66,7 +71,6 @@ class TuneOptions:
     margin: float = 0.95
     after: float = 3.0
     overshoot_limit: float = 2.0
-    torque_limit: float | None = None
 
 
 @dataclass(frozen=True)
@@ -89,25 +93,25 @@ class TuneResult:
 
     best: Evaluation
     paper: Evaluation
-    torque_limit: float
+    paper_peaks: tuple[float, ...]
     evaluations: int
     history: tuple[float, ...]
 
 
 def settings_at(base: EIDSettings, x: np.ndarray) -> EIDSettings:
     """``base`` with the searched parameters at ``10**x`` (order of :data:`BOUNDS`)."""
-    rho, T, q2, gamma = (float(10.0**v) for v in x)
+    rho, T, q2, gamma, omega = (float(10.0**v) for v in x)
     return dataclasses.replace(
         base,
         gamma=gamma,
         observer=dataclasses.replace(base.observer, rho=rho),
-        feedback=dataclasses.replace(base.feedback, q2=q2),
+        feedback=dataclasses.replace(base.feedback, q2=q2, bandwidth=omega),
         lowpass=dataclasses.replace(base.lowpass, time_constant=T),
     )
 
 
 def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParameters]:
-    """The nominal plant and ``count`` Latin-hypercube draws from the box."""
+    """The nominal plant, the scenario's true plant and ``count`` Latin-hypercube draws."""
     box = scenario.uncertainty
     if box is None or box.is_empty:
         raise ScenarioError(
@@ -115,7 +119,7 @@ def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParame
         )
     values = box.draw(SamplingDesign.LHS, count, seed, 0, count)
     drawn = [box.plant(scenario.nominal, dict(zip(box.dimensions, v, strict=True))) for v in values]
-    return [scenario.nominal, *drawn]
+    return [scenario.nominal, scenario.true_plant, *drawn]
 
 
 def evaluate(
@@ -123,7 +127,7 @@ def evaluate(
     settings: EIDSettings,
     plants: list[PlantParameters],
     options: TuneOptions,
-    torque_limit: float,
+    peak_limits: np.ndarray,
 ) -> Evaluation:
     """Cost of ``settings`` on ``plants`` (module docstring)."""
     nan = math.nan
@@ -153,12 +157,13 @@ def evaluate(
     error = float(np.mean([m.max_error_after for m in metrics]))
     settling = float(np.mean([min(m.settling_time, 1e2) for m in metrics]))
     overshoot = max((m.overshoot for m in metrics if math.isfinite(m.overshoot)), default=nan)
-    peak = max(m.peak_torque for m in metrics)
+    peaks = np.array([m.peak_torque for m in metrics])
+    peak = float(peaks.max())
     if math.isfinite(overshoot):  # a set-point
         cost = settling + max(0.0, overshoot - options.overshoot_limit)
     else:
         cost = error
-    cost += 10.0 * max(0.0, peak / torque_limit - 1.0)
+    cost += 10.0 * max(0.0, float(np.max(peaks / peak_limits)) - 1.0)
     return Evaluation(settings, cost, cert.gf_hinf, error, settling, overshoot, peak)
 
 
@@ -172,14 +177,13 @@ def tune(
     if not isinstance(base, EIDSettings):
         raise ScenarioError(f"tuning needs an EID controller, scenario has {base.type!r}")
     plants = tuning_plants(scenario, options.plants, options.seed)
-    paper = evaluate(scenario, base, plants, options, math.inf)
-    limit = options.torque_limit if options.torque_limit is not None else paper.worst_peak_torque
-    paper = evaluate(scenario, base, plants, options, limit)
+    peaks = _peaks(scenario, base, plants, options)
+    paper = evaluate(scenario, base, plants, options, peaks)
     history: list[float] = []
     best: list[Evaluation] = [paper]
 
     def cost(x: np.ndarray) -> float:
-        evaluation = evaluate(scenario, settings_at(base, x), plants, options, limit)
+        evaluation = evaluate(scenario, settings_at(base, x), plants, options, peaks)
         history.append(evaluation.cost)
         if evaluation.cost < best[0].cost:
             best[0] = evaluation
@@ -201,17 +205,29 @@ def tune(
         tol=0.0,
         x0=np.array([math.log10(v) for v in _current(base)]),
     )
-    return TuneResult(best[0], paper, limit, len(history), tuple(history))
+    return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history))
 
 
-def _current(settings: EIDSettings) -> tuple[float, float, float, float]:
+def _peaks(
+    scenario: Scenario, settings: EIDSettings, plants: list[PlantParameters], options: TuneOptions
+) -> np.ndarray:
+    """Peak |τ| of the scenario's own design on each plant, N·m (the torque limits)."""
+    design = EIDDesign.from_settings(scenario.nominal, settings)
+    variant = dataclasses.replace(scenario, controller=settings)
+    variant = dataclasses.replace(
+        variant, solver=comparison_solver(variant, eid_controller(design)), allow_uncertified=True
+    )
+    batch = simulate_batch(variant, plants)
+    return np.array([batch.metrics(i, after=options.after).peak_torque for i in range(len(plants))])
+
+
+def _current(settings: EIDSettings) -> tuple[float, ...]:
     """The searched parameters of ``settings``, clipped into :data:`BOUNDS`."""
     values = (
         settings.observer.rho,
         settings.lowpass.time_constant,
         settings.feedback.q2,
         settings.gamma,
+        settings.feedback.bandwidth or 1.0,  # Q2 = q2·I is ω = 1
     )
-    return tuple(  # type: ignore[return-value]
-        min(max(v, lo), hi) for v, (lo, hi) in zip(values, BOUNDS.values(), strict=True)
-    )
+    return tuple(min(max(v, lo), hi) for v, (lo, hi) in zip(values, BOUNDS.values(), strict=True))

@@ -45,6 +45,8 @@ def tuned_toml(source_text: str, scenario: Scenario, settings: EIDSettings) -> s
     controller["gamma"] = settings.gamma
     controller.setdefault("observer", {})["rho"] = settings.observer.rho
     controller.setdefault("feedback", {})["q2"] = settings.feedback.q2
+    if settings.feedback.bandwidth is not None:
+        controller["feedback"]["bandwidth"] = settings.feedback.bandwidth
     controller.setdefault("filter", {})["time_constant"] = settings.lowpass.time_constant
     data.setdefault("solver", {})["step"] = tuned.solver.step
     header = "# Written by `flexjoint tune`: the source scenario with the tuned EID design.\n"
@@ -67,6 +69,7 @@ def _row(evaluation: Evaluation) -> dict[str, object]:
         "time_constant": s.lowpass.time_constant,
         "q2": s.feedback.q2,
         "gamma": s.gamma,
+        "bandwidth": s.feedback.bandwidth or 1.0,
         "cost": evaluation.cost,
         "gf_hinf": evaluation.gf_hinf,
         "mean_error_after": evaluation.mean_error,
@@ -108,7 +111,7 @@ def write_tuning(
         "scenario": scenario.name,
         "options": dataclasses.asdict(options),
         "bounds": BOUNDS,
-        "torque_limit": result.torque_limit,
+        "paper_peak_torques": list(result.paper_peaks),
         "evaluations": result.evaluations,
         "designs": checks,
     }
@@ -125,17 +128,18 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
         ("time_constant", "T, s"),
         ("q2", "q2 (Q2 = q2·I)"),
         ("gamma", "γ, rad/s"),
+        ("bandwidth", "ω of Q2 = q2·diag(ω⁶, ω⁴, ω², 1)"),
         ("gf_hinf", "‖GF‖∞"),
         ("cost", "cost (tuning plants)"),
-        ("worst_peak_torque", "worst peak |τ| (tuning plants), N·m"),
+        ("worst_peak_torque", "largest peak |τ| (tuning plants), N·m"),
     ]
     lines = [
         f"# Tuning of {data['scenario']}",
         "",
         f"Differential evolution, budget {options.budget}, seed {options.seed}; cost on the "
-        f"nominal plant and {options.plants} plants from the box (see "
-        "`flexjoint.analysis.tuning`); torque limit "
-        f"{data['torque_limit']:.1f} N·m, certificate margin ‖GF‖∞ ≤ {options.margin}.",
+        f"nominal plant, the scenario's plant and {options.plants} plants from the box "
+        "(see `flexjoint.analysis.tuning`); peak torque no higher than the scenario's design "
+        f"on any of them; certificate margin ‖GF‖∞ ≤ {options.margin}.",
         "",
         "| | paper | tuned |",
         "|---|---|---|",

@@ -62,14 +62,29 @@ class ObserverWeights:
 
 @dataclass(frozen=True)
 class FeedbackWeights:
-    """Weights of the LQR (42): ``Q2 = q2 · I4`` and scalar ``R2 = r2`` (both > 0)."""
+    """Weights of the LQR (42): ``Q2 = q2 · W`` and scalar ``R2 = r2`` (both > 0).
+
+    ``W = I4`` (the paper's) unless ``bandwidth`` ω is given, then
+    ``W = diag(ω⁶, ω⁴, ω², 1)``. With ``W = I`` raising q2 speeds up one pole
+    only: three stay near |s| = 1 rad/s, the roots of 1 − s² + s⁴ − s⁶ (the
+    cheap-control limit of a chain weighted equally in e and its derivatives).
+    Weighting e_k by ω^(4−k) moves that limit to |s| ≈ ω.
+    """
 
     q2: float
     r2: float = 1.0
+    bandwidth: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("q2", "r2"):
             object.__setattr__(self, name, positive(f"feedback.{name}", getattr(self, name)))
+        if self.bandwidth is not None:
+            object.__setattr__(self, "bandwidth", positive("feedback.bandwidth", self.bandwidth))
+
+    def state_weight(self) -> NDArray[np.float64]:
+        """``Q2``, shape (4, 4)."""
+        w = 1.0 if self.bandwidth is None else self.bandwidth
+        return self.q2 * np.diag([w**6, w**4, w**2, 1.0])
 
 
 def observer_gain(system: ErrorSystem, weights: ObserverWeights) -> NDArray[np.float64]:
@@ -108,7 +123,7 @@ def feedback_gain(system: ErrorSystem, weights: FeedbackWeights) -> NDArray[np.f
         ``K_f`` with ``A + B K_f`` Hurwitz.
     """
     R2 = np.array([[weights.r2]])
-    S2 = _care(system.A, system.B, weights.q2 * np.eye(system.A.shape[0]), R2, "feedback (43)")
+    S2 = _care(system.A, system.B, weights.state_weight(), R2, "feedback (43)")
     return np.asarray(-np.linalg.solve(R2, system.B.T @ S2), dtype=np.float64)
 
 
