@@ -65,6 +65,12 @@ def _parser() -> argparse.ArgumentParser:
     tune.add_argument("--budget", type=int, default=400, help="evaluations (default 400)")
     tune.add_argument("--seed", type=int, default=0, help="seed of the search and plants")
     tune.add_argument("--out", type=Path, default=Path("tuned"), help="output folder")
+    tune.add_argument(
+        "--torque-tolerance",
+        type=float,
+        default=0.0,
+        help="allowed excess of peak torque over the scenario's design, a fraction (default 0)",
+    )
     mc = sub.add_parser(
         "montecarlo", help="simulate many plants from the scenario's [uncertainty] box"
     )
@@ -103,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "analyze":
             return _analyze(args.scenario, args.out)
         if args.command == "tune":
-            return _tune(args.scenario, args.budget, args.seed, args.out)
+            return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance)
         if args.command == "montecarlo":
             return _montecarlo(args)
         return _reproduce(args.out)
@@ -232,7 +238,7 @@ def _analyze(scenario_name: str, out: Path) -> int:
     return EXIT_OK
 
 
-def _tune(scenario_name: str, budget: int, seed: int, out: Path) -> int:
+def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: float) -> int:
     from tqdm import tqdm
 
     from ._validation import positive_int
@@ -245,7 +251,9 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path) -> int:
         raise FlexjointError(f"--seed must be >= 0, got {seed}")
     text, _ = read_scenario_text(scenario_name)
     scenario = load_scenario(scenario_name)
-    options = TuneOptions(budget=budget, seed=seed)
+    if not 0.0 <= tolerance <= 1.0:
+        raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
+    options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance)
     with tqdm(total=budget, unit="design", desc=f"tuning {scenario.name}", file=sys.stderr) as bar:
         best = [float("inf")]
 

@@ -15,12 +15,15 @@ hypercube, ``seed``), never on the one true plant alone:
 * a set-point: the mean 2 % settling time (s), plus 1 s per % of the worst
   overshoot beyond ``overshoot_limit``;
 
-plus ``10 × (r − 1)`` when ``r``, the largest ratio over the plants of the
-candidate's peak |τ| to the scenario design's peak |τ| on the same plant
-(tracker started at the first reading), exceeds 1: the tuned design may not
-ask for more torque than the design it replaces, on any of them. A design whose certificate fails
-(‖GF‖∞ > ``margin`` or a non-Hurwitz matrix), whose Riccati equations fail or
-whose run diverges on any plant costs :data:`REFUSED` plus its ‖GF‖∞.
+A candidate is refused (cost :data:`REFUSED` plus a measure of how far off)
+if its certificate fails (‖GF‖∞ > ``margin`` or a non-Hurwitz matrix), its
+Riccati equations fail or its run diverges on any plant. Its peak |τ| may not
+exceed, on any plant, the peak of the scenario's own design on that plant
+(tracker started at the first reading) by more than ``torque_tolerance`` (a
+fraction, default 0): the excess ratio costs ``TORQUE_PENALTY`` per unit (a
+continuous slope the search can cross and follow back; a wall of refusals
+left it stranded far from the limit), and only candidates within the limit
+can be returned as the best.
 
 The search is :func:`scipy.optimize.differential_evolution`, seeded, one
 process, no polishing: the same seed gives the same design.
@@ -57,6 +60,7 @@ BOUNDS = {
 }
 """Search ranges (all searched in log10)."""
 REFUSED = 1e3
+TORQUE_PENALTY = 10.0
 POPULATION = 8
 """Differential-evolution population per searched parameter."""
 
@@ -71,6 +75,7 @@ class TuneOptions:
     margin: float = 0.95
     after: float = 3.0
     overshoot_limit: float = 2.0
+    torque_tolerance: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -85,6 +90,11 @@ class Evaluation:
     worst_overshoot: float
     worst_peak_torque: float
     refused: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        """True if the candidate meets every constraint (may be returned as the best)."""
+        return not self.refused
 
 
 @dataclass(frozen=True)
@@ -163,7 +173,11 @@ def evaluate(
         cost = settling + max(0.0, overshoot - options.overshoot_limit)
     else:
         cost = error
-    cost += 10.0 * max(0.0, float(np.max(peaks / peak_limits)) - 1.0)
+    excess = float(np.max(peaks / peak_limits)) - 1.0 - options.torque_tolerance
+    if excess > 0.0:
+        why = f"peak torque {excess:.2e} beyond the scenario design's (+ tolerance)"
+        cost += TORQUE_PENALTY * excess
+        return Evaluation(settings, cost, cert.gf_hinf, error, settling, overshoot, peak, why)
     return Evaluation(settings, cost, cert.gf_hinf, error, settling, overshoot, peak)
 
 
@@ -185,7 +199,7 @@ def tune(
     def cost(x: np.ndarray) -> float:
         evaluation = evaluate(scenario, settings_at(base, x), plants, options, peaks)
         history.append(evaluation.cost)
-        if evaluation.cost < best[0].cost:
+        if evaluation.feasible and evaluation.cost < best[0].cost:
             best[0] = evaluation
         if progress is not None:
             progress(evaluation)

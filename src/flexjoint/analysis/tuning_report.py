@@ -126,9 +126,9 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
     keys = [
         ("rho", "ρ"),
         ("time_constant", "T, s"),
-        ("q2", "q2 (Q2 = q2·I)"),
+        ("q2", "q2"),
         ("gamma", "γ, rad/s"),
-        ("bandwidth", "ω of Q2 = q2·diag(ω⁶, ω⁴, ω², 1)"),
+        ("bandwidth", "ω, rad/s (Q2 = q2·diag(ω⁶, ω⁴, ω², 1))"),
         ("gf_hinf", "‖GF‖∞"),
         ("cost", "cost (tuning plants)"),
         ("worst_peak_torque", "largest peak |τ| (tuning plants), N·m"),
@@ -139,7 +139,8 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
         f"Differential evolution, budget {options.budget}, seed {options.seed}; cost on the "
         f"nominal plant, the scenario's plant and {options.plants} plants from the box "
         "(see `flexjoint.analysis.tuning`); peak torque no higher than the scenario's design "
-        f"on any of them; certificate margin ‖GF‖∞ ≤ {options.margin}.",
+        f"on any of them (tolerance {options.torque_tolerance:.2%}); certificate margin "
+        f"‖GF‖∞ ≤ {options.margin}.",
         "",
         "| | paper | tuned |",
         "|---|---|---|",
