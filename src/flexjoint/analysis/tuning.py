@@ -151,11 +151,7 @@ def evaluate(
         why = "not Hurwitz" if not hurwitz else f"||GF||inf {cert.gf_hinf:.3f} > {options.margin}"
         penalty = REFUSED + min(cert.gf_hinf, 10.0)
         return Evaluation(settings, penalty, cert.gf_hinf, nan, nan, nan, nan, why)
-    variant = dataclasses.replace(scenario, controller=settings)
-    variant = dataclasses.replace(
-        variant, solver=comparison_solver(variant, eid_controller(design)), allow_uncertified=True
-    )
-    batch = simulate_batch(variant, plants)
+    batch = simulate_batch(tuned_scenario(scenario, settings, design), plants)
     if not batch.ok.all():
         return Evaluation(
             settings, REFUSED + cert.gf_hinf, cert.gf_hinf, nan, nan, nan, nan, "diverged"
@@ -226,13 +222,25 @@ def _peaks(
     scenario: Scenario, settings: EIDSettings, plants: list[PlantParameters], options: TuneOptions
 ) -> np.ndarray:
     """Peak |τ| of the scenario's own design on each plant, N·m (the torque limits)."""
-    design = EIDDesign.from_settings(scenario.nominal, settings)
-    variant = dataclasses.replace(scenario, controller=settings)
-    variant = dataclasses.replace(
-        variant, solver=comparison_solver(variant, eid_controller(design)), allow_uncertified=True
-    )
-    batch = simulate_batch(variant, plants)
+    batch = simulate_batch(tuned_scenario(scenario, settings), plants)
     return np.array([batch.metrics(i, after=options.after).peak_torque for i in range(len(plants))])
+
+
+def tuned_scenario(
+    scenario: Scenario, settings: EIDSettings, design: EIDDesign | None = None
+) -> Scenario:
+    """``scenario`` with the design ``settings`` and a solver step it resolves.
+
+    ``allow_uncertified``: the tuner checks the certificate with its own margin.
+    ``design`` (of ``settings``), if already computed, is reused rather than redone.
+    """
+    design = design or EIDDesign.from_settings(scenario.nominal, settings)
+    variant = dataclasses.replace(scenario, controller=settings, allow_uncertified=True)
+    variant = dataclasses.replace(
+        variant, solver=comparison_solver(variant, eid_controller(design))
+    )
+    variant.__dict__["design"] = design  # the cached_property's own slot: gains, certificate
+    return variant
 
 
 def _current(settings: EIDSettings) -> tuple[float, ...]:

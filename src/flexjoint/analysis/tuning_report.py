@@ -13,9 +13,8 @@ import tomli_w
 
 from ..model.uncertainty import SamplingDesign
 from ..sim.continuous import simulate
-from .compare import comparison_solver
 from .montecarlo import Study, run_chunk
-from .tuning import BOUNDS, Evaluation, TuneOptions, TuneResult
+from .tuning import BOUNDS, Evaluation, TuneOptions, TuneResult, tuned_scenario
 
 if TYPE_CHECKING:
     from ..design.eid import EIDSettings
@@ -23,16 +22,6 @@ if TYPE_CHECKING:
 
 CHECK_RUNS = 1000
 """Plants of the closing robustness check (Latin hypercube over the box)."""
-
-
-def tuned_scenario(scenario: Scenario, settings: EIDSettings) -> Scenario:
-    """``scenario`` with the tuned design and a solver step it resolves."""
-    from ..control.eid import eid_controller
-
-    variant = dataclasses.replace(scenario, controller=settings)
-    return dataclasses.replace(
-        variant, solver=comparison_solver(variant, eid_controller(variant.design))
-    )
 
 
 def tuned_toml(source_text: str, scenario: Scenario, settings: EIDSettings) -> str:
@@ -91,7 +80,7 @@ def write_tuning(
     checks: dict[str, dict[str, object]] = {}
     for name, evaluation in designs.items():
         variant = tuned_scenario(scenario, evaluation.settings)
-        run = simulate(dataclasses.replace(variant, allow_uncertified=True))
+        run = simulate(variant)
         m3 = run.metrics(after=options.after, band=scenario.settling_band)
         m = run.metrics(after=scenario.metrics_after, band=scenario.settling_band)
         checks[name] = {
