@@ -7,7 +7,10 @@ Every controller flexjoint simulates (EID and the baselines) has the form
     τ   = sat(law(v, y, r(t)))
 
 with ``y`` the first ``n_meas`` of the plant's ``[q, θ, q̇, θ̇]`` (position-only
-controllers measure q, θ at most), ``τ`` the applied (limited) torque, ``r``
+controllers measure q, θ at most), optionally followed by static functions of
+the measured link angle (:data:`FEATURES`: ``sin_q``, so that a model-based
+observer can inject the gravity term of the measured angle and keep linear
+error dynamics), ``τ`` the applied (limited) torque, ``r``
 the reference and its four derivatives and ``f`` a feed-forward of the
 reference (linear, ``D_r r``, unless a controller supplies its own). One
 compiled kernel then simulates every controller, and the same matrices give
@@ -16,6 +19,7 @@ the digital form.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -27,6 +31,8 @@ from .laws import TorqueLaw, torque_law
 from .linear import LinearPart
 
 MEASUREMENTS = ("q", "theta", "q_dot", "theta_dot")
+FEATURES = ("sin_q",)
+"""Static functions of the measured link angle a linear part may take as inputs."""
 REFERENCE_INPUTS = ("q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4")
 KERNEL_OUTPUTS = 4
 """The kernels read 4 outputs; fewer are padded with zeros."""
@@ -36,9 +42,12 @@ Start = Callable[[float, float, Array], Array]
 Feedforward = Callable[[Array], Array]
 
 
-def controller_inputs(n_meas: int) -> tuple[str, ...]:
-    """Input labels of a linear part measuring the first ``n_meas`` plant signals."""
-    return (*MEASUREMENTS[:n_meas], "tau", *REFERENCE_INPUTS)
+def controller_inputs(n_meas: int, features: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Input labels of a linear part measuring the first ``n_meas`` plant signals.
+
+    ``features`` (a prefix of :data:`FEATURES`) follow the measurements.
+    """
+    return (*MEASUREMENTS[:n_meas], *features, "tau", *REFERENCE_INPUTS)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,23 +90,37 @@ class Controller:
     windup_column: Array | None = None
     estimator_states: tuple[int, int] = (0, 0)
     n_meas: int = field(init=False)
+    n_features: int = field(init=False)
 
     def __post_init__(self) -> None:
         inputs = self.linear.inputs
-        n_meas = inputs.index("tau") if "tau" in inputs else -1
-        if n_meas < 0 or inputs != controller_inputs(n_meas):
+        n_in = inputs.index("tau") if "tau" in inputs else -1
+        n_feat = sum(1 for name in inputs[: max(n_in, 0)] if name in FEATURES)
+        n_meas = n_in - n_feat
+        if n_in < 0 or inputs != controller_inputs(n_meas, FEATURES[:n_feat]):
             raise ValueError(
                 f"controller inputs must be {controller_inputs(1)} or alike, got {inputs}"
             )
-        if np.any(self.linear.D[:, n_meas] != 0.0):
+        if np.any(self.linear.D[:, n_in] != 0.0):
             raise ValueError("the torque input may not feed through to the outputs")
         object.__setattr__(self, "n_meas", n_meas)
+        object.__setattr__(self, "n_features", n_feat)
         object.__setattr__(self, "law_params", np.ascontiguousarray(self.law_params, dtype=float))
 
     @property
     def measures_velocity(self) -> bool:
         """True if the controller reads q̇ or θ̇ (an oracle, not position-only)."""
         return self.n_meas > 2 or self.law is TorqueLaw.ORACLE
+
+    @property
+    def n_inputs(self) -> int:
+        """Measured inputs of the linear part: ``n_meas`` signals, then the features."""
+        return self.n_meas + self.n_features
+
+    def measured_inputs(self, q: float, theta: float) -> Array:
+        """The linear part's measured inputs for angle readings ``q``, ``theta`` (rad)."""
+        y = np.array([q, theta])[: self.n_meas]
+        return np.concatenate([y, [math.sin(q)][: self.n_features]])
 
     @property
     def state_size(self) -> int:
@@ -113,23 +136,23 @@ class Controller:
 
     @cached_property
     def B_meas(self) -> Array:
-        """Columns of B acting on the measurements, shape (n, n_meas)."""
-        return self.linear.B[:, : self.n_meas]
+        """Columns of B acting on the measured inputs, shape (n, n_inputs)."""
+        return self.linear.B[:, : self.n_inputs]
 
     @cached_property
     def b_tau(self) -> Array:
         """Column of B acting on the applied torque, shape (n,)."""
-        return np.ascontiguousarray(self.linear.B[:, self.n_meas])
+        return np.ascontiguousarray(self.linear.B[:, self.n_inputs])
 
     @cached_property
     def B_ref(self) -> Array:
         """Columns of B acting on the reference, shape (n, 5)."""
-        return self.linear.B[:, self.n_meas + 1 :]
+        return self.linear.B[:, self.n_inputs + 1 :]
 
     @cached_property
     def block_transposed(self) -> Array:
         """``[[A, B_y], [C, D_y]]ᵀ`` acting on ``[x_c; y]``, for the compiled kernels."""
-        n, m = self.state_size, self.n_meas
+        n, m = self.state_size, self.n_inputs
         full = np.zeros((n + self._padded_outputs, n + m))
         full[:n, :n] = self.linear.A
         full[:n, n:] = self.B_meas
@@ -151,7 +174,7 @@ class Controller:
         if self.feedforward is not None:
             drive = np.asarray(self.feedforward(reference))
         else:
-            drive = self.linear.D[:, self.n_meas + 1 :] @ reference
+            drive = self.linear.D[:, self.n_inputs + 1 :] @ reference
         out = np.zeros((reference.shape[1], self._padded_outputs))
         out[:, : drive.shape[0]] = drive.T
         return out
@@ -165,7 +188,8 @@ class Controller:
 
     def outputs(self, state: Array, plant: Array, reference: Array) -> Array:
         """Linear outputs ``v`` at controller state ``state``, plant ``[q, θ, q̇, θ̇]``."""
-        v = self.linear.C @ state + self.linear.D[:, : self.n_meas] @ plant[: self.n_meas]
+        y = self._plant_inputs(plant)
+        v = self.linear.C @ state + self.linear.D[:, : self.n_inputs] @ y
         return np.asarray(v + self.output_drive(reference.reshape(5, 1))[0, : v.size])
 
     def torque(self, state: Array, plant: Array, reference: Array, limit: float = np.inf) -> float:
@@ -182,7 +206,11 @@ class Controller:
         """``ẋ_c`` given the plant signals, the applied torque and the reference."""
         return np.asarray(
             self.linear.A @ state
-            + self.B_meas @ plant[: self.n_meas]
+            + self.B_meas @ self._plant_inputs(plant)
             + self.b_tau * tau
             + self.B_ref @ reference
         )
+
+    def _plant_inputs(self, plant: Array) -> Array:
+        """Measured inputs from the plant signals ``[q, θ, q̇, θ̇]``."""
+        return np.concatenate([plant[: self.n_meas], [math.sin(plant[0])][: self.n_features]])

@@ -134,7 +134,7 @@ class DigitalController:
         self.controller = controller
         self.reference = reference
         self.settings = settings
-        n, m = controller.state_size, controller.n_meas
+        n, m = controller.state_size, controller.n_inputs
         windup = (
             controller.windup_column
             if settings.anti_windup is AntiWindup.APPLIED_INPUT
@@ -281,7 +281,7 @@ class DigitalController:
     def fill_tables(self, first: int, count: int) -> None:
         """Tabulate the reference's parts for samples ``first .. first+count−1``."""
         d, ctrl = self.discrete, self.controller
-        m = ctrl.n_meas
+        m = ctrl.n_inputs
         r = self.reference.evaluate(np.arange(first, first + count) * self.sample_time)
         drive = np.ascontiguousarray((d.Gamma_s[:, m:] @ r).T)
         out = ctrl.output_drive(r)[:, :4].copy()
@@ -311,8 +311,7 @@ class DigitalController:
         )  # fmt: skip
 
     def _sampled_inputs(self, q: float, theta: float, r: Array) -> Array:
-        y = np.array([q, theta])[: self.controller.n_meas]
-        return np.concatenate([y, r])
+        return np.concatenate([self.controller.measured_inputs(q, theta), r])
 
 
 _DISCRETE: weakref.WeakKeyDictionary[Controller, dict[tuple[object, ...], DiscreteLinearPart]]
@@ -326,7 +325,7 @@ def _discretized(
     key = (settings.sample_time, settings.discretization, windup.tobytes())
     cache = _DISCRETE.setdefault(controller, {})
     if key not in cache:
-        linear, m = controller.linear, controller.n_meas
+        linear, m = controller.linear, controller.n_inputs
         cache[key] = discretize(
             linear.A,
             np.hstack([controller.B_meas, controller.B_ref]),

@@ -48,7 +48,9 @@ def digital_step(
     row : int
         Row of ``tables`` for this sample.
     block : ndarray, shape (n + 4, n + m + 2)
-        ``[[Φ, Γ_y, Γ_τ, Γ_w], [C_d, D_y, 0, 0]]`` on ``[ξ; y; τ; deficit]``.
+        ``[[Φ, Γ_y, Γ_τ, Γ_w], [C_d, D_y, 0, 0]]`` on ``[ξ; y; τ; deficit]`` with
+        ``y = [q, θ, sin q][:m]`` (a digital controller reads no velocities, so a
+        third measured column is the ``sin_q`` feature).
     xi, scratch : ndarray, shape (n,)
         Discrete state (updated in place) and work space.
     tables : tuple
@@ -77,6 +79,7 @@ def digital_step(
         memory[BAD_THETA] += 1.0
     y0 = memory[HELD_Q]
     y1 = memory[HELD_THETA]
+    y2 = np.sin(y0) if m > 2 else 0.0
     for r in range(4):
         acc = out[row, r]
         for c in range(n):
@@ -85,6 +88,8 @@ def digital_step(
             acc += block[n + r, n] * y0
         if m > 1:
             acc += block[n + r, n + 1] * y1
+        if m > 2:
+            acc += block[n + r, n + 2] * y2
         memory[OUTPUTS + r] = acc
     demanded = torque_law(
         law,
@@ -130,6 +135,8 @@ def digital_step(
             acc += block[r, n] * y0
         if m > 1:
             acc += block[r, n + 1] * y1
+        if m > 2:
+            acc += block[r, n + 2] * y2
         scratch[r] = acc
     first = int(limits[FROZEN_FIRST])
     last = int(limits[FROZEN_LAST])

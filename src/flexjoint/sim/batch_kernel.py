@@ -28,9 +28,9 @@ _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_acce
 def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: no cover
     """Closed-loop derivatives of the lanes' states ``x`` (n, L) at half-step row ``j``."""
     plants, visc, dist, ref, drive, out_drive = tables
-    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit = ctrl
+    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit, n_feat = ctrl
     lanes = LANES  # a constant trip count: the lane loops vectorise
-    n_cols = n_ctrl + n_meas
+    n_cols = n_ctrl + n_meas + n_feat
     rows = blockT.shape[1]
     for c in range(n_ctrl):
         for k in range(lanes):
@@ -38,6 +38,9 @@ def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: 
     for i in range(n_meas):
         for k in range(lanes):
             work[n_ctrl + i, k] = x[i, k]
+    if n_feat > 0:
+        for k in range(lanes):
+            work[n_ctrl + n_meas, k] = np.sin(x[0, k])
     for r in range(rows):
         for k in range(lanes):
             acc[r, k] = 0.0
@@ -96,7 +99,7 @@ def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):
     k2 = np.empty((n, LANES))
     k3 = np.empty((n, LANES))
     k4 = np.empty((n, LANES))
-    work = np.empty((ctrl[1] + ctrl[2], LANES))
+    work = np.empty((ctrl[1] + ctrl[2] + ctrl[6], LANES))
     acc = np.empty((rows, LANES))
     tau = np.empty(LANES)
     runs = np.empty(LANES, dtype=np.int64)

@@ -85,21 +85,24 @@ def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, ctrl):  # pragma: no cover -
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _load(x, work, n_ctrl, n_meas):  # pragma: no cover - compiled
-    """``work = [x_c; y]``: controller states then the measured plant signals."""
+def _load(x, work, n_ctrl, n_meas, n_feat):  # pragma: no cover - compiled
+    """``work = [x_c; y]``: controller states, the measured plant signals, then
+    the features (``sin q``) if the controller takes them."""
     for i in range(n_ctrl):
         work[i] = x[PLANT_STATES + i]
     for i in range(n_meas):
         work[n_ctrl + i] = x[i]
+    if n_feat > 0:
+        work[n_ctrl + n_meas] = np.sin(x[0])
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _derivative(x, j, out, work, acc, model, ctrl):  # pragma: no cover - compiled
     """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
     plant, visc, dist_tab, ref_tab, drive, out_drive = model
-    blockT, n_ctrl, n_meas, b_tau = ctrl[0], ctrl[1], ctrl[2], ctrl[3]
-    _load(x, work, n_ctrl, n_meas)
-    _block_product(blockT, work, n_ctrl + n_meas, 0, blockT.shape[1], acc)
+    blockT, n_ctrl, n_meas, b_tau, n_feat = ctrl[0], ctrl[1], ctrl[2], ctrl[3], ctrl[7]
+    _load(x, work, n_ctrl, n_meas, n_feat)
+    _block_product(blockT, work, n_ctrl + n_meas + n_feat, 0, blockT.shape[1], acc)
     tau = _torque(x[0], x[1], x[2], x[3], acc, out_drive, ref_tab, j, ctrl)
     for row in range(n_ctrl):
         out[PLANT_STATES + row] = acc[row] + drive[j, row] + b_tau[row] * tau
@@ -109,12 +112,14 @@ def _derivative(x, j, out, work, acc, model, ctrl):  # pragma: no cover - compil
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl):  # pragma: no cover
     """Complete output sample ``o`` from its state ``Y[o]``: torque and linear outputs."""
-    blockT, n_ctrl, n_meas = ctrl[0], ctrl[1], ctrl[2]
+    blockT, n_ctrl, n_meas, n_feat = ctrl[0], ctrl[1], ctrl[2], ctrl[7]
     for i in range(n_ctrl):  # indexed, not sliced (a slice costs a reference count)
         work[i] = Y[o, PLANT_STATES + i]
     for i in range(n_meas):
         work[n_ctrl + i] = Y[o, i]
-    _block_product(blockT, work, n_ctrl + n_meas, n_ctrl, blockT.shape[1], acc)
+    if n_feat > 0:
+        work[n_ctrl + n_meas] = np.sin(Y[o, 0])
+    _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
     TAU[o] = _torque(Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, ctrl)
     for r in range(V.shape[1]):
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
@@ -126,7 +131,7 @@ def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compile
 
     ``grid = (h, n_steps, up, down, n_out, bound)``; ``tables = (plant, visc,
     dist_tab, ref_tab, drive, out_drive, ref_out, out_drive_out)``;
-    ``controller = (blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit)``.
+    ``controller = (blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit, n_feat)``.
     Tables at the half steps ``j·h/2`` (row j): ``dist_tab`` (2, ·) the time part
     of ε1, ε2; ``ref_tab`` the reference and its 4 derivatives; ``drive`` and
     ``out_drive`` the reference's part of the controller derivative and of its
@@ -139,7 +144,7 @@ def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compile
     """
     h, n_steps, up, down, n_out, bound = grid
     plant, visc, dist_tab, ref_tab, drive, out_drive, ref_out, out_drive_out = tables
-    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit = controller
+    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit, n_feat = controller
     n = x0.shape[0]
     p = blockT.shape[1] - n_ctrl
     Y = np.empty((n_out + 1, n))
@@ -151,11 +156,11 @@ def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compile
     k4 = np.empty(n)
     tmp = np.empty(n)
     x_new = np.empty(n)
-    work = np.empty(n_ctrl + n_meas)
+    work = np.empty(n_ctrl + n_meas + n_feat)
     acc = np.empty(blockT.shape[1])
     x = x0.copy()
     model = (plant, visc, dist_tab, ref_tab, drive, out_drive)
-    ctrl = (blockT, n_ctrl, n_meas, b_tau, law, law_params, tau_limit)
+    ctrl = (blockT, n_ctrl, n_meas, b_tau, law, law_params, tau_limit, n_feat)
     _derivative(x, 0, k1, work, acc, model, ctrl)
     for i in range(n):
         Y[0, i] = x[i]

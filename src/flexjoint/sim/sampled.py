@@ -178,8 +178,10 @@ def _result(scenario: Scenario, ctrl: DigitalController, records: tuple) -> Simu
     t = np.arange(n_valid) * Ts
     _, out_table, ref = ctrl.tables
     reference = np.ascontiguousarray(ref[:n_valid].T)
-    m = ctrl.controller.n_meas
-    readings = READ[:n_valid, :m]
+    m = ctrl.controller.n_inputs
+    readings = READ[:n_valid, : ctrl.controller.n_meas]
+    if ctrl.controller.n_features:
+        readings = np.column_stack([readings, np.sin(READ[:n_valid, 0])])
     d = ctrl.discrete
     states = XI[:n_valid] @ d.M.T + np.hstack([readings, reference.T]) @ d.S.T
     estimate = np.full(n_valid, np.nan)
