@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -131,14 +132,42 @@ def _scenarios() -> int:
 
 
 def design_summary(scenario_name: str) -> dict[str, object]:
-    """The JSON object of ``flexjoint design``: certificate plus gains."""
+    """The JSON object of ``flexjoint design``: certificate plus gains.
+
+    ``estimator`` says which structure: ``"tracker"`` (the paper's (13) and
+    (19)-(47): ``observer_poles``, ``gf_hinf``, ``Kl``, ``Kf``, ``gamma``) or
+    ``"observer"`` (the Kalman estimator: ``estimator_poles``, ``loop_margin``,
+    ``noise_gain`` in N·m per rad of encoder LSB, ``noise_rms_torque`` at the
+    scenario's encoder, ``L``, ``Kf``, ``k_state``).
+    """
+    from .design.observer_eid import ObserverEIDDesign
+    from .sim.continuous import design_certificate
+
     scenario = load_scenario(scenario_name)
     design = scenario.design
-    out: dict[str, object] = {"scenario": scenario.name, **design.certificate.as_dict()}
-    out["Kl"] = design.Kl.tolist()
+    certificate = design_certificate(scenario)
+    out: dict[str, object] = {"scenario": scenario.name, **certificate.as_dict()}
     out["Kf"] = design.Kf[0].tolist()
+    if isinstance(design, ObserverEIDDesign):
+        out["estimator"] = "observer"
+        out["L"] = design.L.tolist()
+        out["k_state"] = design.k_state.tolist()
+        out["linearization_angle"] = design.linearization_angle
+        out["noise_sample_time"] = design.noise_sample_time
+        counts = scenario.sensor.counts_per_revolution
+        lsb = None if counts is None else 2.0 * math.pi / counts
+        out["noise_rms_torque"] = None if lsb is None else out["noise_gain"] * lsb  # type: ignore[operator]
+        return out
+    out["estimator"] = "tracker"
+    out["Kl"] = design.Kl.tolist()
     out["gamma"] = design.settings.gamma
     return out
+
+
+def _print_poles(summary: dict[str, object], key: str) -> None:
+    poles = summary[key]
+    assert isinstance(poles, list)
+    print(f"{key:19s} " + ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in poles))
 
 
 def _design(scenario_name: str, as_json: bool) -> int:
@@ -147,15 +176,27 @@ def _design(scenario_name: str, as_json: bool) -> int:
         print(json.dumps(summary))
         return EXIT_OK
     print(f"scenario            {summary['scenario']}")
+    print(f"estimator           {summary['estimator']}")
+    verdict = "certified" if summary["certified"] else "NOT certified"
+    if summary["estimator"] == "observer":
+        for key in ("estimator_poles", "feedback_poles"):
+            _print_poles(summary, key)
+        what = "spectral radius" if summary["loop_sampled"] else "largest real part (1/s)"
+        print(
+            f"linearised loop     {what} {summary['loop_margin']:.6f} "
+            f"(worst at q = {summary['loop_worst_angle']:.4f} rad)"
+        )
+        print(f"noise gain          {summary['noise_gain']:.4g} N·m RMS per rad of encoder LSB")
+        if summary["noise_rms_torque"] is not None:
+            print(f"noise torque        {summary['noise_rms_torque']:.4g} N·m RMS at this encoder")
+        print(f"verdict             {verdict} (estimator, feedback and sampled loop stable)")
+        return EXIT_OK
     for key in ("observer_poles", "feedback_poles"):
-        poles = summary[key]
-        assert isinstance(poles, list)
-        print(f"{key:19s} " + ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in poles))
+        _print_poles(summary, key)
     print(
         f"||GF||inf           {summary['gf_hinf']:.5f} at {summary['gf_peak_frequency']:.4f} rad/s"
     )
     print(f"filter cut-off/w_r  {summary['filter_bandwidth_ratio']:.2f} (34) asks 5-10")
-    verdict = "certified" if summary["certified"] else "NOT certified"
     print(f"verdict             {verdict} (conditions 1 and 2 after (46))")
     return EXIT_OK
 
@@ -265,10 +306,12 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
         result = tune(scenario, options, progress)
     data = write_tuning(scenario, text, result, options, out)
     tuned = data["designs"]["tuned"]  # type: ignore[index]
+    gf = tuned.get("gf_hinf")
+    margin = f"||GF||inf {gf:.3f}, " if gf is not None and math.isfinite(gf) else ""
     print(
-        f"{scenario.name}: cost {result.paper.cost:.4g} (paper) -> {result.best.cost:.4g} (tuned), "
-        f"||GF||inf {tuned['gf_hinf']:.3f}, stable on {tuned['box']['fraction_stable']:.1%} of "
-        "1000 plants from the box"
+        f"{scenario.name}: cost {result.paper.cost:.4g} (scenario's design) -> "
+        f"{result.best.cost:.4g} (tuned), {margin}stable on "
+        f"{tuned['box']['fraction_stable']:.1%} of 1000 plants from the box"
     )
     print(f"wrote {out}/tuned.toml, report.md, tune.json")
     return EXIT_OK

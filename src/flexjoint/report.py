@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .design.certificate import StabilityCertificate, sort_poles
+from .design.eid import EIDDesign
 from .scenario import Scenario, load_scenario
 from .sim.continuous import simulate
 from .sim.result import SimulationResult
@@ -104,7 +105,9 @@ def reproduce(out_dir: str | Path) -> dict[str, dict]:
     report: dict[str, dict] = {}
     for name, printed in PAPER.items():
         scenario = load_scenario(name)
-        certificate = scenario.design.certificate
+        design = scenario.design
+        assert isinstance(design, EIDDesign), "the paper presets use the tracker"
+        certificate = design.certificate
         result = simulate(scenario)
         run = write_run(scenario, result, out / name, printed.figure)
         report[name] = {

@@ -14,9 +14,12 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
 from .design.eid import EIDDesign, EIDSettings
+from .design.observer_eid import LoopCheck, ObserverEIDDesign, ObserverEIDSettings
 from .errors import ScenarioError
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
@@ -123,14 +126,22 @@ class Scenario:
         return self.perturbation.apply(self.nominal)
 
     @cached_property
-    def design(self) -> EIDDesign:
-        """The EID design from the nominal model; ``.certificate`` holds (45)-(47).
+    def design(self) -> EIDDesign | ObserverEIDDesign:
+        """The EID design from the nominal model; ``.certificate`` holds (45)-(47)
+        (``estimator = "tracker"``) or the loop check of the Kalman estimator.
 
         Raises
         ------
         ScenarioError
             If the scenario's controller is not EID.
         """
+        if isinstance(self.controller, ObserverEIDSettings):
+            return ObserverEIDDesign.from_settings(
+                self.nominal,
+                self.controller,
+                self._noise_sample_time(self.controller),
+                self._linearization_angle(self.controller),
+            )
         if not isinstance(self.controller, EIDSettings):
             raise ScenarioError(
                 f"scenario {self.name!r} uses controller type {self.controller.type!r}; "
@@ -138,8 +149,48 @@ class Scenario:
             )
         return EIDDesign.from_settings(self.nominal, self.controller)
 
+    @property
+    def loop_check(self) -> LoopCheck:
+        """Where an observer design's certificate checks the loop: the scenario's
+        sample time and delay, at the set-point or along the reference."""
+        settings = self.controller
+        angle = getattr(settings, "linearization_angle", None)
+        if angle is not None:
+            angles: tuple[float, ...] = (float(angle),)
+        else:
+            q_d = self.reference.evaluate(np.linspace(0.0, self.duration, 201))[0]
+            spread = float(np.ptp(q_d))
+            angles = (float(q_d[-1]),) if spread < 1e-9 else tuple(map(float, q_d))
+        sampling = self.sampling
+        return LoopCheck(
+            sample_time=None if sampling is None else sampling.sample_time,
+            computation_delay=False if sampling is None else sampling.computation_delay,
+            angles=angles,
+        )
+
+    def _noise_sample_time(self, settings: ObserverEIDSettings) -> float:
+        if settings.kalman.sample_time is not None:
+            return settings.kalman.sample_time
+        if self.sampling is not None:
+            return self.sampling.sample_time
+        raise ScenarioError(
+            f"scenario {self.name!r}: estimator 'observer' of a continuous controller needs "
+            "'controller.kalman.sample_time' (the period of the readings' noise) or "
+            "'controller.sample_time'"
+        )
+
+    def _linearization_angle(self, settings: ObserverEIDSettings) -> float:
+        if settings.linearization_angle is not None:
+            return settings.linearization_angle
+        # a fixed horizon, so that the design does not change with the run's length
+        q_d = self.reference.evaluate(np.linspace(0.0, LINEARIZATION_HORIZON, 2001))[0]
+        return float(np.arccos(np.clip(np.mean(np.cos(q_d)), -1.0, 1.0)))
+
 
 PRESET_PACKAGE = "flexjoint.scenarios"
+LINEARIZATION_HORIZON = 20.0
+"""s: an observer design without ``linearization_angle`` is linearised where
+``cos q_d`` takes its mean over ``[0, LINEARIZATION_HORIZON]``."""
 
 
 def preset_names() -> list[str]:

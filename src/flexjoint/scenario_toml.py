@@ -8,11 +8,17 @@ Layout (every table optional unless marked; see the shipped presets)::
     [initial_state]  q, theta, q_dot, theta_dot
     [[disturbance.link]] / [[disturbance.motor]]   type = constant | sinusoid | viscous
     [reference]      type = setpoint | filtered-sinusoid | rest-to-rest   (required)
-    [controller]     type = "eid" (default): gamma, disturbance_bandwidth,
-                     tracker_start, observer_start, allow_uncertified  (required)
+    [controller]     type = "eid" (default), estimator = "tracker" (default):
+                     gamma, disturbance_bandwidth, tracker_start, observer_start,
+                     allow_uncertified  (required)
       [controller.observer] rho, q1, r1, weighting
       [controller.feedback] q2, r2, bandwidth
       [controller.filter]   time_constant, order, kind
+                     type = "eid", estimator = "observer": linearization_angle,
+                     allow_uncertified
+      [controller.kalman]   measurement_noise, link_disturbance, motor_disturbance,
+                            sample_time
+      [controller.feedback], [controller.filter] as above
                      type = "pd": kp, kd, derivative_time_constant
                      type = "fl": gamma, measurement, [controller.feedback] q2, r2
                      type = "eso": observer_bandwidth, controller_bandwidth
@@ -44,6 +50,8 @@ from .control.registry import ControllerSettings
 from .design.eid import EIDSettings, ObserverStart, TrackerStart
 from .design.filters import FilterKind, LowPassFilter
 from .design.gains import FeedbackWeights, ObserverWeighting, ObserverWeights
+from .design.kalman import KalmanWeights
+from .design.observer_eid import ObserverEIDSettings
 from .errors import ParameterError, ScenarioError
 from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Velocity, Viscous
 from .model.params import Perturbation, PerturbationMode, PlantParameters
@@ -140,8 +148,10 @@ REFERENCE_CLASSES = {
     "filtered-sinusoid": FilteredSinusoid,
     "rest-to-rest": RestToRest,
 }
+ESTIMATORS = ("tracker", "observer")
 CONTROLLER = {
     "type": Key(str),
+    "estimator": Key(str, choices=ESTIMATORS),
     "gamma": Key(float, True),
     "disturbance_bandwidth": Key(float, default=5.0),
     "tracker_start": Key(str, default="measured", choices=_choices(TrackerStart)),
@@ -150,6 +160,21 @@ CONTROLLER = {
     "observer": Key(Table, True),
     "feedback": Key(Table, True),
     "filter": Key(Table, True),
+}
+OBSERVER_CONTROLLER = {
+    "type": Key(str),
+    "estimator": Key(str, choices=ESTIMATORS),
+    "linearization_angle": F,
+    "allow_uncertified": Key(bool, default=False),
+    "kalman": Key(Table, True),
+    "feedback": Key(Table, True),
+    "filter": Key(Table, True),
+}
+KALMAN = {
+    "measurement_noise": Key(float, True),
+    "link_disturbance": Key(float, True),
+    "motor_disturbance": Key(float, True),
+    "sample_time": F,
 }
 OBSERVER = {
     "rho": Key(float, True),
@@ -380,6 +405,15 @@ def _controller(table: Table) -> tuple[ControllerSettings, bool]:
     """The controller settings of ``[controller]`` and its ``allow_uncertified``."""
     kind = table.data.get("type", "eid")
     if kind == "eid":
+        estimator = table.data.get("estimator", "tracker")
+        if estimator not in ESTIMATORS:
+            raise ScenarioError(
+                f"scenario key '{table.key_path('estimator')}' must be one of "
+                f"{', '.join(ESTIMATORS)}, got {estimator!r}"
+            )
+        if estimator == "observer":
+            values = table.read(OBSERVER_CONTROLLER)
+            return _eid_observer(values), values["allow_uncertified"]
         values = table.read(CONTROLLER)
         return _eid(values), values["allow_uncertified"]
     kind, values = _typed(table, {"eid": CONTROLLER, **BASELINES}, "controller")
@@ -393,16 +427,37 @@ def _controller(table: Table) -> tuple[ControllerSettings, bool]:
     return settings, False
 
 
+def _feedback_and_filter(values: dict[str, Any]) -> tuple[FeedbackWeights, LowPassFilter]:
+    lowpass = values["filter"].read(FILTER)
+    lowpass["kind"] = FilterKind(lowpass["kind"])
+    feedback = values["feedback"]
+    return (
+        _construct(FeedbackWeights, feedback, feedback.read(FEEDBACK)),
+        _construct(LowPassFilter, values["filter"], lowpass),
+    )
+
+
+def _eid_observer(values: dict[str, Any]) -> ObserverEIDSettings:
+    kalman_table = values["kalman"]
+    kalman = _construct(KalmanWeights, kalman_table, kalman_table.read(KALMAN))
+    feedback, lowpass = _feedback_and_filter(values)
+    return ObserverEIDSettings(
+        kalman=kalman,
+        feedback=feedback,
+        lowpass=lowpass,
+        linearization_angle=values.get("linearization_angle"),
+    )
+
+
 def _eid(values: dict[str, Any]) -> EIDSettings:
     observer = values["observer"].read(OBSERVER)
     observer["weighting"] = ObserverWeighting(observer["weighting"])
-    lowpass = values["filter"].read(FILTER)
-    lowpass["kind"] = FilterKind(lowpass["kind"])
+    feedback, lowpass = _feedback_and_filter(values)
     return EIDSettings(
         gamma=values["gamma"],
         observer=ObserverWeights(**observer),
-        feedback=FeedbackWeights(**values["feedback"].read(FEEDBACK)),
-        lowpass=LowPassFilter(**lowpass),
+        feedback=feedback,
+        lowpass=lowpass,
         disturbance_bandwidth=values["disturbance_bandwidth"],
         tracker_start=TrackerStart(values["tracker_start"]),
         observer_start=ObserverStart(values["observer_start"]),

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..design.eid import EIDDesign
+from ..errors import ScenarioError
 from .design_analysis import (
     FREQUENCIES,
     closed_loop_poles,
@@ -31,8 +33,13 @@ def _real(p: complex) -> float:
 def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
     """Write ``gf.png``, ``poles.png``, ``disturbance.png``, ``sensitivity.png`` and
     ``analysis.json`` for the EID design of ``scenario``; return the JSON data."""
-    out.mkdir(parents=True, exist_ok=True)
     design = scenario.design
+    if not isinstance(design, EIDDesign):
+        raise ScenarioError(
+            f"scenario {scenario.name!r}: flexjoint analyze shows the tracker design's GF and "
+            "observer; for estimator 'observer' use flexjoint design"
+        )
+    out.mkdir(parents=True, exist_ok=True)
     cert = design.certificate
     settings = design.settings
 

@@ -25,6 +25,11 @@ continuous slope the search can cross and follow back; a wall of refusals
 left it stranded far from the limit), and only candidates within the limit
 can be returned as the best.
 
+With ``[controller] estimator = "observer"`` the search is over the Kalman
+intensities, q2, ω and T (:data:`OBSERVER_BOUNDS`), and a candidate is
+refused unless its loop check (:class:`~flexjoint.design.observer_eid.ObserverCertificate`,
+at the scenario's sample time) passes.
+
 The search is :func:`scipy.optimize.differential_evolution`, seeded, one
 process, no polishing: the same seed gives the same design.
 """
@@ -41,7 +46,9 @@ import numpy as np
 import scipy.optimize
 
 from ..control.eid import eid_controller
+from ..control.registry import build_controller
 from ..design.eid import EIDDesign, EIDSettings
+from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
 from ..errors import DesignError, ScenarioError
 from ..model.uncertainty import SamplingDesign
 from ..sim.batch import simulate_batch
@@ -58,7 +65,16 @@ BOUNDS = {
     "gamma": (100.0, 3000.0),
     "bandwidth": (0.5, 10.0),
 }
-"""Search ranges (all searched in log10)."""
+"""Search ranges of the tracker design (all searched in log10)."""
+OBSERVER_BOUNDS = {
+    "link_disturbance": (1.0, 1e6),
+    "motor_disturbance": (0.1, 1e5),
+    "q2": (0.1, 1e4),
+    "bandwidth": (1.0, 15.0),
+    "time_constant": (5e-3, 0.5),
+}
+"""Search ranges of the Kalman-estimator design (all searched in log10)."""
+Settings = EIDSettings | ObserverEIDSettings
 REFUSED = 1e3
 TORQUE_PENALTY = 10.0
 POPULATION = 8
@@ -82,7 +98,7 @@ class TuneOptions:
 class Evaluation:
     """One candidate's cost and its parts."""
 
-    settings: EIDSettings
+    settings: Settings
     cost: float
     gf_hinf: float
     mean_error: float
@@ -108,8 +124,21 @@ class TuneResult:
     history: tuple[float, ...]
 
 
-def settings_at(base: EIDSettings, x: np.ndarray) -> EIDSettings:
-    """``base`` with the searched parameters at ``10**x`` (order of :data:`BOUNDS`)."""
+def bounds_for(settings: Settings) -> dict[str, tuple[float, float]]:
+    """The search ranges of ``settings``' structure."""
+    return OBSERVER_BOUNDS if isinstance(settings, ObserverEIDSettings) else BOUNDS
+
+
+def settings_at(base: Settings, x: np.ndarray) -> Settings:
+    """``base`` with the searched parameters at ``10**x`` (order of :func:`bounds_for`)."""
+    if isinstance(base, ObserverEIDSettings):
+        link, motor, q2_o, omega_o, T_o = (float(10.0**v) for v in x)
+        return dataclasses.replace(
+            base,
+            kalman=dataclasses.replace(base.kalman, link_disturbance=link, motor_disturbance=motor),
+            feedback=dataclasses.replace(base.feedback, q2=q2_o, bandwidth=omega_o),
+            lowpass=dataclasses.replace(base.lowpass, time_constant=T_o),
+        )
     rho, T, q2, gamma, omega = (float(10.0**v) for v in x)
     return dataclasses.replace(
         base,
@@ -134,7 +163,7 @@ def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParame
 
 def evaluate(
     scenario: Scenario,
-    settings: EIDSettings,
+    settings: Settings,
     plants: list[PlantParameters],
     options: TuneOptions,
     peak_limits: np.ndarray,
@@ -142,20 +171,30 @@ def evaluate(
     """Cost of ``settings`` on ``plants`` (module docstring)."""
     nan = math.nan
     try:
-        design = EIDDesign.from_settings(scenario.nominal, settings)
-        cert = design.certificate
+        variant = tuned_scenario(scenario, settings)
+        design = variant.design
+        if isinstance(design, ObserverEIDDesign):
+            loop = observer_certificate(design, variant.loop_check)
+            score = loop.loop_margin if loop.sampled else 1.0 + loop.loop_margin
+            if not loop.certified:
+                why = "; ".join(loop.failures())
+                return Evaluation(
+                    settings, REFUSED + min(score, 10.0), nan, nan, nan, nan, nan, why
+                )
+        else:
+            cert = design.certificate
+            score = cert.gf_hinf
+            hurwitz = cert.observer_stable and cert.feedback_stable
+            if not hurwitz or not cert.gf_hinf <= options.margin:
+                why = "not Hurwitz" if not hurwitz else f"||GF||inf {score:.3f} > {options.margin}"
+                penalty = REFUSED + min(score, 10.0)
+                return Evaluation(settings, penalty, score, nan, nan, nan, nan, why)
     except DesignError as exc:
         return Evaluation(settings, REFUSED + 10.0, nan, nan, nan, nan, nan, str(exc))
-    hurwitz = cert.observer_stable and cert.feedback_stable
-    if not hurwitz or not cert.gf_hinf <= options.margin:
-        why = "not Hurwitz" if not hurwitz else f"||GF||inf {cert.gf_hinf:.3f} > {options.margin}"
-        penalty = REFUSED + min(cert.gf_hinf, 10.0)
-        return Evaluation(settings, penalty, cert.gf_hinf, nan, nan, nan, nan, why)
-    batch = simulate_batch(tuned_scenario(scenario, settings, design), plants)
+    gf = score if isinstance(design, EIDDesign) else nan
+    batch = simulate_batch(variant, plants)
     if not batch.ok.all():
-        return Evaluation(
-            settings, REFUSED + cert.gf_hinf, cert.gf_hinf, nan, nan, nan, nan, "diverged"
-        )
+        return Evaluation(settings, REFUSED + min(score, 10.0), gf, nan, nan, nan, nan, "diverged")
     metrics = [
         batch.metrics(i, after=options.after, band=scenario.settling_band)
         for i in range(len(plants))
@@ -173,8 +212,8 @@ def evaluate(
     if excess > 0.0:
         why = f"peak torque {excess:.2e} beyond the scenario design's (+ tolerance)"
         cost += TORQUE_PENALTY * excess
-        return Evaluation(settings, cost, cert.gf_hinf, error, settling, overshoot, peak, why)
-    return Evaluation(settings, cost, cert.gf_hinf, error, settling, overshoot, peak)
+        return Evaluation(settings, cost, gf, error, settling, overshoot, peak, why)
+    return Evaluation(settings, cost, gf, error, settling, overshoot, peak)
 
 
 def tune(
@@ -184,7 +223,7 @@ def tune(
 ) -> TuneResult:
     """Search the EID design of ``scenario`` (module docstring); deterministic in the seed."""
     base = scenario.controller
-    if not isinstance(base, EIDSettings):
+    if not isinstance(base, (EIDSettings, ObserverEIDSettings)):
         raise ScenarioError(f"tuning needs an EID controller, scenario has {base.type!r}")
     plants = tuning_plants(scenario, options.plants, options.seed)
     peaks = _peaks(scenario, base, plants, options)
@@ -201,7 +240,7 @@ def tune(
             progress(evaluation)
         return evaluation.cost
 
-    bounds = [(math.log10(lo), math.log10(hi)) for lo, hi in BOUNDS.values()]
+    bounds = [(math.log10(lo), math.log10(hi)) for lo, hi in bounds_for(base).values()]
     per_generation = POPULATION * len(bounds)
     scipy.optimize.differential_evolution(
         cost,
@@ -219,7 +258,7 @@ def tune(
 
 
 def _peaks(
-    scenario: Scenario, settings: EIDSettings, plants: list[PlantParameters], options: TuneOptions
+    scenario: Scenario, settings: Settings, plants: list[PlantParameters], options: TuneOptions
 ) -> np.ndarray:
     """Peak |τ| of the scenario's own design on each plant, N·m (the torque limits)."""
     batch = simulate_batch(tuned_scenario(scenario, settings), plants)
@@ -227,15 +266,18 @@ def _peaks(
 
 
 def tuned_scenario(
-    scenario: Scenario, settings: EIDSettings, design: EIDDesign | None = None
+    scenario: Scenario, settings: Settings, design: EIDDesign | None = None
 ) -> Scenario:
     """``scenario`` with the design ``settings`` and a solver step it resolves.
 
     ``allow_uncertified``: the tuner checks the certificate with its own margin.
-    ``design`` (of ``settings``), if already computed, is reused rather than redone.
+    ``design`` (of tracker ``settings``), if already computed, is reused rather than redone.
     """
-    design = design or EIDDesign.from_settings(scenario.nominal, settings)
     variant = dataclasses.replace(scenario, controller=settings, allow_uncertified=True)
+    if isinstance(settings, ObserverEIDSettings):
+        controller = build_controller(variant)  # computes and caches variant.design
+        return dataclasses.replace(variant, solver=comparison_solver(variant, controller))
+    design = design or EIDDesign.from_settings(scenario.nominal, settings)
     variant = dataclasses.replace(
         variant, solver=comparison_solver(variant, eid_controller(design))
     )
@@ -243,13 +285,23 @@ def tuned_scenario(
     return variant
 
 
-def _current(settings: EIDSettings) -> tuple[float, ...]:
-    """The searched parameters of ``settings``, clipped into :data:`BOUNDS`."""
-    values = (
-        settings.observer.rho,
-        settings.lowpass.time_constant,
-        settings.feedback.q2,
-        settings.gamma,
-        settings.feedback.bandwidth or 1.0,  # Q2 = q2·I is ω = 1
-    )
-    return tuple(min(max(v, lo), hi) for v, (lo, hi) in zip(values, BOUNDS.values(), strict=True))
+def _current(settings: Settings) -> tuple[float, ...]:
+    """The searched parameters of ``settings``, clipped into :func:`bounds_for`."""
+    if isinstance(settings, ObserverEIDSettings):
+        values: tuple[float, ...] = (
+            settings.kalman.link_disturbance,
+            settings.kalman.motor_disturbance,
+            settings.feedback.q2,
+            settings.feedback.bandwidth or 1.0,
+            settings.lowpass.time_constant,
+        )
+    else:
+        values = (
+            settings.observer.rho,
+            settings.lowpass.time_constant,
+            settings.feedback.q2,
+            settings.gamma,
+            settings.feedback.bandwidth or 1.0,  # Q2 = q2·I is ω = 1
+        )
+    ranges = bounds_for(settings).values()
+    return tuple(min(max(v, lo), hi) for v, (lo, hi) in zip(values, ranges, strict=True))

@@ -11,33 +11,38 @@ from typing import TYPE_CHECKING
 import numpy as np
 import tomli_w
 
+from ..design.observer_eid import ObserverEIDSettings
 from ..model.uncertainty import SamplingDesign
-from ..sim.continuous import simulate
+from ..sim.continuous import design_certificate, simulate
 from .montecarlo import Study, run_chunk
-from .tuning import BOUNDS, Evaluation, TuneOptions, TuneResult, tuned_scenario
+from .tuning import Evaluation, Settings, TuneOptions, TuneResult, bounds_for, tuned_scenario
 
 if TYPE_CHECKING:
-    from ..design.eid import EIDSettings
     from ..scenario import Scenario
 
 CHECK_RUNS = 1000
 """Plants of the closing robustness check (Latin hypercube over the box)."""
 
 
-def tuned_toml(source_text: str, scenario: Scenario, settings: EIDSettings) -> str:
+def tuned_toml(source_text: str, scenario: Scenario, settings: Settings) -> str:
     """The scenario file ``source_text`` with the tuned design written into it."""
     data = tomllib.loads(source_text)
     tuned = tuned_scenario(scenario, settings)
     data["name"] = f"{scenario.name}-tuned"
     data["description"] = f"{data.get('description', scenario.name)} (tuned by flexjoint tune)"
     controller = data.setdefault("controller", {})
-    controller["gamma"] = settings.gamma
-    controller.setdefault("observer", {})["rho"] = settings.observer.rho
+    if isinstance(settings, ObserverEIDSettings):
+        kalman = controller.setdefault("kalman", {})
+        kalman["link_disturbance"] = settings.kalman.link_disturbance
+        kalman["motor_disturbance"] = settings.kalman.motor_disturbance
+    else:
+        controller["gamma"] = settings.gamma
+        controller.setdefault("observer", {})["rho"] = settings.observer.rho
+        data.setdefault("solver", {})["step"] = tuned.solver.step
     controller.setdefault("feedback", {})["q2"] = settings.feedback.q2
     if settings.feedback.bandwidth is not None:
         controller["feedback"]["bandwidth"] = settings.feedback.bandwidth
     controller.setdefault("filter", {})["time_constant"] = settings.lowpass.time_constant
-    data.setdefault("solver", {})["step"] = tuned.solver.step
     header = "# Written by `flexjoint tune`: the source scenario with the tuned EID design.\n"
     return header + tomli_w.dumps(data)
 
@@ -53,12 +58,19 @@ def robustness(scenario: Scenario, seed: int) -> dict[str, float]:
 
 def _row(evaluation: Evaluation) -> dict[str, object]:
     s = evaluation.settings
-    return {
-        "rho": s.observer.rho,
+    searched: dict[str, float] = {
         "time_constant": s.lowpass.time_constant,
         "q2": s.feedback.q2,
-        "gamma": s.gamma,
         "bandwidth": s.feedback.bandwidth or 1.0,
+    }
+    if isinstance(s, ObserverEIDSettings):
+        searched["link_disturbance"] = s.kalman.link_disturbance
+        searched["motor_disturbance"] = s.kalman.motor_disturbance
+    else:
+        searched["rho"] = s.observer.rho
+        searched["gamma"] = s.gamma
+    return {
+        **searched,
         "cost": evaluation.cost,
         "gf_hinf": evaluation.gf_hinf,
         "mean_error_after": evaluation.mean_error,
@@ -85,7 +97,7 @@ def write_tuning(
         m = run.metrics(after=scenario.metrics_after, band=scenario.settling_band)
         checks[name] = {
             **_row(evaluation),
-            "certified": variant.design.certificate.certified,
+            "certified": design_certificate(variant).certified,
             "scenario_plant": {
                 "status": run.status.value,
                 f"max_error_after_{options.after:g}s": m3.max_error_after,
@@ -99,7 +111,7 @@ def write_tuning(
     data: dict[str, object] = {
         "scenario": scenario.name,
         "options": dataclasses.asdict(options),
-        "bounds": BOUNDS,
+        "bounds": bounds_for(result.paper.settings),
         "paper_peak_torques": list(result.paper_peaks),
         "evaluations": result.evaluations,
         "designs": checks,
@@ -112,15 +124,23 @@ def write_tuning(
 def _markdown(data: dict[str, object], options: TuneOptions) -> str:
     designs = data["designs"]
     assert isinstance(designs, dict)
+    observer = "link_disturbance" in designs["paper"]
+    searched = (
+        [
+            ("link_disturbance", "Kalman intensity of d̈1"),
+            ("motor_disturbance", "Kalman intensity of ḋ2"),
+        ]
+        if observer
+        else [("rho", "ρ"), ("gamma", "γ, rad/s")]
+    )
     keys = [
-        ("rho", "ρ"),
+        *searched,
         ("time_constant", "T, s"),
         ("q2", "q2"),
-        ("gamma", "γ, rad/s"),
         ("bandwidth", "ω, rad/s (Q2 = q2·diag(ω⁶, ω⁴, ω², 1))"),
-        ("gf_hinf", "‖GF‖∞"),
+        *([] if observer else [("gf_hinf", "‖GF‖∞")]),
         ("cost", "cost (tuning plants)"),
-        ("worst_peak_torque", "largest peak |τ| (tuning plants), N·m"),
+        ("worst_peak_torque", "largest peak \\|τ\\| (tuning plants), N·m"),
     ]
     lines = [
         f"# Tuning of {data['scenario']}",
@@ -128,8 +148,8 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
         f"Differential evolution, budget {options.budget}, seed {options.seed}; cost on the "
         f"nominal plant, the scenario's plant and {options.plants} plants from the box "
         "(see `flexjoint.analysis.tuning`); peak torque no higher than the scenario's design "
-        f"on any of them (tolerance {options.torque_tolerance:.2%}); certificate margin "
-        f"‖GF‖∞ ≤ {options.margin}.",
+        f"on any of them (tolerance {options.torque_tolerance:.2%}); certificate: "
+        + ("the loop check of the Kalman estimator." if observer else f"‖GF‖∞ ≤ {options.margin}."),
         "",
         "| | paper | tuned |",
         "|---|---|---|",

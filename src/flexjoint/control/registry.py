@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Union
 from ..design.eid import EIDSettings
 from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
+from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
 from ..errors import ScenarioError
 from .base import Controller
 from .baselines import (
@@ -22,11 +23,14 @@ from .baselines import (
 )
 from .baselines.fl import ORACLE_Q2
 from .eid import eid_controller
+from .eid_observer import observer_eid_controller
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
-ControllerSettings = Union[EIDSettings, PDSettings, FLSettings, ESOSettings, SMCSettings]  # noqa: UP007
+ControllerSettings = Union[  # noqa: UP007
+    EIDSettings, ObserverEIDSettings, PDSettings, FLSettings, ESOSettings, SMCSettings
+]
 
 CONTROLLER_NAMES = ("eid", "pd", "fl", "fl-oracle", "eso", "smc")
 """Names the compare command accepts; ``fl-oracle`` is FL with full-state measurement."""
@@ -51,8 +55,14 @@ def build_controller(scenario: Scenario) -> Controller:
     """The controller of ``scenario.controller``, designed from ``scenario.nominal``."""
     settings = scenario.controller
     nominal = scenario.nominal
+    if isinstance(settings, ObserverEIDSettings):
+        design = scenario.design
+        assert isinstance(design, ObserverEIDDesign)
+        return observer_eid_controller(design)
     if isinstance(settings, EIDSettings):
-        return eid_controller(scenario.design)
+        design_t = scenario.design
+        assert not isinstance(design_t, ObserverEIDDesign)
+        return eid_controller(design_t)
     if isinstance(settings, PDSettings):
         return pd_controller(nominal, settings)
     if isinstance(settings, FLSettings):
@@ -74,7 +84,7 @@ def settings_for(name: str, scenario: Scenario) -> ControllerSettings:
     if controller_name(own) == name:
         return own
     if name == "eid":
-        return own if isinstance(own, EIDSettings) else PAPER_EID
+        return own if isinstance(own, (EIDSettings, ObserverEIDSettings)) else PAPER_EID
     if name == "pd":
         return PDSettings()
     if name == "fl":

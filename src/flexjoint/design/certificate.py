@@ -80,8 +80,8 @@ class StabilityCertificate:
     def as_dict(self) -> dict[str, object]:
         """JSON-ready mapping; poles as ``[re, im]`` pairs sorted by real part."""
         return {
-            "observer_poles": _pairs(self.observer_poles),
-            "feedback_poles": _pairs(self.feedback_poles),
+            "observer_poles": pole_pairs(self.observer_poles),
+            "feedback_poles": pole_pairs(self.feedback_poles),
             "gf_hinf": self.gf_hinf,
             "gf_peak_frequency": self.gf_peak_frequency,
             "observer_stable": self.observer_stable,
@@ -94,7 +94,8 @@ class StabilityCertificate:
         }
 
 
-def _pairs(poles: NDArray[np.complex128]) -> list[list[float]]:
+def pole_pairs(poles: NDArray[np.complex128]) -> list[list[float]]:
+    """``[re, im]`` pairs sorted by real part, for JSON."""
     return [[float(p.real), float(p.imag)] for p in sort_poles(poles)]
 
 

@@ -11,7 +11,14 @@ from numpy.typing import NDArray
 from ..control.base import Controller
 from ..control.eid import eid_controller
 from ..control.registry import build_controller
+from ..design.certificate import StabilityCertificate
 from ..design.eid import EIDSettings
+from ..design.observer_eid import (
+    ObserverCertificate,
+    ObserverEIDDesign,
+    ObserverEIDSettings,
+    observer_certificate,
+)
 from ..errors import ScenarioError
 from . import kernel
 from .result import SimulationResult, Status
@@ -76,15 +83,26 @@ def scenario_controller(
     An EID design must pass its certificate unless overridden (argument, else
     ``scenario.allow_uncertified``); the baselines have no certificate.
     """
-    if not isinstance(scenario.controller, EIDSettings):
+    if not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
         return build_controller(scenario), ""
     design = scenario.design
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
-    certificate = design.certificate
+    certificate = design_certificate(scenario)
     if not certificate.certified and not override:
         reasons = "; ".join(certificate.failures())
         return None, f"design refused: {reasons} (pass allow_uncertified to simulate anyway)"
+    if isinstance(design, ObserverEIDDesign):
+        return build_controller(scenario), ""
     return _controller(design), ""
+
+
+def design_certificate(scenario: Scenario) -> StabilityCertificate | ObserverCertificate:
+    """The certificate of an EID scenario's design: (45)-(47) for the tracker, the
+    loop check at the scenario's sample time for the Kalman estimator."""
+    design = scenario.design
+    if isinstance(design, ObserverEIDDesign):
+        return observer_certificate(design, scenario.loop_check)
+    return design.certificate
 
 
 def run_controller(scenario: Scenario, controller: Controller) -> SimulationResult:
@@ -140,7 +158,7 @@ def run_controller(scenario: Scenario, controller: Controller) -> SimulationResu
 
 def kernel_controller(controller: Controller, torque_limit: float) -> tuple[object, ...]:
     """The controller as the compiled kernels take it: ``(blockT, n_ctrl, n_meas, b_tau,
-    law_params, tau_limit)``."""
+    law_params, tau_limit, n_features)``."""
     return (
         controller.block_transposed,
         controller.state_size,
@@ -148,6 +166,7 @@ def kernel_controller(controller: Controller, torque_limit: float) -> tuple[obje
         controller.b_tau,
         controller.law_params,
         float(torque_limit),
+        controller.n_features,
     )
 
 

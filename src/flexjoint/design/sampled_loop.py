@@ -1,0 +1,136 @@
+"""The linearised closed loop of a plant and a linear controller, sampled or continuous.
+
+Used by the certificate of the Kalman-estimator EID design: the nominal
+plant (4)-(5) linearised at an angle, the controller's linear part read at
+the samples and discretised by a zero-order hold (the digital loop's
+default), the torque held over each sample and optionally applied one
+sample late. From the one-step map follow its spectral radius (< 1: the
+sampled loop is locally exponentially stable at that angle) and the RMS
+torque that white reading noise causes (the noise gain).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class LinearController:
+    """``ẋ = A x + B_y y + b_τ τ``, ``τ_cmd = c x + d_y y`` with ``y = [q, θ, sin q]``."""
+
+    A: Array
+    B_y: Array
+    b_tau: Array
+    c: Array
+    d_y: Array
+
+
+def zoh(A: Array, B: Array, Ts: float) -> tuple[Array, Array]:
+    """Exact ``(Φ, Γ)`` of ``ẋ = A x + B u`` with ``u`` held over ``Ts``."""
+    n, m = A.shape[0], B.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = A * Ts
+    block[:n, n:] = B * Ts
+    E = scipy.linalg.expm(block)
+    return E[:n, :n], E[:n, n:]
+
+
+@dataclass(frozen=True, eq=False)
+class SampledLoop:
+    """``z[k+1] = A z[k] + B n[k]``, ``τ[k] = c z[k] + d n[k]``; n: reading errors of q, θ."""
+
+    A: Array
+    B: Array
+    c: Array
+    d: Array
+
+    @property
+    def spectral_radius(self) -> float:
+        """Largest |eigenvalue| of the one-step map."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    def torque_rms(self, noise_std: float) -> float:
+        """Stationary RMS torque, N·m, for independent white reading errors of std ``noise_std``.
+
+        ``inf`` if the loop is not stable.
+        """
+        if self.spectral_radius >= 1.0:
+            return math.inf
+        P = scipy.linalg.solve_discrete_lyapunov(self.A, self.B @ self.B.T)
+        variance = self.c @ P @ self.c + self.d @ self.d
+        return float(noise_std * math.sqrt(max(variance, 0.0)))
+
+
+def sampled_loop(
+    plant: tuple[Array, Array],
+    controller: LinearController,
+    angle: float,
+    sample_time: float,
+    delay: bool,
+) -> SampledLoop:
+    """The one-step map of plant ``(A_p, b_p)`` (linearised at ``angle``) under ``controller``.
+
+    State ``z = [x_p, x_c]`` plus the torque in flight under a one-sample
+    ``delay``.
+    """
+    A_p, b_p = plant
+    Phi_p, Gam_p = zoh(A_p, b_p[:, None], sample_time)
+    ctrl = controller
+    n_c = ctrl.A.shape[0]
+    Phi_c, Gam_c = zoh(ctrl.A, np.column_stack([ctrl.B_y, ctrl.b_tau]), sample_time)
+    Gam_y, gam_tau = Gam_c[:, :3], Gam_c[:, 3]
+    cos = math.cos(angle)
+    M_y = np.zeros((3, 4))  # y = [q, θ, sin q] linearised at the angle
+    M_y[0, 0], M_y[1, 1], M_y[2, 0] = 1.0, 1.0, cos
+    N_y = np.array([[1.0, 0.0], [0.0, 1.0], [cos, 0.0]])  # reading errors of q, θ
+    # τ_cmd = c_z z + d n
+    c_z = np.concatenate([ctrl.d_y @ M_y, ctrl.c])
+    d_n = ctrl.d_y @ N_y
+    n = 4 + n_c + (1 if delay else 0)
+    A = np.zeros((n, n))
+    B = np.zeros((n, 2))
+    A[:4, :4] = Phi_p
+    A[4 : 4 + n_c, :4] = Gam_y @ M_y
+    A[4 : 4 + n_c, 4 : 4 + n_c] = Phi_c
+    B[4 : 4 + n_c] = Gam_y @ N_y
+    if delay:  # the command of sample k acts over [k+1, k+2)
+        acting = np.zeros(n)
+        acting[-1] = 1.0
+        A[:4] += np.outer(Gam_p[:, 0], acting)
+        A[4 : 4 + n_c] += np.outer(gam_tau, acting)
+        A[-1, : 4 + n_c] = c_z
+        B[-1] = d_n
+        c = np.zeros(n)
+        c[: 4 + n_c] = c_z
+        return SampledLoop(A, B, c, d_n)
+    A[:4, : 4 + n_c] += np.outer(Gam_p[:, 0], c_z)
+    A[4 : 4 + n_c, : 4 + n_c] += np.outer(gam_tau, c_z)
+    B[:4] += np.outer(Gam_p[:, 0], d_n)
+    B[4 : 4 + n_c] += np.outer(gam_tau, d_n)
+    return SampledLoop(A, B, c_z, d_n)
+
+
+def continuous_loop(
+    plant: tuple[Array, Array], controller: LinearController, angle: float
+) -> Array:
+    """The continuous closed-loop matrix on ``[x_p, x_c]`` at ``angle``."""
+    A_p, b_p = plant
+    ctrl = controller
+    n_c = ctrl.A.shape[0]
+    M_y = np.zeros((3, 4))
+    M_y[0, 0], M_y[1, 1], M_y[2, 0] = 1.0, 1.0, math.cos(angle)
+    c_z = np.concatenate([ctrl.d_y @ M_y, ctrl.c])
+    A = np.zeros((4 + n_c, 4 + n_c))
+    A[:4, :4] = A_p
+    A[4:, :4] = ctrl.B_y @ M_y
+    A[4:, 4:] = ctrl.A
+    A[:4] += np.outer(b_p, c_z)
+    A[4:] += np.outer(ctrl.b_tau, c_z)
+    return A
