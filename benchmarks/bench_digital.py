@@ -2,7 +2,9 @@
 
 Targets (issue "digital controller"): ``step()`` from a plain Python loop
 ≤ 5 µs median; a 20 s run of the position preset at 1 kHz with 4 plant
-substeps ≤ 20 ms in-process after warm-up.
+substeps ≤ 20 ms in-process after warm-up. The Kalman-estimator controller
+of ``position-4096`` (16 states, three measured inputs): ``step()`` ≤ 5 µs,
+timed against the paper's tracker controller in the same process.
 
 Baselines, timed in the same process:
 * step: the same update written with numpy in Python (``x = Φx + Γu``,
@@ -71,6 +73,14 @@ def main() -> None:
     baseline = step_times(numpy_step(ctrl), readings)
     print(f"ctrl.step():      {compiled * 1e6:6.2f} µs median (target ≤ 5 µs)")
     print(f"numpy baseline:   {baseline * 1e6:6.2f} µs median -> {baseline / compiled:.1f}× slower")
+    kalman = flexjoint.digital_controller(flexjoint.load_scenario("position-4096"))
+    kalman.reset(0.0, 0.0)
+    step_times(kalman.step, readings[:2000])
+    observer = step_times(kalman.step, readings)
+    print(
+        f"position-4096:    {observer * 1e6:6.2f} µs median (target ≤ 5 µs) -> "
+        f"{observer / compiled:.2f}× the tracker controller's step"
+    )
 
     sampled = dataclasses.replace(
         position, sampling=DigitalSettings(1e-3, computation_delay=True), torque_limit=50.0
