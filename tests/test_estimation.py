@@ -337,3 +337,18 @@ def test_design_command_prints_estimator_poles_and_noise_gain(capsys) -> None:  
     assert data["noise_rms_torque"] == pytest.approx(data["noise_gain"] * LSB)
     assert main(["design", "position-4096"]) == 0
     assert "noise gain" in capsys.readouterr().out
+
+
+def test_compare_runs_every_controller_through_the_digital_loop(
+    position4096: flexjoint.Scenario,
+) -> None:
+    """On a sampled scenario every controller reads the same encoders: the baselines
+    run in the sampled-data engine (sample times on the result), and the velocity
+    oracle is refused rather than silently run continuous."""
+    from flexjoint.analysis.compare import compare
+
+    short = dataclasses.replace(position4096, duration=2.0)
+    runs = {(r.controller, r.plant): r for r in compare(short, ["eid", "pd", "fl-oracle"])}
+    assert runs[("eid", "perturbed")].result.status is flexjoint.Status.OK
+    assert runs[("pd", "perturbed")].result.sample_times is not None
+    assert runs[("fl-oracle", "nominal")].result.status is flexjoint.Status.REFUSED

@@ -72,6 +72,13 @@ def run_one(scenario: Scenario, name: str) -> SimulationResult:
     variant = dataclasses.replace(scenario, controller=settings_for(name, scenario))
     controller = build_controller(variant)
     variant = dataclasses.replace(variant, solver=comparison_solver(variant, controller))
+    if variant.sampling is not None:  # every controller through the same digital loop
+        if controller.measures_velocity:
+            return SimulationResult.refused(
+                f"{name} reads velocities; the scenario's digital loop reads encoders only",
+                name=variant.name,
+            )
+        return simulate(variant)
     if name == "eid":
         return simulate(variant)  # checks the certificate
     return run_controller(variant, controller)
