@@ -352,3 +352,38 @@ def test_compare_runs_every_controller_through_the_digital_loop(
     assert runs[("eid", "perturbed")].result.status is flexjoint.Status.OK
     assert runs[("pd", "perturbed")].result.sample_times is not None
     assert runs[("fl-oracle", "nominal")].result.status is flexjoint.Status.REFUSED
+
+
+def test_tuner_searches_the_observer_weights(tmp_path, tracking4096: flexjoint.Scenario) -> None:  # type: ignore[no-untyped-def]
+    """``flexjoint tune`` on an observer scenario: the same seed gives the same search,
+    the reported best re-evaluates to its cost and is feasible, and ``tuned.toml``
+    loads back as an observer design with the best candidate's weights."""
+    from flexjoint.analysis.tuning import (
+        OBSERVER_BOUNDS,
+        TuneOptions,
+        _peaks,
+        evaluate,
+        tune,
+        tuning_plants,
+    )
+    from flexjoint.analysis.tuning_report import tuned_toml
+    from flexjoint.design.observer_eid import ObserverEIDSettings
+    from flexjoint.scenario import read_scenario_text
+
+    short = dataclasses.replace(tracking4096, duration=6.0)
+    options = TuneOptions(budget=2 * 8 * len(OBSERVER_BOUNDS), seed=3, plants=2)
+    first = tune(short, options)
+    again = tune(short, options)
+    assert first.history == again.history
+    plants = tuning_plants(short, options.plants, options.seed)
+    peaks = _peaks(short, short.controller, plants, options)
+    check = evaluate(short, first.best.settings, plants, options, peaks)
+    assert check.feasible and check.cost == first.best.cost
+    assert any(c != first.history[0] for c in first.history)  # candidates differ
+    text, _ = read_scenario_text("tracking-4096")
+    path = tmp_path / "tuned.toml"
+    path.write_text(tuned_toml(text, short, first.best.settings), encoding="utf-8")
+    tuned = flexjoint.load_scenario(path).controller
+    assert isinstance(tuned, ObserverEIDSettings)
+    assert tuned.kalman.link_disturbance == first.best.settings.kalman.link_disturbance  # type: ignore[union-attr]
+    assert tuned.feedback.bandwidth == first.best.settings.feedback.bandwidth
