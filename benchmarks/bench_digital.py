@@ -3,7 +3,7 @@
 Targets (issue "digital controller"): ``step()`` from a plain Python loop
 ≤ 5 µs median; a 20 s run of the position preset at 1 kHz with 4 plant
 substeps ≤ 20 ms in-process after warm-up. The Kalman-estimator controller
-of ``position-4096`` (16 states, three measured inputs): ``step()`` ≤ 5 µs,
+of ``position-4096`` (10 states, three measured inputs): ``step()`` ≤ 5 µs,
 timed against the paper's tracker controller in the same process.
 
 Baselines, timed in the same process:

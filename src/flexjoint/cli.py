@@ -88,6 +88,20 @@ def _parser() -> argparse.ArgumentParser:
     where = mc.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster")
     where.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster")
+    exp = sub.add_parser(
+        "export", help="write the scenario's digital controller as dependency-free C99"
+    )
+    exp.add_argument("scenario", help="preset name or path to a scenario TOML file")
+    exp.add_argument(
+        "--sample-time",
+        type=float,
+        metavar="TS",
+        help="sample time of the loop, s (default: the scenario's [controller] sample_time)",
+    )
+    exp.add_argument("--out", type=Path, required=True, help="new or empty output folder")
+    exp.add_argument(
+        "--name", default="fj", help="prefix of the C identifiers (default fj: fj_step, ...)"
+    )
     rep = sub.add_parser("reproduce", help="reproduce the paper's two simulations")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     return parser
@@ -113,6 +127,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance)
         if args.command == "montecarlo":
             return _montecarlo(args)
+        if args.command == "export":
+            return _export(args.scenario, args.sample_time, args.out, args.name)
         return _reproduce(args.out)
     except (FlexjointError, DesignError) as exc:
         print(f"flexjoint: error: {exc}", file=sys.stderr)
@@ -314,6 +330,18 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
         f"{tuned['box']['fraction_stable']:.1%} of 1000 plants from the box"
     )
     print(f"wrote {out}/tuned.toml, report.md, tune.json")
+    return EXIT_OK
+
+
+def _export(scenario_name: str, sample_time: float | None, out: Path, name: str) -> int:
+    from .export.c_export import check_out, check_prefix, export_c
+
+    check_prefix(name)  # before any work: a bad argument is refused at once
+    check_out(out)
+    if sample_time is not None and not (math.isfinite(sample_time) and 0.0 < sample_time <= 0.1):
+        raise FlexjointError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
+    paths = export_c(load_scenario(scenario_name), out, sample_time, name)
+    print(f"wrote {', '.join(str(p) for p in paths)}")
     return EXIT_OK
 
 

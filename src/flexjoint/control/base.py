@@ -24,9 +24,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import control
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model.params import PlantParameters
 from .laws import TorqueLaw, torque_law
 from .linear import LinearPart
 
@@ -39,7 +41,44 @@ KERNEL_OUTPUTS = 4
 
 Array = NDArray[np.float64]
 Start = Callable[[float, float, Array], Array]
-Feedforward = Callable[[Array], Array]
+
+
+@dataclass(frozen=True, eq=False)
+class MotorFeedforward:
+    """A feed-forward through the nominal model's inverse dynamics along q_d.
+
+    ``f(r) = coefficients @ [θ_d, θ̇_d, τ_d]`` with, from (4) without disturbances,
+    ``θ_d = q_d + (J q̈_d + mgL sin q_d)/K`` and ``τ_d = I θ̈_d − K(q_d − θ_d)``
+    (:func:`motor_reference`). Declared as data, not as code, so the C export
+    writes the same map.
+
+    Parameters
+    ----------
+    nominal : PlantParameters
+    coefficients : ndarray, shape (p, 3)
+        Per output, the weights of θ_d (per rad), θ̇_d (per rad/s) and τ_d.
+    """
+
+    nominal: PlantParameters
+    coefficients: Array
+
+    def __call__(self, reference: Array) -> Array:
+        """``f(r)`` for reference samples ``(5, n)``, shape ``(p, n)``."""
+        return np.asarray(self.coefficients @ motor_reference(self.nominal, reference))
+
+
+def motor_reference(p: PlantParameters, r: Array) -> Array:
+    """``[θ_d, θ̇_d, τ_d]`` of the nominal model for reference samples ``r`` (5, n).
+
+    From (4) without disturbances: ``θ = q + (J q̈ + mgL sin q)/K`` and
+    ``τ = I θ̈ − K(q − θ)``, differentiated along ``q = q_d``.
+    """
+    q, q1, q2, q3, q4 = r
+    s, c = np.sin(q), np.cos(q)
+    theta = q + (p.J * q2 + p.mgL * s) / p.K
+    theta1 = q1 + (p.J * q3 + p.mgL * c * q1) / p.K
+    theta2 = q2 + (p.J * q4 + p.mgL * (c * q2 - s * q1**2)) / p.K
+    return np.array([theta, theta1, p.I * theta2 - p.K * (q - theta)])
 
 
 def controller_inputs(n_meas: int, features: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -66,9 +105,8 @@ class Controller:
     start : callable
         ``start(q0, theta0, reference0) -> x_c(0)`` from the first measurement
         and the reference's 5 values at t = 0.
-    feedforward : callable, optional
-        ``f(r)`` for a (5, n) array of reference samples, shape (p, n);
-        default ``D_r r``.
+    feedforward : MotorFeedforward, optional
+        Added to ``D_r r``: a feed-forward through the nominal inverse dynamics.
     estimate_output : str, optional
         Label of the output holding a disturbance estimate (δ̃ of EID).
     windup_column : ndarray, optional
@@ -85,7 +123,7 @@ class Controller:
     law: TorqueLaw
     law_params: Array
     start: Start
-    feedforward: Feedforward | None = None
+    feedforward: MotorFeedforward | None = None
     estimate_output: str | None = None
     windup_column: Array | None = None
     estimator_states: tuple[int, int] = (0, 0)
@@ -106,6 +144,24 @@ class Controller:
         object.__setattr__(self, "n_meas", n_meas)
         object.__setattr__(self, "n_features", n_feat)
         object.__setattr__(self, "law_params", np.ascontiguousarray(self.law_params, dtype=float))
+
+    def to_statespace(self) -> control.StateSpace:
+        """The continuous linear part as a python-control system, signals labelled.
+
+        Inputs :attr:`LinearPart.inputs` (measurements, features, τ, reference),
+        outputs the linear outputs ``v``; the torque law is not part of it.
+        """
+        linear = self.linear
+        return control.ss(
+            linear.A,
+            linear.B,
+            linear.C,
+            linear.D,
+            inputs=list(linear.inputs),
+            outputs=list(linear.outputs),
+            states=list(linear.states),
+            name=self.name,
+        )
 
     @property
     def measures_velocity(self) -> bool:
@@ -171,10 +227,9 @@ class Controller:
 
     def output_drive(self, reference: Array) -> Array:
         """The reference's part of the outputs ``v``, shape (n, max(p, 4)), zero-padded."""
+        drive = self.linear.D[:, self.n_inputs + 1 :] @ reference
         if self.feedforward is not None:
-            drive = np.asarray(self.feedforward(reference))
-        else:
-            drive = self.linear.D[:, self.n_inputs + 1 :] @ reference
+            drive = drive + self.feedforward(reference)
         out = np.zeros((reference.shape[1], self._padded_outputs))
         out[:, : drive.shape[0]] = drive.T
         return out

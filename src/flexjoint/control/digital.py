@@ -22,6 +22,7 @@ import weakref
 from dataclasses import dataclass
 from enum import Enum
 
+import control
 import numpy as np
 from numpy.typing import NDArray
 
@@ -297,6 +298,40 @@ class DigitalController:
     def tables(self) -> tuple[Array, Array, Array]:
         """``(Γ_r r, reference part of v, r)`` tabulated from sample :attr:`table_start`."""
         return self._tables
+
+    def to_statespace(self) -> control.StateSpace:
+        """The discretised linear part as a python-control system with ``dt = Ts``.
+
+        ``ξ[k+1] = Φ ξ + Γ_s s + Γ_h h``, ``v = C_d ξ + D_d s``: inputs the sampled
+        signals (measurements, features, reference) then the held ones (``tau``,
+        ``deficit``); outputs the linear outputs ``v``.
+        """
+        d, c = self.discrete, self.controller
+        labels = c.linear.inputs
+        m = c.n_inputs
+        held = d.Gamma_h.shape[1]
+        return control.ss(
+            d.Phi,
+            np.hstack([d.Gamma_s, d.Gamma_h]),
+            d.C_d,
+            np.hstack([d.D_d, np.zeros((d.D_d.shape[0], held))]),
+            dt=self.sample_time,
+            inputs=[*labels[:m], *labels[m + 1 :], "tau", "deficit"][: d.Gamma_s.shape[1] + held],
+            outputs=list(c.linear.outputs),
+            states=list(c.linear.states),
+            name=f"{c.name}_digital",
+        )
+
+    @property
+    def limits(self) -> Array:
+        """``[torque limit, rate limit · Ts, measurement bound, delay, first, last]``
+        (a copy; see :func:`~flexjoint.control.digital_step.digital_step`)."""
+        return self._limits.copy()
+
+    @property
+    def block(self) -> Array:
+        """``[[Φ, Γ_y, Γ_τ, Γ_w], [C_d, D_y, 0, 0]]`` of the update (a copy)."""
+        return self._block.copy()
 
     @property
     def table_start(self) -> int:

@@ -13,8 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..design.observer_eid import CONTROLLER_OUTPUTS, ObserverEIDDesign
-from .base import FEATURES, Controller, controller_inputs
-from .baselines.pd import motor_reference
+from .base import FEATURES, Controller, MotorFeedforward, controller_inputs
 from .laws import TorqueLaw
 from .linear import LinearPart
 
@@ -31,15 +30,15 @@ def observer_eid_controller(design: ObserverEIDDesign) -> Controller:
     inputs = controller_inputs(2, FEATURES[:1])
     B = np.zeros((A.shape[0], len(inputs)))
     B[:, :4] = B_io  # q, θ, sin q, τ; the reference enters through the output only
-    linear = LinearPart(A, B, C, states, inputs, CONTROLLER_OUTPUTS)
-    nominal, k = design.nominal, design.k_state
-
-    def feedforward(r: Array) -> Array:
-        theta_d, theta_d1, tau_d = motor_reference(nominal, r)
-        x_ref = np.vstack([r[0], theta_d, r[1], theta_d1])
-        out = np.zeros((len(CONTROLLER_OUTPUTS), r.shape[1]))
-        out[0] = tau_d - k @ x_ref
-        return out
+    k = design.k_state
+    # τ's reference part: τ_d − k·[q_d, θ_d, q̇_d, θ̇_d]
+    D = np.zeros((len(CONTROLLER_OUTPUTS), len(inputs)))
+    D[0, 4] = -k[0]
+    D[0, 5] = -k[2]
+    coefficients = np.zeros((len(CONTROLLER_OUTPUTS), 3))
+    coefficients[0] = [-k[1], -k[3], 1.0]
+    linear = LinearPart(A, B, C, states, inputs, CONTROLLER_OUTPUTS, D)
+    feedforward = MotorFeedforward(design.nominal, coefficients)
 
     def start(q0: float, theta0: float, reference0: Array) -> Array:
         x = np.zeros(A.shape[0])

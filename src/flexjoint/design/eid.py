@@ -7,13 +7,14 @@ from enum import Enum
 from functools import cached_property
 from typing import ClassVar
 
+import control
 import numpy as np
 from numpy.typing import NDArray
 
 from .._validation import positive
 from ..errors import ParameterError
 from ..model.params import PlantParameters
-from .certificate import StabilityCertificate, certify
+from .certificate import StabilityCertificate, certify, gf_system
 from .error_system import ErrorSystem
 from .filters import LowPassFilter
 from .gains import FeedbackWeights, ObserverWeights, feedback_gain, observer_gain
@@ -122,6 +123,24 @@ class EIDDesign:
             Kl=observer_gain(system, settings.observer),
             Kf=feedback_gain(system, settings.feedback),
         )
+
+    def error_statespace(self) -> control.StateSpace:
+        """The error system (16)-(17) ``ė = A e + B u_e``, ``y = C e`` (python-control)."""
+        return control.ss(
+            self.system.A,
+            self.system.B,
+            self.system.C,
+            0.0,
+            inputs=["u_e"],
+            outputs=["e1", "e2", "e3", "e4"],
+            states=["e1", "e2", "e3", "e4"],
+            name="error_system",
+        )
+
+    def gf_statespace(self) -> control.StateSpace:
+        """``G(s)F(s)`` of (45)-(46), whose H∞ norm is condition 2) (python-control)."""
+        A, B, C, D = gf_system(self.system, self.Kl, self.settings.lowpass)
+        return control.ss(A, B, C, D, inputs=["delta_hat"], outputs=["delta_tilde"], name="GF")
 
     @cached_property
     def certificate(self) -> StabilityCertificate:

@@ -20,11 +20,10 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..._validation import positive
 from ...model.params import PlantParameters
-from ..base import Controller, controller_inputs
+from ..base import Controller, MotorFeedforward, controller_inputs
 from ..laws import TorqueLaw
 from ..linear import LinearPart
 
@@ -56,20 +55,6 @@ class PDSettings:
             object.__setattr__(self, name, positive(f"controller.{name}", getattr(self, name)))
 
 
-def motor_reference(p: PlantParameters, r: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``[θ_d, θ̇_d, τ_ff]`` of the nominal model for reference samples ``r`` (5, n).
-
-    From (4) without disturbances: ``θ = q + (J q̈ + mgL sin q)/K`` and
-    ``τ = I θ̈ − K(q − θ)``, differentiated along ``q = q_d``.
-    """
-    q, q1, q2, q3, q4 = r
-    s, c = np.sin(q), np.cos(q)
-    theta = q + (p.J * q2 + p.mgL * s) / p.K
-    theta1 = q1 + (p.J * q3 + p.mgL * c * q1) / p.K
-    theta2 = q2 + (p.J * q4 + p.mgL * (c * q2 - s * q1**2)) / p.K
-    return np.array([theta, theta1, p.I * theta2 - p.K * (q - theta)])
-
-
 def pd_controller(nominal: PlantParameters, settings: PDSettings) -> Controller:
     """The PD baseline for the ``nominal`` model: one state (the derivative filter)."""
     kp, kd, td = settings.kp, settings.kd, settings.derivative_time_constant
@@ -82,9 +67,8 @@ def pd_controller(nominal: PlantParameters, settings: PDSettings) -> Controller:
     D = np.zeros((1, len(inputs)))
     D[0, 1] = -kp - kd / td
 
-    def feedforward(r: NDArray[np.float64]) -> NDArray[np.float64]:
-        theta_d, theta_d1, tau_ff = motor_reference(nominal, r)
-        return np.asarray((kp * theta_d + kd * theta_d1 + tau_ff)[np.newaxis, :])
+    # kp θ_d + kd θ̇_d + τ_ff
+    feedforward = MotorFeedforward(nominal, np.array([[kp, kd, 1.0]]))
 
     return Controller(
         name="pd",

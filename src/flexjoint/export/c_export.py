@@ -1,0 +1,147 @@
+"""``flexjoint export``: a scenario's digital controller as dependency-free C99."""
+
+from __future__ import annotations
+
+import dataclasses
+import keyword
+import math
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .. import __version__
+from ..control.digital import DigitalSettings
+from ..errors import ParameterError
+from ..sim.continuous import design_certificate
+from ..sim.sampled import digital_controller
+from .c_source import header, source
+from .model import controller_model
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+HEADER = "flexjoint_controller.h"
+SOURCE = "flexjoint_controller.c"
+C_KEYWORDS = frozenset(
+    ["auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "while", "_Bool", "_Complex", "_Imaginary"]
+)
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,30}\Z")
+
+
+def check_prefix(prefix: str) -> str:
+    """``prefix`` if it is a C identifier that is not a keyword, else raise naming ``--name``."""
+    if not IDENTIFIER.match(prefix) or prefix in C_KEYWORDS or keyword.iskeyword(prefix):
+        raise ParameterError(
+            f"--name must be a C identifier (letters, digits, _; not starting with a digit; "
+            f"at most 31 characters; not a C keyword), got {prefix!r}"
+        )
+    return prefix
+
+
+def check_out(out: Path) -> Path:
+    """``out`` if it does not exist or is an empty directory, else raise naming ``--out``."""
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ParameterError(f"--out {str(out)!r} exists and is not an empty directory")
+    return out
+
+
+def export_c(
+    scenario: Scenario,
+    out: Path,
+    sample_time: float | None = None,
+    prefix: str = "fj",
+) -> list[Path]:
+    """Write ``flexjoint_controller.h``, ``.c`` and ``README.md`` into ``out``.
+
+    The controller is ``flexjoint.digital_controller(scenario, sample_time)``,
+    written out; ``prefix`` names its C identifiers (``fj_controller``,
+    ``fj_reset``, ``fj_step`` by default).
+
+    Raises
+    ------
+    ParameterError
+        For a bad ``--sample-time``, ``--name`` or ``--out``, a controller that
+        reads velocities, or a reference without a closed form.
+    """
+    check_prefix(prefix)
+    check_out(out)
+    if sample_time is not None:
+        if not (isinstance(sample_time, float | int) and 0.0 < sample_time <= 0.1):
+            raise ParameterError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
+        sampling = scenario.sampling or DigitalSettings(float(sample_time))
+        scenario = dataclasses.replace(
+            scenario, sampling=dataclasses.replace(sampling, sample_time=float(sample_time))
+        )
+    elif scenario.sampling is None:
+        raise ParameterError(
+            f"scenario {scenario.name!r} has no [controller] sample_time: pass --sample-time"
+        )
+    ctrl = digital_controller(scenario)
+    model = controller_model(ctrl)
+    out.mkdir(parents=True, exist_ok=True)
+    guard = f"{prefix.upper()}_FLEXJOINT_CONTROLLER_H"
+    files = {
+        HEADER: header(model, prefix, guard),
+        SOURCE: source(model, prefix, HEADER),
+        "README.md": provenance(scenario, model, prefix),
+    }
+    paths = []
+    for name, text in files.items():
+        path = out / name
+        path.write_text(text, encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
+def provenance(scenario: Scenario, model: object, prefix: str) -> str:
+    """``README.md``: where the controller came from and how to call it."""
+    from .model import ControllerModel
+
+    assert isinstance(model, ControllerModel)
+    lines = [
+        f"# {scenario.name}: exported controller",
+        "",
+        f"Written by flexjoint {__version__} (`flexjoint export`). {scenario.description}",
+        "",
+        "```c",
+        f'#include "{HEADER}"',
+        f"{prefix}_controller c;                       /* fixed size, no heap */",
+        f"{prefix}_reset(&c, q0, theta0);              /* first encoder readings, rad */",
+        f"double tau = {prefix}_step(&c, q, theta);    /* k-th call at k*Ts, returns N m */",
+        "```",
+        "",
+        "| | |",
+        "|---|---|",
+        f"| controller | `{model.name}` ({len(model.states)} states) |",
+        f"| sample time Ts | {model.sample_time!r} s |",
+        f"| discretisation | {model.method} |",
+        "| one-sample computation delay | "
+        + ("yes: the command of sample k acts from sample k+1 |" if model.delay else "no |"),
+        f"| torque limit | {_limit(model.torque_limit, 'N·m')} |",
+        f"| rate limit per sample | {_limit(model.rate_step, 'N·m')} |",
+        f"| measurement bound | {model.measurement_bound!r} rad |",
+        f"| reference | {model.reference.kind} |",
+        f"| measured inputs | {', '.join(model.inputs[: model.m])} |",
+    ]
+    try:
+        certificate = design_certificate(scenario)
+    except ParameterError:
+        certificate = None
+    if certificate is not None:
+        lines.append(f"| certified | {certificate.certified} |")
+        for key, value in certificate.as_dict().items():
+            if isinstance(value, float):
+                lines.append(f"| {key} | {value:.6g} |")
+    lines += [
+        "",
+        "Readings that are NaN, ±inf or beyond the measurement bound are replaced by the",
+        "last good ones; the command is finite and within the limits. The state is in the",
+        f"struct: `xi` (labels in `{SOURCE}`), held readings, last command and the counts",
+        "`bad_q`, `bad_theta`, `limited`, `faults`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _limit(value: float, unit: str) -> str:
+    return "none" if math.isinf(value) else f"{value!r} {unit}"

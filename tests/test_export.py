@@ -1,0 +1,225 @@
+"""The C export: it compiles warning-free and computes what ``DigitalController.step``
+computes; python-control systems of the controller and the design."""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import shutil
+import subprocess
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint import AntiWindup, DigitalSettings, Discretization
+from flexjoint.cli import main
+from flexjoint.control.registry import settings_for
+from flexjoint.export import export_c
+
+CC = shutil.which("cc")
+FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
+needs_cc = pytest.mark.skipif(CC is None, reason="no system C compiler (cc)")
+
+HARNESS = """#include "flexjoint_controller.h"
+void harness_run(double q0, double theta0, const double *q, const double *theta, long n,
+                 double *tau)
+{
+    fj_controller c;
+    long i;
+    fj_reset(&c, q0, theta0);
+    for (i = 0; i < n; ++i) tau[i] = fj_step(&c, q[i], theta[i]);
+}
+"""
+
+
+def _case(name: str, **changes: object) -> flexjoint.Scenario:
+    return dataclasses.replace(flexjoint.load_scenario(name), **changes)  # type: ignore[arg-type]
+
+
+def _cases() -> dict[str, flexjoint.Scenario]:
+    pp, pt = (flexjoint.load_scenario(n) for n in ("paper-position", "paper-tracking"))
+    foh = DigitalSettings(1e-3, Discretization.FOH)
+    cases = {
+        "position-4096": flexjoint.load_scenario("position-4096"),
+        "tracking-4096": flexjoint.load_scenario("tracking-4096"),
+        "tracking-observer": _case("tracking-observer", sampling=DigitalSettings(1e-3)),
+        "paper-position zoh": _case("paper-position", sampling=DigitalSettings(1e-3)),
+        "paper-tracking tustin": _case(
+            "paper-tracking", sampling=DigitalSettings(1e-3, Discretization.TUSTIN)
+        ),
+        "paper-position conditional": _case(
+            "paper-position",
+            sampling=DigitalSettings(
+                1e-3, computation_delay=True, anti_windup=AntiWindup.CONDITIONAL
+            ),
+            torque_limit=30.0,
+        ),
+        "paper-position applied-input, rate limit": dataclasses.replace(
+            pp,
+            sampling=DigitalSettings(
+                1e-3, Discretization.FOH, anti_windup=AntiWindup.APPLIED_INPUT
+            ),
+            torque_limit=30.0,
+            actuator=flexjoint.ActuatorDynamics(rate_limit=2000.0),
+        ),
+    }
+    for baseline in ("pd", "fl", "eso", "smc"):
+        for base, label in ((pp, "position"), (pt, "tracking")):
+            cases[f"{baseline} {label}"] = dataclasses.replace(
+                base, controller=settings_for(baseline, base), sampling=foh
+            )
+    return cases
+
+
+CASES = _cases()
+
+
+def _compile(directory: Path) -> ctypes.CDLL:
+    (directory / "harness.c").write_text(HARNESS, encoding="utf-8")
+    library = directory / "controller.so"
+    subprocess.run(
+        [CC, *FLAGS, "-shared", "-fPIC", "-I", str(directory), str(directory / "harness.c"),
+         str(directory / "flexjoint_controller.c"), "-o", str(library), "-lm"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    lib = ctypes.CDLL(str(library))
+    P = ctypes.POINTER(ctypes.c_double)
+    lib.harness_run.argtypes = [ctypes.c_double, ctypes.c_double, P, P, ctypes.c_long, P]
+    return lib
+
+
+def _c_torques(lib: ctypes.CDLL, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    P = ctypes.POINTER(ctypes.c_double)
+    tau = np.zeros(q.size)
+    lib.harness_run(q[0], theta[0], q.ctypes.data_as(P), theta.ctypes.data_as(P), q.size,
+                    tau.ctypes.data_as(P))  # fmt: skip
+    return tau
+
+
+@needs_cc
+@pytest.mark.parametrize("label", list(CASES))
+def test_exported_controller_computes_the_python_torques(tmp_path: Path, label: str) -> None:
+    """The export compiles with ``-std=c99 -Wall -Wextra -Werror -O2`` and, fed the
+    readings of the scenario's 20 s closed-loop run with NaN, ±inf and out-of-bound
+    readings spliced in, returns ``DigitalController.step``'s torques.
+
+    Set-points: bit for bit (measured 0; bound 1e-12 of the largest |τ|). Moving
+    references: the reference and its feed-forward differ from numpy's vectorised
+    evaluation in the last bit, and that difference returns through the
+    controller's own held torque into its slow modes; measured at most 1.5e-12 of
+    the largest |τ| (paper-tracking tustin, tracking-4096), bound 1e-11."""
+    scenario = CASES[label]
+    export_c(scenario, tmp_path / "c")
+    lib = _compile(tmp_path / "c")
+    run = flexjoint.simulate(scenario, allow_uncertified=True)
+    q = run.extra["q_measured"].copy()
+    theta = run.extra["theta_measured"].copy()
+    q[100], theta[200], q[300], theta[400], q[500] = np.nan, np.inf, -np.inf, 1e300, 2e3
+    ctrl = flexjoint.digital_controller(scenario, allow_uncertified=True)
+    ctrl.reset(q[0], theta[0])
+    python = np.array([ctrl.step(a, b) for a, b in zip(q, theta, strict=True)])
+    exported = _c_torques(lib, q, theta)
+    assert np.all(np.isfinite(exported))
+    moving = not isinstance(scenario.reference, flexjoint.reference.SetPoint)
+    bound = 1e-11 if moving else 1e-12
+    assert np.max(np.abs(exported - python)) <= bound * np.max(np.abs(python))
+
+
+def test_export_refuses_bad_arguments_naming_them(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "ctrl"
+    out.mkdir()
+    (out / "x").write_text("keep", encoding="utf-8")
+    oracle = tmp_path / "oracle.toml"
+    oracle.write_text(
+        'name = "o"\n[plant]\nm = 2.0\nL = 1.0\nI = 0.5\nJ = 2.0\nK = 10.0\n'
+        '[reference]\ntype = "setpoint"\nvalue = 1.0\n[controller]\ntype = "fl"\n'
+        'measurement = "oracle"\n',
+        encoding="utf-8",
+    )
+    cases = [
+        (["position-4096", "--out", str(out)], "--out"),
+        (["position-4096", "--out", str(tmp_path / "a"), "--sample-time", "0.5"], "--sample-time"),
+        (["position-4096", "--out", str(tmp_path / "b"), "--sample-time", "nan"], "--sample-time"),
+        (["position-4096", "--out", str(tmp_path / "c"), "--name", "2fast"], "--name"),
+        (["position-4096", "--out", str(tmp_path / "d"), "--name", "while"], "--name"),
+        ([str(oracle), "--out", str(tmp_path / "e"), "--sample-time", "1e-3"], "velocities"),
+        (["paper-position", "--out", str(tmp_path / "f")], "--sample-time"),
+    ]
+    for argv, needle in cases:
+        assert main(["export", *argv]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1
+    assert sorted(p.name for p in out.iterdir()) == ["x"]
+    assert not any((tmp_path / name).exists() for name in "abcdef")
+
+
+@needs_cc
+def test_export_command_writes_three_files_with_provenance(tmp_path: Path) -> None:
+    out = tmp_path / "ctrl"
+    assert main(["export", "position-4096", "--sample-time", "1e-3", "--out", str(out),
+                 "--name", "rig"]) == 0  # fmt: skip
+    assert sorted(p.name for p in out.iterdir()) == [
+        "README.md", "flexjoint_controller.c", "flexjoint_controller.h"
+    ]  # fmt: skip
+    text = (out / "README.md").read_text(encoding="utf-8")
+    assert "position-4096" in text and flexjoint.__version__ in text and "zoh" in text
+    source = (out / "flexjoint_controller.c").read_text(encoding="utf-8")
+    assert "static const double PHI" in source and "malloc" not in source
+    for word in ("tan(", "pow(", "sqrt(", "fabs(", "log("):
+        assert word not in source
+    main_c = out / "main.c"
+    main_c.write_text(
+        '#include "flexjoint_controller.h"\n#include <stdio.h>\n'
+        "int main(void) { rig_controller c; rig_reset(&c, 0.0, 0.0);\n"
+        'printf("%.17g\\n", rig_step(&c, 0.0, 0.0)); return 0; }\n',
+        encoding="utf-8",
+    )
+    subprocess.run([CC, *FLAGS, "-I", str(out), str(main_c), str(out / "flexjoint_controller.c"),
+                    "-o", str(out / "main"), "-lm"], check=True)  # fmt: skip
+    printed = float(subprocess.run([str(out / "main")], capture_output=True, text=True).stdout)
+    ctrl = flexjoint.digital_controller(flexjoint.load_scenario("position-4096"))
+    ctrl.reset(0.0, 0.0)
+    assert printed == ctrl.step(0.0, 0.0)
+
+
+def test_statespace_of_the_paper_design_reproduces_the_printed_numbers(
+    position: flexjoint.Scenario,
+) -> None:
+    """Through python-control alone: ‖GF‖∞ of (51) (``control.norm``, 0.7708 printed,
+    0.77098 with g = 9.8) and eig(A + B K_f) by closing the error system with K_f
+    (``control.feedback``), eig(A − K_l C) as the poles of GF besides F's −1/T,
+    all to the printed 4 decimals."""
+    design = position.design
+    gf = design.gf_statespace()
+    assert control.norm(gf, p="inf") == pytest.approx(0.77098, abs=1e-5)
+    closed = control.feedback(design.error_statespace(), control.ss([], [], [], design.Kf), sign=1)
+    printed_feedback = [-11.7790, -1.0688, -0.7171 + 0.6772j, -0.7171 - 0.6772j]
+    printed_observer = [-9.1324 + 0.4278j, -9.1324 - 0.4278j, -9.1849 + 2.8473j, -9.1849 - 2.8473j]
+    for poles, printed in ((control.poles(closed), printed_feedback),
+                           (control.poles(gf), [*printed_observer, -1 / 0.03])):  # fmt: skip
+        for p in printed:
+            assert np.min(np.abs(poles - p)) < 1e-4
+    assert design.error_statespace().input_labels == ["u_e"]
+
+
+def test_digital_statespace_is_the_zoh_of_the_continuous_one(
+    position: flexjoint.Scenario,
+) -> None:
+    """``DigitalController.to_statespace()`` equals python-control's own ``c2d`` (zoh)
+    of ``Controller.to_statespace()`` in the sampled inputs (an independent
+    discretisation, matrix exponential of the balanced pair vs scipy's): Φ and Γ to
+    1e-9 relative (the tracker's γ⁴ entries make the matrices span 12 decades)."""
+    ctrl = flexjoint.digital_controller(position, 1e-3)
+    continuous = ctrl.controller.to_statespace()
+    assert continuous.input_labels[0] == "q" and "tau" in continuous.input_labels
+    sampled = [i for i, name in enumerate(continuous.input_labels) if name != "tau"]
+    reference = control.c2d(continuous[:, sampled], 1e-3, "zoh")
+    digital = ctrl.to_statespace()
+    assert digital.dt == 1e-3
+    n_s = len(sampled)
+    for mine, theirs in ((digital.A, reference.A), (digital.B[:, :n_s], reference.B)):
+        row_scale = np.abs(theirs).max(axis=1, keepdims=True)
+        assert np.all(np.abs(mine - theirs) <= 1e-9 * row_scale)
