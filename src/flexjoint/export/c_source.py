@@ -202,7 +202,8 @@ def _law_source(model: ControllerModel) -> str:
     xi_s = {_num(p[3])} * (z2 * z2 * sin(q) - z3 * cos(q));
     return {_num(p[0])} * (u_e + r[4] - xi_s) - {_num(p[1])} * (q - theta)
         + {_num(p[2])} * r[2];"""
-    return f"""static double torque_law(const double v[4], double q, double theta, const double r[5])
+    signature = "static double torque_law(const double v[4], double q, double theta,"
+    return f"""{signature} const double r[5])
 {{
 {body}
 }}
