@@ -1,4 +1,4 @@
-"""The Python examples of the README and docs/estimation.md run as written."""
+"""The Python examples of the README, docs/estimation.md and docs/deploy.md run as written."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 BLOCKS = [
     block
-    for page in (README, ROOT / "docs" / "estimation.md")
+    for page in (README, ROOT / "docs" / "estimation.md", ROOT / "docs" / "deploy.md")
     for block in re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S)
 ]
 
