@@ -173,7 +173,8 @@ def provenance(scenario: Scenario, model: object, prefix: str) -> str:
     lines += [
         "",
         "Readings that are NaN, ±inf or beyond the measurement bound are replaced by the",
-        "last good ones; the command is finite and within the limits. The state is in the",
+        "last good ones (a non-finite first reading given to `reset` starts from 0 rad);",
+        "the command is finite and within the limits. The state is in the",
         f"struct: `xi` (labels in `{SOURCE}`), held readings, last command and the counts",
         "`bad_q`, `bad_theta`, `limited`, `faults`.",
         "",
