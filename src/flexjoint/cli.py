@@ -12,9 +12,12 @@ import contextlib
 import json
 import math
 import sys
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import NoReturn
 
+from ._io import printable, quote
 from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
 from .scenario import load_scenario, preset_names
@@ -22,12 +25,21 @@ from .scenario import load_scenario, preset_names
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as the tool's one-line errors (exit 2), no usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        raise FlexjointError(f"{printable(message)} (see flexjoint --help)")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="flexjoint",
         description="EID control of uncertain flexible-joint manipulators (position-only).",
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=_Parser
+    )
     sub.add_parser("scenarios", help="list the shipped scenario presets")
     design = sub.add_parser("design", help="design the controller and print its certificate")
     design.add_argument("scenario", help="preset name or path to a scenario TOML file")
@@ -108,37 +120,75 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``flexjoint`` command; returns the exit code."""
-    args = _parser().parse_args(argv)
+    """Entry point of the ``flexjoint`` command; returns the exit code.
+
+    Errors are one printable line on stderr. Warnings of the libraries
+    underneath are collected and, if the command succeeds, reported once each
+    in one line; a failed command reports its error only.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = _run(argv)
+    if code == EXIT_OK:
+        seen = set()
+        for w in caught:
+            text = f"flexjoint: warning: {printable(str(w.message))}"
+            if text not in seen:
+                seen.add(text)
+                print(text, file=sys.stderr)
+    return code
+
+
+def _run(argv: Sequence[str] | None) -> int:
     try:
-        if args.command == "scenarios":
-            return _scenarios()
-        if args.command == "design":
-            return _design(args.scenario, args.json)
-        if args.command == "simulate":
-            return _simulate(
-                args.scenario, args.json, args.out, args.allow_uncertified, args.sample_time
-            )
-        if args.command == "compare":
-            return _compare(args.scenario, args.controllers, args.json, args.out)
-        if args.command == "analyze":
-            return _analyze(args.scenario, args.out)
-        if args.command == "tune":
-            return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance)
-        if args.command == "montecarlo":
-            return _montecarlo(args)
-        if args.command == "export":
-            return _export(args.scenario, args.sample_time, args.out, args.name)
-        return _reproduce(args.out)
+        args = _parser().parse_args(argv)
+        return _dispatch(args)
     except (FlexjointError, DesignError) as exc:
-        print(f"flexjoint: error: {exc}", file=sys.stderr)
+        _error(str(exc))
         return EXIT_BAD_INPUT
     except OSError as exc:
-        print(f"flexjoint: error: {exc}", file=sys.stderr)
+        _error(f"{exc.strerror or exc} ({quote(exc.filename) if exc.filename else 'no file'})")
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        _error("out of memory: lower duration, runs or the sampling rate")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("flexjoint: interrupted (a study continues with --resume)", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted()
+    except SystemError as exc:  # Ctrl-C inside a compiled kernel surfaces as this
+        if isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            return _interrupted()
+        raise
+
+
+def _error(message: str) -> None:
+    print(f"flexjoint: error: {printable(message)}", file=sys.stderr)
+
+
+def _interrupted() -> int:
+    print("flexjoint: interrupted (a study continues with --resume)", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "scenarios":
+        return _scenarios()
+    if args.command == "design":
+        return _design(args.scenario, args.json)
+    if args.command == "simulate":
+        return _simulate(
+            args.scenario, args.json, args.out, args.allow_uncertified, args.sample_time
+        )
+    if args.command == "compare":
+        return _compare(args.scenario, args.controllers, args.json, args.out)
+    if args.command == "analyze":
+        return _analyze(args.scenario, args.out)
+    if args.command == "tune":
+        return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance)
+    if args.command == "montecarlo":
+        return _montecarlo(args)
+    if args.command == "export":
+        return _export(args.scenario, args.sample_time, args.out, args.name)
+    return _reproduce(args.out)
 
 
 def _scenarios() -> int:
@@ -348,17 +398,27 @@ def _export(scenario_name: str, sample_time: float | None, out: Path, name: str)
 def _montecarlo(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .analysis.montecarlo import Study, execute
+    from .analysis.montecarlo import MAX_CHUNKS, Study, execute
     from .analysis.montecarlo_report import write_report
     from .model.uncertainty import SamplingDesign
+    from .sim.continuous import scenario_controller
 
     scenario = load_scenario(args.scenario)
     study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)
+    if study.n_chunks > MAX_CHUNKS:
+        raise FlexjointError(
+            f"--runs {args.runs} in chunks of {args.chunk_size} makes {study.n_chunks} chunks, "
+            f"more than {MAX_CHUNKS}: raise --chunk-size"
+        )
+    _, refusal = scenario_controller(scenario)
+    if refusal:  # before anything is written
+        print(f"flexjoint: {printable(refusal)}", file=sys.stderr)
+        return EXIT_FAILED_RUN
     bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
         directory = execute(
             study, args.out, resume=args.resume, workers=args.workers, client=client,
-            progress=bar.update,
+            progress=bar.update, notice=lambda line: bar.write(f"flexjoint: {line}"),
         )  # fmt: skip
     data = write_report(directory)
     print(

@@ -21,3 +21,7 @@ class ScenarioError(ParameterError):
 
 class DesignError(FlexjointError):
     """A controller design cannot be computed (e.g. uncontrollable pair)."""
+
+
+class FlexjointWarning(UserWarning):
+    """A run that completes but may not mean what it seems (e.g. an under-resolved input)."""

@@ -13,7 +13,7 @@ from .design.certificate import StabilityCertificate, sort_poles
 from .design.eid import EIDDesign
 from .scenario import Scenario, load_scenario
 from .sim.continuous import simulate
-from .sim.result import SimulationResult
+from .sim.result import SimulationResult, Status
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,8 @@ def compare_design(certificate: StabilityCertificate, printed: PrintedDesign) ->
 def run_summary(scenario: Scenario, result: SimulationResult) -> dict:
     """Status, message and metrics of one run; a digital loop adds its sample time and events."""
     metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band).as_dict()
+    if result.status is not Status.OK:  # a diverged or degraded run has no performance
+        metrics = {key: None for key in metrics}
     summary: dict = {"status": result.status.value, "message": result.message, "metrics": metrics}
     if result.sample_times is not None and result.sample_times.size > 1:
         summary["sample_time"] = float(result.sample_times[1] - result.sample_times[0])

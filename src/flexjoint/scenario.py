@@ -7,7 +7,6 @@ presets ship in ``flexjoint/scenarios``) or built in Python.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -16,11 +15,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._io import parse_toml, quote, read_text
 from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
 from .design.eid import EIDDesign, EIDSettings
 from .design.observer_eid import LoopCheck, ObserverEIDDesign, ObserverEIDSettings
-from .errors import ScenarioError
+from .errors import ParameterError, ScenarioError
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
@@ -119,6 +119,15 @@ class Scenario:
                 f"metrics.settling_band must lie in (0, 1), got {self.settling_band!r}"
             )
         object.__setattr__(self, "metrics_after", non_negative("metrics.after", self.metrics_after))
+        bound = self.solver.state_bound
+        for key, value in zip(
+            ("q", "theta", "q_dot", "theta_dot"), self.initial_state.as_array(), strict=True
+        ):
+            if abs(value) > bound:
+                raise ScenarioError(
+                    f"initial_state.{key} = {value:g} lies beyond solver.state_bound "
+                    f"({bound:g}): the run would stop at once"
+                )
 
     @cached_property
     def true_plant(self) -> PlantParameters:
@@ -212,24 +221,34 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
     text, source = read_scenario_text(name_or_path)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: invalid TOML: {exc}") from exc
+        data = parse_toml(text, source)
+    except ScenarioError:
+        raise
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
     return scenario_from_mapping(data, source=source)
 
 
 def read_scenario_text(name_or_path: str | Path) -> tuple[str, str]:
-    """The TOML text of a preset or file and a label of its source (for messages)."""
+    """The TOML text of a preset or file and a label of its source (for messages).
+
+    A file must be a regular UTF-8 file of at most 1 MiB (:func:`flexjoint._io.read_text`).
+    """
+    if not isinstance(name_or_path, str | Path):
+        raise ScenarioError(
+            "a scenario is a preset name or a path to a TOML file, got "
+            f"{type(name_or_path).__name__}"
+        )
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         try:
-            return path.read_text(encoding="utf-8"), str(path)
-        except OSError as exc:
-            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from exc
+            return read_text(path, "scenario file"), quote(str(path))
+        except ParameterError as exc:
+            raise ScenarioError(str(exc)) from None
     name = str(name_or_path)
     if name not in preset_names():
         raise ScenarioError(
-            f"unknown scenario {name!r}: not a file and not a preset; "
+            f"unknown scenario {quote(name)}: not a file and not a preset; "
             f"presets: {', '.join(preset_names())}"
         )
     resource = resources.files(PRESET_PACKAGE).joinpath(f"{name}.toml")

@@ -42,7 +42,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ._schema import Interval, Key, Table
+from ._io import quote
+from ._schema import Interval, Key, Table, describe
 from .control.baselines import ESOSettings, FLMeasurement, FLSettings, PDSettings, SMCSettings
 from .control.digital import AntiWindup, DigitalSettings
 from .control.discretize import Discretization
@@ -305,7 +306,7 @@ def _uncertainty(table: Table, nominal: PlantParameters) -> UncertaintySet:
     mode = table.data.get("mode", "relative")
     if mode not in ("relative", "absolute"):
         raise ScenarioError(
-            f"scenario key '{table.key_path('mode')}' must be one of relative, absolute, "
+            f"scenario key {quote(table.key_path('mode'))} must be one of relative, absolute, "
             f"got {mode!r}"
         )
     kind = float if mode == "relative" else Interval
@@ -324,7 +325,7 @@ def _uncertainty(table: Table, nominal: PlantParameters) -> UncertaintySet:
             spread = values[key]
             if not 0.0 <= spread < 1.0 and key != "disturbance_phase":
                 raise ScenarioError(
-                    f"scenario key '{table.key_path(key)}' must lie in [0, 1) (a ± fraction), "
+                    f"scenario key {quote(table.key_path(key))} must lie in [0, 1) (a ± fraction), "
                     f"got {spread!r}"
                 )
             if key == "disturbance_phase":
@@ -350,8 +351,8 @@ def _sampling(table: Table) -> DigitalSettings | None:
         extra = [k for k in DIGITAL if k in table.data]
         if extra:
             raise ScenarioError(
-                f"scenario key '{table.key_path(extra[0])}' needs "
-                f"'{table.key_path('sample_time')}' (a digital loop)"
+                f"scenario key {quote(table.key_path(extra[0]))} needs "
+                f"{quote(table.key_path('sample_time'))} (a digital loop)"
             )
         return None
     values["discretization"] = Discretization(values["discretization"])
@@ -375,10 +376,10 @@ def _construct(cls: Any, table: Table, values: dict[str, Any]) -> Any:
 
 def _typed(table: Table, kinds: dict[str, dict[str, Key]], what: str) -> tuple[str, dict]:
     kind = table.data.get("type")
-    if kind not in kinds:
+    if not isinstance(kind, str) or kind not in kinds:
         raise ScenarioError(
-            f"scenario key '{table.key_path('type')}' must be one of {', '.join(kinds)} "
-            f"for a {what}, got {kind!r}"
+            f"scenario key {quote(table.key_path('type'))} must be one of {', '.join(kinds)} "
+            f"for a {what}, got {describe(kind)}"
         )
     values = table.read(kinds[kind])
     values.pop("type")
@@ -406,10 +407,10 @@ def _controller(table: Table) -> tuple[ControllerSettings, bool]:
     kind = table.data.get("type", "eid")
     if kind == "eid":
         estimator = table.data.get("estimator", "tracker")
-        if estimator not in ESTIMATORS:
+        if not isinstance(estimator, str) or estimator not in ESTIMATORS:
             raise ScenarioError(
-                f"scenario key '{table.key_path('estimator')}' must be one of "
-                f"{', '.join(ESTIMATORS)}, got {estimator!r}"
+                f"scenario key {quote(table.key_path('estimator'))} must be one of "
+                f"{', '.join(ESTIMATORS)}, got {describe(estimator)}"
             )
         if estimator == "observer":
             values = table.read(OBSERVER_CONTROLLER)

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from .._io import parse_json, quote, read_text
 from .._validation import positive_int
 from ..errors import ParameterError, ScenarioError
 from ..model.uncertainty import PLANT_KEYS, SamplingDesign, UncertaintySet
@@ -31,6 +32,8 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 MANIFEST = "study.json"
+MAX_CHUNKS = 100_000
+"""Most chunks a study may have (one directory holds two files per chunk)."""
 CHUNK_DIR = "chunks"
 FORMAT = 1
 STABLE_BAND = 0.1
@@ -210,10 +213,12 @@ class StudyDirectory:
                 "study; choose an empty or new directory"
             )
         try:
-            found = json.loads(manifest.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
+            found = parse_json(
+                read_text(manifest, "study manifest"), f"study manifest {quote(str(manifest))}"
+            )
+        except ParameterError as exc:
             raise ParameterError(
-                f"{manifest} is unreadable ({exc}); refusing to touch it"
+                f"{exc}: the manifest is unreadable; refusing to touch the study"
             ) from None
         expected = self.study.manifest()
         if not isinstance(found, dict) or found.get("format") != FORMAT:
@@ -250,12 +255,61 @@ class StudyDirectory:
         return self.path / CHUNK_DIR / f"chunk-{index:05d}{ext}"
 
     def done(self) -> set[int]:
-        """Chunks already stored (the parquet is written last, so it marks completion)."""
-        return {
-            i
-            for i in range(self.study.n_chunks)
-            if self.chunk_file(i, ".parquet").is_file() and self.chunk_file(i, ".npz").is_file()
-        }
+        """Chunks stored (the parquet is written last, so it marks completion).
+
+        One directory listing, so the cost is linear in the number of files.
+        """
+        chunk_dir = self.path / CHUNK_DIR
+        if not chunk_dir.is_dir():
+            return set()
+        names = {entry.name for entry in os.scandir(chunk_dir)}
+        out = set()
+        for name in names:
+            if name.startswith("chunk-") and name.endswith(".parquet"):
+                stem = name[len("chunk-") : -len(".parquet")]
+                if stem.isdigit() and f"chunk-{stem}.npz" in names:
+                    index = int(stem)
+                    if index < self.study.n_chunks:
+                        out.add(index)
+        return out
+
+    def damaged(self, indices: set[int]) -> dict[int, str]:
+        """Stored chunks among ``indices`` that are truncated or foreign, with the reason.
+
+        A chunk must have this study's columns, exactly its number of rows and
+        runs, and a readable envelope.
+        """
+        import pyarrow.parquet as pq
+
+        expected = expected_columns(self.study)
+        out: dict[int, str] = {}
+        for index in sorted(indices):
+            runs = self.study.chunk_runs(index)
+            try:
+                meta = pq.read_metadata(self.chunk_file(index, ".parquet"))
+                names = list(meta.schema.names)
+                if names != expected:
+                    out[index] = "its columns are not this study's"
+                    continue
+                if meta.num_rows != len(runs):
+                    out[index] = f"it holds {meta.num_rows} rows, not {len(runs)}"
+                    continue
+                column = pq.read_table(self.chunk_file(index, ".parquet"), columns=["run"])
+                stored = column.column("run").to_numpy()
+                if not np.array_equal(stored, np.arange(runs.start, runs.stop)):
+                    out[index] = "its runs are not this chunk's"
+                    continue
+                with np.load(self.chunk_file(index, ".npz")) as part:
+                    if set(part.files) != ENVELOPE_KEYS:
+                        out[index] = "its envelope is not this study's"
+            except Exception as exc:  # pyarrow, zipfile and numpy each raise their own
+                out[index] = f"it cannot be read ({type(exc).__name__})"
+        return out
+
+    def discard(self, index: int) -> None:
+        """Remove chunk ``index``'s files (a damaged chunk, to be recomputed)."""
+        for ext in EXTS:
+            self.chunk_file(index, ext).unlink(missing_ok=True)
 
     def store(self, index: int, table: pd.DataFrame, envelope: dict[str, np.ndarray]) -> None:
         """Write chunk ``index`` atomically: envelope first, then the table."""
@@ -271,8 +325,12 @@ class StudyDirectory:
 
     def table(self) -> pd.DataFrame:
         """All stored rows, ordered by run."""
-        parts = [pd.read_parquet(self.chunk_file(i, ".parquet")) for i in sorted(self.done())]
-        return pd.concat(parts, ignore_index=True).sort_values("run", ignore_index=True)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        parts = [pq.read_table(self.chunk_file(i, ".parquet")) for i in sorted(self.done())]
+        frame = pa.concat_tables(parts).to_pandas()
+        return frame.sort_values("run", ignore_index=True)
 
     def envelope(self) -> dict[str, np.ndarray]:
         """Envelopes of q and e over all stored chunks."""
@@ -291,6 +349,23 @@ class StudyDirectory:
 
 
 EXTS = (".parquet", ".npz")
+ENVELOPE_KEYS = frozenset({"t", "count", "q_min", "q_max", "e_min", "e_max"})
+
+
+def expected_columns(study: Study) -> list[str]:
+    """The columns of a chunk's table, in order (see :func:`run_chunk`)."""
+    return [
+        "run",
+        *(f"drawn_{name}" for name in study.box.dimensions),
+        *PLANT_KEYS,
+        *METRIC_COLUMNS,
+        "stable",
+        "meets_spec",
+        "status",
+        "message",
+    ]
+
+
 REPORT_FILES = (
     "results.parquet",
     "summary.json",
@@ -342,6 +417,7 @@ def execute(
     workers: int | None = None,
     client: object | None = None,
     progress: Progress | None = None,
+    notice: Callable[[str], None] | None = None,
 ) -> StudyDirectory:
     """Run the missing chunks of ``study`` into ``out``; return the directory.
 
@@ -353,14 +429,23 @@ def execute(
         Run the chunks on this cluster instead.
     progress : callable, optional
         Called with the number of runs of each chunk as it is stored.
+    notice : callable, optional
+        Called with one line for each damaged or foreign chunk found on resume
+        (it is removed and recomputed).
     """
     if workers is not None:
         positive_int("workers", workers)
     directory = StudyDirectory(out, study)
     directory.open(resume)
-    missing = [i for i in range(study.n_chunks) if i not in directory.done()]
+    done = directory.done()
+    for index, why in directory.damaged(done).items():
+        if notice is not None:
+            notice(f"recomputing chunk {index}: {why}")
+        directory.discard(index)
+        done.discard(index)
+    missing = [i for i in range(study.n_chunks) if i not in done]
     if progress is not None:
-        progress(sum(len(study.chunk_runs(i)) for i in directory.done()))
+        progress(sum(len(study.chunk_runs(i)) for i in done))
     source = (
         run_dask(study, missing, client)
         if client is not None

@@ -171,6 +171,7 @@ class DigitalController:
             ]
         )
         self._law = int(controller.law)
+        self._ready = False
         self._k = 0
         self._table_start = 0
         self._table_end = 0
@@ -198,6 +199,7 @@ class DigitalController:
         self._memory[core.HELD_Q] = q0
         self._memory[core.HELD_THETA] = theta0
         self._k = 0
+        self._ready = True
         self.fill_tables(0, max(1, table_samples))
 
     def step(self, q: float, theta: float) -> float:
@@ -208,11 +210,22 @@ class DigitalController:
         """
         k = self._k
         if k >= self._table_end:
+            if not self._ready:
+                raise ParameterError("step before reset: call reset(q0, theta0) first")
             self.fill_tables(k, TABLE_BLOCK)
-        tau: float = core.digital_step(
-            q, theta, k - self._table_start, self._block, self._xi, self._scratch,
-            self._tables, self._law, self.controller.law_params, self._limits, self._memory,
-        )  # fmt: skip
+        try:
+            tau: float = core.digital_step(
+                q, theta, k - self._table_start, self._block, self._xi, self._scratch,
+                self._tables, self._law, self.controller.law_params, self._limits, self._memory,
+            )  # fmt: skip
+        except Exception:  # the compiled step's own typing error: name the argument instead
+            for name, value in (("q", q), ("theta", theta)):
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise ParameterError(
+                        f"step needs real numbers q, theta (rad); {name} is "
+                        f"{type(value).__name__}"
+                    ) from None
+            raise
         self._k = k + 1
         return tau
 

@@ -44,10 +44,20 @@ class ErrorSystem:
         A[3, 2] = -nominal.K / nominal.J
         B = np.array([[0.0], [0.0], [0.0], [1.0]])
         system = cls(A=A, B=B, C=np.eye(4))
-        if not system.is_controllable():
-            raise DesignError("the error system (A, B) of (17) is not controllable")
-        if not system.is_observable():
-            raise DesignError("the error system (C, A) of (17) is not observable")
+        # the chain (17) is controllable and observable for every finite K/J; a
+        # failed rank test is a conditioning failure of the numbers given
+        ratio = nominal.K / nominal.J
+        for ok, what, matrix in (
+            (system.is_controllable(), "controllable", control.ctrb(A, B)),
+            (system.is_observable(), "observable", control.obsv(A, system.C)),
+        ):
+            if not ok:
+                raise DesignError(
+                    f"the error system (17) is not numerically {what}: plant.K/plant.J = "
+                    f"{ratio:.3g} 1/s² makes the rank test's matrix ill-conditioned "
+                    f"(condition number {np.linalg.cond(matrix):.3g}); bring plant.K and "
+                    "plant.J to within about 1e6 of each other"
+                )
         return system
 
     def is_controllable(self) -> bool:

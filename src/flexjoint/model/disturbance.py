@@ -165,6 +165,11 @@ class Disturbances:
         """``V`` such that the velocity parts are ``V @ [q̇, θ̇]``, N·m·s/rad."""
         return np.array([self.link.velocity_gains(), self.motor.velocity_gains()])
 
+    def max_frequency(self) -> float:
+        """Highest angular frequency of a sinusoid term, rad/s (0 without one)."""
+        terms = [*_terms(self.link), *_terms(self.motor)]
+        return max((t.frequency for t in terms if isinstance(t, Sinusoid)), default=0.0)
+
 
 def _raise_value(name: str, value: object, allowed: str) -> NoReturn:
     raise ParameterError(f"{name} must be {allowed}, got {value!r}")

@@ -22,10 +22,12 @@ from ..errors import DesignError, ParameterError
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from .batch_kernel import BATCH_KERNELS
+from .budget import check_memory
 from .continuous import (
     _initial_state,
     divergence_message,
     kernel_controller,
+    require_scenario,
     scenario_controller,
 )
 from .kernel import STATUS_OK
@@ -101,12 +103,19 @@ def simulate_batch(
     DesignError
         For an EID design refused by its certificate (unless the scenario allows it).
     """
+    require_scenario(scenario, "simulate_batch")
     if not plants:
         raise ParameterError("simulate_batch needs at least one plant")
     if disturbances is not None and len(disturbances) != len(plants):
         raise ParameterError(
             f"disturbances must be one per plant: {len(disturbances)} for {len(plants)}"
         )
+    records = scenario.duration / max(record_step, 1e-300) + 1
+    check_memory(
+        3 * records * len(plants) + (len(plants) if disturbances else 1) * 2 * records,
+        f"{len(plants)} runs of {scenario.duration:g} s recorded every {record_step:g} s",
+        "duration or the number of runs",
+    )
     controller, refusal = scenario_controller(scenario)
     if controller is None:
         raise DesignError(refusal)

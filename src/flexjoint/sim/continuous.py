@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 import weakref
 from typing import TYPE_CHECKING
 
@@ -19,8 +20,9 @@ from ..design.observer_eid import (
     ObserverEIDSettings,
     observer_certificate,
 )
-from ..errors import ScenarioError
+from ..errors import FlexjointWarning, ParameterError, ScenarioError
 from . import kernel
+from .budget import check_memory
 from .result import SimulationResult, Status
 
 if TYPE_CHECKING:
@@ -60,6 +62,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     order as the method, and the torque is re-evaluated from the interpolated
     state. See :class:`~flexjoint.sim.options.SolverOptions`.
     """
+    require_scenario(scenario, "simulate")
     if scenario.sampling is not None:
         from .sampled import simulate_sampled
 
@@ -73,6 +76,32 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     if controller is None:
         return SimulationResult.refused(refusal, name=scenario.name)
     return run_controller(scenario, controller)
+
+
+def warn_unresolved(scenario: Scenario, step: float) -> None:
+    """Warn if a disturbance sinusoid is faster than the plant's integration ``step``
+    resolves (ω·h > 1: RK4 no longer follows it, and above π it aliases)."""
+    omega = scenario.disturbances.max_frequency()
+    if omega * step > 1.0:
+        warnings.warn(
+            f"a disturbance at {omega:g} rad/s is faster than the {step:.3g} s integration "
+            f"step resolves (omega*h = {omega * step:.3g} > 1); set a smaller [solver] step",
+            FlexjointWarning,
+            stacklevel=3,
+        )
+
+
+def require_scenario(scenario: object, what: str) -> None:
+    """Refuse anything but a scenario, with a hint (``what``: the function's name)."""
+    if not all(hasattr(scenario, name) for name in ("true_plant", "sampling", "controller")):
+        hint = (
+            f"; load it first: flexjoint.load_scenario({scenario!r})"
+            if isinstance(scenario, str)
+            else ""
+        )
+        raise ParameterError(
+            f"{what} needs a flexjoint.Scenario, got {type(scenario).__name__}{hint}"
+        )
 
 
 def scenario_controller(
@@ -115,6 +144,15 @@ def run_controller(scenario: Scenario, controller: Controller) -> SimulationResu
     spring = float(np.sqrt(plant.K / plant.I + plant.K / plant.J))
     fastest = max(controller.fastest_mode, spring)
     grid = scenario.solver.grid(scenario.output_step, fastest, scenario.duration)
+    warn_unresolved(scenario, grid.step)
+    outputs = max(len(controller.linear.outputs), 4)
+    check_memory(
+        (2 * grid.n_steps + 1) * (7 + controller.state_size + outputs)
+        + (grid.n_out + 1) * (4 + controller.state_size + 6 + 2 * outputs),
+        f"a {scenario.duration:g} s run on a {grid.step:.3g} s RK4 step with outputs every "
+        f"{scenario.output_step:.3g} s",
+        "duration, output_step or [solver] step",
+    )
     half_times, out_times = grid.half_step_times(), grid.output_times()
     reference_half = scenario.reference.evaluate(half_times)
     reference_out = scenario.reference.evaluate(out_times)

@@ -51,6 +51,10 @@ class SolverOptions:
         ``output_step · up/down`` (``down ≤ 8``) not above the wanted one, so
         outputs fall at fixed fractions of a step.
         """
+        if self.step is not None and self.step > duration:
+            raise ParameterError(
+                f"solver.step ({self.step:g} s) must not exceed the duration ({duration:g} s)"
+            )
         wanted = self.step if self.step is not None else RK4_STEP_LIMIT / fastest_mode
         n_out = round(duration / output_step)
         # automatic steps get 0.1 % slack: the repeated tracker pole's computed

@@ -25,6 +25,9 @@ class Status(Enum):
     """The states blew up; the series stop at the last finite sample."""
     REFUSED = "refused"
     """The design failed its stability certificate and no override was given."""
+    DEGRADED = "degraded"
+    """The run completed, but the sensors delivered too little to trust it: more
+    than half of one angle's readings were replaced (dropouts, corrupt values)."""
 
 
 REFERENCE_LABELS = ("q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4")

@@ -17,10 +17,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..control.digital import DigitalController, DigitalSettings
-from ..errors import DesignError, ScenarioError
+from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.params import PlantParameters
 from . import kernel
-from .continuous import divergence_message, scenario_controller
+from .budget import check_memory
+from .continuous import (
+    divergence_message,
+    require_scenario,
+    scenario_controller,
+    warn_unresolved,
+)
 from .result import SimulationResult, Status
 from .sampled_kernel import run_sampled
 from .sensors import READING_OK
@@ -63,6 +69,7 @@ def digital_controller(
     DesignError
         For an EID design refused by its certificate.
     """
+    require_scenario(scenario, "digital_controller")
     settings = _settings(scenario, sample_time)
     controller, refusal = scenario_controller(scenario, allow_uncertified)
     if controller is None:
@@ -88,6 +95,7 @@ def simulate_sampled(
     continuous engine, sampled at the sample instants (``sample_times``), with
     the readings and commands in ``extra`` and the event counts in ``events``.
     """
+    require_scenario(scenario, "simulate_sampled")
     settings = _settings(scenario, sample_time)
     try:
         ctrl = digital_controller(
@@ -138,8 +146,20 @@ def sampled_inputs(scenario: Scenario, ctrl: DigitalController, spring: float) -
     ``spring`` (rad/s) is the fastest plant mode the substeps must resolve.
     """
     Ts = ctrl.sample_time
+    if Ts > scenario.duration:
+        raise ParameterError(
+            f"controller.sample_time ({Ts:g} s) must not exceed the duration "
+            f"({scenario.duration:g} s): the run would hold one sample"
+        )
     n_samples = max(1, round(scenario.duration / Ts))
     n_sub = max(MIN_SUBSTEPS, math.ceil(Ts * spring / SPRING_STEP))
+    warn_unresolved(scenario, Ts / n_sub)
+    n_c = ctrl.controller.state_size
+    check_memory(
+        (n_samples + 1) * (20 + 2 * n_c) + 3 * (2 * n_sub * n_samples + 1),
+        f"a {scenario.duration:g} s digital loop at Ts = {Ts:.3g} s ({n_sub} plant steps a sample)",
+        "duration or [controller] sample_time (--sample-time)",
+    )
     h = Ts / n_sub
     sensor = scenario.sensor
     noise, kind, corrupt = sensor.draws(n_samples + 1)
@@ -190,9 +210,20 @@ def _result(scenario: Scenario, ctrl: DigitalController, records: tuple) -> Simu
         # v = C_d ξ + D_y y + (the reference's part, tabulated)
         estimate = XI[:n_valid] @ d.C_d[row] + readings @ d.D_d[row, :m] + out_table[:n_valid, row]
     message, failure_time = "", None
+    final = Status.OK
     if status != kernel.STATUS_OK:
         failure_time = float(n_valid * Ts)
         message = divergence_message(status, failure_time, scenario.solver.state_bound)
+        final = Status.DIVERGED
+    else:
+        replaced = {"q": ctrl.events["held_q"], "theta": ctrl.events["held_theta"]}
+        worst = max(replaced, key=lambda k: replaced[k])
+        if replaced[worst] > n_valid / 2:
+            final = Status.DEGRADED
+            message = (
+                f"{replaced[worst]} of {n_valid} readings of {worst} were replaced by the last "
+                "good one (dropouts or corrupt values): the run says little about the controller"
+            )
     return SimulationResult(
         t=t,
         q=X[:n_valid, 0].copy(),
@@ -204,7 +235,7 @@ def _result(scenario: Scenario, ctrl: DigitalController, records: tuple) -> Simu
         controller_states=states,
         controller_labels=ctrl.labels,
         delta_tilde=estimate,
-        status=Status.OK if failure_time is None else Status.DIVERGED,
+        status=final,
         message=message,
         failure_time=failure_time,
         name=scenario.name,
