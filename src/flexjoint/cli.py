@@ -418,7 +418,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
         directory = execute(
             study, args.out, resume=args.resume, workers=args.workers, client=client,
-            progress=bar.update, notice=lambda line: bar.write(f"flexjoint: {line}"),
+            progress=bar.update, notice=lambda line: bar.write(f"flexjoint: {line}", file=sys.stderr),
         )  # fmt: skip
     data = write_report(directory)
     print(
