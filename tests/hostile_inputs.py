@@ -16,6 +16,7 @@ import contextlib
 import io
 import math
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -325,6 +326,8 @@ def main() -> None:
         )
         for problem in outcome.problems:
             print("  ", problem)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+    print(f"peak resident memory of the fuzzing process: {peak:.2f} GiB")
 
 
 if __name__ == "__main__":

@@ -149,6 +149,12 @@ def _run(argv: Sequence[str] | None) -> int:
     except OSError as exc:
         _error(f"{exc.strerror or exc} ({quote(exc.filename) if exc.filename else 'no file'})")
         return EXIT_BAD_INPUT
+    except ArithmeticError as exc:  # overflow of an extreme value the checks let through
+        _error(
+            f"a computation overflowed ({type(exc).__name__}: {exc}); a parameter is far "
+            "outside a physical range"
+        )
+        return EXIT_BAD_INPUT
     except MemoryError:
         _error("out of memory: lower duration, runs or the sampling rate")
         return EXIT_BAD_INPUT
@@ -416,9 +422,12 @@ def _montecarlo(args: argparse.Namespace) -> int:
         return EXIT_FAILED_RUN
     bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
+        def notice(line: str) -> None:
+            bar.write(f"flexjoint: {line}", file=sys.stderr)
+
         directory = execute(
             study, args.out, resume=args.resume, workers=args.workers, client=client,
-            progress=bar.update, notice=lambda line: bar.write(f"flexjoint: {line}", file=sys.stderr),
+            progress=bar.update, notice=notice,
         )  # fmt: skip
     data = write_report(directory)
     print(

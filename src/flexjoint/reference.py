@@ -14,8 +14,11 @@ import scipy.linalg
 from numpy.polynomial import Polynomial
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import finite, non_negative, positive
+from ._validation import finite, in_range, non_negative, positive
 
+LARGEST = 1e6
+"""Largest magnitude of a filtered sinusoid's coefficients, amplitude, frequency
+and start (1/s², 1/s, rad/s², rad/s, rad, rad/s)."""
 DERIVATIVES = 5
 """Number of rows of ``evaluate``: q_d and its first four derivatives."""
 
@@ -81,6 +84,9 @@ class FilteredSinusoid(Reference):
         for name in ("a0", "a1", "amplitude", "q0", "q_dot0", "phase"):
             object.__setattr__(self, name, finite(f"reference.{name}", getattr(self, name)))
         object.__setattr__(self, "frequency", non_negative("reference.frequency", self.frequency))
+        for name in ("a0", "a1", "amplitude", "frequency", "q0", "q_dot0"):
+            # beyond this the closed form's products overflow a double
+            in_range(f"reference.{name}", getattr(self, name), -LARGEST, LARGEST)
 
     def _system(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         w = self.frequency
