@@ -9,12 +9,16 @@ import json
 import math
 import os
 import re
+import tempfile
 import time
 from pathlib import Path
 
+import hostile_inputs
 import numpy as np
 import pytest
 from hostile_inputs import fuzz_documents, fuzz_invocations
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import flexjoint
 from flexjoint.cli import main
@@ -320,3 +324,73 @@ def test_generated_scenario_documents_and_command_lines() -> None:
     assert documents.cases == 300 and invocations.cases == 40
     assert set(documents.codes) <= {0, 1, 2} and set(invocations.codes) <= {0, 1, 2}
     assert np.isfinite(documents.slowest)
+
+
+# -- property tests --------------------------------------------------------------------
+TOML_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(min_value=-(10**400), max_value=10**400)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=12),
+    lambda children: (
+        st.lists(children, max_size=3) | st.dictionaries(st.text(max_size=6), children, max_size=3)
+    ),
+    max_leaves=8,
+)
+PRESET_PATHS = [
+    path
+    for path in hostile_inputs._paths(hostile_inputs.base_documents()[0])
+    if all(isinstance(part, str) for part in path)
+]
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(PRESET_PATHS), TOML_VALUES)
+def test_property_any_value_at_any_key_is_refused_or_runs(path: tuple, value: object) -> None:
+    """Any TOML value (nested, huge, non-finite, unicode) at any key of a preset: the
+    scenario loads and designs, or it is refused with one printable line, never with a
+    traceback from below."""
+    import copy
+
+    import tomli_w
+
+    doc = copy.deepcopy(hostile_inputs.base_documents()[0])
+    parent = doc
+    for key in path[:-1]:
+        parent = parent[key]
+    if value is None:
+        parent.pop(path[-1], None)
+    else:
+        parent[path[-1]] = value
+    try:
+        text = tomli_w.dumps(doc)
+    except (TypeError, ValueError):
+        return  # not representable as TOML
+    with tempfile.TemporaryDirectory() as tmp:
+        file = Path(tmp) / "s.toml"
+        file.write_text(text, encoding="utf-8")
+        try:
+            scenario = flexjoint.load_scenario(file)
+            _ = scenario.design
+        except flexjoint.FlexjointError as exc:
+            message = str(exc)
+            assert message and "\n" not in message and message.isprintable()
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.sampled_from(["scenarios", "design", "simulate", "montecarlo", "export", "tune", "x"]),
+    st.lists(st.text(max_size=10), max_size=4),
+)
+def test_property_command_lines_exit_0_1_or_2_with_one_line(command: str, extra: list[str]) -> None:
+    """Arbitrary extra arguments after a command (scenario, options or junk): exit 0, 1
+    or 2, a failure is one printable line, nothing escapes, nothing is written outside
+    the working folder's --out."""
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = [command, *extra]
+        if command in ("montecarlo", "tune", "simulate", "export"):
+            argv += ["--out", "out"]
+        code, _, problem = hostile_inputs.run_cli(argv, Path(tmp))
+    assert problem is None, problem
+    assert code in (0, 1, 2)

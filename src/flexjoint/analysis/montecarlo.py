@@ -200,8 +200,9 @@ class StudyDirectory:
             without ``resume``; nothing is written or removed then.
         """
         manifest = self.path / MANIFEST
+        where = quote(str(self.path))
         if self.path.exists() and not self.path.is_dir():
-            raise ParameterError(f"--out {self.path} exists and is not a directory")
+            raise ParameterError(f"--out {where} exists and is not a directory")
         if not self.path.exists() or not any(self.path.iterdir()):
             self.path.mkdir(parents=True, exist_ok=True)
             (self.path / CHUNK_DIR).mkdir(exist_ok=True)
@@ -209,7 +210,7 @@ class StudyDirectory:
             return
         if not manifest.is_file():
             raise ParameterError(
-                f"--out {self.path} is not empty and holds no {MANIFEST}: not a flexjoint "
+                f"--out {where} is not empty and holds no {MANIFEST}: not a flexjoint "
                 "study; choose an empty or new directory"
             )
         try:
@@ -226,14 +227,15 @@ class StudyDirectory:
         differ = [k for k in expected if found.get(k) != expected[k]]
         if differ:
             detail = ", ".join(f"{k}: {found.get(k)!r} there, {expected[k]!r} here" for k in differ)
-            raise ParameterError(f"--out {self.path} holds a different study ({detail})")
+            raise ParameterError(f"--out {where} holds a different study ({detail})")
         if not resume:
             raise ParameterError(
-                f"--out {self.path} already holds this study; pass --resume to complete it"
+                f"--out {where} already holds this study; pass --resume to complete it"
             )
         self._check_files()
 
     def _check_files(self) -> None:
+        where = quote(str(self.path))
         allowed = {MANIFEST, CHUNK_DIR, *REPORT_FILES}
         foreign = [p.name for p in self.path.iterdir() if p.name not in allowed]
         chunk_dir = self.path / CHUNK_DIR
@@ -245,7 +247,7 @@ class StudyDirectory:
                 foreign.append(f"{CHUNK_DIR}/{p.name}")
         if foreign:
             raise ParameterError(
-                f"--out {self.path} holds files that are not part of this study: "
+                f"--out {where} holds files that are not part of this study: "
                 f"{', '.join(sorted(foreign))}"
             )
         (self.path / CHUNK_DIR).mkdir(exist_ok=True)

@@ -81,14 +81,18 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
 def warn_unresolved(scenario: Scenario, step: float) -> None:
     """Warn if a disturbance sinusoid is faster than the plant's integration ``step``
     resolves (ω·h > 1: RK4 no longer follows it, and above π it aliases)."""
-    omega = scenario.disturbances.max_frequency()
-    if omega * step > 1.0:
-        warnings.warn(
-            f"a disturbance at {omega:g} rad/s is faster than the {step:.3g} s integration "
-            f"step resolves (omega*h = {omega * step:.3g} > 1); set a smaller [solver] step",
-            FlexjointWarning,
-            stacklevel=3,
-        )
+    signals = (
+        ("a disturbance", scenario.disturbances.max_frequency()),
+        ("the reference", float(getattr(scenario.reference, "frequency", 0.0))),
+    )
+    for what, omega in signals:
+        if omega * step > 1.0:
+            warnings.warn(
+                f"{what} at {omega:g} rad/s is faster than the {step:.3g} s integration "
+                f"step resolves (omega*h = {omega * step:.3g} > 1); set a smaller [solver] step",
+                FlexjointWarning,
+                stacklevel=3,
+            )
 
 
 def require_scenario(scenario: object, what: str) -> None:
