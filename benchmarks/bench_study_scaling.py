@@ -47,7 +47,8 @@ def main() -> None:
         f"stable {data['fraction_stable']:.1%}"
     )
     for at in (10, 1_000, 10_000):
-        if at + 4 < len(gaps):
+        at = min(at, len(gaps) - 5)  # the last chunks stand for "10 000 stored"
+        if at >= 4:
             window = gaps[at - 4 : at + 5]
             print(f"  around chunk {at:6d}: {statistics.median(window) * 1e3:.1f} ms per chunk")
 
