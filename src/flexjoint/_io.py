@@ -13,6 +13,7 @@ import json
 import os
 import stat
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -74,22 +75,22 @@ def decode(data: bytes, source: str) -> str:
 
 def parse_toml(text: str, source: str) -> dict[str, Any]:
     """Parsed TOML, with parser failures and excessive nesting as one-line errors."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{source}: invalid TOML: {printable(str(exc))}") from None
-    except RecursionError:
-        raise ParameterError(f"{source}: nested deeper than {MAX_NESTING} levels") from None
-    _check_depth(data, source)
+    data: dict[str, Any] = _parse(tomllib.loads, tomllib.TOMLDecodeError, "TOML", text, source)
     return data
 
 
 def parse_json(text: str, source: str) -> Any:
     """Parsed JSON, with parser failures and excessive nesting as one-line errors."""
+    return _parse(json.loads, json.JSONDecodeError, "JSON", text, source)
+
+
+def _parse(
+    loads: Callable[[str], Any], error: type[Exception], kind: str, text: str, source: str
+) -> Any:
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParameterError(f"{source}: invalid JSON: {printable(str(exc))}") from None
+        data = loads(text)
+    except error as exc:
+        raise ParameterError(f"{source}: invalid {kind}: {printable(str(exc))}") from None
     except RecursionError:
         raise ParameterError(f"{source}: nested deeper than {MAX_NESTING} levels") from None
     _check_depth(data, source)
