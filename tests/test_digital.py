@@ -104,14 +104,30 @@ def test_distance_to_continuous_loop_at_1_ms(
     assert _distance(digital, flexjoint.simulate(scenario), 1e-3) < bound
 
 
-def test_zoh_of_the_tracking_preset_at_1_ms_is_reported_as_diverged(
+def test_zoh_of_the_tracking_preset_at_1_ms_is_refused_naming_what_works(
     tracking: flexjoint.Scenario,
 ) -> None:
-    """γ·Ts = 1 with a held q is past the stability limit: a clear status, not NaNs."""
-    run = flexjoint.simulate(_digital(tracking, sample_time=1e-3))
+    """γ·Ts = 1 with a held q is past the stability limit. The controller is refused
+    when it is built: the linearised sampled loop has spectral radius 1.0062 at every
+    point along the reference (``flexjoint.control.loop_check``), and the message
+    names foh and tustin, whose loops work. Forced with allow_uncertified, the run
+    diverges with a clear status, not NaNs. Without a discretisation in the scenario,
+    ``digital_controller(tracking, 1e-3)`` picks foh; the position preset keeps zoh."""
+    scenario = _digital(tracking, sample_time=1e-3)
+    with pytest.raises(flexjoint.DesignError, match="discretization = 'foh'"):
+        flexjoint.digital_controller(scenario)
+    refused = flexjoint.simulate(scenario)
+    assert refused.status is flexjoint.Status.REFUSED and "tustin" in refused.message
+    with pytest.warns(flexjoint.errors.FlexjointWarning, match="locally unstable at 100%"):
+        run = flexjoint.simulate(scenario, allow_uncertified=True)
     assert run.status is flexjoint.Status.DIVERGED
     assert "diverged before t =" in run.message
     assert np.all(np.isfinite(run.q))
+    chosen = flexjoint.digital_controller(tracking, 1e-3).settings.discretization
+    assert chosen is Discretization.FOH
+    position = flexjoint.load_scenario("paper-position")
+    kept = flexjoint.digital_controller(position, 1e-3).settings.discretization
+    assert kept is Discretization.ZOH
 
 
 def test_position_meets_spec_with_a_16_bit_encoder_delay_and_50_nm(
