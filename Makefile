@@ -35,4 +35,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_export.py
 
 clean:
-	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) results analysis cmp mc run tuned ctrl montecarlo .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -214,7 +214,7 @@ def run_cli(argv: list[str], workdir: Path) -> tuple[int, str, str | None]:
             problem = f"{argv!r}: stderr is not one printable line: {err[-300:]!r}"
     out = _out_of(argv)
     for path in set(workdir.iterdir()) - before:
-        if out is None or path.resolve() != (workdir / out).resolve():
+        if out is None or path.resolve() != (workdir / Path(out).parts[0]).resolve():
             problem = problem or f"{argv!r}: wrote {path.name!r} outside --out"
     return code, err, problem
 
@@ -223,8 +223,8 @@ def _out_of(argv: list[str]) -> str | None:
     for i, arg in enumerate(argv[:-1]):
         if arg == "--out":
             return argv[i + 1]
-    defaults = {"analyze": "analysis", "tune": "tuned", "montecarlo": "montecarlo"}
-    return defaults.get(argv[0]) if argv else None
+    writes = ("analyze", "tune", "montecarlo", "reproduce")
+    return "results" if argv and argv[0] in writes else None
 
 
 def fuzz_documents(count: int, seed: int) -> Outcome:

@@ -17,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from . import __version__
 from ._io import printable, quote
 from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
@@ -32,19 +33,49 @@ class _Parser(argparse.ArgumentParser):
         raise FlexjointError(f"{printable(message)} (see flexjoint --help)")
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults shown after each option; the example epilogs kept as written."""
+
+
+EXAMPLES = {
+    "scenarios": "flexjoint scenarios",
+    "design": "flexjoint design position-4096 --json",
+    "simulate": "flexjoint simulate position-4096 --out results/run",
+    "compare": "flexjoint compare paper-position --controllers eid,pd --out results/cmp",
+    "analyze": "flexjoint analyze paper-position --out results/analysis",
+    "tune": "flexjoint tune paper-tracking --budget 200 --out results/tuned",
+    "montecarlo": "flexjoint montecarlo position-4096 --runs 1000 --seed 1 --out results/mc",
+    "export": "flexjoint export position-4096 --sample-time 1e-3 --out results/ctrl",
+    "reproduce": "flexjoint reproduce --out results",
+}
+
+
+def _command(sub: argparse._SubParsersAction, name: str, text: str) -> argparse.ArgumentParser:
+    parser: argparse.ArgumentParser = sub.add_parser(
+        name,
+        help=text,
+        description=text[0].upper() + text[1:] + ".",
+        epilog=f"example:\n  {EXAMPLES[name]}",
+        formatter_class=_Formatter,
+    )
+    return parser
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="flexjoint",
         description="EID control of uncertain flexible-joint manipulators (position-only).",
+        epilog="Run 'flexjoint COMMAND --help' for a command's options and an example.",
     )
+    parser.add_argument("--version", action="version", version=f"flexjoint {__version__}")
     sub = parser.add_subparsers(
         dest="command", required=True, metavar="COMMAND", parser_class=_Parser
     )
-    sub.add_parser("scenarios", help="list the shipped scenario presets")
-    design = sub.add_parser("design", help="design the controller and print its certificate")
+    _command(sub, "scenarios", "list the shipped scenario presets")
+    design = _command(sub, "design", "design the controller and print its certificate")
     design.add_argument("scenario", help="preset name or path to a scenario TOML file")
     design.add_argument("--json", action="store_true", help="print one JSON object")
-    sim = sub.add_parser("simulate", help="simulate a scenario and print its metrics")
+    sim = _command(sub, "simulate", "simulate a scenario and print its metrics")
     sim.add_argument("scenario", help="preset name or path to a scenario TOML file")
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.add_argument("--out", type=Path, help="write timeseries.csv, metrics.json and a figure")
@@ -59,50 +90,48 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="simulate even if the design fails its stability certificate",
     )
-    cmp = sub.add_parser(
-        "compare", help="run EID and the baselines on one scenario, perturbed and nominal"
+    cmp = _command(
+        sub, "compare", "run EID and the baselines on one scenario, perturbed and nominal"
     )
     cmp.add_argument("scenario", help="preset name or path to a scenario TOML file")
     cmp.add_argument(
         "--controllers",
         default=",".join(CONTROLLER_NAMES),
-        help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all)",
+        help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)}",
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
-    ana = sub.add_parser("analyze", help="figures of why the EID design works (GF, poles, ...)")
+    ana = _command(sub, "analyze", "figures of why the EID design works (GF, poles, ...)")
     ana.add_argument("scenario", help="preset name or path to a scenario TOML file")
-    ana.add_argument("--out", type=Path, default=Path("analysis"), help="output folder")
-    tune = sub.add_parser("tune", help="search a better EID design under its certificate")
+    ana.add_argument("--out", type=Path, default=Path("results/analysis"), help="output folder")
+    tune = _command(sub, "tune", "search a better EID design under its certificate")
     tune.add_argument("scenario", help="preset name or path to a scenario TOML file")
-    tune.add_argument("--budget", type=int, default=400, help="evaluations (default 400)")
+    tune.add_argument("--budget", type=int, default=400, help="evaluations")
     tune.add_argument("--seed", type=int, default=0, help="seed of the search and plants")
-    tune.add_argument("--out", type=Path, default=Path("tuned"), help="output folder")
+    tune.add_argument("--out", type=Path, default=Path("results/tuned"), help="output folder")
     tune.add_argument(
         "--torque-tolerance",
         type=float,
         default=0.0,
-        help="allowed excess of peak torque over the scenario's design, a fraction (default 0)",
+        help="allowed excess of peak torque over the scenario's design, a fraction",
     )
-    mc = sub.add_parser(
-        "montecarlo", help="simulate many plants from the scenario's [uncertainty] box"
-    )
+    mc = _command(sub, "montecarlo", "simulate many plants from the scenario's [uncertainty] box")
     mc.add_argument("scenario", help="preset name or path to a scenario TOML file")
     mc.add_argument("--runs", type=int, required=True, help="number of runs")
-    mc.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    mc.add_argument("--seed", type=int, default=0, help="seed of the draws")
     mc.add_argument(
         "--design", choices=("uniform", "lhs", "corners"), default="lhs", help="sampling design"
     )
-    mc.add_argument("--out", type=Path, default=Path("montecarlo"), help="results directory")
+    mc.add_argument(
+        "--out", type=Path, default=Path("results/montecarlo"), help="results directory"
+    )
     mc.add_argument("--workers", type=int, help="compiled threads (default: one per core)")
     mc.add_argument("--resume", action="store_true", help="complete an interrupted study")
-    mc.add_argument("--chunk-size", type=int, default=500, help="runs per chunk (default 500)")
+    mc.add_argument("--chunk-size", type=int, default=500, help="runs per chunk")
     where = mc.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster")
     where.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster")
-    exp = sub.add_parser(
-        "export", help="write the scenario's digital controller as dependency-free C99"
-    )
+    exp = _command(sub, "export", "write the scenario's digital controller as dependency-free C99")
     exp.add_argument("scenario", help="preset name or path to a scenario TOML file")
     exp.add_argument(
         "--sample-time",
@@ -112,9 +141,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     exp.add_argument("--out", type=Path, required=True, help="new or empty output folder")
     exp.add_argument(
-        "--name", default="fj", help="prefix of the C identifiers (default fj: fj_step, ...)"
+        "--name", default="fj", help="prefix of the C identifiers (fj gives fj_step, ...)"
     )
-    rep = sub.add_parser("reproduce", help="reproduce the paper's two simulations")
+    rep = _command(sub, "reproduce", "reproduce the paper's two simulations")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     return parser
 
@@ -422,6 +451,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
         return EXIT_FAILED_RUN
     bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
+
         def notice(line: str) -> None:
             bar.write(f"flexjoint: {line}", file=sys.stderr)
 
