@@ -63,3 +63,41 @@ def test_figures_have_the_papers_panels(position_run, tracking_run) -> None:
     assert [ax.get_title(loc="left") for ax in fig5.axes][-1] == "(e) Control torque"
     assert fig5.get_suptitle() == "fig 5"
     assert all(ax.get_ylabel() for ax in fig5.axes)
+
+
+def test_metrics_carry_their_units(capsys) -> None:  # type: ignore[no-untyped-def]
+    """Every metric of ``simulate --json`` has a unit in ``units``; the table prints them."""
+    from flexjoint.cli import main
+
+    assert main(["simulate", "paper-position", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data["metrics"]) <= set(data["units"])
+    assert data["units"]["settling_time"] == "s" and data["units"]["overshoot"] == "%"
+    assert main(["simulate", "paper-position"]) == 0
+    assert "5.547 s" in capsys.readouterr().out
+
+
+def test_dask_options_name_the_extra_when_dask_is_missing(capsys, monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A core install has no Dask: --dask-local says which extra to install, in one line."""
+    import sys
+
+    from flexjoint.cli import main
+
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import fails as if absent
+    argv = ["montecarlo", "paper-position", "--runs", "2", "--dask-local", "1"]
+    assert main([*argv, "--out", str(tmp_path / "mc")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "flexjoint[dask]" in err and "--dask-local" in err
+
+
+def test_version_and_help_examples(capsys) -> None:  # type: ignore[no-untyped-def]
+    import flexjoint
+    from flexjoint.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == f"flexjoint {flexjoint.__version__}"
+    with pytest.raises(SystemExit):
+        main(["montecarlo", "--help"])
+    text = capsys.readouterr().out
+    assert "(default: 500)" in text and "example:" in text

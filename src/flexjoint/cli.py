@@ -334,10 +334,12 @@ def _simulate(
         print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
         metrics_map = summary["metrics"]
         assert isinstance(metrics_map, dict)
+        units = summary["units"]
         for key, value in metrics_map.items():
-            print(f"  {key:20s} {'n/a' if value is None else f'{value:.6g}'}")
+            text = "n/a" if value is None else f"{value:.6g} {units.get(key, '')}".rstrip()
+            print(f"  {key:20s} {text}")
         if "sample_time" in summary:
-            print(f"  {'sample_time':20s} {summary['sample_time']:.6g}")
+            print(f"  {'sample_time':20s} {summary['sample_time']:.6g} s")
             for key, count in summary["events"].items():
                 print(f"  {'events.' + key:20s} {count}")
     if not result.ok:
@@ -476,7 +478,13 @@ def _dask_client(address: str | None, local: int | None) -> Iterator[object | No
     if address is None and local is None:
         yield None
         return
-    from dask.distributed import Client, LocalCluster
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        flag = "--scheduler" if address is not None else "--dask-local"
+        raise FlexjointError(
+            f"{flag} needs Dask, an optional extra: pip install 'flexjoint[dask]'"
+        ) from None
 
     if address is not None:
         with Client(address) as client:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis.metrics import METRIC_UNITS
 from .design.certificate import StabilityCertificate, sort_poles
 from .design.eid import EIDDesign
 from .scenario import Scenario, load_scenario
@@ -75,7 +76,12 @@ def run_summary(scenario: Scenario, result: SimulationResult) -> dict:
     metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band).as_dict()
     if result.status is not Status.OK:  # a diverged or degraded run has no performance
         metrics = {key: None for key in metrics}
-    summary: dict = {"status": result.status.value, "message": result.message, "metrics": metrics}
+    summary: dict = {
+        "status": result.status.value,
+        "message": result.message,
+        "metrics": metrics,
+        "units": dict(METRIC_UNITS),
+    }
     if result.sample_times is not None and result.sample_times.size > 1:
         summary["sample_time"] = float(result.sample_times[1] - result.sample_times[0])
         summary["events"] = dict(result.events)

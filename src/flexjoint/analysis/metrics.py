@@ -12,6 +12,22 @@ from scipy.integrate import trapezoid
 from .._validation import in_range, non_negative
 from ..sim.result import SimulationResult
 
+METRIC_UNITS = {
+    "settling_time": "s",
+    "overshoot": "%",
+    "steady_state_error": "rad",
+    "max_error_after": "rad",
+    "iae": "rad·s",
+    "ise": "rad²·s",
+    "itae": "rad·s²",
+    "rms_error": "rad",
+    "peak_torque": "N·m",
+    "rms_torque": "N·m",
+    "peak_deflection": "rad",
+    "after": "s",
+}
+"""The unit of each :class:`Metrics` field, as written beside the numbers."""
+
 
 @dataclass(frozen=True)
 class Metrics:
