@@ -386,7 +386,7 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     from tqdm import tqdm
 
     from ._validation import positive_int
-    from .analysis.tuning import TuneOptions, tune
+    from .analysis.tuning import Evaluation, TuneOptions, search_evaluations, tune
     from .analysis.tuning_report import write_tuning
     from .scenario import read_scenario_text
 
@@ -398,17 +398,32 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
     options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance)
-    with tqdm(total=budget, unit="design", desc=f"tuning {scenario.name}", file=sys.stderr) as bar:
+    evaluations = search_evaluations(scenario.controller, budget)
+    if evaluations != budget:
+        print(
+            f"flexjoint: --budget {budget} is rounded to {evaluations} evaluations "
+            "(whole generations of the differential evolution)",
+            file=sys.stderr,
+        )
+    desc = f"tuning {scenario.name}"
+    with tqdm(total=evaluations, unit="design", desc=desc, file=sys.stderr) as bar:
         best = [float("inf")]
 
-        def progress(evaluation: object) -> None:
-            best[0] = min(best[0], evaluation.cost)  # type: ignore[attr-defined]
-            bar.set_postfix(best=f"{best[0]:.4g}", refresh=False)
+        def progress(evaluation: Evaluation) -> None:
+            if evaluation.feasible:  # the bar shows what could be returned
+                best[0] = min(best[0], evaluation.cost)
+            bar.set_postfix(best_feasible=f"{best[0]:.4g}", refresh=False)
             bar.update()
 
         result = tune(scenario, options, progress)
+    print(
+        "flexjoint: checking both designs on 1000 plants from the box (about a minute)",
+        file=sys.stderr,
+    )
     data = write_tuning(scenario, text, result, options, out)
-    tuned = data["designs"]["tuned"]  # type: ignore[index]
+    designs = data["designs"]
+    assert isinstance(designs, dict)
+    tuned, paper = designs["tuned"], designs["paper"]
     gf = tuned.get("gf_hinf")
     margin = f"||GF||inf {gf:.3f}, " if gf is not None and math.isfinite(gf) else ""
     print(
@@ -416,6 +431,13 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
         f"{result.best.cost:.4g} (tuned), {margin}stable on "
         f"{tuned['box']['fraction_stable']:.1%} of 1000 plants from the box"
     )
+    if tuned["box"]["fraction_stable"] < paper["box"]["fraction_stable"]:
+        print(
+            f"flexjoint: warning: the tuned design is stable on "
+            f"{tuned['box']['fraction_stable']:.1%} of the box, the scenario's design on "
+            f"{paper['box']['fraction_stable']:.1%}: it is less robust",
+            file=sys.stderr,
+        )
     print(f"wrote {out}/tuned.toml, report.md, tune.json")
     return EXIT_OK
 

@@ -124,7 +124,7 @@ class TuneResult:
     history: tuple[float, ...]
 
 
-def bounds_for(settings: Settings) -> dict[str, tuple[float, float]]:
+def bounds_for(settings: object) -> dict[str, tuple[float, float]]:
     """The search ranges of ``settings``' structure."""
     return OBSERVER_BOUNDS if isinstance(settings, ObserverEIDSettings) else BOUNDS
 
@@ -147,6 +147,13 @@ def settings_at(base: Settings, x: np.ndarray) -> Settings:
         feedback=dataclasses.replace(base.feedback, q2=q2, bandwidth=omega),
         lowpass=dataclasses.replace(base.lowpass, time_constant=T),
     )
+
+
+def search_evaluations(settings: object, budget: int) -> int:
+    """Candidates :func:`tune` evaluates for ``budget``: whole generations of
+    ``POPULATION × parameters`` (at least one)."""
+    per_generation = POPULATION * len(bounds_for(settings))
+    return max(1, budget // per_generation) * per_generation
 
 
 def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParameters]:
