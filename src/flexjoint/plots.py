@@ -47,7 +47,8 @@ def plot_result(
         ax.set_ylabel(ylabel)
         ax.axhline(0.0, color="0.6", lw=0.6)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        # beside the panel: over the curves it hid them (Fig. 5 (b))
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
         ax.set_title(f"({letter}) {heading}", loc="left", fontsize=10)
     axes[-1].set_xlabel("time (s)")
     if result.t.size:

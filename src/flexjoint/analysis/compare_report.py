@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from .compare import PLANTS, ComparisonRun
@@ -82,7 +83,11 @@ def comparison_figure(runs: list[ComparisonRun], title: str) -> Figure:
     """Angle, error and torque of every controller, perturbed plant left, nominal right."""
     fig = Figure(figsize=(12.0, 8.5), layout="constrained")
     axes = fig.subplots(3, 2, sharex=True, sharey="row")
-    rows = (("q", "angle q (rad)"), ("error", "error q − q_d (rad)"), ("tau", "torque τ (N·m)"))
+    rows = (
+        ("q", r"angle $q$ (rad)"),
+        ("error", r"error $q - q_d$ (rad)"),
+        ("tau", r"torque $\tau$ (N·m)"),
+    )
     for col, plant in enumerate(PLANTS):
         chosen = [r for r in runs if r.plant == plant]
         for row, (signal, label) in enumerate(rows):
@@ -105,11 +110,17 @@ def comparison_figure(runs: list[ComparisonRun], title: str) -> Figure:
 
 
 def _limit_torque_axis(ax: object, runs: list[ComparisonRun]) -> None:
-    """Clip the torque axis at 3× the median peak so one start transient hides nothing."""
+    """The torque axis spans the data, clipped at 3× the median peak so that one
+    start transient hides nothing, with a 5 % margin."""
     peaks = sorted(r.metrics.peak_torque for r in runs if math.isfinite(r.metrics.peak_torque))
-    if peaks:
-        bound = 3.0 * peaks[len(peaks) // 2]
-        ax.set_ylim(-bound, bound)  # type: ignore[attr-defined]
+    if not peaks:
+        return
+    bound = 3.0 * peaks[len(peaks) // 2]
+    lows = [float(np.min(r.result.tau)) for r in runs if r.result.tau.size]
+    highs = [float(np.max(r.result.tau)) for r in runs if r.result.tau.size]
+    low, high = max(min(lows), -bound), min(max(highs), bound)
+    pad = 0.05 * max(high - low, 1e-9)
+    ax.set_ylim(low - pad, high + pad)  # type: ignore[attr-defined]
 
 
 def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: float) -> dict:
