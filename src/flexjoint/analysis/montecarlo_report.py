@@ -28,7 +28,7 @@ def write_report(directory: StudyDirectory) -> dict[str, object]:
     tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, out / "summary.json")
     _envelope_figure(directory.envelope(), study, out / "envelope.png")
-    _histograms(table, out / "histograms.png")
+    _histograms(table, study, out / "histograms.png")
     _worst(table, study, out / "worst.png")
     return data
 
@@ -54,43 +54,62 @@ def _envelope_figure(envelope: dict[str, np.ndarray], study: Study, path: Path) 
     fig.savefig(path, dpi=120)
 
 
-def _histograms(table: pd.DataFrame, path: Path) -> None:
+def _labels(study: Study) -> dict[str, str]:
+    after = f"{study.scenario.metrics_after:g} s"
+    band = f"{study.scenario.settling_band:.0%}"
+    return {
+        "settling_time": f"{band} settling time, s",
+        "max_error_after": f"max |e| after {after}, rad",
+        "peak_torque": "peak |τ|, N·m",
+    }
+
+
+def _histograms(table: pd.DataFrame, study: Study, path: Path) -> None:
+    """Histograms of the three specified metrics, with the specification's limit."""
+    spec = study.scenario.specification
+    labels = _labels(study)
     fig = Figure(figsize=(12, 3.5))
     axes = fig.subplots(1, 3)
-    for ax, (name, unit) in zip(
-        axes,
-        (("settling_time", "s"), ("max_error_after", "rad"), ("peak_torque", "N·m")),
-        strict=True,
-    ):
+    for ax, name in zip(axes, labels, strict=True):
         values = table[name].to_numpy(dtype=float)
         finite = values[np.isfinite(values)]
         if finite.size:
             ax.hist(finite, bins=40)
+        limit = getattr(spec, name)
+        if limit is not None:
+            ax.axvline(limit, color="C3", ls="--", lw=1.2, label=f"specification {limit:g}")
+            ax.legend(fontsize=8)
         never = values.size - finite.size
-        ax.set_title(f"{name}" + (f" ({never} never/undefined)" if never else ""))
-        ax.set_xlabel(unit)
+        ax.set_title(labels[name] + (f" ({never} never/undefined)" if never else ""), fontsize=10)
+        ax.set_xlabel(labels[name])
     axes[0].set_ylabel("runs")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
 
 def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
-    """Each drawn quantity against the runs' max error after, worst 5 % highlighted."""
+    """Each drawn quantity against the metric the specification limits, the worst 5 %
+    by that metric highlighted (settling time for a set-point specification)."""
     dims = study.box.dimensions
-    metric = table["max_error_after"].to_numpy(dtype=float)
+    spec = study.scenario.specification
+    name = "settling_time" if spec.settling_time is not None else "max_error_after"
+    limit = getattr(spec, name)
+    metric = table[name].to_numpy(dtype=float)
     score = np.where(np.isfinite(metric), metric, np.inf)
     worst = score >= np.quantile(score, 1 - WORST_FRACTION)
     fig = Figure(figsize=(3 * len(dims), 3.2))
     axes = fig.subplots(1, len(dims), sharey=True, squeeze=False)
-    shown = np.where(
-        np.isfinite(metric), metric, np.nanmax(metric[np.isfinite(metric)], initial=1.0)
-    )
-    for ax, name in zip(axes[0], dims, strict=True):
-        x = table[f"drawn_{name}"].to_numpy()
+    finite = metric[np.isfinite(metric)]
+    ceiling = float(np.max(finite, initial=1.0))
+    shown = np.where(np.isfinite(metric), metric, ceiling)  # "never" drawn at the top
+    for ax, dim in zip(axes[0], dims, strict=True):
+        x = table[f"drawn_{dim}"].to_numpy()
         ax.scatter(x[~worst], shown[~worst], s=4, alpha=0.4, label="others")
         ax.scatter(x[worst], shown[worst], s=10, color="C3", label=f"worst {WORST_FRACTION:.0%}")
-        ax.set_xlabel(name)
-    axes[0, 0].set_ylabel("max |e| after, rad")
+        if limit is not None:
+            ax.axhline(limit, color="k", ls="--", lw=0.8, label="specification")
+        ax.set_xlabel(f"drawn {dim}")
+    axes[0, 0].set_ylabel(_labels(study)[name])
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
