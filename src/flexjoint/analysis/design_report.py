@@ -108,6 +108,13 @@ def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
         twin.semilogx(sweep.values, sweep.slowest_pole, "s-", ms=3, color="C2")
         twin.set_ylabel("slowest closed-loop pole, rad/s", color="C2")
         twin.ticklabel_format(axis="y", useOffset=False)
+        finite = sweep.slowest_pole[np.isfinite(sweep.slowest_pole)]
+        if finite.size and np.ptp(finite) <= 1e-6 * max(1.0, float(np.max(np.abs(finite)))):
+            # constant to rounding: a flat line, not a jagged one with 16-digit ticks
+            centre = float(np.mean(finite))
+            half = 0.05 * max(abs(centre), 1e-3)
+            twin.set_ylim(centre - half, centre + half)
+            twin.yaxis.set_major_formatter("{x:.4g}")
         ax.legend(loc="upper center", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "sensitivity.png", dpi=120)
