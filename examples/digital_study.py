@@ -17,6 +17,7 @@ import dataclasses
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -204,6 +205,11 @@ def anti_windup_figure(out: Path) -> str:
         axes[1, col].set_ylabel("δ̃, rad/s⁴")
         axes[1, col].set_xlabel("t, s")
         axes[1, col].set_yscale("symlog", linthresh=50.0)
+        # 0 and the decades outside the linear band (|δ̃| < 50): ±10 inside it crowded 0
+        axes[1, col].yaxis.set_major_locator(
+            matplotlib.ticker.FixedLocator([-1e4, -1e3, -1e2, 0.0, 1e2, 1e3, 1e4])
+        )
+        axes[1, col].yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
     axes[0, 0].legend()
     fig.tight_layout()
     fig.savefig(out / "anti_windup.png", dpi=120)
