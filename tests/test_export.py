@@ -101,6 +101,8 @@ def _c_torques(lib: ctypes.CDLL, q: np.ndarray, theta: np.ndarray) -> np.ndarray
 
 @needs_cc
 @pytest.mark.parametrize("label", list(CASES))
+# fl on the tracking task passes its loop check with a warning (locally unstable near π/2)
+@pytest.mark.filterwarnings("ignore::flexjoint.errors.FlexjointWarning")
 def test_exported_controller_computes_the_python_torques(tmp_path: Path, label: str) -> None:
     """The export compiles with ``-std=c99 -Wall -Wextra -Werror -O2`` and, fed the
     readings of the scenario's 20 s closed-loop run with NaN, ±inf and out-of-bound
