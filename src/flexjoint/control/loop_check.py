@@ -27,9 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..design.observer_eid import linearized_plant
-from ..design.sampled_loop import zoh
+from ..design.sampled_loop import close_loop, zoh
 from ..model.params import PlantParameters
-from .base import motor_reference
+from .base import Controller, motor_reference
+from .digital import DigitalController
 from .laws import torque_law
 
 Array = NDArray[np.float64]
@@ -57,15 +58,29 @@ class LoopVerdict:
         return self.unstable_fraction > 0.5
 
 
-def check_loop(ctrl: object, nominal: PlantParameters, duration: float) -> LoopVerdict:
-    """The loop of ``ctrl`` (a :class:`~flexjoint.control.digital.DigitalController`)
-    on the ``nominal`` plant, at the set-point or along ``duration`` s of reference."""
-    from .digital import DigitalController
+_VERDICTS: dict[tuple[object, ...], LoopVerdict] = {}
+CACHE_SIZE = 64
+"""Verdicts kept: a Monte Carlo study builds the same controller for every chunk."""
 
-    assert isinstance(ctrl, DigitalController)
-    reference = ctrl.reference
+
+def check_loop(ctrl: DigitalController, nominal: PlantParameters, duration: float) -> LoopVerdict:
+    """The loop of ``ctrl`` on the ``nominal`` plant, at the set-point or along
+    ``duration`` s of reference; remembered by value for the same numbers."""
+    c = ctrl.controller
+    key = (
+        ctrl.block.tobytes(), ctrl.limits.tobytes(), int(c.law), c.law_params.tobytes(),
+        c.n_meas, c.n_features, ctrl.sample_time, repr(ctrl.reference), repr(nominal), duration,
+    )  # fmt: skip
+    if key not in _VERDICTS:
+        if len(_VERDICTS) >= CACHE_SIZE:
+            _VERDICTS.pop(next(iter(_VERDICTS)))
+        _VERDICTS[key] = _check(ctrl, nominal, duration)
+    return _VERDICTS[key]
+
+
+def _check(ctrl: DigitalController, nominal: PlantParameters, duration: float) -> LoopVerdict:
     times = np.linspace(0.0, duration, CHECK_POINTS)
-    samples = reference.evaluate(times)
+    samples = ctrl.reference.evaluate(times)
     if float(np.ptp(samples[0])) < 1e-12 and not np.any(samples[1:]):
         times, samples = times[-1:], samples[:, -1:]
     radii = np.array([_radius(ctrl, nominal, samples[:, k]) for k in range(times.size)])
@@ -75,46 +90,36 @@ def check_loop(ctrl: object, nominal: PlantParameters, duration: float) -> LoopV
     )
 
 
-def _radius(ctrl: object, nominal: PlantParameters, r: Array) -> float:
-    c = ctrl.controller  # type: ignore[attr-defined]
+def _radius(ctrl: DigitalController, nominal: PlantParameters, r: Array) -> float:
+    c = ctrl.controller
     n, m = c.state_size, c.n_inputs
-    block = ctrl.block  # type: ignore[attr-defined]
-    Phi, Gy, g_tau = block[:n, :n], block[:n, n : n + m], block[:n, n + m]
-    Cd, Dy = block[n : n + 4, :n], block[n : n + 4, n : n + m]
+    block = ctrl.block
     q, theta = float(r[0]), float(motor_reference(nominal, r[:, None])[0, 0])
     A_p, b_p = linearized_plant(nominal, q)
-    Phi_p, Gam_p = zoh(A_p, b_p[:, None], ctrl.sample_time)  # type: ignore[attr-defined]
+    Phi_p, Gam_p = zoh(A_p, b_p[:, None], ctrl.sample_time)
     # measured inputs [q, θ, sin q][:m] linearised: y = M x_p
     rows = [[1.0, 0, 0, 0], [0, 1.0, 0, 0]][: c.n_meas] + [[math.cos(q), 0, 0, 0]] * c.n_features
     M = np.array(rows, dtype=float).reshape(m, 4)
     J_v, J_q, J_theta = _law_jacobian(c, np.array([0.0, r[1], r[2], 0.0]), q, theta, r)
-    c_x = J_v @ Dy @ M
+    c_x = J_v @ block[n : n + 4, n : n + m] @ M
     c_x[0] += J_q
     c_x[1] += J_theta
-    c_xi = J_v @ Cd
-    delay = bool(ctrl.limits[3] > 0.0)  # type: ignore[attr-defined]
-    size = 4 + n + (1 if delay else 0)
-    A = np.zeros((size, size))
-    A[:4, :4] = Phi_p
-    A[4 : 4 + n, :4] = Gy @ M
-    A[4 : 4 + n, 4 : 4 + n] = Phi
-    command = np.concatenate([c_x, c_xi])
-    if delay:
-        A[:4, -1] = Gam_p[:, 0]
-        A[4 : 4 + n, -1] = g_tau
-        A[-1, : 4 + n] = command
-    else:
-        A[:4, : 4 + n] += np.outer(Gam_p[:, 0], command)
-        A[4 : 4 + n, : 4 + n] += np.outer(g_tau, command)
-    return float(np.max(np.abs(np.linalg.eigvals(A))))
+    loop = close_loop(
+        (Phi_p, Gam_p[:, 0]),
+        (block[:n, :n], block[:n, n : n + m], block[:n, n + m]),
+        (M, np.zeros((m, 1))),
+        (c_x, J_v @ block[n : n + 4, :n], np.zeros(1)),
+        bool(ctrl.limits[3] > 0.0),
+    )
+    return loop.spectral_radius
 
 
 def _law_jacobian(
-    controller: object, v: Array, q: float, theta: float, r: Array
+    controller: Controller, v: Array, q: float, theta: float, r: Array
 ) -> tuple[Array, float, float]:
     """∂τ/∂v (4,), ∂τ/∂q, ∂τ/∂θ of the torque law at the operating point (central differences)."""
-    law = int(controller.law)  # type: ignore[attr-defined]
-    params = controller.law_params  # type: ignore[attr-defined]
+    law = int(controller.law)
+    params = controller.law_params
 
     def tau(vv: Array, qq: float, tt: float) -> float:
         value: float = torque_law(  # type: ignore[call-arg]  # a numba dispatcher

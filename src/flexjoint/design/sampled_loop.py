@@ -83,36 +83,58 @@ def sampled_loop(
     A_p, b_p = plant
     Phi_p, Gam_p = zoh(A_p, b_p[:, None], sample_time)
     ctrl = controller
-    n_c = ctrl.A.shape[0]
     Phi_c, Gam_c = zoh(ctrl.A, np.column_stack([ctrl.B_y, ctrl.b_tau]), sample_time)
-    Gam_y, gam_tau = Gam_c[:, :3], Gam_c[:, 3]
     cos = math.cos(angle)
     M_y = np.zeros((3, 4))  # y = [q, θ, sin q] linearised at the angle
     M_y[0, 0], M_y[1, 1], M_y[2, 0] = 1.0, 1.0, cos
     N_y = np.array([[1.0, 0.0], [0.0, 1.0], [cos, 0.0]])  # reading errors of q, θ
-    # τ_cmd = c_z z + d n
-    c_z = np.concatenate([ctrl.d_y @ M_y, ctrl.c])
-    d_n = ctrl.d_y @ N_y
+    return close_loop(
+        (Phi_p, Gam_p[:, 0]),
+        (Phi_c, Gam_c[:, :3], Gam_c[:, 3]),
+        (M_y, N_y),
+        (ctrl.d_y @ M_y, ctrl.c, ctrl.d_y @ N_y),
+        delay,
+    )
+
+
+def close_loop(
+    plant: tuple[Array, Array],
+    controller: tuple[Array, Array, Array],
+    measurement: tuple[Array, Array],
+    command: tuple[Array, Array, Array],
+    delay: bool,
+) -> SampledLoop:
+    """The one-step map of a sampled plant and a discrete controller.
+
+    ``plant = (Φ_p, γ_p)``: ``x⁺ = Φ_p x + γ_p τ_acting``; ``controller =
+    (Φ, Γ_y, γ_τ)``: ``ξ⁺ = Φ ξ + Γ_y y + γ_τ τ_acting``; ``measurement = (M, N)``:
+    ``y = M x + N n``; ``command = (c_x, c_ξ, d_n)``: ``τ = c_x x + c_ξ ξ + d_n n``.
+    Under a one-sample ``delay`` the torque acting is the last command, a state.
+    """
+    Phi_p, gam_p = plant
+    Phi_c, Gam_y, gam_tau = controller
+    M_y, N_y = measurement
+    c_x, c_xi, d_n = command
+    n_c = Phi_c.shape[0]
+    c_z = np.concatenate([c_x, c_xi])
     n = 4 + n_c + (1 if delay else 0)
     A = np.zeros((n, n))
-    B = np.zeros((n, 2))
+    B = np.zeros((n, N_y.shape[1]))
     A[:4, :4] = Phi_p
     A[4 : 4 + n_c, :4] = Gam_y @ M_y
     A[4 : 4 + n_c, 4 : 4 + n_c] = Phi_c
     B[4 : 4 + n_c] = Gam_y @ N_y
     if delay:  # the command of sample k acts over [k+1, k+2)
-        acting = np.zeros(n)
-        acting[-1] = 1.0
-        A[:4] += np.outer(Gam_p[:, 0], acting)
-        A[4 : 4 + n_c] += np.outer(gam_tau, acting)
+        A[:4, -1] = gam_p
+        A[4 : 4 + n_c, -1] = gam_tau
         A[-1, : 4 + n_c] = c_z
         B[-1] = d_n
         c = np.zeros(n)
         c[: 4 + n_c] = c_z
         return SampledLoop(A, B, c, d_n)
-    A[:4, : 4 + n_c] += np.outer(Gam_p[:, 0], c_z)
+    A[:4, : 4 + n_c] += np.outer(gam_p, c_z)
     A[4 : 4 + n_c, : 4 + n_c] += np.outer(gam_tau, c_z)
-    B[:4] += np.outer(Gam_p[:, 0], d_n)
+    B[:4] += np.outer(gam_p, d_n)
     B[4 : 4 + n_c] += np.outer(gam_tau, d_n)
     return SampledLoop(A, B, c_z, d_n)
 
