@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from html_checks import check_report
 
 import flexjoint
 from flexjoint.analysis.design_analysis import (
@@ -128,8 +129,11 @@ def test_write_tuning_report(
     text, _ = read_scenario_text("paper-tracking")
     data = write_tuning(quick, text, result, OPTIONS, tmp_path)
     assert set(data["designs"]) == {"paper", "tuned"}  # type: ignore[arg-type]
-    assert "| ‖GF‖∞ |" in (tmp_path / "report.md").read_text()
+    assert "| ‖GF‖∞ | 1 |" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "tuned.toml").exists()
+    rows = [row[0] for row in check_report(tmp_path / "report.html")[0]]
+    assert not any("settling" in row for row in rows)  # a moving reference
+    assert "null" in (tmp_path / "tune.json").read_text()  # undefined metrics, never NaN
 
 
 def test_equal_weights_cap_the_feedback_bandwidth(position: flexjoint.Scenario) -> None:

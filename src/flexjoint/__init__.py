@@ -11,6 +11,7 @@ the conditions after (46).
 True
 """
 
+from ._version import __version__ as __version__
 from .analysis.metrics import Metrics as Metrics
 from .analysis.metrics import compute_metrics as compute_metrics
 from .control.base import Controller as Controller
@@ -36,5 +37,3 @@ from .sim.result import Status as Status
 from .sim.sampled import digital_controller as digital_controller
 from .sim.sampled import simulate_sampled as simulate_sampled
 from .sim.sensors import SensorModel as SensorModel
-
-__version__ = "0.1.0"

@@ -17,8 +17,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from . import __version__
 from ._io import printable, quote
+from ._version import __version__
 from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
 from .scenario import load_scenario, preset_names
@@ -297,7 +297,10 @@ def _design(scenario_name: str, as_json: bool) -> int:
     print(
         f"||GF||inf           {summary['gf_hinf']:.5f} at {summary['gf_peak_frequency']:.4f} rad/s"
     )
-    print(f"filter cut-off/w_r  {summary['filter_bandwidth_ratio']:.2f} (34) asks 5-10")
+    print(
+        f"filter ω_F/ω_r      {summary['filter_bandwidth_ratio']:.2f} (cut-off of F(s) over the "
+        "disturbance bandwidth; (34) asks 5 to 10)"
+    )
     print(f"verdict             {verdict} (conditions 1 and 2 after (46))")
     return EXIT_OK
 
@@ -311,6 +314,7 @@ def _simulate(
 ) -> int:
     from .report import run_summary, write_run
     from .sim.continuous import simulate
+    from .sim.result import Status
     from .sim.sampled import simulate_sampled
 
     scenario = load_scenario(scenario_name)
@@ -332,12 +336,10 @@ def _simulate(
         print(json.dumps(summary))
     else:
         print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
-        metrics_map = summary["metrics"]
-        assert isinstance(metrics_map, dict)
-        units = summary["units"]
-        for key, value in metrics_map.items():
-            text = "n/a" if value is None else f"{value:.6g} {units.get(key, '')}".rstrip()
-            print(f"  {key:20s} {text}")
+        if result.status is Status.OK:  # a failed run has no performance to show
+            metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+            for _, label, unit, value in metrics.table_rows():
+                print(f"  {label.replace(chr(92), ''):34s} {value} {unit}")
         if "sample_time" in summary:
             print(f"  {'sample_time':20s} {summary['sample_time']:.6g} s")
             for key, count in summary["events"].items():
@@ -365,7 +367,7 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
     else:
         print(markdown_table(runs, scenario.metrics_after), end="")
         if out is not None:
-            print(f"wrote {out / 'comparison.md'}, .csv, .json and comparison.png")
+            print(f"wrote {out / 'comparison.md'}, .csv, .json, comparison.png and report.html")
     return EXIT_OK
 
 
@@ -378,7 +380,10 @@ def _analyze(scenario_name: str, out: Path) -> int:
         f"{data['scenario']}: ||GF||inf {data['gf_hinf']:.4f} at {data['gf_peak_frequency']:.3g} "
         f"rad/s, slowest closed-loop pole {slowest:.3f} rad/s"
     )
-    print(f"wrote {out}/gf.png, poles.png, disturbance.png, sensitivity.png, analysis.json")
+    print(
+        f"wrote {out}/gf.png, poles.png, disturbance.png, sensitivity.png, analysis.json, "
+        "analysis.md, report.html"
+    )
     return EXIT_OK
 
 
@@ -438,7 +443,7 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
             f"{paper['box']['fraction_stable']:.1%}: it is less robust",
             file=sys.stderr,
         )
-    print(f"wrote {out}/tuned.toml, report.md, tune.json")
+    print(f"wrote {out}/tuned.toml, report.md, report.html, tune.json")
     return EXIT_OK
 
 
@@ -489,7 +494,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
         f"meeting the spec {data['fraction_meeting_spec']:.1%}"
     )
     print(
-        f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, worst.png"
+        f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, "
+        "worst.png, report.md, report.html"
     )
     return EXIT_OK
 
@@ -525,14 +531,15 @@ def _reproduce(out: Path) -> int:
     for name, entry in report.items():
         dev = entry["deviation"]
         m = entry["metrics"]
+        settling = "" if m["settling_time"] is None else f"settling {m['settling_time']} s, "
         print(
             f"{name}: ||GF||inf {entry['certificate']['gf_hinf']:.4f} "
             f"(paper {entry['printed']['gf_hinf']}), pole deviation "
             f"{max(dev['observer_poles_max_deviation'], dev['feedback_poles_max_deviation']):.1e}, "
-            f"settling {m['settling_time']} s, max|e| after 5 s {m['max_error_after']:.4f} rad, "
+            f"{settling}max|e| after 5 s {m['max_error_after']:.4f} rad, "
             f"peak |tau| {m['peak_torque']:.1f} N·m"
         )
-    print(f"wrote {out / 'report.md'} and the figures under {out}/")
+    print(f"wrote {out / 'report.md'}, {out / 'report.html'} and the figures under {out}/")
     return EXIT_OK
 
 

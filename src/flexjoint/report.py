@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis.html_report import write_html
 from .analysis.metrics import METRIC_UNITS
 from .design.certificate import StabilityCertificate, sort_poles
 from .design.eid import EIDDesign
@@ -27,6 +28,8 @@ class PrintedDesign:
     feedback_poles: tuple[complex, ...]
     gf_hinf: float
     claim: str
+    metrics: dict[str, str]
+    """Metrics the text states, by :class:`~flexjoint.analysis.metrics.Metrics` key."""
 
 
 PAPER = {
@@ -37,6 +40,7 @@ PAPER = {
         feedback_poles=(-11.7790, -1.0688, -0.7171 + 0.6772j, -0.7171 - 0.6772j),
         gf_hinf=0.7708,
         claim="the link reaches the desired position in approximately 6 s",
+        metrics={"settling_time": "≈ 6 (text, Fig. 4 (a))"},
     ),
     "paper-tracking": PrintedDesign(
         equation="(56)",
@@ -46,6 +50,7 @@ PAPER = {
         gf_hinf=0.8729,
         claim="q follows the trajectory in approximately 5 s; the error converges "
         "to a small neighbourhood of zero",
+        metrics={},
     ),
 }
 """Numbers printed in Section IV, equations (51) and (56)."""
@@ -111,6 +116,7 @@ def reproduce(out_dir: str | Path) -> dict[str, dict]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report: dict[str, dict] = {}
+    rows: dict[str, list[tuple[str, str, str, str]]] = {}
     for name, printed in PAPER.items():
         scenario = load_scenario(name)
         design = scenario.design
@@ -118,6 +124,11 @@ def reproduce(out_dir: str | Path) -> dict[str, dict]:
         certificate = design.certificate
         result = simulate(scenario)
         run = write_run(scenario, result, out / name, printed.figure)
+        metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+        rows[name] = [
+            (label, unit, value, printed.metrics.get(key, "—"))
+            for key, label, unit, value in metrics.table_rows()
+        ] if result.status is Status.OK else []  # fmt: skip
         report[name] = {
             "certificate": certificate.as_dict(),
             "printed": {
@@ -131,49 +142,54 @@ def reproduce(out_dir: str | Path) -> dict[str, dict]:
             **run,
         }
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-    (out / "report.md").write_text(_markdown(report), encoding="utf-8")
+    (out / "report.md").write_text(_markdown(report, rows), encoding="utf-8")
+    write_html(out / "report.md")
     return report
 
 
 def _fmt_poles(poles: list[list[float]]) -> str:
-    return ", ".join(f"{re:.4f}{im:+.4f}i" if im else f"{re:.4f}" for re, im in poles)
+    """Poles in the order of :func:`sort_poles`, so computed and printed rows line up."""
+    ordered = sort_poles(np.array([complex(re, im) for re, im in poles]))
+    return ", ".join(f"{p.real:.4f}{p.imag:+.4f}i" if p.imag else f"{p.real:.4f}" for p in ordered)
 
 
-def _markdown(report: dict[str, dict]) -> str:
-    lines = ["# flexjoint: reproduction of the paper's simulations", ""]
+def _markdown(report: dict[str, dict], rows: dict[str, list[tuple[str, str, str, str]]]) -> str:
+    lines = [
+        "# flexjoint: reproduction of the paper's simulations",
+        "",
+        "Computed by flexjoint beside the numbers printed in Section IV of the paper "
+        "(poles of (51) and (56), ‖GF‖∞ of condition 2) after (46)).",
+        "",
+    ]
     for name, entry in report.items():
-        cert, printed, dev, m = (
-            entry["certificate"],
-            entry["printed"],
-            entry["deviation"],
-            entry["metrics"],
-        )
+        cert, printed, dev = entry["certificate"], entry["printed"], entry["deviation"]
         worst = max(dev["observer_poles_max_deviation"], dev["feedback_poles_max_deviation"])
         lines += [
             f"## {name} (design {printed['equation']})",
             "",
-            "| quantity | computed | printed |",
-            "|---|---|---|",
-            f"| eig(A - Kl C) | {_fmt_poles(cert['observer_poles'])} "
+            "| quantity | unit | computed | printed |",
+            "|---|---|---|---|",
+            f"| eig(A − K_l C), observer | rad/s | {_fmt_poles(cert['observer_poles'])} "
             f"| {_fmt_poles(printed['observer_poles'])} |",
-            f"| eig(A + B Kf) | {_fmt_poles(cert['feedback_poles'])} "
+            f"| eig(A + B K_f), feedback | rad/s | {_fmt_poles(cert['feedback_poles'])} "
             f"| {_fmt_poles(printed['feedback_poles'])} |",
-            f"| ‖GF‖∞ | {cert['gf_hinf']:.5f} at {cert['gf_peak_frequency']:.3f} rad/s "
-            f"| {printed['gf_hinf']} |",
-            f"| certified | {cert['certified']} | yes |",
+            f"| ‖GF‖∞ | 1 | {cert['gf_hinf']:.5f} | {printed['gf_hinf']} |",
+            f"| frequency of the ‖GF‖∞ peak | rad/s | {cert['gf_peak_frequency']:.3f} | — |",
+            f"| certified (conditions 1) and 2)) | — | {_yes(cert['certified'])} | yes |",
             "",
-            f"Largest pole deviation: {worst:.1e}; "
+            f"Largest pole deviation: {worst:.1e} rad/s; "
             f"‖GF‖∞ deviation: {dev['gf_hinf_deviation']:.1e}.",
             "",
-            f"Paper: {printed['claim']}. Simulation ({entry['status']}):",
+            f"Paper: {printed['claim']}. Simulation on the perturbed plant "
+            f"({entry['status']}{'' if entry['status'] == 'ok' else ': ' + entry['message']}):",
             "",
-            "| metric | value |",
-            "|---|---|",
         ]
-        lines += [f"| {k} | {_fmt(v)} |" for k, v in m.items()]
+        if rows[name]:
+            lines += ["| metric | unit | computed | paper |", "|---|---|---|---|"]
+            lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows[name]]
         lines += ["", f"![{name}]({name}/{PAPER[name].figure}.png)", ""]
     return "\n".join(lines)
 
 
-def _fmt(value: float | None) -> str:
-    return "n/a" if value is None else f"{value:.5g}"
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"

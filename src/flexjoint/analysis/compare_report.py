@@ -11,6 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .compare import PLANTS, ComparisonRun
+from .html_report import write_html
 
 TABLE_METRICS = (
     ("settling_time", "settling (s)"),
@@ -45,21 +46,26 @@ def summary(runs: list[ComparisonRun]) -> dict[str, dict[str, object]]:
 
 def _cell(value: float) -> str:
     if math.isnan(value):
-        return "n/a"
+        return "—"
     if math.isinf(value):
         return "never"
     return f"{value:.4g}"
 
 
 def markdown_table(runs: list[ComparisonRun], after: float) -> str:
-    """The metrics as a markdown table, one row per controller and plant."""
+    """The metrics as a markdown table, one row per controller and plant; a metric that
+    applies to no run (settling and overshoot of a moving reference) has no column."""
+    shown = [
+        (key, label)
+        for key, label in TABLE_METRICS
+        if any(not math.isnan(getattr(run.metrics, key)) for run in runs)
+    ]
     head = ["controller", "plant", "status"] + [
-        label.replace("after", f"after {after:g} s").replace("|", "\\|")
-        for _, label in TABLE_METRICS
+        label.replace("after", f"after {after:g} s").replace("|", "\\|") for _, label in shown
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for run in runs:
-        values = [_cell(getattr(run.metrics, key)) for key, _ in TABLE_METRICS]
+        values = [_cell(getattr(run.metrics, key)) for key, _ in shown]
         lines.append(
             "| " + " | ".join([run.controller, run.plant, run.result.status.value, *values]) + " |"
         )
@@ -136,8 +142,9 @@ def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: flo
         "(no perturbation, no disturbance). Metrics as in `flexjoint simulate`.\n\n"
         f"{table}\n![comparison](comparison.png)\n"
     )
-    (out / "comparison.md").write_text(text, encoding="utf-8")
     comparison_figure(runs, f"{name}: controllers compared").savefig(
         out / "comparison.png", dpi=120
     )
+    (out / "comparison.md").write_text(text, encoding="utf-8")
+    write_html(out / "comparison.md")
     return data

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..design.certificate import sort_poles
 from ..design.eid import EIDDesign
 from ..errors import ScenarioError
 from .design_analysis import (
@@ -18,6 +19,7 @@ from .design_analysis import (
     gf_response,
     sensitivity,
 )
+from .html_report import write_html
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -135,4 +137,53 @@ def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
         },
     }  # fmt: skip
     (out / "analysis.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    (out / "analysis.md").write_text(_markdown(scenario.name, design, loop, data), encoding="utf-8")
+    write_html(out / "analysis.md")
     return data
+
+
+def _poles(poles: np.ndarray) -> str:
+    return ", ".join(
+        f"{p.real:.4g}{p.imag:+.4g}i" if p.imag else f"{p.real:.4g}" for p in sort_poles(poles)
+    )
+
+
+def _markdown(name: str, design: EIDDesign, loop: np.ndarray, data: dict[str, object]) -> str:
+    """``analysis.md``: the design's numbers with units, and the four figures."""
+    cert, settings = design.certificate, design.settings
+    gains = data["disturbance_gain_at_1_rad_s"]
+    assert isinstance(gains, dict)
+    rows = [
+        ("eig(A − K_l C), observer", "rad/s", _poles(cert.observer_poles)),
+        ("eig(A + B K_f), feedback", "rad/s", _poles(cert.feedback_poles)),
+        ("slowest pole of the whole linear EID loop", "rad/s", f"{max(loop.real):.4g}"),
+        ("‖GF‖∞ (condition 2 after (46) asks < 1)", "1", f"{cert.gf_hinf:.5f}"),
+        ("frequency of the ‖GF‖∞ peak", "rad/s", f"{cert.gf_peak_frequency:.4g}"),
+        ("filter time constant T of (40)", "s", f"{settings.lowpass.time_constant:g}"),
+        ("disturbance bandwidth ω_r", "rad/s", f"{settings.disturbance_bandwidth:g}"),
+        ("observer weight ρ of (23)", "1", f"{settings.observer.rho:g}"),
+        ("|e1/δ| at 1 rad/s with the EID estimate", "rad per rad/s⁴", f"{gains['with_eid']:.3g}"),
+        ("|e1/δ| at 1 rad/s, observer + feedback only", "rad per rad/s⁴",
+         f"{gains['without']:.3g}"),
+        ("certified", "—", "yes" if cert.certified else "no"),
+    ]  # fmt: skip
+    lines = [
+        f"# {name}: analysis of the EID design",
+        "",
+        "The linear EID loop of (18)-(40) on the nominal model; the sweeps change one "
+        "setting at a time and keep the others.",
+        "",
+        "| quantity | unit | value |",
+        "|---|---|---|",
+        *(f"| {a.replace('|', chr(92) + '|')} | {b} | {c} |" for a, b, c in rows),
+        "",
+        "![|G(jω)F(jω)| and the small-gain bound](gf.png)",
+        "",
+        "![poles of the observer, the feedback and the whole loop](poles.png)",
+        "",
+        "![disturbance to tracking error, with and without the EID estimate](disturbance.png)",
+        "",
+        "![sensitivity of ‖GF‖∞ and of the slowest loop pole to ρ and T](sensitivity.png)",
+        "",
+    ]
+    return "\n".join(lines)

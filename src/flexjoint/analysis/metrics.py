@@ -28,6 +28,22 @@ METRIC_UNITS = {
 }
 """The unit of each :class:`Metrics` field, as written beside the numbers."""
 
+METRIC_LABELS = {
+    "settling_time": "settling time",
+    "overshoot": "overshoot (of the move)",
+    "steady_state_error": "steady-state |e| (last 1 s)",
+    "max_error_after": "max |e| after the window start",
+    "iae": "IAE ∫|e|dt",
+    "ise": "ISE ∫e²dt",
+    "itae": "ITAE ∫t|e|dt",
+    "rms_error": "RMS e after the window start",
+    "peak_torque": "peak |τ|",
+    "rms_torque": "RMS τ",
+    "peak_deflection": "peak spring deflection |q − θ|",
+    "after": "window start",
+}
+"""A reader's name of each :class:`Metrics` field, for tables."""
+
 
 @dataclass(frozen=True)
 class Metrics:
@@ -38,7 +54,10 @@ class Metrics:
     settling_time : float
         First time after which ``|e| ≤ band`` for the rest of the run, s
         (``inf`` if never). Band: ``settling_band · |q_d(0) − q(0)|`` (for a
-        zero initial error, ``settling_band`` rad).
+        zero initial error, ``settling_band`` rad). Defined only for a
+        reference that comes to rest (constant over the final window of
+        ``steady_state_error``); NaN for a reference still moving at the end,
+        where "settling" has no meaning.
     overshoot : float
         Largest excursion beyond the set-point in the direction of the move,
         in % of the move (set-points only, else NaN).
@@ -74,6 +93,23 @@ class Metrics:
     def as_dict(self) -> dict[str, float | None]:
         """JSON-ready mapping; NaN and inf become ``None``."""
         return {k: (v if math.isfinite(v) else None) for k, v in asdict(self).items()}
+
+    def table_rows(self) -> list[tuple[str, str, str, str]]:
+        """``(key, label, unit, value)`` per metric that applies to the run, for a report.
+
+        A metric that does not apply (NaN, e.g. overshoot of a moving
+        reference) is left out; one never reached (``inf``) reads ``never``.
+        Labels are markdown-safe (``|`` escaped).
+        """
+        rows = []
+        for key, value in asdict(self).items():
+            if math.isnan(value):
+                continue
+            text = "never" if math.isinf(value) else f"{value:.5g}"
+            label = METRIC_LABELS[key].replace("the window start", f"{self.after:g} s")
+            label = label.replace("|", "\\|")
+            rows.append((key, label, METRIC_UNITS[key], text))
+        return rows
 
 
 def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], band: float) -> float:
@@ -126,10 +162,11 @@ def metrics_from_series(
     if constant and move != 0.0:
         overshoot = max(0.0, float(np.max(np.sign(move) * e)) / abs(move) * 100.0)
     final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
+    at_rest = bool(np.ptp(q_ref[final]) == 0.0)
     window = t >= after
     abs_e = np.abs(e)
     return Metrics(
-        settling_time=settling_time(t, e, band * scale),
+        settling_time=settling_time(t, e, band * scale) if at_rest else math.nan,
         overshoot=overshoot,
         steady_state_error=float(abs(np.mean(e[final]))),
         max_error_after=float(np.max(abs_e[window])) if window.any() else math.nan,

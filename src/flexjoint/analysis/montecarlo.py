@@ -21,12 +21,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from .. import __version__
 from .._io import parse_json, quote, read_text
 from .._validation import positive_int
+from .._version import __version__
 from ..errors import ParameterError, ScenarioError
 from ..model.uncertainty import PLANT_KEYS, SamplingDesign, UncertaintySet
 from ..sim.batch import BatchResult, simulate_batch
+from .metrics import METRIC_UNITS
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -460,9 +461,13 @@ def execute(
     return directory
 
 
-def quantiles(values: pd.Series) -> dict[str, float | None]:
-    """5/50/95 % quantiles and the maximum of the finite values (None where none)."""
-    finite = values[np.isfinite(values.to_numpy(dtype=float))]
+def quantiles(values: pd.Series) -> dict[str, float | None] | None:
+    """5/50/95 % quantiles and the maximum of the finite values (None where none);
+    ``None`` for a metric that applies to no run (every value NaN)."""
+    raw = values.to_numpy(dtype=float)
+    if raw.size and np.isnan(raw).all():
+        return None
+    finite = values[np.isfinite(raw)]
     if finite.empty:
         return {"p05": None, "p50": None, "p95": None, "max": None, "n_infinite": int(values.size)}
     q = finite.quantile([0.05, 0.5, 0.95]).to_numpy()
@@ -487,4 +492,5 @@ def summary(study: Study, table: pd.DataFrame) -> dict[str, object]:
         "specification": {k: v for k, v in vars(spec).items() if v is not None},
         "stable_definition": f"completed and |e| <= {STABLE_BAND} rad over the last second",
         "metrics": {name: quantiles(table[name]) for name in METRIC_COLUMNS},
+        "units": {name: METRIC_UNITS[name] for name in METRIC_COLUMNS},
     }

@@ -10,13 +10,17 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from .montecarlo import Study, StudyDirectory, summary
+from ..model.uncertainty import DIMENSION_UNITS
+from .html_report import write_html
+from .metrics import METRIC_LABELS, METRIC_UNITS
+from .montecarlo import METRIC_COLUMNS, STABLE_BAND, Study, StudyDirectory, summary
 
 WORST_FRACTION = 0.05
 
 
 def write_report(directory: StudyDirectory) -> dict[str, object]:
-    """Write ``results.parquet``, ``summary.json`` and the figures; return the summary."""
+    """Write ``results.parquet``, ``summary.json``, the figures, ``report.md`` and
+    ``report.html``; return the summary."""
     table = directory.table()
     study = directory.study
     data = summary(study, table)
@@ -30,7 +34,64 @@ def write_report(directory: StudyDirectory) -> dict[str, object]:
     _envelope_figure(directory.envelope(), study, out / "envelope.png")
     _histograms(table, study, out / "histograms.png")
     _worst(table, study, out / "worst.png")
+    (out / "report.md").write_text(_markdown(study, data), encoding="utf-8")
+    write_html(out / "report.md")
     return data
+
+
+def _markdown(study: Study, data: dict[str, object]) -> str:
+    """The study's report: what was drawn, the fractions, the metric quantiles, figures."""
+    scenario = study.scenario
+    spec = scenario.specification
+    after = f"{scenario.metrics_after:g} s"
+    limits = [
+        f"{METRIC_LABELS[k].replace('the window start', after)} ≤ {v:g} {METRIC_UNITS[k]}"
+        for k in ("settling_time", "max_error_after", "peak_torque")
+        if (v := getattr(spec, k)) is not None
+    ]
+    lines = [
+        f"# {scenario.name}: Monte Carlo study",
+        "",
+        f"{study.runs} plants drawn from the scenario's uncertainty box "
+        f"({', '.join(study.box.dimensions)}) by {study.design.value}, seed {study.seed}. "
+        f"Stable: completed and |e| ≤ {STABLE_BAND:g} rad over the last second. "
+        f"Specification: {'; '.join(limits) if limits else 'none'}.".replace("|", "\\|"),
+        "",
+        "| quantity | unit | value |",
+        "|---|---|---|",
+    ]
+    for key, label in (
+        ("fraction_completed", "completed runs"),
+        ("fraction_stable", "stable runs"),
+        ("fraction_meeting_spec", "runs meeting the specification"),
+    ):
+        lines.append(f"| {label} | % | {100.0 * float(data[key]):.2f} |")  # type: ignore[arg-type]
+    lines += [
+        "",
+        "| metric | unit | 5 % | median | 95 % | max | never / undefined (runs) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    metrics = data["metrics"]
+    assert isinstance(metrics, dict)
+    for name in METRIC_COLUMNS:
+        q = metrics[name]
+        if q is None:  # applies to no run of this task
+            continue
+        label = METRIC_LABELS[name].replace("the window start", after).replace("|", "\\|")
+        cells = ["—" if q[k] is None else f"{q[k]:.4g}" for k in ("p05", "p50", "p95", "max")]
+        lines.append(
+            f"| {label} | {METRIC_UNITS[name]} | {' | '.join(cells)} | {q['n_infinite']} |"
+        )
+    lines += [
+        "",
+        "![envelope of q and e over all runs](envelope.png)",
+        "",
+        "![histograms of the specified metrics](histograms.png)",
+        "",
+        "![each drawn quantity against the specified metric](worst.png)",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def _envelope_figure(envelope: dict[str, np.ndarray], study: Study, path: Path) -> None:
@@ -65,11 +126,16 @@ def _labels(study: Study) -> dict[str, str]:
 
 
 def _histograms(table: pd.DataFrame, study: Study, path: Path) -> None:
-    """Histograms of the three specified metrics, with the specification's limit."""
+    """Histograms of the three specified metrics that apply to the task, with the
+    specification's limit."""
     spec = study.scenario.specification
-    labels = _labels(study)
-    fig = Figure(figsize=(12, 3.5))
-    axes = fig.subplots(1, 3)
+    labels = {
+        name: label
+        for name, label in _labels(study).items()
+        if not table[name].isna().all()  # settling of a moving reference: no panel
+    }
+    fig = Figure(figsize=(4 * len(labels), 3.5))
+    axes = fig.subplots(1, len(labels), squeeze=False)[0]
     for ax, name in zip(axes, labels, strict=True):
         values = table[name].to_numpy(dtype=float)
         finite = values[np.isfinite(values)]
@@ -108,7 +174,7 @@ def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
         ax.scatter(x[worst], shown[worst], s=10, color="C3", label=f"worst {WORST_FRACTION:.0%}")
         if limit is not None:
             ax.axhline(limit, color="k", ls="--", lw=0.8, label="specification")
-        ax.set_xlabel(f"drawn {dim}")
+        ax.set_xlabel(f"drawn {dim}, {DIMENSION_UNITS[dim]}")
     axes[0, 0].set_ylabel(_labels(study)[name])
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()

@@ -4,16 +4,21 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import tomli_w
+from matplotlib.figure import Figure
 
 from ..design.observer_eid import ObserverEIDSettings
 from ..model.uncertainty import SamplingDesign
 from ..sim.continuous import design_certificate, simulate
+from ..sim.result import SimulationResult
+from .html_report import write_html
+from .metrics import METRIC_LABELS, METRIC_UNITS
 from .montecarlo import Study, run_chunk
 from .tuning import Evaluation, Settings, TuneOptions, TuneResult, bounds_for, tuned_scenario
 
@@ -83,16 +88,18 @@ def _row(evaluation: Evaluation) -> dict[str, object]:
 def write_tuning(
     scenario: Scenario, source_text: str, result: TuneResult, options: TuneOptions, out: Path
 ) -> dict[str, object]:
-    """Write ``tuned.toml``, ``tune.json`` and ``report.md``; return the JSON data."""
+    """Write ``tuned.toml``, ``tune.json``, ``tuning.png``, ``report.md`` and
+    ``report.html``; return the JSON data."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuned.toml").write_text(
         tuned_toml(source_text, scenario, result.best.settings), encoding="utf-8"
     )
     designs = {"paper": result.paper, "tuned": result.best}
     checks: dict[str, dict[str, object]] = {}
+    runs: dict[str, SimulationResult] = {}
     for name, evaluation in designs.items():
         variant = tuned_scenario(scenario, evaluation.settings)
-        run = simulate(variant)
+        run = runs[name] = simulate(variant)
         m3 = run.metrics(after=options.after, band=scenario.settling_band)
         m = run.metrics(after=scenario.metrics_after, band=scenario.settling_band)
         checks[name] = {
@@ -116,8 +123,12 @@ def write_tuning(
         "evaluations": result.evaluations,
         "designs": checks,
     }
-    (out / "tune.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    (out / "tune.json").write_text(
+        json.dumps(_json_ready(data), indent=2, allow_nan=False) + "\n", encoding="utf-8"
+    )
+    _figure(scenario.name, result, runs).savefig(out / "tuning.png", dpi=120)
     (out / "report.md").write_text(_markdown(data, options), encoding="utf-8")
+    write_html(out / "report.md")
     return data
 
 
@@ -127,41 +138,114 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
     observer = "link_disturbance" in designs["paper"]
     searched = (
         [
-            ("link_disturbance", "Kalman intensity of d̈1"),
-            ("motor_disturbance", "Kalman intensity of ḋ2"),
+            ("link_disturbance", "Kalman intensity of d̈1", "(rad/s⁴)²·s"),
+            ("motor_disturbance", "Kalman intensity of ḋ2", "(rad/s³)²·s"),
         ]
         if observer
-        else [("rho", "ρ"), ("gamma", "γ, rad/s")]
+        else [("rho", "ρ", "1"), ("gamma", "γ", "rad/s")]
     )
     keys = [
         *searched,
-        ("time_constant", "T, s"),
-        ("q2", "q2"),
-        ("bandwidth", "ω, rad/s (Q2 = q2·diag(ω⁶, ω⁴, ω², 1))"),
-        *([] if observer else [("gf_hinf", "‖GF‖∞")]),
-        ("cost", "cost (tuning plants)"),
-        ("worst_peak_torque", "largest peak \\|τ\\| (tuning plants), N·m"),
+        ("time_constant", "T", "s"),
+        ("q2", "q2", "1"),
+        ("bandwidth", "ω of Q2 = q2·diag(ω⁶, ω⁴, ω², 1)", "rad/s"),
+        *([] if observer else [("gf_hinf", "‖GF‖∞", "1")]),
+        ("cost", "cost (tuning plants)", "s or rad"),
+        ("worst_peak_torque", "largest peak \\|τ\\| (tuning plants)", "N·m"),
     ]
     lines = [
         f"# Tuning of {data['scenario']}",
         "",
         f"Differential evolution, budget {options.budget}, seed {options.seed}; cost on the "
         f"nominal plant, the scenario's plant and {options.plants} plants from the box "
-        "(see `flexjoint.analysis.tuning`); peak torque no higher than the scenario's design "
+        "(see `flexjoint.analysis.tuning`): the mean settling time plus the overshoot beyond "
+        "its limit for a set-point (s), the mean max |e| after the window for a moving "
+        "reference (rad); peak torque no higher than the scenario's design "
         f"on any of them (tolerance {options.torque_tolerance:.2%}); certificate: "
         + ("the loop check of the Kalman estimator." if observer else f"‖GF‖∞ ≤ {options.margin}."),
         "",
-        "| | paper | tuned |",
-        "|---|---|---|",
+        "| quantity | unit | paper | tuned |",
+        "|---|---|---|---|",
     ]
-    for key, label in keys:
-        lines.append(f"| {label} | {designs['paper'][key]:.4g} | {designs['tuned'][key]:.4g} |")
+    for key, label, unit in keys:
+        row = [_number(designs[d][key]) for d in ("paper", "tuned")]
+        lines.append(f"| {label} | {unit} | {row[0]} | {row[1]} |")
     for key in designs["paper"]["scenario_plant"]:
         if key == "status":
             continue
         row = [designs[d]["scenario_plant"][key] for d in ("paper", "tuned")]
-        lines.append(f"| scenario's plant: {key} | {row[0]:.4g} | {row[1]:.4g} |")
-    for key in ("fraction_stable", "fraction_meeting_spec"):
+        if all(_number(v) == "—" for v in row):  # does not apply (settling of a moving reference)
+            continue
+        label, unit = _scenario_metric(key)
+        lines.append(
+            f"| scenario's plant: {label} | {unit} | {_number(row[0])} | {_number(row[1])} |"
+        )
+    for key, label in (
+        ("fraction_stable", "stable"),
+        ("fraction_meeting_spec", "meeting the specification"),
+    ):
         row = [designs[d]["box"][key] for d in ("paper", "tuned")]
-        lines.append(f"| {CHECK_RUNS} plants from the box: {key} | {row[0]:.1%} | {row[1]:.1%} |")
+        lines.append(
+            f"| {CHECK_RUNS} plants from the box: {label} | % | {100 * row[0]:.1f} "
+            f"| {100 * row[1]:.1f} |"
+        )
+    lines += ["", "![the search and both designs on the scenario's plant](tuning.png)"]
     return "\n".join(lines) + "\n"
+
+
+def _figure(name: str, result: TuneResult, runs: dict[str, SimulationResult]) -> Figure:
+    """(a) the cost of every candidate; (b) error and (c) torque of both designs on the
+    scenario's plant."""
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    top, bottom = fig.subfigures(2, 1)  # type: ignore[misc]
+    ax = top.subplots()
+    history = np.asarray(result.history)
+    ax.semilogy(np.arange(1, history.size + 1), history, ".", ms=3, color="0.5",
+                label="candidate (penalised if refused)")  # fmt: skip
+    for label, evaluation, colour in (("scenario's design", result.paper, "C0"),
+                                      ("tuned", result.best, "C3")):  # fmt: skip
+        ax.axhline(evaluation.cost, color=colour, lw=1.2, label=f"{label}: {evaluation.cost:.4g}")
+    ax.set_xlabel("candidate")
+    ax.set_ylabel("cost (s or rad)")
+    ax.set_title(f"(a) {name}: differential evolution", loc="left")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    err_ax, tau_ax = bottom.subplots(1, 2)
+    for (label, run), colour in zip(runs.items(), ("C0", "C3"), strict=True):
+        shown = "scenario's design" if label == "paper" else label
+        err_ax.plot(run.t, run.q - run.q_ref, color=colour, lw=1.0, label=shown)
+        tau_ax.plot(run.t, run.tau, color=colour, lw=1.0, label=shown)
+    err_ax.set_ylabel(r"error $q - q_d$ (rad)")
+    tau_ax.set_ylabel(r"torque $\tau$ (N·m)")
+    for axis, title in ((err_ax, "(b) error"), (tau_ax, "(c) torque")):
+        axis.set_xlabel("time (s)")
+        axis.set_title(f"{title} on the scenario's plant", loc="left")
+        axis.grid(True, alpha=0.3)
+        axis.legend(fontsize=8)
+    return fig
+
+
+def _number(value: object) -> str:
+    """A table cell: ``—`` where the value does not apply, ``never`` for infinity."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    assert isinstance(value, (int, float))
+    return "never" if math.isinf(value) else f"{value:.4g}"
+
+
+def _scenario_metric(key: str) -> tuple[str, str]:
+    """Reader's label and unit of a ``scenario_plant`` key (``max_error_after_5s``, ...)."""
+    if key.startswith("max_error_after_"):
+        after = key.removeprefix("max_error_after_").removesuffix("s")
+        return f"max \\|e\\| after {after} s", "rad"
+    return METRIC_LABELS[key].replace("|", "\\|"), METRIC_UNITS[key]
+
+
+def _json_ready(value: object) -> object:
+    """``value`` with every NaN or infinity replaced by ``None`` (JSON ``null``)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    return value

@@ -9,7 +9,7 @@ import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .. import __version__
+from .._version import __version__
 from ..control.digital import DigitalSettings
 from ..errors import ParameterError
 from ..sim.continuous import design_certificate

@@ -34,6 +34,17 @@ Array = NDArray[np.float64]
 Bounds = tuple[float, float]
 
 PLANT_KEYS = ("m", "L", "I", "J", "K")
+DIMENSION_UNITS = {
+    "m": "kg",
+    "L": "m",
+    "I": "kg·m²",
+    "J": "kg·m²",
+    "K": "N·m/rad",
+    "disturbance_amplitude": "factor",
+    "disturbance_frequency": "factor",
+    "disturbance_phase": "rad",
+}
+"""The unit of each quantity a box can draw."""
 DISTURBANCE_KEYS = ("disturbance_amplitude", "disturbance_frequency", "disturbance_phase")
 
 
