@@ -1,12 +1,13 @@
 # Two commands do all the set-up on a fresh machine (Python >= 3.11 only):
 #   make reproduce   installs into .venv and reproduces the paper (results/)
 #   make test        installs into .venv and runs lint, type check and tests
+#   make docs        builds the documentation site into build/site (warnings are errors)
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint typecheck unit bench clean
+.PHONY: reproduce test lint typecheck unit bench docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +29,12 @@ unit: $(STAMP)
 
 test: lint typecheck unit
 
+# the site in build/site: README, guides, API reference; figures generated afresh
+docs: $(STAMP)
+	rm -rf docs/figures
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	$(BIN)/python tools/check_site_links.py build/site
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_digital.py
@@ -35,4 +42,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_export.py
 
 clean:
-	rm -rf $(VENV) results analysis cmp mc run tuned ctrl montecarlo .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) results build docs/figures analysis cmp mc run tuned ctrl montecarlo .pytest_cache .mypy_cache .ruff_cache .hypothesis

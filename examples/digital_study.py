@@ -131,11 +131,18 @@ def noise_table() -> str:
 
 
 def retuned(scenario: flexjoint.Scenario) -> flexjoint.Scenario:
-    """The position design retuned for a 4096-count encoder (docs/digital.md)."""
+    """The position design retuned for a 4096-count encoder (docs/digital.md).
+
+    Its linearised sampled loop at 1 ms with the one-sample delay has spectral
+    radius 1.0003 (a slow mode), so the build-time loop check refuses it; it is
+    built anyway (``allow_uncertified``) to show what the nonlinear quantised
+    loop does: docs/digital.md reports both.
+    """
     c = scenario.controller
     assert isinstance(c, flexjoint.EIDSettings)
     return dataclasses.replace(
         scenario,
+        allow_uncertified=True,
         controller=dataclasses.replace(
             c,
             gamma=90.0,

@@ -375,6 +375,8 @@ REPORT_FILES = (
     "envelope.png",
     "histograms.png",
     "worst.png",
+    "report.md",
+    "report.html",
 )
 
 
