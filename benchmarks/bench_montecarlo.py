@@ -28,8 +28,8 @@ from flexjoint.analysis.montecarlo import Study, execute
 from flexjoint.control.converter import converter_torque
 from flexjoint.model.plant import plant_accelerations
 from flexjoint.model.uncertainty import SamplingDesign
+from flexjoint.sim.assembly import cached_eid_controller, initial_state
 from flexjoint.sim.batch import simulate_batch, single_run_scenario
-from flexjoint.sim.continuous import _controller, _initial_state
 
 
 def plants(scenario: flexjoint.Scenario, n: int) -> list:
@@ -41,7 +41,7 @@ def plants(scenario: flexjoint.Scenario, n: int) -> list:
 
 def numpy_batch(scenario: flexjoint.Scenario, runs: list) -> np.ndarray:
     """RK4 across all runs at once with numpy; returns q at the nodes, (N, n_steps+1)."""
-    ctrl = _controller(scenario.design)
+    ctrl = cached_eid_controller(scenario.design)
     grid = scenario.solver.grid(scenario.output_step, ctrl.fastest_mode, scenario.duration)
     times = grid.half_step_times()
     ref = scenario.reference.evaluate(times)
@@ -65,7 +65,7 @@ def numpy_batch(scenario: flexjoint.Scenario, runs: list) -> np.ndarray:
         dxc = acc[:, :n_c] + drive[j] + np.outer(tau, ctrl.b_tau)
         return np.column_stack([q_dot, theta_dot, q_ddot, theta_ddot, dxc])
 
-    X = np.tile(_initial_state(scenario, ctrl), (len(runs), 1))
+    X = np.tile(initial_state(scenario, ctrl), (len(runs), 1))
     h = grid.step
     Q = np.empty((len(runs), grid.n_steps + 1))
     Q[:, 0] = X[:, 0]

@@ -19,8 +19,8 @@ from flexjoint.cli import main
 from flexjoint.design.kalman import ObserverModel
 from flexjoint.design.observer_eid import ObserverEIDDesign, linearized_plant
 from flexjoint.design.sampled_loop import sampled_loop
+from flexjoint.sim.assembly import design_certificate
 from flexjoint.sim.batch import simulate_batch
-from flexjoint.sim.continuous import design_certificate
 
 LSB = 2 * math.pi / 4096
 
@@ -368,7 +368,7 @@ def test_tuner_searches_the_observer_weights(tmp_path, tracking4096: flexjoint.S
     )
     from flexjoint.analysis.tuning_report import tuned_toml
     from flexjoint.design.observer_eid import ObserverEIDSettings
-    from flexjoint.scenario import read_scenario_text
+    from flexjoint.scenario_files import read_scenario_text
 
     short = dataclasses.replace(tracking4096, duration=6.0)
     options = TuneOptions(budget=2 * 8 * len(OBSERVER_BOUNDS), seed=3, plants=2)

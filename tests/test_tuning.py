@@ -20,7 +20,7 @@ from flexjoint.analysis.design_analysis import (
 )
 from flexjoint.analysis.tuning import TuneOptions, evaluate, tune, tuning_plants
 from flexjoint.analysis.tuning_report import tuned_toml, write_tuning
-from flexjoint.scenario import read_scenario_text
+from flexjoint.scenario_files import read_scenario_text
 
 
 def test_gf_response_peaks_at_the_certified_norm(position: flexjoint.Scenario) -> None:

@@ -28,10 +28,10 @@ from .errors import FlexjointError as FlexjointError
 from .errors import ParameterError as ParameterError
 from .errors import ScenarioError as ScenarioError
 from .scenario import Scenario as Scenario
-from .scenario import load_scenario as load_scenario
-from .scenario import preset_names as preset_names
+from .scenario_files import load_scenario as load_scenario
+from .scenario_files import preset_names as preset_names
 from .sim.actuator import ActuatorDynamics as ActuatorDynamics
-from .sim.continuous import simulate as simulate
+from .sim.dispatch import simulate as simulate
 from .sim.result import SimulationResult as SimulationResult
 from .sim.result import Status as Status
 from .sim.sampled import digital_controller as digital_controller

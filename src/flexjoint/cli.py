@@ -21,7 +21,7 @@ from ._io import printable, quote
 from ._version import __version__
 from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
-from .scenario import load_scenario, preset_names
+from .scenario_files import load_scenario, preset_names
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -242,7 +242,7 @@ def design_summary(scenario_name: str) -> dict[str, object]:
     scenario's encoder, ``L``, ``Kf``, ``k_state``).
     """
     from .design.observer_eid import ObserverEIDDesign
-    from .sim.continuous import design_certificate
+    from .sim.assembly import design_certificate
 
     scenario = load_scenario(scenario_name)
     design = scenario.design
@@ -313,7 +313,7 @@ def _simulate(
     sample_time: float | None = None,
 ) -> int:
     from .report import run_summary, write_run
-    from .sim.continuous import simulate
+    from .sim.dispatch import simulate
     from .sim.result import Status
     from .sim.sampled import simulate_sampled
 
@@ -393,7 +393,7 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     from ._validation import positive_int
     from .analysis.tuning import Evaluation, TuneOptions, search_evaluations, tune
     from .analysis.tuning_report import write_tuning
-    from .scenario import read_scenario_text
+    from .scenario_files import read_scenario_text
 
     positive_int("--budget", budget)
     if seed < 0:
@@ -465,7 +465,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from .analysis.montecarlo import MAX_CHUNKS, Study, execute
     from .analysis.montecarlo_report import write_report
     from .model.uncertainty import SamplingDesign
-    from .sim.continuous import scenario_controller
+    from .sim.assembly import scenario_controller
 
     scenario = load_scenario(args.scenario)
     study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)

@@ -5,11 +5,14 @@ Uses matplotlib's object API (no pyplot state), so it works headless.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from .sim.result import SimulationResult
+if TYPE_CHECKING:  # results call plots, never the other way
+    from .sim.result import SimulationResult
 
 
 def plot_result(

@@ -13,8 +13,9 @@ from .analysis.html_report import write_html
 from .analysis.metrics import METRIC_UNITS
 from .design.certificate import StabilityCertificate, sort_poles
 from .design.eid import EIDDesign
-from .scenario import Scenario, load_scenario
-from .sim.continuous import simulate
+from .scenario import Scenario
+from .scenario_files import load_scenario
+from .sim.dispatch import simulate
 from .sim.result import SimulationResult, Status
 
 

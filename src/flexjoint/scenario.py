@@ -9,18 +9,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from importlib import resources
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._io import parse_toml, quote, read_text
 from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
 from .design.eid import EIDDesign, EIDSettings
 from .design.observer_eid import LoopCheck, ObserverEIDDesign, ObserverEIDSettings
-from .errors import ParameterError, ScenarioError
+from .errors import ScenarioError
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
@@ -196,60 +193,6 @@ class Scenario:
         return float(np.arccos(np.clip(np.mean(np.cos(q_d)), -1.0, 1.0)))
 
 
-PRESET_PACKAGE = "flexjoint.scenarios"
 LINEARIZATION_HORIZON = 20.0
-"""s: an observer design without ``linearization_angle`` is linearised where
-``cos q_d`` takes its mean over ``[0, LINEARIZATION_HORIZON]``."""
-
-
-def preset_names() -> list[str]:
-    """Names of the scenario files shipped with the package."""
-    files = resources.files(PRESET_PACKAGE).iterdir()
-    return sorted(f.name.removesuffix(".toml") for f in files if f.name.endswith(".toml"))
-
-
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load a preset by name (see :func:`preset_names`) or a TOML file by path.
-
-    Raises
-    ------
-    ScenarioError
-        For an unknown preset, an unreadable file, invalid TOML, an unknown key,
-        a wrong type or a value out of range; the message names the key.
-    """
-    from .scenario_toml import scenario_from_mapping
-
-    text, source = read_scenario_text(name_or_path)
-    try:
-        data = parse_toml(text, source)
-    except ScenarioError:
-        raise
-    except ParameterError as exc:
-        raise ScenarioError(str(exc)) from None
-    return scenario_from_mapping(data, source=source)
-
-
-def read_scenario_text(name_or_path: str | Path) -> tuple[str, str]:
-    """The TOML text of a preset or file and a label of its source (for messages).
-
-    A file must be a regular UTF-8 file of at most 1 MiB (:func:`flexjoint._io.read_text`).
-    """
-    if not isinstance(name_or_path, str | Path):
-        raise ScenarioError(
-            "a scenario is a preset name or a path to a TOML file, got "
-            f"{type(name_or_path).__name__}"
-        )
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        try:
-            return read_text(path, "scenario file"), quote(str(path))
-        except ParameterError as exc:
-            raise ScenarioError(str(exc)) from None
-    name = str(name_or_path)
-    if name not in preset_names():
-        raise ScenarioError(
-            f"unknown scenario {quote(name)}: not a file and not a preset; "
-            f"presets: {', '.join(preset_names())}"
-        )
-    resource = resources.files(PRESET_PACKAGE).joinpath(f"{name}.toml")
-    return resource.read_text(encoding="utf-8"), f"preset {name}"
+"""Horizon, s: an observer design without ``linearization_angle`` is linearised
+where ``cos q_d`` takes its mean over ``[0, LINEARIZATION_HORIZON]``."""

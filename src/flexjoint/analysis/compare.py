@@ -12,7 +12,8 @@ from ..errors import ScenarioError
 from ..model.disturbance import Disturbances
 from ..model.params import Perturbation
 from ..scenario import Scenario
-from ..sim.continuous import run_controller, simulate
+from ..sim.continuous import run_controller
+from ..sim.dispatch import simulate
 from ..sim.options import RK4_STEP_LIMIT, SolverOptions
 from ..sim.result import SimulationResult
 from .metrics import Metrics

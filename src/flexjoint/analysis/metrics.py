@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import trapezoid
 
 from .._validation import in_range, non_negative
-from ..sim.result import SimulationResult
+
+if TYPE_CHECKING:  # a leaf: results call metrics, never the other way
+    from ..sim.result import SimulationResult
 
 METRIC_UNITS = {
     "settling_time": "s",

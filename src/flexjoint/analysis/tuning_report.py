@@ -15,7 +15,8 @@ from matplotlib.figure import Figure
 
 from ..design.observer_eid import ObserverEIDSettings
 from ..model.uncertainty import SamplingDesign
-from ..sim.continuous import design_certificate, simulate
+from ..sim.assembly import design_certificate
+from ..sim.dispatch import simulate
 from ..sim.result import SimulationResult
 from .html_report import write_html
 from .metrics import METRIC_LABELS, METRIC_UNITS

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 from .._version import __version__
 from ..control.digital import DigitalSettings
 from ..errors import ParameterError
-from ..sim.continuous import design_certificate
+from ..sim.assembly import design_certificate
 from ..sim.sampled import digital_controller
 from .c_source import header, source
 from .model import controller_model

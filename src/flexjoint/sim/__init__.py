@@ -1,6 +1,6 @@
 """Simulation engines and their result object."""
 
-from .continuous import simulate as simulate
+from .dispatch import simulate as simulate
 from .options import SolverOptions as SolverOptions
 from .result import SimulationResult as SimulationResult
 from .result import Status as Status

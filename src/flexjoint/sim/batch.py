@@ -21,15 +21,15 @@ from ..control.base import Controller
 from ..errors import DesignError, ParameterError
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
-from .batch_kernel import BATCH_KERNELS
-from .budget import check_memory
-from .continuous import (
-    _initial_state,
+from .assembly import (
     divergence_message,
+    initial_state,
     kernel_controller,
     require_scenario,
     scenario_controller,
 )
+from .batch_kernel import BATCH_KERNELS
+from .budget import check_memory
 from .kernel import STATUS_OK
 
 if TYPE_CHECKING:
@@ -194,7 +194,7 @@ def _run(
     )
     parts = kernel_controller(controller, scenario.torque_limit)
     every = max(1, round(record_step / grid.step))
-    x0 = _initial_state(scenario, controller)
+    x0 = initial_state(scenario, controller)
     X0 = np.ascontiguousarray(np.broadcast_to(x0, (len(plants), x0.size)))
     Q, TH, TAU, status, valid = BATCH_KERNELS[controller.law](
         X0, (grid.step, grid.n_steps, every, scenario.solver.state_bound), tables, parts

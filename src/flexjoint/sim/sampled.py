@@ -24,13 +24,13 @@ from ..control.loop_check import LoopVerdict, check_loop
 from ..errors import DesignError, FlexjointWarning, ParameterError, ScenarioError
 from ..model.params import PlantParameters
 from . import kernel
-from .budget import check_memory
-from .continuous import (
+from .assembly import (
     divergence_message,
     require_scenario,
     scenario_controller,
     warn_unresolved,
 )
+from .budget import check_memory
 from .result import SimulationResult, Status
 from .sampled_kernel import run_sampled
 from .sensors import READING_OK
@@ -55,6 +55,10 @@ def digital_controller(
     Use ``ctrl.reset(q0, theta0)``, then ``tau = ctrl.step(q, theta)`` once per
     sample; see :class:`~flexjoint.control.digital.DigitalController`.
 
+    The sampled loop on the nominal plant is checked at Ts when the controller
+    is built. Without a ``[controller] discretization`` (a scenario with no
+    ``sampling``) the first of zoh, foh and tustin whose loop works is used.
+
     Parameters
     ----------
     scenario : Scenario
@@ -66,10 +70,6 @@ def digital_controller(
     allow_uncertified : bool, optional
         Build the controller even if its certificate fails or its sampled loop
         cannot work (:mod:`~flexjoint.control.loop_check`).
-
-    The sampled loop on the nominal plant is checked at Ts when the controller
-    is built. Without a ``[controller] discretization`` (a scenario with no
-    ``sampling``) the first of zoh, foh and tustin whose loop works is used.
 
     Raises
     ------
