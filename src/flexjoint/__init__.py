@@ -9,31 +9,129 @@ the conditions after (46).
 >>> scenario = flexjoint.load_scenario("paper-position")
 >>> scenario.design.certificate.certified
 True
+
+Every name a scenario is built from is exported here, so a scenario can be
+written in Python as in a file (:class:`Scenario`).
 """
 
 from ._version import __version__ as __version__
 from .analysis.metrics import Metrics as Metrics
 from .analysis.metrics import compute_metrics as compute_metrics
 from .control.base import Controller as Controller
+from .control.baselines import ESOSettings as ESOSettings
+from .control.baselines import FLMeasurement as FLMeasurement
+from .control.baselines import FLSettings as FLSettings
+from .control.baselines import PDSettings as PDSettings
+from .control.baselines import SMCSettings as SMCSettings
 from .control.digital import AntiWindup as AntiWindup
 from .control.digital import DigitalController as DigitalController
 from .control.digital import DigitalSettings as DigitalSettings
 from .control.discretize import Discretization as Discretization
 from .control.eid import eid_controller as eid_controller
+from .control.registry import ControllerEntry as ControllerEntry
+from .control.registry import register_controller as register_controller
 from .design.certificate import StabilityCertificate as StabilityCertificate
 from .design.eid import EIDDesign as EIDDesign
 from .design.eid import EIDSettings as EIDSettings
+from .design.eid import ObserverStart as ObserverStart
+from .design.eid import TrackerStart as TrackerStart
+from .design.filters import FilterKind as FilterKind
+from .design.filters import LowPassFilter as LowPassFilter
+from .design.gains import FeedbackWeights as FeedbackWeights
+from .design.gains import ObserverWeighting as ObserverWeighting
+from .design.gains import ObserverWeights as ObserverWeights
+from .design.kalman import KalmanWeights as KalmanWeights
+from .design.observer_eid import ObserverEIDSettings as ObserverEIDSettings
 from .errors import DesignError as DesignError
 from .errors import FlexjointError as FlexjointError
+from .errors import FlexjointWarning as FlexjointWarning
 from .errors import ParameterError as ParameterError
 from .errors import ScenarioError as ScenarioError
+from .model.disturbance import Constant as Constant
+from .model.disturbance import Disturbances as Disturbances
+from .model.disturbance import Sinusoid as Sinusoid
+from .model.disturbance import Sum as Sum
+from .model.disturbance import Velocity as Velocity
+from .model.disturbance import Viscous as Viscous
+from .model.params import Perturbation as Perturbation
+from .model.params import PerturbationMode as PerturbationMode
+from .model.params import PlantParameters as PlantParameters
+from .model.plant import InitialState as InitialState
+from .model.uncertainty import UncertaintySet as UncertaintySet
+from .reference import FilteredSinusoid as FilteredSinusoid
+from .reference import RestToRest as RestToRest
+from .reference import SetPoint as SetPoint
 from .scenario import Scenario as Scenario
 from .scenario_files import load_scenario as load_scenario
 from .scenario_files import preset_names as preset_names
 from .sim.actuator import ActuatorDynamics as ActuatorDynamics
 from .sim.dispatch import simulate as simulate
+from .sim.options import SolverOptions as SolverOptions
 from .sim.result import SimulationResult as SimulationResult
 from .sim.result import Status as Status
 from .sim.sampled import digital_controller as digital_controller
 from .sim.sampled import simulate_sampled as simulate_sampled
 from .sim.sensors import SensorModel as SensorModel
+from .specification import Specification as Specification
+
+__all__ = [
+    "ActuatorDynamics",
+    "AntiWindup",
+    "Constant",
+    "Controller",
+    "ControllerEntry",
+    "DesignError",
+    "DigitalController",
+    "DigitalSettings",
+    "Discretization",
+    "Disturbances",
+    "EIDDesign",
+    "EIDSettings",
+    "ESOSettings",
+    "FLMeasurement",
+    "FLSettings",
+    "FeedbackWeights",
+    "FilterKind",
+    "FilteredSinusoid",
+    "FlexjointError",
+    "FlexjointWarning",
+    "InitialState",
+    "KalmanWeights",
+    "LowPassFilter",
+    "Metrics",
+    "ObserverEIDSettings",
+    "ObserverStart",
+    "ObserverWeighting",
+    "ObserverWeights",
+    "PDSettings",
+    "ParameterError",
+    "Perturbation",
+    "PerturbationMode",
+    "PlantParameters",
+    "RestToRest",
+    "SMCSettings",
+    "Scenario",
+    "ScenarioError",
+    "SensorModel",
+    "SetPoint",
+    "SimulationResult",
+    "Sinusoid",
+    "SolverOptions",
+    "Specification",
+    "StabilityCertificate",
+    "Status",
+    "Sum",
+    "TrackerStart",
+    "UncertaintySet",
+    "Velocity",
+    "Viscous",
+    "__version__",
+    "compute_metrics",
+    "digital_controller",
+    "eid_controller",
+    "load_scenario",
+    "preset_names",
+    "register_controller",
+    "simulate",
+    "simulate_sampled",
+]

@@ -9,12 +9,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
+from ._schema import describe
 from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
+from .control.registry import controller_names, entry_for
+from .design.cache import eid_design, observer_design
 from .design.eid import EIDDesign, EIDSettings
 from .design.observer_eid import LoopCheck, ObserverEIDDesign, ObserverEIDSettings
 from .errors import ScenarioError
@@ -28,30 +31,40 @@ from .sim.options import SolverOptions
 from .sim.sensors import SensorModel
 from .specification import Specification
 
-if TYPE_CHECKING:
-    from .control.registry import ControllerSettings
 
-
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
 class Scenario:
-    """Everything one closed-loop simulation needs.
+    """Everything one closed-loop simulation needs, as data; equal scenarios compare equal.
+
+    Only the plant, the reference and the controller are required:
+
+    >>> import flexjoint
+    >>> scenario = flexjoint.Scenario(
+    ...     plant=flexjoint.PlantParameters(m=2.0, L=1.0, I=2.0, J=0.5, K=10.0),
+    ...     reference=flexjoint.SetPoint(1.57),
+    ...     controller=flexjoint.PDSettings(),
+    ... )
+    >>> flexjoint.simulate(scenario).status
+    <Status.OK: 'ok'>
 
     Parameters
     ----------
-    name : str
-        Short identifier.
-    nominal : PlantParameters
-        The model the controller is designed from.
-    perturbation : Perturbation
-        Turns ``nominal`` into the true plant (5)-(6).
-    initial_state : InitialState
-        True plant state at t = 0.
-    disturbances : Disturbances
-        ε1, ε2 of (4).
+    plant : PlantParameters
+        The nominal model the controller is designed from (``[plant]``).
     reference : Reference
         Desired link angle q_d(t).
-    controller : EIDSettings or a baseline's settings
-        The controller and its design choices (``[controller] type``).
+    controller : settings of a registered controller
+        The controller and its design choices (``[controller] type``):
+        :class:`~flexjoint.design.eid.EIDSettings`, ``ObserverEIDSettings`` or a
+        baseline's settings (:mod:`flexjoint.control.registry`).
+    name : str
+        Short identifier.
+    perturbation : Perturbation
+        Turns ``plant`` into the true plant (5)-(6); none by default.
+    initial_state : InitialState
+        True plant state at t = 0; at rest at zero by default.
+    disturbances : Disturbances
+        ε1, ε2 of (4); none by default.
     duration : float
         Simulated time, s (> 0).
     output_step : float
@@ -79,13 +92,13 @@ class Scenario:
         What a run must achieve to meet the specification (``[specification]``).
     """
 
-    name: str
-    nominal: PlantParameters
-    perturbation: Perturbation
-    initial_state: InitialState
-    disturbances: Disturbances
+    plant: PlantParameters
     reference: Reference
-    controller: ControllerSettings
+    controller: Any
+    name: str = "scenario"
+    perturbation: Perturbation = field(default_factory=Perturbation)
+    initial_state: InitialState = field(default_factory=InitialState)
+    disturbances: Disturbances = field(default_factory=Disturbances)
     duration: float = 20.0
     output_step: float = 1e-3
     torque_limit: float = math.inf
@@ -101,6 +114,7 @@ class Scenario:
     specification: Specification = field(default_factory=Specification)
 
     def __post_init__(self) -> None:
+        self._check_types()
         object.__setattr__(self, "duration", positive("duration", self.duration))
         object.__setattr__(self, "output_step", positive("output_step", self.output_step))
         if self.output_step > self.duration:
@@ -126,15 +140,59 @@ class Scenario:
                     f"({bound:g}): the run would stop at once"
                 )
 
+    def _check_types(self) -> None:
+        """Each part of its type, as the scenario-file reader checks (the field named)."""
+        parts: dict[str, type | tuple[type, ...]] = {
+            "plant": PlantParameters,
+            "reference": Reference,
+            "perturbation": Perturbation,
+            "initial_state": InitialState,
+            "disturbances": Disturbances,
+            "solver": SolverOptions,
+            "sensor": SensorModel,
+            "actuator": ActuatorDynamics,
+            "specification": Specification,
+            "sampling": (DigitalSettings, type(None)),
+            "uncertainty": (UncertaintySet, type(None)),
+            "name": str,
+            "description": str,
+            "allow_uncertified": bool,
+        }
+        for name, kind in parts.items():
+            value = getattr(self, name)
+            if not isinstance(value, kind):
+                names = " or ".join(
+                    k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,))
+                ).replace("NoneType", "None")
+                raise ScenarioError(f"Scenario.{name} must be {names}, got {describe(value)}")
+        for name in ("duration", "output_step", "torque_limit", "metrics_after", "settling_band"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ScenarioError(f"Scenario.{name} must be a number, got {describe(value)}")
+        try:
+            entry_for(self.controller)
+        except ScenarioError:
+            raise ScenarioError(
+                "Scenario.controller must be the settings of a registered controller "
+                f"({', '.join(controller_names())}), e.g. flexjoint.EIDSettings(...) or "
+                f"flexjoint.PDSettings(), got {describe(self.controller)}"
+            ) from None
+
+    @property
+    def nominal(self) -> PlantParameters:
+        """The nominal model the controller is designed from (the ``plant`` field)."""
+        return self.plant
+
     @cached_property
     def true_plant(self) -> PlantParameters:
         """Perturbed parameters the simulation uses, e.g. (48)."""
-        return self.perturbation.apply(self.nominal)
+        return self.perturbation.apply(self.plant)
 
-    @cached_property
+    @property
     def design(self) -> EIDDesign | ObserverEIDDesign:
         """The EID design from the nominal model; ``.certificate`` holds (45)-(47)
         (``estimator = "tracker"``) or the loop check of the Kalman estimator.
+        Designs are remembered by value (:mod:`flexjoint.design.cache`).
 
         Raises
         ------
@@ -142,8 +200,8 @@ class Scenario:
             If the scenario's controller is not EID.
         """
         if isinstance(self.controller, ObserverEIDSettings):
-            return ObserverEIDDesign.from_settings(
-                self.nominal,
+            return observer_design(
+                self.plant,
                 self.controller,
                 self._noise_sample_time(self.controller),
                 self._linearization_angle(self.controller),
@@ -153,7 +211,7 @@ class Scenario:
                 f"scenario {self.name!r} uses controller type {self.controller.type!r}; "
                 "the EID design and its certificate need type 'eid'"
             )
-        return EIDDesign.from_settings(self.nominal, self.controller)
+        return eid_design(self.plant, self.controller)
 
     @property
     def loop_check(self) -> LoopCheck:

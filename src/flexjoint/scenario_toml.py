@@ -38,24 +38,16 @@ Layout (every table optional unless marked; see the shipped presets)::
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 from ._io import quote
-from ._schema import Interval, Key, Table, describe
-from .control.baselines import ESOSettings, FLMeasurement, FLSettings, PDSettings, SMCSettings
-from .control.digital import AntiWindup, DigitalSettings
-from .control.discretize import Discretization
-from .control.registry import ControllerSettings
-from .design.eid import EIDSettings, ObserverStart, TrackerStart
-from .design.filters import FilterKind, LowPassFilter
-from .design.gains import FeedbackWeights, ObserverWeighting, ObserverWeights
-from .design.kalman import KalmanWeights
-from .design.observer_eid import ObserverEIDSettings
+from ._schema import Interval, Key, Table, construct, dataclass_keys, describe, read_dataclass
+from .control.digital import DigitalSettings
+from .control.registry import file_entry, read_controller
 from .errors import ParameterError, ScenarioError
-from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Velocity, Viscous
-from .model.params import Perturbation, PerturbationMode, PlantParameters
+from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Viscous
+from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .model.uncertainty import UncertaintySet
 from .reference import FilteredSinusoid, Reference, RestToRest, SetPoint
@@ -65,18 +57,11 @@ from .sim.options import SolverOptions
 from .sim.sensors import SensorModel
 from .specification import Specification
 
-F = Key(float)
-
-
-def _choices(enum: Any) -> tuple[str, ...]:
-    return tuple(member.value for member in enum)
-
-
 TOP = {
     "name": Key(str),
-    "description": Key(str, default=""),
-    "duration": Key(float, default=20.0),
-    "output_step": Key(float, default=1e-3),
+    "description": Key(str),
+    "duration": Key(float),
+    "output_step": Key(float),
     "plant": Key(Table, required=True),
     "perturbation": Key(Table),
     "initial_state": Key(Table),
@@ -90,148 +75,22 @@ TOP = {
     "solver": Key(Table),
     "metrics": Key(Table),
 }
-PLANT = {
-    "m": Key(float, True),
-    "L": Key(float, True),
-    "I": Key(float, True),
-    "J": Key(float, True),
-    "K": Key(float, True),
-    "g": Key(float, default=9.8),
-}
-PERTURBATION = {
-    "mode": Key(str, default="relative", choices=_choices(PerturbationMode)),
-    "m": F,
-    "L": F,
-    "I": F,
-    "J": F,
-    "K": F,
-    "tie_J_to_mL2": Key(bool),
-}
-INITIAL = {"q": F, "theta": F, "q_dot": F, "theta_dot": F}
+"""Top-level keys; the scalars are :class:`Scenario` fields of the same name."""
 DISTURBANCE = {"link": Key(list), "motor": Key(list)}
-TERMS: dict[str, dict[str, Key]] = {
-    "constant": {"type": Key(str), "value": Key(float, True)},
-    "sinusoid": {
-        "type": Key(str),
-        "amplitude": Key(float, True),
-        "frequency": Key(float, True),
-        "phase": F,
-    },
-    "viscous": {
-        "type": Key(str),
-        "coefficient": Key(float, True),
-        "velocity": Key(str, choices=_choices(Velocity)),
-    },
-}
-REFERENCES: dict[str, dict[str, Key]] = {
-    "setpoint": {"type": Key(str), "value": Key(float, True)},
-    "filtered-sinusoid": {
-        "type": Key(str),
-        "a0": Key(float, True),
-        "a1": Key(float, True),
-        "amplitude": Key(float, True),
-        "frequency": Key(float, True),
-        "q0": F,
-        "q_dot0": F,
-        "phase": F,
-    },
-    "rest-to-rest": {
-        "type": Key(str),
-        "start": Key(float, True),
-        "end": Key(float, True),
-        "duration": Key(float, True),
-        "t_start": F,
-    },
-}
 TERM_CLASSES = {"constant": Constant, "sinusoid": Sinusoid, "viscous": Viscous}
 REFERENCE_CLASSES = {
     "setpoint": SetPoint,
     "filtered-sinusoid": FilteredSinusoid,
     "rest-to-rest": RestToRest,
 }
-ESTIMATORS = ("tracker", "observer")
-CONTROLLER = {
-    "type": Key(str),
-    "estimator": Key(str, choices=ESTIMATORS),
-    "gamma": Key(float, True),
-    "disturbance_bandwidth": Key(float, default=5.0),
-    "tracker_start": Key(str, default="measured", choices=_choices(TrackerStart)),
-    "observer_start": Key(str, default="measured", choices=_choices(ObserverStart)),
-    "allow_uncertified": Key(bool, default=False),
-    "observer": Key(Table, True),
-    "feedback": Key(Table, True),
-    "filter": Key(Table, True),
-}
-OBSERVER_CONTROLLER = {
-    "type": Key(str),
-    "estimator": Key(str, choices=ESTIMATORS),
-    "linearization_angle": F,
-    "allow_uncertified": Key(bool, default=False),
-    "kalman": Key(Table, True),
-    "feedback": Key(Table, True),
-    "filter": Key(Table, True),
-}
-KALMAN = {
-    "measurement_noise": Key(float, True),
-    "link_disturbance": Key(float, True),
-    "motor_disturbance": Key(float, True),
-    "sample_time": F,
-}
-OBSERVER = {
-    "rho": Key(float, True),
-    "q1": Key(float, default=3000.0),
-    "r1": Key(float, default=1.0),
-    "weighting": Key(str, default="swapped", choices=_choices(ObserverWeighting)),
-}
-FEEDBACK = {"q2": Key(float, True), "r2": Key(float, default=1.0), "bandwidth": F}
-FILTER = {
-    "time_constant": Key(float, True),
-    "order": Key(int, default=1),
-    "kind": Key(str, default="binomial", choices=_choices(FilterKind)),
-}
-BASELINES: dict[str, dict[str, Key]] = {
-    "pd": {"type": Key(str), "kp": F, "kd": F, "derivative_time_constant": F},
-    "fl": {
-        "type": Key(str),
-        "gamma": F,
-        "measurement": Key(str, choices=_choices(FLMeasurement)),
-        "feedback": Key(Table),
-    },
-    "eso": {"type": Key(str), "observer_bandwidth": F, "controller_bandwidth": F},
-    "smc": {
-        "type": Key(str),
-        "surface_pole": F,
-        "switching_gain": F,
-        "boundary_layer": F,
-        "gamma": F,
-    },
-}
-BASELINE_CLASSES = {"pd": PDSettings, "fl": FLSettings, "eso": ESOSettings, "smc": SMCSettings}
-DIGITAL = {
-    "sample_time": F,
-    "discretization": Key(str, default="zoh", choices=_choices(Discretization)),
-    "computation_delay": Key(bool, default=False),
-    "anti_windup": Key(str, default="none", choices=_choices(AntiWindup)),
-    "measurement_bound": Key(float, default=1e3),
-}
-SENSOR = {
-    "counts_per_revolution": Key(int),
-    "noise_std": F,
-    "bias_q": F,
-    "bias_theta": F,
-    "dropout_probability": F,
-    "corrupt_probability": F,
-    "seed": Key(int),
-}
-ACTUATOR = {
-    "torque_limit": Key(float, default=math.inf),
-    "rate_limit": F,
-    "time_constant": F,
-}
-SOLVER = {"step": Key(float), "state_bound": Key(float, default=1e6)}
+DIGITAL = dataclass_keys(DigitalSettings)
+"""The digital-loop keys of ``[controller]``: the fields of :class:`DigitalSettings`."""
+ACTUATOR = {"torque_limit": Key(float)}
+"""``[actuator]`` keys beside :class:`ActuatorDynamics`' fields (a :class:`Scenario` field)."""
+METRICS = {"after": "metrics_after", "settling_band": "settling_band"}
+"""``[metrics]`` keys and the :class:`Scenario` fields they set."""
 UNCERTAIN = ("m", "L", "I", "J", "K", "disturbance_amplitude", "disturbance_frequency")
-SPECIFICATION = {"settling_time": F, "max_error_after": F, "peak_torque": F}
-METRICS = {"after": Key(float, default=5.0), "settling_band": Key(float, default=0.02)}
+ALLOW = {"allow_uncertified": Key(bool)}
 
 
 def scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") -> Scenario:
@@ -256,48 +115,45 @@ def _optional(table: dict[str, Any], key: str, path: str) -> Table:
 
 def _build(root: Table, source: str) -> Scenario:
     top = root.read(TOP)
-    nominal = _construct(PlantParameters, top["plant"], top["plant"].read(PLANT))
-    pert_table = _optional(top, "perturbation", "perturbation")
-    pert = pert_table.read(PERTURBATION)
-    pert["mode"] = PerturbationMode(pert["mode"])
-    init_table = _optional(top, "initial_state", "initial_state")
-    initial = _construct(InitialState, init_table, init_table.read(INITIAL))
+    nominal = read_dataclass(PlantParameters, top["plant"])
     disturbance = _optional(top, "disturbance", "disturbance").read(DISTURBANCE)
-    metrics = _optional(top, "metrics", "metrics").read(METRICS)
-    solver = _optional(top, "solver", "solver").read(SOLVER)
+    metrics_table = _optional(top, "metrics", "metrics")
+    metrics = metrics_table.read({key: Key(float) for key in METRICS})
     controller_table = top["controller"]
-    controller, allow_uncertified = _controller(_without(controller_table, DIGITAL))
+    controller, allow = _controller(_without(controller_table, DIGITAL))
     actuator_table = _optional(top, "actuator", "actuator")
-    actuator = actuator_table.read(ACTUATOR)
-    torque_limit = actuator.pop("torque_limit")
-    sensor_table = _optional(top, "sensor", "sensor")
+    torque = _only(actuator_table, ACTUATOR).read(ACTUATOR)
+    fields: dict[str, Any] = {
+        key: top[key] for key in ("description", "duration", "output_step") if key in top
+    }
+    fields.update({METRICS[key]: value for key, value in metrics.items()})
+    fields.update(torque)
+    if allow is not None:
+        fields["allow_uncertified"] = allow
+    if "uncertainty" in top:
+        fields["uncertainty"] = _uncertainty(top["uncertainty"], nominal)
     return Scenario(
         name=top.get("name", source),
-        description=top["description"],
-        nominal=nominal,
-        perturbation=_construct(Perturbation, pert_table, pert),
-        initial_state=initial,
+        plant=nominal,
+        perturbation=read_dataclass(
+            Perturbation, _optional(top, "perturbation", "perturbation")
+        ),
+        initial_state=read_dataclass(
+            InitialState, _optional(top, "initial_state", "initial_state")
+        ),
         disturbances=Disturbances(
             link=_terms(disturbance.get("link", [])), motor=_terms(disturbance.get("motor", []))
         ),
         reference=_reference(top["reference"]),
         controller=controller,
-        duration=top["duration"],
-        output_step=top["output_step"],
-        torque_limit=torque_limit,
-        allow_uncertified=allow_uncertified,
-        solver=SolverOptions(**solver),
-        metrics_after=metrics["after"],
-        settling_band=metrics["settling_band"],
+        solver=read_dataclass(SolverOptions, _optional(top, "solver", "solver")),
         sampling=_sampling(controller_table),
-        sensor=_construct(SensorModel, sensor_table, sensor_table.read(SENSOR)),
-        actuator=_construct(ActuatorDynamics, actuator_table, actuator),
-        uncertainty=_uncertainty(top["uncertainty"], nominal) if "uncertainty" in top else None,
-        specification=_construct(
-            Specification,
-            spec_table := _optional(top, "specification", "specification"),
-            spec_table.read(SPECIFICATION),
+        sensor=read_dataclass(SensorModel, _optional(top, "sensor", "sensor")),
+        actuator=read_dataclass(ActuatorDynamics, _without(actuator_table, ACTUATOR)),
+        specification=read_dataclass(
+            Specification, _optional(top, "specification", "specification")
         ),
+        **fields,
     )
 
 
@@ -314,7 +170,7 @@ def _uncertainty(table: Table, nominal: PlantParameters) -> UncertaintySet:
         "mode": Key(str, default="relative"),
         **{k: Key(kind) for k in UNCERTAIN},
         "disturbance_phase": Key(kind),
-        "tie_J_to_mL2": Key(bool, default=False),
+        "tie_J_to_mL2": Key(bool),
     }
     values = table.read(spec)
     values.pop("mode")
@@ -333,21 +189,18 @@ def _uncertainty(table: Table, nominal: PlantParameters) -> UncertaintySet:
             else:
                 centre = getattr(nominal, key) if key in ("m", "L", "I", "J", "K") else 1.0
                 values[key] = (centre * (1 - spread), centre * (1 + spread))
-    uncertainty: UncertaintySet = _construct(UncertaintySet, table, values)
+    uncertainty: UncertaintySet = construct(UncertaintySet, table, values)
     return uncertainty
 
 
-def _without(table: Table, keys: dict[str, Key]) -> Table:
+def _without(table: Table, keys: Mapping[str, Key]) -> Table:
     """``table`` without ``keys`` (read elsewhere)."""
     return Table({k: v for k, v in table.data.items() if k not in keys}, table.path)
 
 
 def _sampling(table: Table) -> DigitalSettings | None:
     """``[controller]``'s digital-loop keys, or ``None`` without a sample time."""
-    spec = {"type": Key(str), **DIGITAL}
-    values = _only(table, spec).read(spec)
-    values.pop("type", None)
-    if "sample_time" not in values:
+    if "sample_time" not in table.data:
         extra = [k for k in DIGITAL if k in table.data]
         if extra:
             raise ScenarioError(
@@ -355,111 +208,42 @@ def _sampling(table: Table) -> DigitalSettings | None:
                 f"{quote(table.key_path('sample_time'))} (a digital loop)"
             )
         return None
-    values["discretization"] = Discretization(values["discretization"])
-    values["anti_windup"] = AntiWindup(values["anti_windup"])
-    settings: DigitalSettings = _construct(DigitalSettings, table, values)
+    settings: DigitalSettings = read_dataclass(
+        DigitalSettings, _only(table, {"type": Key(str), **DIGITAL}), extra={"type": Key(str)}
+    )
     return settings
 
 
-def _only(table: Table, keys: dict[str, Key]) -> Table:
+def _only(table: Table, keys: Mapping[str, Key]) -> Table:
     """``table`` restricted to ``keys``."""
     return Table({k: v for k, v in table.data.items() if k in keys}, table.path)
 
 
-def _construct(cls: Any, table: Table, values: dict[str, Any]) -> Any:
-    """``cls(**values)`` with range errors prefixed by the table's path."""
-    try:
-        return cls(**values)
-    except ParameterError as exc:
-        raise ScenarioError(f"[{table.path}] {exc}") from None
-
-
-def _typed(table: Table, kinds: dict[str, dict[str, Key]], what: str) -> tuple[str, dict]:
+def _typed(table: Table, classes: Mapping[str, type], what: str) -> Any:
+    """A table whose ``type`` picks one of ``classes``, read as that dataclass."""
     kind = table.data.get("type")
-    if not isinstance(kind, str) or kind not in kinds:
+    if not isinstance(kind, str) or kind not in classes:
         raise ScenarioError(
-            f"scenario key {quote(table.key_path('type'))} must be one of {', '.join(kinds)} "
+            f"scenario key {quote(table.key_path('type'))} must be one of {', '.join(classes)} "
             f"for a {what}, got {describe(kind)}"
         )
-    values = table.read(kinds[kind])
-    values.pop("type")
-    return str(kind), values
+    return read_dataclass(classes[kind], table, extra={"type": Key(str)})
 
 
 def _terms(tables: list[Table]) -> Term:
-    terms: list[Term] = []
-    for table in tables:
-        kind, values = _typed(table, TERMS, "disturbance term")
-        if kind == "viscous":
-            values["velocity"] = Velocity(values.get("velocity", Velocity.LINK.value))
-        terms.append(_construct(TERM_CLASSES[kind], table, values))
-    return Sum(tuple(terms))
+    return Sum(tuple(_typed(table, TERM_CLASSES, "disturbance term") for table in tables))
 
 
 def _reference(table: Table) -> Reference:
-    kind, values = _typed(table, REFERENCES, "reference")
-    reference: Reference = _construct(REFERENCE_CLASSES[kind], table, values)
+    reference: Reference = _typed(table, REFERENCE_CLASSES, "reference")
     return reference
 
 
-def _controller(table: Table) -> tuple[ControllerSettings, bool]:
-    """The controller settings of ``[controller]`` and its ``allow_uncertified``."""
-    kind = table.data.get("type", "eid")
-    if kind == "eid":
-        estimator = table.data.get("estimator", "tracker")
-        if not isinstance(estimator, str) or estimator not in ESTIMATORS:
-            raise ScenarioError(
-                f"scenario key {quote(table.key_path('estimator'))} must be one of "
-                f"{', '.join(ESTIMATORS)}, got {describe(estimator)}"
-            )
-        if estimator == "observer":
-            values = table.read(OBSERVER_CONTROLLER)
-            return _eid_observer(values), values["allow_uncertified"]
-        values = table.read(CONTROLLER)
-        return _eid(values), values["allow_uncertified"]
-    kind, values = _typed(table, {"eid": CONTROLLER, **BASELINES}, "controller")
-    if "measurement" in values:
-        values["measurement"] = FLMeasurement(values["measurement"])
-    if "feedback" in values:
-        values["feedback"] = _construct(
-            FeedbackWeights, values["feedback"], values["feedback"].read(FEEDBACK)
-        )
-    settings: ControllerSettings = _construct(BASELINE_CLASSES[kind], table, values)
-    return settings, False
-
-
-def _feedback_and_filter(values: dict[str, Any]) -> tuple[FeedbackWeights, LowPassFilter]:
-    lowpass = values["filter"].read(FILTER)
-    lowpass["kind"] = FilterKind(lowpass["kind"])
-    feedback = values["feedback"]
-    return (
-        _construct(FeedbackWeights, feedback, feedback.read(FEEDBACK)),
-        _construct(LowPassFilter, values["filter"], lowpass),
-    )
-
-
-def _eid_observer(values: dict[str, Any]) -> ObserverEIDSettings:
-    kalman_table = values["kalman"]
-    kalman = _construct(KalmanWeights, kalman_table, kalman_table.read(KALMAN))
-    feedback, lowpass = _feedback_and_filter(values)
-    return ObserverEIDSettings(
-        kalman=kalman,
-        feedback=feedback,
-        lowpass=lowpass,
-        linearization_angle=values.get("linearization_angle"),
-    )
-
-
-def _eid(values: dict[str, Any]) -> EIDSettings:
-    observer = values["observer"].read(OBSERVER)
-    observer["weighting"] = ObserverWeighting(observer["weighting"])
-    feedback, lowpass = _feedback_and_filter(values)
-    return EIDSettings(
-        gamma=values["gamma"],
-        observer=ObserverWeights(**observer),
-        feedback=feedback,
-        lowpass=lowpass,
-        disturbance_bandwidth=values["disturbance_bandwidth"],
-        tracker_start=TrackerStart(values["tracker_start"]),
-        observer_start=ObserverStart(values["observer_start"]),
-    )
+def _controller(table: Table) -> tuple[Any, bool | None]:
+    """The controller settings of ``[controller]`` (through the registry) and its
+    ``allow_uncertified``, a key only a type with a certificate accepts."""
+    entry = file_entry(table.data.get("type", "eid"))
+    if entry is None or not entry.certified:
+        return read_controller(table), None
+    allow = _only(table, ALLOW).read(ALLOW).get("allow_uncertified")
+    return read_controller(_without(table, ALLOW)), allow

@@ -45,7 +45,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.optimize
 
-from ..control.eid import eid_controller
 from ..control.registry import build_controller
 from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
@@ -272,24 +271,16 @@ def _peaks(
     return np.array([batch.metrics(i, after=options.after).peak_torque for i in range(len(plants))])
 
 
-def tuned_scenario(
-    scenario: Scenario, settings: Settings, design: EIDDesign | None = None
-) -> Scenario:
+def tuned_scenario(scenario: Scenario, settings: Settings) -> Scenario:
     """``scenario`` with the design ``settings`` and a solver step it resolves.
 
     ``allow_uncertified``: the tuner checks the certificate with its own margin.
-    ``design`` (of tracker ``settings``), if already computed, is reused rather than redone.
+    The design is computed once per value (:mod:`flexjoint.design.cache`), so the
+    variant reuses the one the tuner has checked.
     """
     variant = dataclasses.replace(scenario, controller=settings, allow_uncertified=True)
-    if isinstance(settings, ObserverEIDSettings):
-        controller = build_controller(variant)  # computes and caches variant.design
-        return dataclasses.replace(variant, solver=comparison_solver(variant, controller))
-    design = design or EIDDesign.from_settings(scenario.nominal, settings)
-    variant = dataclasses.replace(
-        variant, solver=comparison_solver(variant, eid_controller(design))
-    )
-    variant.__dict__["design"] = design  # the cached_property's own slot: gains, certificate
-    return variant
+    solver = comparison_solver(variant, build_controller(variant))
+    return dataclasses.replace(variant, solver=solver)
 
 
 def _current(settings: Settings) -> tuple[float, ...]:

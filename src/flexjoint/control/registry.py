@@ -1,14 +1,28 @@
-"""Controller types by name: settings in a scenario -> a :class:`Controller`."""
+"""The controller registry: one entry per controller type, read by the scenario-file
+reader, the command line and ``compare``.
+
+An entry names the type, its settings dataclass, how to build the
+:class:`~flexjoint.control.base.Controller` from a scenario and which settings
+``compare`` uses when the scenario holds another type. The ``[controller]``
+keys of a scenario file are the settings dataclass's fields
+(:func:`flexjoint._schema.dataclass_keys`), so an entry needs no file-format
+code of its own. A new controller is its own module plus one :func:`register_controller`
+call (``docs/architecture.md`` has a worked example).
+"""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Union
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
 
+from .._io import quote
+from .._schema import Key, Table, describe, read_dataclass
 from ..design.eid import EIDSettings
 from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
-from ..errors import ScenarioError
+from ..errors import ParameterError, ScenarioError
 from .base import Controller
 from .baselines import (
     ESOSettings,
@@ -28,12 +42,147 @@ from .eid_observer import observer_eid_controller
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
-ControllerSettings = Union[  # noqa: UP007
-    EIDSettings, ObserverEIDSettings, PDSettings, FLSettings, ESOSettings, SMCSettings
-]
 
-CONTROLLER_NAMES = ("eid", "pd", "fl", "fl-oracle", "eso", "smc")
-"""Names the compare command accepts; ``fl-oracle`` is FL with full-state measurement."""
+class ControllerSettings(Protocol):
+    """What every controller's settings dataclass has: its ``[controller] type``."""
+
+    @property
+    def type(self) -> str: ...
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One controller type.
+
+    Parameters
+    ----------
+    name : str
+        Its name for ``compare --controllers`` (``fl-oracle``).
+    settings_type : type or tuple of types
+        The settings dataclass(es); the fields are the ``[controller]`` keys.
+    build : callable
+        ``build(scenario) -> Controller``, designed from ``scenario.nominal``
+        with ``scenario.controller`` (an instance of ``settings_type``).
+    defaults : callable
+        ``defaults(scenario) -> settings``: what ``compare`` runs on a scenario
+        that holds another controller.
+    toml_type : str
+        Its ``[controller] type`` (default: ``name``); entries sharing one are
+        told apart by ``matches``.
+    matches : callable, optional
+        ``matches(settings) -> bool`` where several entries share a settings type.
+    read_toml : callable, optional
+        ``read_toml(table) -> settings`` where the generic reader of
+        ``settings_type`` does not fit (the EID estimator choice).
+    certified : bool
+        The design has a stability certificate: ``allow_uncertified`` applies.
+    summary : str
+        One line for ``--help`` and the docs.
+    """
+
+    name: str
+    settings_type: type | tuple[type, ...]
+    build: Callable[[Scenario], Controller]
+    defaults: Callable[[Scenario], Any]
+    toml_type: str = ""
+    matches: Callable[[Any], bool] | None = None
+    read_toml: Callable[[Table], Any] | None = None
+    certified: bool = False
+    summary: str = ""
+
+    @property
+    def file_type(self) -> str:
+        """The ``[controller] type`` of this entry."""
+        return self.toml_type or self.name
+
+
+_ENTRIES: dict[str, ControllerEntry] = {}
+
+
+def register_controller(entry: ControllerEntry) -> ControllerEntry:
+    """Add ``entry`` to the registry (a name may be registered once)."""
+    if not isinstance(entry, ControllerEntry):
+        raise ParameterError(f"register takes a ControllerEntry, got {type(entry).__name__}")
+    if entry.name in _ENTRIES:
+        raise ParameterError(f"controller {entry.name!r} is registered already")
+    _ENTRIES[entry.name] = entry
+    return entry
+
+
+def controller_names() -> tuple[str, ...]:
+    """Every registered name, in registration order."""
+    return tuple(_ENTRIES)
+
+
+def entry_named(name: str) -> ControllerEntry:
+    """The entry of ``name``; unknown names raise with the list."""
+    if name not in _ENTRIES:
+        raise ScenarioError(
+            f"controller must be one of {', '.join(_ENTRIES)}, got {quote(str(name))}"
+        )
+    return _ENTRIES[name]
+
+
+def entry_for(settings: object) -> ControllerEntry:
+    """The entry whose settings ``settings`` are."""
+    for entry in _ENTRIES.values():
+        if isinstance(settings, entry.settings_type) and (
+            entry.matches is None or entry.matches(settings)
+        ):
+            return entry
+    raise ScenarioError(
+        f"scenario controller must be the settings of a registered controller "
+        f"({', '.join(_ENTRIES)}), got {describe(settings)}"
+    )
+
+
+def file_types() -> tuple[str, ...]:
+    """The ``[controller] type`` values a scenario file may hold."""
+    return tuple(dict.fromkeys(entry.file_type for entry in _ENTRIES.values()))
+
+
+def file_entry(kind: object) -> ControllerEntry | None:
+    """The entry that reads ``[controller] type = kind`` (the first registered)."""
+    return next((e for e in _ENTRIES.values() if e.file_type == kind), None)
+
+
+def read_controller(table: Table) -> Any:
+    """The settings of a ``[controller]`` table (its ``type`` picks the entry)."""
+    kind = table.data.get("type", "eid")
+    entry = file_entry(kind)
+    if entry is None:
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path('type'))} must be one of "
+            f"{', '.join(file_types())} for a controller, got {describe(kind)}"
+        )
+    if entry.read_toml is not None:
+        return entry.read_toml(table)
+    assert isinstance(entry.settings_type, type), "several settings types need a read_toml"
+    return read_dataclass(entry.settings_type, table, extra={"type": Key(str)})
+
+
+def controller_name(settings: object) -> str:
+    """The registered name of ``settings``."""
+    return entry_for(settings).name
+
+
+def build_controller(scenario: Scenario) -> Controller:
+    """The controller of ``scenario.controller``, designed from ``scenario.nominal``."""
+    return entry_for(scenario.controller).build(scenario)
+
+
+def settings_for(name: str, scenario: Scenario) -> Any:
+    """Settings of controller ``name`` on ``scenario``: the scenario's own if it uses
+    that controller, else the entry's defaults (``examples/tune_baselines.py`` shows
+    how the baselines' were chosen)."""
+    entry = entry_named(name)
+    own = scenario.controller
+    if entry_for(own) is entry:
+        return own
+    return entry.defaults(scenario)
+
+
+# ---- the built-in controllers -------------------------------------------------------------
 
 PAPER_EID = EIDSettings(
     gamma=300.0,
@@ -43,56 +192,93 @@ PAPER_EID = EIDSettings(
 )
 """The paper's position design (50), for scenarios that hold no EID settings."""
 
-
-def controller_name(settings: ControllerSettings) -> str:
-    """The name of ``settings`` in :data:`CONTROLLER_NAMES`."""
-    if isinstance(settings, FLSettings) and settings.measurement is FLMeasurement.ORACLE:
-        return "fl-oracle"
-    return settings.type
+ESTIMATORS = ("tracker", "observer")
+EID_KEYS = {"type": Key(str), "estimator": Key(str, choices=ESTIMATORS)}
+EID_NAMES = {"lowpass": "filter"}
+"""``[controller.filter]`` holds the settings' ``lowpass``."""
 
 
-def build_controller(scenario: Scenario) -> Controller:
-    """The controller of ``scenario.controller``, designed from ``scenario.nominal``."""
-    settings = scenario.controller
-    nominal = scenario.nominal
-    if isinstance(settings, ObserverEIDSettings):
-        design = scenario.design
-        assert isinstance(design, ObserverEIDDesign)
+def _read_eid(table: Table) -> EIDSettings | ObserverEIDSettings:
+    """``[controller]`` of type eid: the tracker (13) or, with ``estimator =
+    "observer"``, the Kalman estimator."""
+    estimator = table.data.get("estimator", "tracker")
+    if not isinstance(estimator, str) or estimator not in ESTIMATORS:
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path('estimator'))} must be one of "
+            f"{', '.join(ESTIMATORS)}, got {describe(estimator)}"
+        )
+    cls = ObserverEIDSettings if estimator == "observer" else EIDSettings
+    settings: EIDSettings | ObserverEIDSettings = read_dataclass(
+        cls, table, names=EID_NAMES, extra=EID_KEYS
+    )
+    return settings
+
+
+def _build_eid(scenario: Scenario) -> Controller:
+    design = scenario.design
+    if isinstance(design, ObserverEIDDesign):
         return observer_eid_controller(design)
-    if isinstance(settings, EIDSettings):
-        design_t = scenario.design
-        assert not isinstance(design_t, ObserverEIDDesign)
-        return eid_controller(design_t)
-    if isinstance(settings, PDSettings):
-        return pd_controller(nominal, settings)
-    if isinstance(settings, FLSettings):
-        return fl_controller(nominal, settings)
-    if isinstance(settings, ESOSettings):
-        return eso_controller(nominal, settings)
-    return smc_controller(nominal, settings)
+    return eid_controller(design)
 
 
-def settings_for(name: str, scenario: Scenario) -> ControllerSettings:
-    """Settings of controller ``name`` on ``scenario``.
-
-    The scenario's own settings if it uses that controller; otherwise the
-    type's documented defaults (``examples/tune_baselines.py`` shows how they
-    were chosen). EID defaults to the scenario's EID settings, or the paper's
-    (50) for a scenario holding a baseline.
-    """
+def _own_eid(scenario: Scenario) -> EIDSettings | ObserverEIDSettings:
     own = scenario.controller
-    if controller_name(own) == name:
-        return own
-    if name == "eid":
-        return own if isinstance(own, (EIDSettings, ObserverEIDSettings)) else PAPER_EID
-    if name == "pd":
-        return PDSettings()
-    if name == "fl":
-        return FLSettings()
-    if name == "fl-oracle":
-        return FLSettings(feedback=FeedbackWeights(q2=ORACLE_Q2), measurement=FLMeasurement.ORACLE)
-    if name == "eso":
-        return ESOSettings()
-    if name == "smc":
-        return SMCSettings()
-    raise ScenarioError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}, got {name!r}")
+    return own if isinstance(own, (EIDSettings, ObserverEIDSettings)) else PAPER_EID
+
+
+for _entry in (
+    ControllerEntry(
+        name="eid",
+        settings_type=(EIDSettings, ObserverEIDSettings),
+        build=_build_eid,
+        defaults=_own_eid,
+        read_toml=_read_eid,
+        certified=True,
+        summary="the paper's EID controller: tracker (13) or Kalman estimator",
+    ),
+    ControllerEntry(
+        name="pd",
+        settings_type=PDSettings,
+        build=lambda s: pd_controller(s.nominal, s.controller),
+        defaults=lambda s: PDSettings(),
+        summary="PD on the motor angle with gravity compensation (Tomei 1991)",
+    ),
+    ControllerEntry(
+        name="fl",
+        settings_type=FLSettings,
+        build=lambda s: fl_controller(s.nominal, s.controller),
+        defaults=lambda s: FLSettings(),
+        matches=lambda c: c.measurement is FLMeasurement.TRACKER,
+        summary="feedback linearisation on the tracker's derivatives",
+    ),
+    ControllerEntry(
+        name="fl-oracle",
+        settings_type=FLSettings,
+        build=lambda s: fl_controller(s.nominal, s.controller),
+        defaults=lambda s: FLSettings(
+            feedback=FeedbackWeights(q2=ORACLE_Q2), measurement=FLMeasurement.ORACLE
+        ),
+        toml_type="fl",
+        matches=lambda c: c.measurement is FLMeasurement.ORACLE,
+        summary="feedback linearisation with full-state measurement (a bound, not a rival)",
+    ),
+    ControllerEntry(
+        name="eso",
+        settings_type=ESOSettings,
+        build=lambda s: eso_controller(s.nominal, s.controller),
+        defaults=lambda s: ESOSettings(),
+        summary="linear ADRC: extended state observer on the flat output",
+    ),
+    ControllerEntry(
+        name="smc",
+        settings_type=SMCSettings,
+        build=lambda s: smc_controller(s.nominal, s.controller),
+        defaults=lambda s: SMCSettings(),
+        summary="sliding mode on the tracker's derivatives, boundary layer",
+    ),
+):
+    register_controller(_entry)
+
+CONTROLLER_NAMES = controller_names()
+"""The built-in names (``eid`` covers both estimators); :func:`controller_names`
+also lists those registered later."""
