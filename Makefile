@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint typecheck unit bench docs clean
+.PHONY: reproduce test lint typecheck unit bench docs examples clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,12 @@ docs: $(STAMP)
 	rm -rf docs/figures
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 	$(BIN)/python tools/check_site_links.py build/site
+
+# every script of examples/, writing under results/examples/
+examples: $(STAMP)
+	$(BIN)/python examples/digital_study.py --out results/examples/digital
+	$(BIN)/python examples/estimation_study.py --out results/examples/estimation
+	$(BIN)/python examples/tune_baselines.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -27,6 +27,7 @@ nav:
       - Controllers: api/control.md
       - Simulation: api/sim.md
       - Analysis: api/analysis.md
+      - Figures and reports: api/report.md
       - C export: api/export.md
 hooks:
   - tools/docs_hooks.py

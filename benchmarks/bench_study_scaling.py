@@ -19,7 +19,7 @@ from pathlib import Path
 
 import flexjoint
 from flexjoint.analysis.montecarlo import Study, execute
-from flexjoint.analysis.montecarlo_report import write_report
+from flexjoint.report.montecarlo import write_report
 
 
 def main() -> None:

@@ -366,8 +366,8 @@ def test_tuner_searches_the_observer_weights(tmp_path, tracking4096: flexjoint.S
         tune,
         tuning_plants,
     )
-    from flexjoint.analysis.tuning_report import tuned_toml
     from flexjoint.design.observer_eid import ObserverEIDSettings
+    from flexjoint.report.tuning import tuned_toml
     from flexjoint.scenario_files import read_scenario_text
 
     short = dataclasses.replace(tracking4096, duration=6.0)

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from flexjoint.sim import SolverOptions
+from flexjoint import SolverOptions
 
 
 @given(

@@ -18,9 +18,9 @@ import pytest
 
 import flexjoint
 from flexjoint.analysis.montecarlo import Study, execute
-from flexjoint.analysis.montecarlo_report import write_report
 from flexjoint.errors import ParameterError, ScenarioError
 from flexjoint.model.uncertainty import SamplingDesign, UncertaintySet
+from flexjoint.report.montecarlo import write_report
 from flexjoint.sim.batch import simulate_batch, single_run_scenario
 
 

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 import flexjoint
 from flexjoint import AntiWindup, DigitalSettings, SensorModel
 from flexjoint.errors import ScenarioError
+from flexjoint.model.sensors import READING_CORRUPT, READING_DROPPED
 from flexjoint.reference import SetPoint
-from flexjoint.sim.sensors import READING_CORRUPT, READING_DROPPED
 
 LIMIT = 50.0
 

@@ -87,7 +87,7 @@ def test_divergence_stops_with_a_reason_and_no_nan(position: flexjoint.Scenario)
     """A step far beyond RK4's stability limit (h·1.17γ ≈ 2.8) must blow up;
     the engine stops at once and returns only finite samples."""
     unstable = dataclasses.replace(
-        position, solver=flexjoint.sim.SolverOptions(step=0.02), duration=5.0
+        position, solver=flexjoint.SolverOptions(step=0.02), duration=5.0
     )
     run = flexjoint.simulate(unstable)
     assert run.status is flexjoint.Status.DIVERGED
@@ -101,7 +101,7 @@ def test_step_size_convergence(position: flexjoint.Scenario) -> None:
     """RK4 is 4th order: halving h from 4 ms to 2 ms changes q by far less than 1e-6."""
     runs = [
         flexjoint.simulate(
-            dataclasses.replace(position, solver=flexjoint.sim.SolverOptions(step=h))
+            dataclasses.replace(position, solver=flexjoint.SolverOptions(step=h))
         )
         for h in (0.004, 0.002)
     ]
@@ -179,7 +179,7 @@ def test_preset_step_resolves_torque_and_velocities(
     scenario = flexjoint.load_scenario(name)
     run = flexjoint.simulate(scenario)
     fine = flexjoint.simulate(
-        dataclasses.replace(scenario, solver=flexjoint.sim.SolverOptions(step=1e-4))
+        dataclasses.replace(scenario, solver=flexjoint.SolverOptions(step=1e-4))
     )
     assert np.max(np.abs(run.tau - fine.tau)) < tau_tol
     assert np.max(np.abs(run.theta_dot - fine.theta_dot)) < theta_dot_tol

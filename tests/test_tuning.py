@@ -19,7 +19,7 @@ from flexjoint.analysis.design_analysis import (
     sensitivity,
 )
 from flexjoint.analysis.tuning import TuneOptions, evaluate, tune, tuning_plants
-from flexjoint.analysis.tuning_report import tuned_toml, write_tuning
+from flexjoint.report.tuning import tuned_toml, write_tuning
 from flexjoint.scenario_files import read_scenario_text
 
 
@@ -122,7 +122,7 @@ def test_tuned_toml_is_a_complete_scenario(quick: flexjoint.Scenario, tmp_path: 
 def test_write_tuning_report(
     quick: flexjoint.Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import flexjoint.analysis.tuning_report as report
+    import flexjoint.report.tuning as report
 
     monkeypatch.setattr(report, "CHECK_RUNS", 16)  # the 1000-plant check is for the CLI
     result = tune(quick, OPTIONS)

@@ -47,6 +47,7 @@ from .errors import FlexjointError as FlexjointError
 from .errors import FlexjointWarning as FlexjointWarning
 from .errors import ParameterError as ParameterError
 from .errors import ScenarioError as ScenarioError
+from .model.actuator import ActuatorDynamics as ActuatorDynamics
 from .model.disturbance import Constant as Constant
 from .model.disturbance import Disturbances as Disturbances
 from .model.disturbance import Sinusoid as Sinusoid
@@ -57,6 +58,7 @@ from .model.params import Perturbation as Perturbation
 from .model.params import PerturbationMode as PerturbationMode
 from .model.params import PlantParameters as PlantParameters
 from .model.plant import InitialState as InitialState
+from .model.sensors import SensorModel as SensorModel
 from .model.uncertainty import UncertaintySet as UncertaintySet
 from .reference import FilteredSinusoid as FilteredSinusoid
 from .reference import RestToRest as RestToRest
@@ -64,14 +66,12 @@ from .reference import SetPoint as SetPoint
 from .scenario import Scenario as Scenario
 from .scenario_files import load_scenario as load_scenario
 from .scenario_files import preset_names as preset_names
-from .sim.actuator import ActuatorDynamics as ActuatorDynamics
 from .sim.dispatch import simulate as simulate
-from .sim.options import SolverOptions as SolverOptions
 from .sim.result import SimulationResult as SimulationResult
 from .sim.result import Status as Status
 from .sim.sampled import digital_controller as digital_controller
 from .sim.sampled import simulate_sampled as simulate_sampled
-from .sim.sensors import SensorModel as SensorModel
+from .solver import SolverOptions as SolverOptions
 from .specification import Specification as Specification
 
 __all__ = [

@@ -312,7 +312,7 @@ def _simulate(
     allow: bool,
     sample_time: float | None = None,
 ) -> int:
-    from .report import run_summary, write_run
+    from .report.paper import run_summary, write_run
     from .sim.dispatch import simulate
     from .sim.result import Status
     from .sim.sampled import simulate_sampled
@@ -353,7 +353,7 @@ def _simulate(
 def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:
     """Exit 0 even if a controller diverges: that is a finding, shown in its status."""
     from .analysis.compare import compare, parse_controllers
-    from .analysis.compare_report import markdown_table, summary, write_comparison
+    from .report.compare import markdown_table, summary, write_comparison
 
     names = parse_controllers(controllers)
     scenario = load_scenario(scenario_name)
@@ -372,7 +372,7 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
 
 
 def _analyze(scenario_name: str, out: Path) -> int:
-    from .analysis.design_report import write_analysis
+    from .report.design import write_analysis
 
     data = write_analysis(load_scenario(scenario_name), out)
     slowest = max(p[0] for p in data["closed_loop_poles"])  # type: ignore[attr-defined]
@@ -392,7 +392,7 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
 
     from ._validation import positive_int
     from .analysis.tuning import Evaluation, TuneOptions, search_evaluations, tune
-    from .analysis.tuning_report import write_tuning
+    from .report.tuning import write_tuning
     from .scenario_files import read_scenario_text
 
     positive_int("--budget", budget)
@@ -463,8 +463,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .analysis.montecarlo import MAX_CHUNKS, Study, execute
-    from .analysis.montecarlo_report import write_report
     from .model.uncertainty import SamplingDesign
+    from .report.montecarlo import write_report
     from .sim.assembly import scenario_controller
 
     scenario = load_scenario(args.scenario)
@@ -525,7 +525,7 @@ def _dask_client(address: str | None, local: int | None) -> Iterator[object | No
 
 
 def _reproduce(out: Path) -> int:
-    from .report import reproduce
+    from .report.paper import reproduce
 
     report = reproduce(out)
     for name, entry in report.items():

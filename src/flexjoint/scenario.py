@@ -21,14 +21,14 @@ from .design.cache import eid_design, observer_design
 from .design.eid import EIDDesign, EIDSettings
 from .design.observer_eid import LoopCheck, ObserverEIDDesign, ObserverEIDSettings
 from .errors import ScenarioError
+from .model.actuator import ActuatorDynamics
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
+from .model.sensors import SensorModel
 from .model.uncertainty import UncertaintySet
 from .reference import Reference
-from .sim.actuator import ActuatorDynamics
-from .sim.options import SolverOptions
-from .sim.sensors import SensorModel
+from .solver import SolverOptions
 from .specification import Specification
 
 

@@ -46,15 +46,15 @@ from ._schema import Interval, Key, Table, construct, dataclass_keys, describe, 
 from .control.digital import DigitalSettings
 from .control.registry import file_entry, read_controller
 from .errors import ParameterError, ScenarioError
+from .model.actuator import ActuatorDynamics
 from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Viscous
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
+from .model.sensors import SensorModel
 from .model.uncertainty import UncertaintySet
 from .reference import FilteredSinusoid, Reference, RestToRest, SetPoint
 from .scenario import Scenario
-from .sim.actuator import ActuatorDynamics
-from .sim.options import SolverOptions
-from .sim.sensors import SensorModel
+from .solver import SolverOptions
 from .specification import Specification
 
 TOP = {

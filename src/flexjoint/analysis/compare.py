@@ -14,8 +14,8 @@ from ..model.params import Perturbation
 from ..scenario import Scenario
 from ..sim.continuous import run_controller
 from ..sim.dispatch import simulate
-from ..sim.options import RK4_STEP_LIMIT, SolverOptions
 from ..sim.result import SimulationResult
+from ..solver import RK4_STEP_LIMIT, SolverOptions
 from .metrics import Metrics
 
 PLANTS = ("perturbed", "nominal")

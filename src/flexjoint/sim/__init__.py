@@ -1,6 +1,5 @@
 """Simulation engines and their result object."""
 
 from .dispatch import simulate as simulate
-from .options import SolverOptions as SolverOptions
 from .result import SimulationResult as SimulationResult
 from .result import Status as Status

@@ -45,7 +45,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     Fixed-step RK4 (compiled) on the 4 plant + 8 + n_f controller states; the
     outputs between RK4 nodes are cubic Hermite interpolants, of the same
     order as the method, and the torque is re-evaluated from the interpolated
-    state. See :class:`~flexjoint.sim.options.SolverOptions`.
+    state. See :class:`~flexjoint.solver.SolverOptions`.
     """
     require_scenario(scenario, "simulate")
     if scenario.sampling is not None:

@@ -164,7 +164,7 @@ class SimulationResult:
         return compute_metrics(self, after=after, band=band)
 
     def plot(self, velocities: bool | None = None, title: str | None = None) -> Figure:
-        """Angles, error(s) and torque against time; see :func:`flexjoint.plots.plot_result`."""
-        from ..plots import plot_result
+        """Angles, error(s) and torque against time (:mod:`flexjoint.report.figures`)."""
+        from ..report.figures import plot_result
 
         return plot_result(self, velocities=velocities, title=title)

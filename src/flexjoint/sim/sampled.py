@@ -3,8 +3,8 @@
 The plant (4)-(5) is integrated accurately between samples (compiled RK4,
 ``h·ω_spring ≤ 0.05``, at least :data:`MIN_SUBSTEPS` steps a sample) with the
 torque held; the controller runs at Ts on encoder readings
-(:class:`~flexjoint.sim.sensors.SensorModel`), optionally one sample late,
-and its command passes the actuator (:class:`~flexjoint.sim.actuator.ActuatorDynamics`).
+(:class:`~flexjoint.model.sensors.SensorModel`), optionally one sample late,
+and its command passes the actuator (:class:`~flexjoint.model.actuator.ActuatorDynamics`).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from ..control.discretize import Discretization
 from ..control.loop_check import LoopVerdict, check_loop
 from ..errors import DesignError, FlexjointWarning, ParameterError, ScenarioError
 from ..model.params import PlantParameters
+from ..model.sensors import READING_OK
 from . import kernel
 from .assembly import (
     divergence_message,
@@ -33,7 +34,6 @@ from .assembly import (
 from .budget import check_memory
 from .result import SimulationResult, Status
 from .sampled_kernel import run_sampled
-from .sensors import READING_OK
 
 if TYPE_CHECKING:
     from ..scenario import Scenario

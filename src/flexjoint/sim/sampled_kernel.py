@@ -19,7 +19,7 @@ from .kernel import plant_derivative as _accelerations
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _reading(value, bias, noise, quantum, kind, corrupt):  # pragma: no cover - compiled
-    """One encoder reading (see :mod:`flexjoint.sim.sensors`)."""
+    """One encoder reading (see :mod:`flexjoint.model.sensors`)."""
     if kind == 1:
         return np.nan
     if kind == 2:

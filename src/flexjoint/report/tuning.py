@@ -13,15 +13,22 @@ import numpy as np
 import tomli_w
 from matplotlib.figure import Figure
 
+from ..analysis.metrics import METRIC_LABELS, METRIC_UNITS
+from ..analysis.montecarlo import Study, run_chunk
+from ..analysis.tuning import (
+    Evaluation,
+    Settings,
+    TuneOptions,
+    TuneResult,
+    bounds_for,
+    tuned_scenario,
+)
 from ..design.observer_eid import ObserverEIDSettings
 from ..model.uncertainty import SamplingDesign
 from ..sim.assembly import design_certificate
 from ..sim.dispatch import simulate
 from ..sim.result import SimulationResult
-from .html_report import write_html
-from .metrics import METRIC_LABELS, METRIC_UNITS
-from .montecarlo import Study, run_chunk
-from .tuning import Evaluation, Settings, TuneOptions, TuneResult, bounds_for, tuned_scenario
+from .html import write_html
 
 if TYPE_CHECKING:
     from ..scenario import Scenario

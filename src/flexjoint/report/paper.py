@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis.html_report import write_html
-from .analysis.metrics import METRIC_UNITS
-from .design.certificate import StabilityCertificate, sort_poles
-from .design.eid import EIDDesign
-from .scenario import Scenario
-from .scenario_files import load_scenario
-from .sim.dispatch import simulate
-from .sim.result import SimulationResult, Status
+from ..analysis.metrics import METRIC_UNITS
+from ..design.certificate import StabilityCertificate, sort_poles
+from ..design.eid import EIDDesign
+from ..scenario import Scenario
+from ..scenario_files import load_scenario
+from ..sim.dispatch import simulate
+from ..sim.result import SimulationResult, Status
+from .html import write_html
 
 
 @dataclass(frozen=True)

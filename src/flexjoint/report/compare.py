@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .compare import PLANTS, ComparisonRun
-from .html_report import write_html
+from ..analysis.compare import PLANTS, ComparisonRun
+from .html import write_html
 
 TABLE_METRICS = (
     ("settling_time", "settling (s)"),

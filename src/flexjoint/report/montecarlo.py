@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from ..analysis.metrics import METRIC_LABELS, METRIC_UNITS
+from ..analysis.montecarlo import METRIC_COLUMNS, STABLE_BAND, Study, StudyDirectory, summary
 from ..model.uncertainty import DIMENSION_UNITS
-from .html_report import write_html
-from .metrics import METRIC_LABELS, METRIC_UNITS
-from .montecarlo import METRIC_COLUMNS, STABLE_BAND, Study, StudyDirectory, summary
+from .html import write_html
 
 WORST_FRACTION = 0.05
 

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # results call plots, never the other way
-    from .sim.result import SimulationResult
+    from ..sim.result import SimulationResult
 
 
 def plot_result(

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import positive
-from ..errors import ParameterError
+from ._validation import positive
+from .errors import ParameterError
 
 RK4_STEP_LIMIT = 1.0
 """Automatic step: ``h · λ_max ≤ 1`` with λ_max the largest of the controller's

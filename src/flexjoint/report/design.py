@@ -9,17 +9,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..design.certificate import sort_poles
-from ..design.eid import EIDDesign
-from ..errors import ScenarioError
-from .design_analysis import (
+from ..analysis.design_analysis import (
     FREQUENCIES,
     closed_loop_poles,
     disturbance_response,
     gf_response,
     sensitivity,
 )
-from .html_report import write_html
+from ..design.certificate import sort_poles
+from ..design.eid import EIDDesign
+from ..errors import ScenarioError
+from .html import write_html
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
