@@ -28,8 +28,9 @@ from flexjoint.analysis.montecarlo import Study, execute
 from flexjoint.control.converter import converter_torque
 from flexjoint.model.plant import plant_accelerations
 from flexjoint.model.uncertainty import SamplingDesign
-from flexjoint.sim.assembly import cached_eid_controller, initial_state
-from flexjoint.sim.batch import simulate_batch, single_run_scenario
+from flexjoint.sim.assembly import cached_eid_controller
+from flexjoint.sim.common import closed_loop_start
+from flexjoint.sim.dispatch import simulate_batch, simulate_plant
 
 
 def plants(scenario: flexjoint.Scenario, n: int) -> list:
@@ -65,7 +66,7 @@ def numpy_batch(scenario: flexjoint.Scenario, runs: list) -> np.ndarray:
         dxc = acc[:, :n_c] + drive[j] + np.outer(tau, ctrl.b_tau)
         return np.column_stack([q_dot, theta_dot, q_ddot, theta_ddot, dxc])
 
-    X = np.tile(initial_state(scenario, ctrl), (len(runs), 1))
+    X = np.tile(closed_loop_start(scenario.initial_state, scenario.reference, ctrl), (len(runs), 1))
     h = grid.step
     Q = np.empty((len(runs), grid.n_steps + 1))
     Q[:, 0] = X[:, 0]
@@ -117,7 +118,7 @@ def main() -> None:
         float(
             np.max(
                 np.abs(
-                    flexjoint.simulate(single_run_scenario(scenario, runs[i])).q[index] - batch.q[i]
+                    simulate_plant(scenario, runs[i]).q[index] - batch.q[i]
                 )
             )
         )

@@ -124,3 +124,15 @@ def test_the_checker_sees_an_upward_and_a_cyclic_import(tmp_path: Path) -> None:
     modules = {"p.a": tmp_path / "a.py", "p.b": tmp_path / "b.py"}
     assert _imports("p.a", modules["p.a"], modules) == {"p.b"}
     assert _imports("p.b", modules["p.b"], modules) == set()
+
+
+ENGINES = ("flexjoint.sim.continuous", "flexjoint.sim.sampled", "flexjoint.sim.batch")
+"""The engines: they take parts (plant, disturbances, reference, controller, options)."""
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_engines_take_parts_and_import_no_other_engine(engine: str) -> None:
+    source = MODULES[engine].read_text(encoding="utf-8")
+    assert "scenario" not in source.lower(), f"{engine} mentions a scenario"
+    assert not GRAPH[engine] & set(ENGINES)
+    assert not any(target.startswith("flexjoint.analysis") for target in GRAPH[engine])

@@ -20,7 +20,7 @@ from flexjoint.design.kalman import ObserverModel
 from flexjoint.design.observer_eid import ObserverEIDDesign, linearized_plant
 from flexjoint.design.sampled_loop import sampled_loop
 from flexjoint.sim.assembly import design_certificate
-from flexjoint.sim.batch import simulate_batch
+from flexjoint.sim.dispatch import simulate_batch
 
 LSB = 2 * math.pi / 4096
 

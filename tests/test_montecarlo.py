@@ -21,7 +21,7 @@ from flexjoint.analysis.montecarlo import Study, execute
 from flexjoint.errors import ParameterError, ScenarioError
 from flexjoint.model.uncertainty import SamplingDesign, UncertaintySet
 from flexjoint.report.montecarlo import write_report
-from flexjoint.sim.batch import simulate_batch, single_run_scenario
+from flexjoint.sim.dispatch import simulate_batch, simulate_plant
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_batch_rows_equal_single_runs(preset: str) -> None:
     assert batch.ok.all()
     index = np.round(batch.t / scenario.output_step).astype(int)
     for i in (0, 5, 10):  # lanes 0 and 5 of block 0, lane 2 of the padded block 1
-        single = flexjoint.simulate(single_run_scenario(scenario, plants[i]))
+        single = simulate_plant(scenario, plants[i])
         assert np.max(np.abs(single.q[index] - batch.q[i])) < 1e-9
         assert np.max(np.abs(single.tau[index] - batch.tau[i])) < 1e-6
 
@@ -66,7 +66,7 @@ def test_sampled_data_batch_rows_equal_single_runs(short: flexjoint.Scenario) ->
     batch = simulate_batch(scenario, plants)
     index = np.round(batch.t / 1e-3).astype(int)
     for i in (0, 4):
-        single = flexjoint.simulate(single_run_scenario(scenario, plants[i]))
+        single = simulate_plant(scenario, plants[i])
         np.testing.assert_array_equal(single.q[index], batch.q[i])
 
 

@@ -66,11 +66,11 @@ from .reference import SetPoint as SetPoint
 from .scenario import Scenario as Scenario
 from .scenario_files import load_scenario as load_scenario
 from .scenario_files import preset_names as preset_names
+from .sim.digital_build import digital_controller as digital_controller
 from .sim.dispatch import simulate as simulate
+from .sim.dispatch import simulate_sampled as simulate_sampled
 from .sim.result import SimulationResult as SimulationResult
 from .sim.result import Status as Status
-from .sim.sampled import digital_controller as digital_controller
-from .sim.sampled import simulate_sampled as simulate_sampled
 from .solver import SolverOptions as SolverOptions
 from .specification import Specification as Specification
 

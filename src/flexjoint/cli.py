@@ -313,9 +313,8 @@ def _simulate(
     sample_time: float | None = None,
 ) -> int:
     from .report.paper import run_summary, write_run
-    from .sim.dispatch import simulate
+    from .sim.dispatch import simulate, simulate_sampled
     from .sim.result import Status
-    from .sim.sampled import simulate_sampled
 
     scenario = load_scenario(scenario_name)
     override = True if allow else None

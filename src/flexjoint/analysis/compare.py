@@ -7,13 +7,18 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ..control.base import Controller
-from ..control.registry import CONTROLLER_NAMES, build_controller, settings_for
+from ..control.registry import (
+    CONTROLLER_NAMES,
+    build_controller,
+    controller_names,
+    entry_named,
+    settings_for,
+)
 from ..errors import ScenarioError
 from ..model.disturbance import Disturbances
 from ..model.params import Perturbation
 from ..scenario import Scenario
-from ..sim.continuous import run_controller
-from ..sim.dispatch import simulate
+from ..sim.dispatch import run_controller, simulate
 from ..sim.result import SimulationResult
 from ..solver import RK4_STEP_LIMIT, SolverOptions
 from .metrics import Metrics
@@ -36,11 +41,11 @@ class ComparisonRun:
 def parse_controllers(text: str) -> tuple[str, ...]:
     """``"eid,pd"`` -> ``("eid", "pd")``, refusing unknown or repeated names."""
     names = tuple(part.strip() for part in text.split(",") if part.strip())
-    unknown = [n for n in names if n not in CONTROLLER_NAMES]
+    known = controller_names()
+    unknown = [n for n in names if n not in known]
     if not names or unknown:
         raise ScenarioError(
-            f"--controllers must be a comma-separated list of {', '.join(CONTROLLER_NAMES)}, "
-            f"got {text!r}"
+            f"--controllers must be a comma-separated list of {', '.join(known)}, got {text!r}"
         )
     if len(set(names)) != len(names):
         raise ScenarioError(f"--controllers lists a controller twice: {text!r}")
@@ -60,8 +65,7 @@ def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptio
     controller's fastest mode or the spring's frequency); the output step caps
     controllers whose fast dynamics live in the closed loop, not in their states.
     """
-    plant = scenario.true_plant
-    spring = (plant.K / plant.I + plant.K / plant.J) ** 0.5
+    spring = scenario.true_plant.spring_frequency
     step = min(RK4_STEP_LIMIT / max(controller.fastest_mode, spring), scenario.output_step)
     if scenario.solver.step is not None:
         step = min(step, scenario.solver.step)
@@ -69,7 +73,8 @@ def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptio
 
 
 def run_one(scenario: Scenario, name: str) -> SimulationResult:
-    """Controller ``name`` (see :data:`CONTROLLER_NAMES`) on ``scenario``."""
+    """Registered controller ``name`` (:func:`~flexjoint.control.registry.controller_names`)
+    on ``scenario``."""
     variant = dataclasses.replace(scenario, controller=settings_for(name, scenario))
     controller = build_controller(variant)
     variant = dataclasses.replace(variant, solver=comparison_solver(variant, controller))
@@ -80,7 +85,7 @@ def run_one(scenario: Scenario, name: str) -> SimulationResult:
                 name=variant.name,
             )
         return simulate(variant)
-    if name == "eid":
+    if entry_named(name).certified:
         return simulate(variant)  # checks the certificate
     return run_controller(variant, controller)
 

@@ -1,7 +1,7 @@
 """Monte Carlo robustness studies: many plants from the scenario's uncertainty box.
 
 A study is (scenario, runs, seed, design, chunk size). Runs are computed in
-chunks by the batch engine (:func:`~flexjoint.sim.batch.simulate_batch`); each
+chunks by the batch engine (:func:`~flexjoint.sim.dispatch.simulate_batch`); each
 chunk is a pure function of the study and its index, so the result does not
 depend on the order, the executor (local threads or a Dask cluster) or on
 interruptions. Chunks are written atomically (temporary file, then rename),
@@ -26,7 +26,8 @@ from .._validation import positive_int
 from .._version import __version__
 from ..errors import ParameterError, ScenarioError
 from ..model.uncertainty import PLANT_KEYS, SamplingDesign, UncertaintySet
-from ..sim.batch import BatchResult, simulate_batch
+from ..sim.dispatch import simulate_batch
+from ..sim.result import BatchResult
 from .metrics import METRIC_UNITS
 
 if TYPE_CHECKING:

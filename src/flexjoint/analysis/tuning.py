@@ -50,7 +50,7 @@ from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
 from ..errors import DesignError, ScenarioError
 from ..model.uncertainty import SamplingDesign
-from ..sim.batch import simulate_batch
+from ..sim.dispatch import simulate_batch
 from .compare import comparison_solver
 
 if TYPE_CHECKING:

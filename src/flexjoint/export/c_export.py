@@ -13,7 +13,7 @@ from .._version import __version__
 from ..control.digital import DigitalSettings
 from ..errors import ParameterError
 from ..sim.assembly import design_certificate
-from ..sim.sampled import digital_controller
+from ..sim.digital_build import digital_controller
 from .c_source import header, source
 from .model import controller_model
 

@@ -6,6 +6,7 @@ from; the "true" plant has ``m̂ = m + Δm`` etc., built by :class:`Perturbation
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 
@@ -50,6 +51,13 @@ class PlantParameters:
     def mgL(self) -> float:
         """Gravity torque amplitude m·g·L, N·m."""
         return self.m * self.g * self.L
+
+    @property
+    def spring_frequency(self) -> float:
+        """``√(K/I + K/J)``, rad/s: the free joint's vibration mode (motor and link
+        swinging against each other), the fastest the plant has; integration steps
+        must resolve it."""
+        return math.sqrt(self.K / self.I + self.K / self.J)
 
     def as_dict(self) -> dict[str, float]:
         """The parameters as a plain mapping (for reports and JSON)."""

@@ -1,14 +1,10 @@
-"""From a scenario to the parts an engine runs: its controller (certified), initial
-state and the checks and helpers every engine shares. No engine is imported here."""
+"""From a scenario to the parts an engine runs: its controller (certified) and its
+run options. No engine is imported here."""
 
 from __future__ import annotations
 
-import warnings
 import weakref
 from typing import TYPE_CHECKING
-
-import numpy as np
-from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..control.eid import eid_controller
@@ -21,8 +17,8 @@ from ..design.observer_eid import (
     ObserverEIDSettings,
     observer_certificate,
 )
-from ..errors import FlexjointWarning, ParameterError
-from . import kernel
+from ..errors import ParameterError
+from .parts import RunOptions
 
 if TYPE_CHECKING:
     from ..design.eid import EIDDesign
@@ -72,47 +68,6 @@ def design_certificate(scenario: Scenario) -> StabilityCertificate | ObserverCer
     return design.certificate
 
 
-def warn_unresolved(scenario: Scenario, step: float) -> None:
-    """Warn if a disturbance sinusoid is faster than the plant's integration ``step``
-    resolves (ω·h > 1: RK4 no longer follows it, and above π it aliases)."""
-    signals = (
-        ("a disturbance", scenario.disturbances.max_frequency()),
-        ("the reference", float(getattr(scenario.reference, "frequency", 0.0))),
-    )
-    for what, omega in signals:
-        if omega * step > 1.0:
-            warnings.warn(
-                f"{what} at {omega:g} rad/s is faster than the {step:.3g} s integration "
-                f"step resolves (omega*h = {omega * step:.3g} > 1); set a smaller [solver] step",
-                FlexjointWarning,
-                stacklevel=3,
-            )
-
-
-def kernel_controller(controller: Controller, torque_limit: float) -> tuple[object, ...]:
-    """The controller as the compiled kernels take it: ``(blockT, n_ctrl, n_meas, b_tau,
-    law_params, tau_limit, n_features)``."""
-    return (
-        controller.block_transposed,
-        controller.state_size,
-        controller.n_meas,
-        controller.b_tau,
-        controller.law_params,
-        float(torque_limit),
-        controller.n_features,
-    )
-
-
-def divergence_message(status: int, failure_time: float, bound: float) -> str:
-    """Why and when a run was stopped, for a kernel status other than OK."""
-    why = (
-        "a state became non-finite"
-        if status == kernel.STATUS_NONFINITE
-        else f"|q|, |theta|, |q_dot| or |theta_dot| exceeded {bound:g}"
-    )
-    return f"diverged before t = {failure_time:.6g} s: {why}"
-
-
 _CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, Controller] = weakref.WeakKeyDictionary()
 
 
@@ -123,17 +78,12 @@ def cached_eid_controller(design: EIDDesign) -> Controller:
     return _CONTROLLERS[design]
 
 
-def estimate_series(controller: Controller, outputs: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The disturbance-estimate output (δ̃ for EID), NaN if the controller has none."""
-    if controller.estimate_output is None:
-        return np.full(outputs.shape[0], np.nan)
-    return np.ascontiguousarray(
-        outputs[:, controller.linear.outputs.index(controller.estimate_output)]
+def run_options(scenario: Scenario) -> RunOptions:
+    """The engines' :class:`RunOptions` of ``scenario``."""
+    return RunOptions(
+        duration=scenario.duration,
+        output_step=scenario.output_step,
+        torque_limit=scenario.torque_limit,
+        solver=scenario.solver,
+        name=scenario.name,
     )
-
-
-def initial_state(scenario: Scenario, controller: Controller) -> NDArray[np.float64]:
-    """Plant state at t = 0 followed by the controller's initial state."""
-    plant0 = scenario.initial_state.as_array()
-    reference0 = scenario.reference.evaluate(0.0)[:, 0]
-    return np.concatenate([plant0, controller.initial_state(plant0[0], plant0[1], reference0)])

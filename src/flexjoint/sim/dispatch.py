@@ -1,15 +1,24 @@
-"""``simulate(scenario)``: the one entry point that builds a scenario's parts and
-runs the engine its settings ask for (continuous, or sampled-data for a digital loop)."""
+"""The entry points that take a scenario: they build its parts (true plant,
+disturbances, reference, controller, options) and run the engine its settings ask
+for. :func:`simulate` is the one a user calls; the others serve the commands."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from ..errors import ScenarioError
-from .assembly import require_scenario, scenario_controller
-from .continuous import run_controller
-from .result import SimulationResult
-from .sampled import simulate_sampled
+from ..control.base import Controller
+from ..control.digital import DigitalController
+from ..errors import DesignError, ParameterError, ScenarioError
+from ..model.disturbance import Disturbances
+from ..model.params import PlantParameters
+from .assembly import require_scenario, run_options, scenario_controller
+from .batch import RECORD_STEP, run_batch
+from .budget import check_memory
+from .continuous import run_continuous
+from .digital_build import digital_controller, digital_settings
+from .result import BatchResult, SimulationResult
+from .sampled import run_digital, run_digital_batch
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -21,7 +30,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     An EID design is checked against its certificate first; the baselines
     have none and run as designed. A scenario with ``sampling`` (``[controller]
     sample_time``) runs the digital controller in the sampled-data engine
-    (:func:`~flexjoint.sim.sampled.simulate_sampled`).
+    (:func:`simulate_sampled`).
 
     Parameters
     ----------
@@ -59,3 +68,162 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     if controller is None:
         return SimulationResult.refused(refusal, name=scenario.name)
     return run_controller(scenario, controller)
+
+
+def run_controller(
+    scenario: Scenario, controller: Controller, plant: PlantParameters | None = None
+) -> SimulationResult:
+    """The continuous engine on ``scenario``'s parts under any ``controller`` (no
+    certificate check: a baseline or a hand-built :class:`Controller`); ``plant``
+    replaces the scenario's true plant."""
+    return run_continuous(
+        scenario.true_plant if plant is None else plant,
+        scenario.disturbances,
+        scenario.reference,
+        controller,
+        scenario.initial_state,
+        run_options(scenario),
+    )
+
+
+def simulate_sampled(
+    scenario: Scenario,
+    sample_time: float | None = None,
+    *,
+    allow_uncertified: bool | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` with its controller as a digital loop.
+
+    Parameters as :func:`~flexjoint.sim.digital_build.digital_controller`.
+    Returns the same result as the continuous engine, sampled at the sample
+    instants (``sample_times``), with the readings and commands in ``extra``
+    and the event counts in ``events``.
+    """
+    require_scenario(scenario, "simulate_sampled")
+    settings = digital_settings(scenario, sample_time)
+    try:
+        ctrl = digital_controller(
+            scenario, settings.sample_time, allow_uncertified=allow_uncertified
+        )
+    except DesignError as exc:
+        return SimulationResult.refused(str(exc), name=scenario.name)
+    return run_digital_controller(scenario, ctrl)
+
+
+def run_digital_controller(
+    scenario: Scenario, ctrl: DigitalController, plant: PlantParameters | None = None
+) -> SimulationResult:
+    """The sampled-data engine on ``scenario``'s parts under ``ctrl``; ``plant``
+    replaces the scenario's true plant."""
+    return run_digital(
+        scenario.true_plant if plant is None else plant,
+        scenario.disturbances,
+        ctrl,
+        scenario.initial_state,
+        run_options(scenario),
+        scenario.sensor,
+        scenario.actuator,
+    )
+
+
+def simulate_plant(
+    scenario: Scenario, plant: PlantParameters, disturbances: Disturbances | None = None
+) -> SimulationResult:
+    """:func:`simulate` with ``plant`` (and ``disturbances``) as the true plant: the
+    single run that row ``i`` of :func:`simulate_batch` given ``plants[i]`` equals."""
+    require_scenario(scenario, "simulate_plant")
+    if scenario.sampling is not None:
+        ctrl = digital_controller(scenario)
+        return run_digital(
+            plant,
+            scenario.disturbances if disturbances is None else disturbances,
+            ctrl,
+            scenario.initial_state,
+            run_options(scenario),
+            scenario.sensor,
+            scenario.actuator,
+        )
+    controller, refusal = scenario_controller(scenario)
+    if controller is None:
+        return SimulationResult.refused(refusal, name=scenario.name)
+    return run_continuous(
+        plant,
+        scenario.disturbances if disturbances is None else disturbances,
+        scenario.reference,
+        controller,
+        scenario.initial_state,
+        run_options(scenario),
+    )
+
+
+def simulate_batch(
+    scenario: Scenario,
+    plants: Sequence[PlantParameters],
+    disturbances: Sequence[Disturbances] | None = None,
+    *,
+    record_step: float = RECORD_STEP,
+    threads: int | None = None,
+) -> BatchResult:
+    """Simulate ``scenario``'s controller on each of ``plants`` (the batch engines).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Design (from its nominal model), reference, initial state, duration,
+        solver and torque limit; its own true plant is not used. A digital loop
+        runs in the sampled-data batch engine, one sensor realisation for all.
+    plants : sequence of PlantParameters
+        The true plant of each run.
+    disturbances : sequence of Disturbances, optional
+        One per run; default ``scenario.disturbances`` for all.
+    record_step : float
+        Spacing of the recorded nodes, s (a whole number of RK4 steps, at least one).
+    threads : int, optional
+        Threads of the compiled kernel (default: numba's, one per core). The
+        result does not depend on it.
+
+    Raises
+    ------
+    DesignError
+        For an EID design refused by its certificate (unless the scenario allows it).
+    """
+    require_scenario(scenario, "simulate_batch")
+    if not plants:
+        raise ParameterError("simulate_batch needs at least one plant")
+    if disturbances is not None and len(disturbances) != len(plants):
+        raise ParameterError(
+            f"disturbances must be one per plant: {len(disturbances)} for {len(plants)}"
+        )
+    records = scenario.duration / max(record_step, 1e-300) + 1
+    check_memory(
+        3 * records * len(plants) + (len(plants) if disturbances else 1) * 2 * records,
+        f"{len(plants)} runs of {scenario.duration:g} s recorded every {record_step:g} s",
+        "duration or the number of runs",
+    )
+    controller, refusal = scenario_controller(scenario)
+    if controller is None:
+        raise DesignError(refusal)
+    shared = scenario.disturbances if disturbances is None else disturbances
+    options = run_options(scenario)
+    if scenario.sampling is not None:
+        return run_digital_batch(
+            plants,
+            shared,
+            digital_controller(scenario),
+            scenario.initial_state,
+            options,
+            scenario.sensor,
+            scenario.actuator,
+            record_step=record_step,
+            threads=threads,
+        )
+    return run_batch(
+        plants,
+        shared,
+        scenario.reference,
+        controller,
+        scenario.initial_state,
+        options,
+        record_step=record_step,
+        threads=threads,
+    )

@@ -168,3 +168,47 @@ class SimulationResult:
         from ..report.figures import plot_result
 
         return plot_result(self, velocities=velocities, title=title)
+
+
+KERNEL_STATUS = (Status.OK, Status.DIVERGED, Status.DIVERGED)
+"""The :class:`Status` of each compiled-kernel code: OK, non-finite, beyond the bound."""
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Node series of N runs (rows), as the batch engines record them.
+
+    ``q``, ``theta`` (rad) and ``tau`` (N·m) are (N, n_t) at times ``t`` (s);
+    a diverged run's row is valid up to ``n_valid[i]``, its kernel ``status``
+    code is non-zero and ``messages[i]`` says when and why. :attr:`statuses`
+    gives the same as :class:`Status`, the single run's enum.
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    theta: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    q_ref: NDArray[np.float64]
+    status: NDArray[np.int64]
+    n_valid: NDArray[np.int64]
+    messages: tuple[str, ...]
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """True for the runs that completed."""
+        return np.asarray(self.status == 0)
+
+    @property
+    def statuses(self) -> tuple[Status, ...]:
+        """How each run ended, as a :class:`Status`."""
+        return tuple(KERNEL_STATUS[int(code)] for code in self.status)
+
+    def metrics(self, i: int, after: float = 5.0, band: float = 0.02) -> Metrics:
+        """Metrics of run ``i`` over its valid samples (as :func:`compute_metrics`)."""
+        from ..analysis.metrics import metrics_from_series
+
+        n = int(self.n_valid[i])
+        return metrics_from_series(
+            self.t[:n], self.q[i, :n], self.theta[i, :n], self.tau[i, :n], self.q_ref[:n],
+            after=after, band=band,
+        )  # fmt: skip

@@ -1,0 +1,162 @@
+"""Helpers every engine shares: the controller as the kernels take it, the initial
+state, the plant and disturbance tables of many runs, divergence messages and the
+batch result. No engine and no scenario is imported here."""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+from collections.abc import Iterator, Sequence
+from typing import NamedTuple
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.base import Controller
+from ..errors import FlexjointWarning
+from ..model.disturbance import Disturbances
+from ..model.params import PlantParameters
+from ..model.plant import InitialState
+from ..reference import Reference
+from . import kernel
+from .result import BatchResult
+
+Array = NDArray[np.float64]
+
+
+class KernelController(NamedTuple):
+    """The controller as the compiled kernels read it, field by field."""
+
+    blockT: Array
+    """``[[A, B_y], [C, D_y]]ᵀ``: the linear part's dense transposed block."""
+    n_ctrl: int
+    """Controller states."""
+    n_meas: int
+    """Measured plant signals the linear part reads (q, θ[, q̇, θ̇])."""
+    b_tau: Array
+    """Column of the applied torque in the controller derivative."""
+    law_params: Array
+    """Constants of the torque law (:mod:`flexjoint.control.laws` says which)."""
+    tau_limit: float
+    """Saturation, N·m."""
+    n_feat: int
+    """Features after the measurements (1 for ``sin q``, else 0)."""
+
+
+def kernel_controller(controller: Controller, torque_limit: float) -> KernelController:
+    """:class:`KernelController` of ``controller`` under ``torque_limit`` (N·m)."""
+    return KernelController(
+        controller.block_transposed,
+        controller.state_size,
+        controller.n_meas,
+        controller.b_tau,
+        controller.law_params,
+        float(torque_limit),
+        controller.n_features,
+    )
+
+
+def closed_loop_start(
+    initial: InitialState, reference: Reference, controller: Controller
+) -> NDArray[np.float64]:
+    """Plant state at t = 0 followed by the controller's initial state."""
+    plant0 = initial.as_array()
+    reference0 = reference.evaluate(0.0)[:, 0]
+    return np.concatenate([plant0, controller.initial_state(plant0[0], plant0[1], reference0)])
+
+
+def warn_unresolved(disturbances: Disturbances, reference: Reference, step: float) -> None:
+    """Warn if a disturbance sinusoid or the reference is faster than the plant's
+    integration ``step`` (s) resolves (ω·h > 1: RK4 no longer follows it, above π it
+    aliases)."""
+    signals = (
+        ("a disturbance", disturbances.max_frequency()),
+        ("the reference", float(getattr(reference, "frequency", 0.0))),
+    )
+    for what, omega in signals:
+        if omega * step > 1.0:
+            warnings.warn(
+                f"{what} at {omega:g} rad/s is faster than the {step:.3g} s integration "
+                f"step resolves (omega*h = {omega * step:.3g} > 1); set a smaller [solver] step",
+                FlexjointWarning,
+                stacklevel=4,
+            )
+
+
+def divergence_message(status: int, failure_time: float, bound: float) -> str:
+    """Why and when a run was stopped, for a kernel status other than OK."""
+    why = (
+        "a state became non-finite"
+        if status == kernel.STATUS_NONFINITE
+        else f"|q|, |theta|, |q_dot| or |theta_dot| exceeded {bound:g}"
+    )
+    return f"diverged before t = {failure_time:.6g} s: {why}"
+
+
+def estimate_series(controller: Controller, outputs: Array) -> Array:
+    """The disturbance-estimate output (δ̃ for EID), NaN if the controller has none."""
+    if controller.estimate_output is None:
+        return np.full(outputs.shape[0], np.nan)
+    return np.ascontiguousarray(
+        outputs[:, controller.linear.outputs.index(controller.estimate_output)]
+    )
+
+
+def plant_tables(
+    plants: Sequence[PlantParameters],
+    disturbances: Disturbances | Sequence[Disturbances],
+    times: Array,
+) -> tuple[Array, Array, Array]:
+    """Per-run plant rows ``[mgL, I, J, K]`` and viscous matrices, and the disturbances'
+    time tables at ``times`` (one shared row when all runs have the same)."""
+    each: list[Disturbances] = (
+        [disturbances] if isinstance(disturbances, Disturbances) else list(disturbances)
+    )
+    per_run = each * len(plants) if isinstance(disturbances, Disturbances) else each
+    return (
+        np.array([[p.mgL, p.I, p.J, p.K] for p in plants]),
+        np.array([d.velocity_matrix() for d in per_run]),
+        np.ascontiguousarray(np.stack([d.time_signals(times) for d in each])),
+    )
+
+
+def batch_result(
+    records: tuple[Array, Array, Array, NDArray[np.int64], NDArray[np.int64]],
+    dt: float,
+    q_ref: Array,
+    duration: float,
+    bound: float,
+) -> BatchResult:
+    """A kernel's ``(Q, TH, TAU, status, n_valid)`` trimmed to ``duration``, with the
+    divergence messages (records every ``dt`` s)."""
+    Q, TH, TAU, status, valid = records
+    t = np.arange(Q.shape[1], dtype=np.float64) * dt
+    keep = int(np.searchsorted(t, duration * (1 + 1e-12), side="right"))
+    valid = np.minimum(valid, keep)
+    messages = tuple(
+        "" if code == kernel.STATUS_OK else divergence_message(int(code), float(n * dt), bound)
+        for code, n in zip(status, valid, strict=True)
+    )
+    return BatchResult(
+        t=t[:keep],
+        q=Q[:, :keep],
+        theta=TH[:, :keep],
+        tau=TAU[:, :keep],
+        q_ref=np.ascontiguousarray(q_ref[:keep]),
+        status=status,
+        n_valid=valid,
+        messages=messages,
+    )
+
+
+@contextlib.contextmanager
+def kernel_threads(threads: int | None) -> Iterator[None]:
+    """Run the compiled kernels on ``threads`` threads (clamped to numba's), then restore."""
+    previous = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)

@@ -1,0 +1,34 @@
+"""What an engine is given besides the plant, the disturbances, the reference and the
+controller: the run's length, output grid, torque limit and solver."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..solver import SolverOptions
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The options of one run (or of every run of a batch).
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time, s.
+    output_step : float
+        Spacing of the returned samples of the continuous engine, s.
+    torque_limit : float
+        Actuator saturation ``|τ| ≤ torque_limit``, N·m (``inf`` for none).
+    solver : SolverOptions
+        RK4 step and divergence bound.
+    name : str
+        Carried into the result, for messages and figures.
+    """
+
+    duration: float
+    output_step: float = 1e-3
+    torque_limit: float = math.inf
+    solver: SolverOptions = field(default_factory=SolverOptions)
+    name: str = ""
