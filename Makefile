@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint typecheck unit bench docs examples clean
+.PHONY: reproduce test lint typecheck unit bench docs examples clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -49,3 +49,8 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results build docs/figures analysis cmp mc run tuned ctrl montecarlo .pytest_cache .mypy_cache .ruff_cache .hypothesis
+
+# numba invalidates a kernel's cache only when its own file changes: after editing a
+# compiled helper another kernel calls (sim/integrator.py, control/laws.py, ...), run this
+clean-cache:
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete

@@ -18,7 +18,15 @@ from ..model.params import PlantParameters
 from ..model.plant import InitialState
 from ..reference import Reference
 from .batch_kernel import BATCH_KERNELS
-from .common import batch_result, closed_loop_start, kernel_controller, kernel_threads, plant_tables
+from .common import (
+    BatchGrid,
+    BatchTables,
+    batch_result,
+    closed_loop_start,
+    kernel_controller,
+    kernel_threads,
+    plant_tables,
+)
 from .parts import RunOptions
 from .result import BatchResult
 
@@ -59,7 +67,7 @@ def run_batch(
     )
     half_times = grid.half_step_times()
     samples = reference.evaluate(half_times)
-    tables = (
+    tables = BatchTables(
         *plant_tables(plants, disturbances, half_times),
         np.ascontiguousarray(samples.T),
         controller.state_drive(samples),
@@ -72,7 +80,7 @@ def run_batch(
     bound = options.solver.state_bound
     with kernel_threads(threads):
         records = BATCH_KERNELS[controller.law](
-            X0, (grid.step, grid.n_steps, every, bound), tables, parts
+            X0, BatchGrid(grid.step, grid.n_steps, every, bound), tables, parts
         )
     return batch_result(
         records, every * grid.step, samples[0, :: 2 * every], options.duration, bound

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..control.laws import torque_law
 from ..model.plant import plant_accelerations
-from .kernel import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
+from .integrator import STATUS_OK, rk4_update, saturate, stage, state_status
 
 LANES = 8
 _FAST = {"contract", "arcp", "nsz"}
@@ -26,9 +26,13 @@ _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_acce
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: no cover
-    """Closed-loop derivatives of the lanes' states ``x`` (n, L) at half-step row ``j``."""
-    plants, visc, dist, ref, drive, out_drive = tables
-    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit, n_feat = ctrl
+    """Closed-loop derivatives of the lanes' states ``x`` (n, L) at half-step row ``j``
+    (``tables``: :class:`~flexjoint.sim.common.BatchTables`; ``ctrl``:
+    :class:`~flexjoint.sim.common.KernelController`)."""
+    plants, visc, dist, ref = tables.plants, tables.visc, tables.dist, tables.ref
+    drive, out_drive = tables.drive, tables.out_drive
+    blockT, n_ctrl, n_meas, b_tau = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.b_tau
+    law_params, tau_limit, n_feat = ctrl.law_params, ctrl.tau_limit, ctrl.n_feat
     lanes = LANES  # a constant trip count: the lane loops vectorise
     n_cols = n_ctrl + n_meas + n_feat
     rows = blockT.shape[1]
@@ -67,7 +71,7 @@ def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: 
             ref[j, 4],
             law_params,
         )
-        tau[k] = min(max(t, -tau_limit), tau_limit)
+        tau[k] = saturate(t, tau_limit)
     for r in range(n_ctrl):
         for k in range(lanes):
             out[4 + r, k] = acc[r, k] + drive[j, r] + b_tau[r] * tau[k]
@@ -88,18 +92,19 @@ def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):  # pragma: no cover
-    """Integrate runs ``first:last`` (at most LANES) and record their nodes."""
-    h, n_steps, every, bound = grid
+    """Integrate runs ``first:last`` (at most LANES) and record their nodes
+    (``grid``: :class:`~flexjoint.sim.common.BatchGrid`)."""
+    h, n_steps, every, bound = grid.step, grid.n_steps, grid.every, grid.bound
     lanes = last - first  # the runs of this block; lanes beyond repeat the last run
     n = X0.shape[1]
-    rows = ctrl[0].shape[1]
+    rows = ctrl.blockT.shape[1]
     x = np.empty((n, LANES))
     tmp = np.empty((n, LANES))
     k1 = np.empty((n, LANES))
     k2 = np.empty((n, LANES))
     k3 = np.empty((n, LANES))
     k4 = np.empty((n, LANES))
-    work = np.empty((ctrl[1] + ctrl[2] + ctrl[6], LANES))
+    work = np.empty((ctrl.n_ctrl + ctrl.n_meas + ctrl.n_feat, LANES))
     acc = np.empty((rows, LANES))
     tau = np.empty(LANES)
     runs = np.empty(LANES, dtype=np.int64)
@@ -117,33 +122,23 @@ def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):
         TAU[first + k, 0] = tau[k]
     record = 1
     half = 0.5 * h
+    # flat views of the (state, lane) arrays: the RK4 stages and update run over them
+    size = n * LANES
+    xf, tf = x.reshape(size), tmp.reshape(size)
+    k1f, k2f, k3f, k4f = k1.reshape(size), k2.reshape(size), k3.reshape(size), k4.reshape(size)
     for step in range(n_steps):
         j = 2 * step
-        for i in range(n):
-            for k in range(LANES):
-                tmp[i, k] = x[i, k] + half * k1[i, k]
+        stage(xf, k1f, half, tf)
         _derivative(law, tmp, j + 1, k2, work, acc, tau, runs, tables, ctrl)
-        for i in range(n):
-            for k in range(LANES):
-                tmp[i, k] = x[i, k] + half * k2[i, k]
+        stage(xf, k2f, half, tf)
         _derivative(law, tmp, j + 1, k3, work, acc, tau, runs, tables, ctrl)
-        for i in range(n):
-            for k in range(LANES):
-                tmp[i, k] = x[i, k] + h * k3[i, k]
+        stage(xf, k3f, h, tf)
         _derivative(law, tmp, j + 2, k4, work, acc, tau, runs, tables, ctrl)
-        for i in range(n):
-            for k in range(LANES):
-                x[i, k] += h / 6.0 * (k1[i, k] + 2.0 * (k2[i, k] + k3[i, k]) + k4[i, k])
+        rk4_update(xf, k1f, k2f, k3f, k4f, h, xf)
         for k in range(LANES):
             if not alive[k]:
                 continue
-            code = STATUS_OK
-            for i in range(n):
-                if not np.isfinite(x[i, k]):
-                    code = STATUS_NONFINITE
-            for i in range(4):
-                if code == STATUS_OK and abs(x[i, k]) > bound:
-                    code = STATUS_BOUND
+            code = state_status(x[:, k], bound)
             if code != STATUS_OK:
                 alive[k] = False
                 if k < lanes:

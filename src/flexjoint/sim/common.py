@@ -19,7 +19,7 @@ from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from ..model.plant import InitialState
 from ..reference import Reference
-from . import kernel
+from .integrator import STATUS_NONFINITE, STATUS_OK
 from .result import BatchResult
 
 Array = NDArray[np.float64]
@@ -42,6 +42,61 @@ class KernelController(NamedTuple):
     """Saturation, N·m."""
     n_feat: int
     """Features after the measurements (1 for ``sin q``, else 0)."""
+
+
+class ContinuousGrid(NamedTuple):
+    """The continuous kernel's grid: RK4 step, outputs every ``step·down/up``."""
+
+    step: float
+    """RK4 step, s."""
+    n_steps: int
+    up: int
+    down: int
+    n_out: int
+    """Output samples after the first."""
+    bound: float
+    """Divergence bound on |q|, |θ|, |q̇|, |θ̇|."""
+
+
+class ContinuousTables(NamedTuple):
+    """The continuous kernel's tables: plant and disturbance, and the reference's part,
+    at the half steps (rows ``j``) and at the output samples."""
+
+    plant: Array
+    """``[mgL, I, J, K]`` of the true plant."""
+    visc: Array
+    """(2, 2) viscous gains of ε1, ε2 on (q̇, θ̇)."""
+    dist: Array
+    """(2, ·) time part of ε1, ε2."""
+    ref: Array
+    """Reference and its four derivatives, (·, 5)."""
+    drive: Array
+    """The reference's part of the controller derivative."""
+    out_drive: Array
+    """The reference's part of the controller outputs."""
+    ref_out: Array
+    out_drive_out: Array
+
+
+class BatchGrid(NamedTuple):
+    """The batch kernel's grid: RK4 step, a record every ``every`` steps."""
+
+    step: float
+    n_steps: int
+    every: int
+    bound: float
+
+
+class BatchTables(NamedTuple):
+    """The batch kernel's tables: per-run plants and viscous gains, shared (or per-run)
+    disturbance time tables, the shared reference and its drives at the half steps."""
+
+    plants: Array
+    visc: Array
+    dist: Array
+    ref: Array
+    drive: Array
+    out_drive: Array
 
 
 def kernel_controller(controller: Controller, torque_limit: float) -> KernelController:
@@ -88,7 +143,7 @@ def divergence_message(status: int, failure_time: float, bound: float) -> str:
     """Why and when a run was stopped, for a kernel status other than OK."""
     why = (
         "a state became non-finite"
-        if status == kernel.STATUS_NONFINITE
+        if status == STATUS_NONFINITE
         else f"|q|, |theta|, |q_dot| or |theta_dot| exceeded {bound:g}"
     )
     return f"diverged before t = {failure_time:.6g} s: {why}"
@@ -135,7 +190,7 @@ def batch_result(
     keep = int(np.searchsorted(t, duration * (1 + 1e-12), side="right"))
     valid = np.minimum(valid, keep)
     messages = tuple(
-        "" if code == kernel.STATUS_OK else divergence_message(int(code), float(n * dt), bound)
+        "" if code == STATUS_OK else divergence_message(int(code), float(n * dt), bound)
         for code, n in zip(status, valid, strict=True)
     )
     return BatchResult(

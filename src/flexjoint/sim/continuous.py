@@ -12,6 +12,8 @@ from ..reference import Reference
 from . import kernel
 from .budget import check_memory
 from .common import (
+    ContinuousGrid,
+    ContinuousTables,
     closed_loop_start,
     divergence_message,
     estimate_series,
@@ -75,7 +77,7 @@ def run_continuous(
     half_times, out_times = grid.half_step_times(), grid.output_times()
     reference_half = reference.evaluate(half_times)
     reference_out = reference.evaluate(out_times)
-    tables = (
+    tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
         np.ascontiguousarray(disturbances.time_signals(half_times)),
@@ -87,7 +89,7 @@ def run_continuous(
     )
     parts = kernel_controller(controller, options.torque_limit)
     bound = options.solver.state_bound
-    steps = (grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, bound)
+    steps = ContinuousGrid(grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, bound)
     states, tau, outputs, status, emitted = kernel.KERNELS[controller.law](
         closed_loop_start(initial_state, reference, controller), steps, tables, parts
     )

@@ -15,14 +15,20 @@ import numpy as np
 
 from ..control.laws import torque_law
 from ..model.plant import plant_accelerations
+from .integrator import (
+    PLANT_STATES,
+    STATUS_BOUND,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    rk4_update,
+    saturate,
+    stage,
+    state_status,
+)
 
 _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
 
-STATUS_OK = 0
-STATUS_NONFINITE = 1
-STATUS_BOUND = 2
-
-PLANT_STATES = 4
+__all__ = ["KERNELS", "PLANT_STATES", "STATUS_BOUND", "STATUS_NONFINITE", "STATUS_OK"]
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -58,12 +64,12 @@ def _output(acc, out_drive, j, n_ctrl, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, ctrl):  # pragma: no cover - compiled
+def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, law, ctrl):  # pragma: no cover - compiled
     """Limited torque from the block product ``acc`` (outputs in ``acc[n:n+p]``).
 
     Tables are indexed, never sliced: a slice costs a reference count in the loop.
     """
-    n_ctrl, law, law_params, tau_limit = ctrl[1], ctrl[4], ctrl[5], ctrl[6]
+    n_ctrl = ctrl.n_ctrl
     tau = torque_law(
         law,
         _output(acc, out_drive, j, n_ctrl, 0),
@@ -79,9 +85,9 @@ def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, ctrl):  # pragma: no cover -
         ref[j, 2],
         ref[j, 3],
         ref[j, 4],
-        law_params,
+        ctrl.law_params,
     )
-    return min(max(tau, -tau_limit), tau_limit)
+    return saturate(tau, ctrl.tau_limit)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -97,22 +103,24 @@ def _load(x, work, n_ctrl, n_meas, n_feat):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _derivative(x, j, out, work, acc, model, ctrl):  # pragma: no cover - compiled
+def _derivative(x, j, out, work, acc, tables, law, ctrl):  # pragma: no cover - compiled
     """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
-    plant, visc, dist_tab, ref_tab, drive, out_drive = model
-    blockT, n_ctrl, n_meas, b_tau, n_feat = ctrl[0], ctrl[1], ctrl[2], ctrl[3], ctrl[7]
+    plant, visc, dist_tab, ref_tab = tables.plant, tables.visc, tables.dist, tables.ref
+    drive, out_drive = tables.drive, tables.out_drive
+    blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
+    b_tau = ctrl.b_tau
     _load(x, work, n_ctrl, n_meas, n_feat)
     _block_product(blockT, work, n_ctrl + n_meas + n_feat, 0, blockT.shape[1], acc)
-    tau = _torque(x[0], x[1], x[2], x[3], acc, out_drive, ref_tab, j, ctrl)
+    tau = _torque(x[0], x[1], x[2], x[3], acc, out_drive, ref_tab, j, law, ctrl)
     for row in range(n_ctrl):
         out[PLANT_STATES + row] = acc[row] + drive[j, row] + b_tau[row] * tau
     plant_derivative(x, tau, j, plant, visc, dist_tab, out)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl):  # pragma: no cover
+def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma: no cover
     """Complete output sample ``o`` from its state ``Y[o]``: torque and linear outputs."""
-    blockT, n_ctrl, n_meas, n_feat = ctrl[0], ctrl[1], ctrl[2], ctrl[7]
+    blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
     for i in range(n_ctrl):  # indexed, not sliced (a slice costs a reference count)
         work[i] = Y[o, PLANT_STATES + i]
     for i in range(n_meas):
@@ -120,31 +128,36 @@ def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl):  # pragma: no 
     if n_feat > 0:
         work[n_ctrl + n_meas] = np.sin(Y[o, 0])
     _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
-    TAU[o] = _torque(Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, ctrl)
+    TAU[o] = _torque(
+        Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, law, ctrl
+    )
     for r in range(V.shape[1]):
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compiled
+def _integrate(law, x0, grid, tables, ctrl):  # pragma: no cover - compiled
     """Classical RK4 with step ``h``; outputs on the grid ``o · h · down / up``.
 
-    ``grid = (h, n_steps, up, down, n_out, bound)``; ``tables = (plant, visc,
-    dist_tab, ref_tab, drive, out_drive, ref_out, out_drive_out)``;
-    ``controller = (blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit, n_feat)``.
-    Tables at the half steps ``j·h/2`` (row j): ``dist_tab`` (2, ·) the time part
-    of ε1, ε2; ``ref_tab`` the reference and its 4 derivatives; ``drive`` and
-    ``out_drive`` the reference's part of the controller derivative and of its
-    outputs. ``ref_out`` and ``out_drive_out`` hold the same at the output
-    samples. Between RK4 nodes the outputs are cubic Hermite interpolants
-    (exact at the nodes); torque and outputs are re-evaluated there.
+    ``grid``, ``tables`` and ``ctrl`` are the named tuples
+    :class:`~flexjoint.sim.common.ContinuousGrid`,
+    :class:`~flexjoint.sim.common.ContinuousTables` and
+    :class:`~flexjoint.sim.common.KernelController`. Tables at the half steps
+    ``j·h/2`` (row j): ``dist`` (2, ·) the time part of ε1, ε2; ``ref`` the
+    reference and its 4 derivatives; ``drive`` and ``out_drive`` the reference's
+    part of the controller derivative and of its outputs. ``ref_out`` and
+    ``out_drive_out`` hold the same at the output samples. Between RK4 nodes the
+    outputs are cubic Hermite interpolants (exact at the nodes); torque and
+    outputs are re-evaluated there.
 
     Returns ``(Y, TAU, V, status, n_emitted)``: states, torque and linear
     outputs at the output samples, the status code, and how many are valid.
     """
-    h, n_steps, up, down, n_out, bound = grid
-    plant, visc, dist_tab, ref_tab, drive, out_drive, ref_out, out_drive_out = tables
-    blockT, n_ctrl, n_meas, b_tau, law_params, tau_limit, n_feat = controller
+    h, n_steps, up, down, n_out, bound = (
+        grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, grid.bound
+    )
+    ref_out, out_drive_out = tables.ref_out, tables.out_drive_out
+    blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
     n = x0.shape[0]
     p = blockT.shape[1] - n_ctrl
     Y = np.empty((n_out + 1, n))
@@ -159,36 +172,25 @@ def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compile
     work = np.empty(n_ctrl + n_meas + n_feat)
     acc = np.empty(blockT.shape[1])
     x = x0.copy()
-    model = (plant, visc, dist_tab, ref_tab, drive, out_drive)
-    ctrl = (blockT, n_ctrl, n_meas, b_tau, law, law_params, tau_limit, n_feat)
-    _derivative(x, 0, k1, work, acc, model, ctrl)
+    _derivative(x, 0, k1, work, acc, tables, law, ctrl)
     for i in range(n):
         Y[0, i] = x[i]
-    _emit(0, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl)
+    _emit(0, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl)
     o = 1
     half = 0.5 * h
     for step in range(n_steps):
         j = 2 * step
-        for i in range(n):
-            tmp[i] = x[i] + half * k1[i]
-        _derivative(tmp, j + 1, k2, work, acc, model, ctrl)
-        for i in range(n):
-            tmp[i] = x[i] + half * k2[i]
-        _derivative(tmp, j + 1, k3, work, acc, model, ctrl)
-        for i in range(n):
-            tmp[i] = x[i] + h * k3[i]
-        _derivative(tmp, j + 2, k4, work, acc, model, ctrl)
-        status = STATUS_OK
-        for i in range(n):
-            x_new[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-            if not np.isfinite(x_new[i]):
-                status = STATUS_NONFINITE
-        for i in range(PLANT_STATES):
-            if status == STATUS_OK and abs(x_new[i]) > bound:
-                status = STATUS_BOUND
+        stage(x, k1, half, tmp)
+        _derivative(tmp, j + 1, k2, work, acc, tables, law, ctrl)
+        stage(x, k2, half, tmp)
+        _derivative(tmp, j + 1, k3, work, acc, tables, law, ctrl)
+        stage(x, k3, h, tmp)
+        _derivative(tmp, j + 2, k4, work, acc, tables, law, ctrl)
+        rk4_update(x, k1, k2, k3, k4, h, x_new)
+        status = state_status(x_new, bound)
         if status != STATUS_OK:
             return Y, TAU, V, status, o
-        _derivative(x_new, j + 2, k4, work, acc, model, ctrl)  # k4 = f at the new node
+        _derivative(x_new, j + 2, k4, work, acc, tables, law, ctrl)  # k4 = f at the new node
         # outputs in (t_k, t_k+1]: o·down/up in units of h, s = position inside the step
         while o <= n_out and o * down <= (step + 1) * up:
             s = (o * down - step * up) / up
@@ -198,7 +200,7 @@ def _integrate(law, x0, grid, tables, controller):  # pragma: no cover - compile
             h11 = s * s * (s - 1.0) * h
             for i in range(n):
                 Y[o, i] = h00 * x[i] + h10 * k1[i] + h01 * x_new[i] + h11 * k4[i]
-            _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, ctrl)
+            _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl)
             o += 1
         for i in range(n):
             x[i] = x_new[i]
