@@ -146,18 +146,47 @@ def test_position_meets_spec_with_a_16_bit_encoder_delay_and_50_nm(
     assert np.max(np.abs(run.tau)) <= 50.0
 
 
+def _allocates(compiled: object) -> bool:
+    """Whether any compiled signature of ``compiled`` calls NRT's allocator in its body
+    (``np.empty`` and friends); argument adaptors of the Python wrapper are not counted."""
+    return any(
+        "NRT_MemInfo_alloc" in compiled.inspect_llvm(sig)  # type: ignore[attr-defined]
+        for sig in compiled.signatures  # type: ignore[attr-defined]
+    )
+
+
 def test_step_allocates_nothing_per_call(position: flexjoint.Scenario) -> None:
+    """The compiled step has no allocation in its code (read from its LLVM IR, which
+    tracemalloc cannot see), and what the Python wrapper keeps after one table refill
+    and after three (3·TABLE_BLOCK calls) is the same: nothing piles up per call."""
+    import numba
+
+    from flexjoint.control import digital_step
+    from flexjoint.control.digital import TABLE_BLOCK
+
+    @numba.njit
+    def allocating(n: int) -> float:  # the check's own control: it must be seen
+        return float(np.empty(n).sum())
+
+    allocating(2)
+    assert _allocates(allocating)
     ctrl = flexjoint.digital_controller(position, 1e-3)
     ctrl.reset(0.0, 0.0)
-    for _ in range(10):
-        ctrl.step(0.0, 0.0)
-    tracemalloc.start()
-    before, _ = tracemalloc.get_traced_memory()
-    for k in range(2000):
-        ctrl.step(1e-4 * k, 0.0)
-    after, _ = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    assert after - before < 256  # bytes: no array or list grows with the calls
+    ctrl.step(0.0, 0.0)
+    assert not _allocates(digital_step.digital_step)
+
+    def kept(calls: int) -> int:
+        """Bytes allocated during ``calls`` steps and still alive after them."""
+        tracemalloc.start()
+        for k in range(calls):
+            ctrl.step(1e-4 * (k % 100), 0.0)
+        current, _ = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        return current
+
+    one, three = kept(TABLE_BLOCK + 10), kept(3 * TABLE_BLOCK + 10)
+    assert one > 0  # the refill's new table is seen: the measurement works
+    assert abs(three - one) < 4096  # bytes: the table is replaced, not added to
 
 
 def test_step_k_is_sample_time_k_ts(tracking: flexjoint.Scenario) -> None:

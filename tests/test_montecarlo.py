@@ -70,12 +70,35 @@ def test_sampled_data_batch_rows_equal_single_runs(short: flexjoint.Scenario) ->
         np.testing.assert_array_equal(single.q[index], batch.q[i])
 
 
-def test_batch_does_not_depend_on_threads(short: flexjoint.Scenario) -> None:
-    plants = _plants(short, 37)
-    one = simulate_batch(short, plants, threads=1)
-    two = simulate_batch(short, plants, threads=2)
-    np.testing.assert_array_equal(one.q, two.q)
-    np.testing.assert_array_equal(one.tau, two.tau)
+THREADS_CHECK = """
+import dataclasses, numba, numpy as np, flexjoint
+from flexjoint.model.uncertainty import SamplingDesign
+from flexjoint.sim.common import kernel_threads
+from flexjoint.sim.dispatch import simulate_batch
+short = dataclasses.replace(flexjoint.load_scenario("paper-position"), duration=8.0)
+box = short.uncertainty
+values = box.draw(SamplingDesign.LHS, 37, 3, 0, 37)
+plants = [box.plant(short.nominal, dict(zip(box.dimensions, v))) for v in values]
+with kernel_threads(2):
+    assert numba.get_num_threads() == 2, numba.get_num_threads()
+one = simulate_batch(short, plants, threads=1)
+two = simulate_batch(short, plants, threads=2)
+assert np.array_equal(one.q, two.q) and np.array_equal(one.tau, two.tau)
+print("threads", numba.config.NUMBA_NUM_THREADS, "equal")
+"""
+
+
+def test_batch_does_not_depend_on_threads() -> None:
+    """One thread against two, really two: numba clamps the thread count to its pool,
+    which is one per core, so the check runs in a process whose pool has two threads
+    (``NUMBA_NUM_THREADS=2``) whatever this machine's cores; 37 runs make 5 lane
+    blocks to share."""
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
+    done = subprocess.run(
+        [sys.executable, "-c", THREADS_CHECK], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "threads 2 equal"
 
 
 def test_a_diverging_run_is_marked_and_the_others_go_on(short: flexjoint.Scenario) -> None:

@@ -18,7 +18,13 @@ from flexjoint.analysis.design_analysis import (
     gf_response,
     sensitivity,
 )
-from flexjoint.analysis.tuning import TuneOptions, evaluate, tune, tuning_plants
+from flexjoint.analysis.tuning import (
+    TuneOptions,
+    evaluate,
+    tune,
+    tuned_scenario,
+    tuning_plants,
+)
 from flexjoint.report.tuning import tuned_toml, write_tuning
 from flexjoint.scenario_files import read_scenario_text
 
@@ -93,11 +99,28 @@ def test_tuner_is_deterministic_for_a_seed(quick: flexjoint.Scenario) -> None:
     assert other.history != first.history
 
 
-def test_tuner_never_returns_a_refused_design(quick: flexjoint.Scenario) -> None:
+def test_tuned_design_is_better_certified_and_within_the_torque_limit(
+    quick: flexjoint.Scenario,
+) -> None:
+    """Checked from outside the search: the design it returns is not the starting one
+    and costs strictly less; its certificate, recomputed from the settings alone
+    (EIDDesign.from_settings, no cache), holds with the tuner's margin; and re-run on
+    the tuning plants through simulate_plant (the single-run engine, not the batch
+    the search used) it needs no more peak torque than the starting design."""
+    from flexjoint.sim.dispatch import simulate_plant
+
     result = tune(quick, OPTIONS)
-    assert result.best.cost <= result.paper.cost
-    assert not result.best.refused
-    assert result.best.gf_hinf <= OPTIONS.margin or result.best is result.paper
+    assert result.best.settings != result.paper.settings
+    assert result.best.cost < result.paper.cost
+    cert = flexjoint.EIDDesign.from_settings(quick.nominal, result.best.settings).certificate
+    assert cert.observer_stable and cert.feedback_stable
+    assert cert.gf_hinf <= OPTIONS.margin
+    plants = tuning_plants(quick, OPTIONS.plants, OPTIONS.seed)
+    tuned = tuned_scenario(quick, result.best.settings)  # with a step the tuned γ resolves
+    for plant, limit in zip(plants, result.paper_peaks, strict=True):
+        run = simulate_plant(tuned, plant)
+        # the search measures peaks at its 5 ms nodes; the 1 ms output grid may see 1 % more
+        assert run.ok and np.abs(run.tau).max() <= 1.01 * limit
 
 
 def test_uncertified_candidates_are_refused(quick: flexjoint.Scenario) -> None:
