@@ -1,6 +1,6 @@
 """Speed of the digital controller: ``ctrl.step()`` and a 20 s sampled-data run.
 
-Targets (issue "digital controller"): ``step()`` from a plain Python loop
+Targets: ``step()`` from a plain Python loop
 ≤ 5 µs median; a 20 s run of the position preset at 1 kHz with 4 plant
 substeps ≤ 20 ms in-process after warm-up. The Kalman-estimator controller
 of ``position-4096`` (10 states, three measured inputs): ``step()`` ≤ 5 µs,

@@ -1,6 +1,6 @@
 """Speed of the exported C controller: ``fj_step`` over recorded readings.
 
-Target (issue "C export"): ``fj_step`` ≤ 0.5 µs per call, median. The
+Target: ``fj_step`` ≤ 0.5 µs per call, median. The
 controller is ``flexjoint export position-4096 --sample-time 1e-3``, compiled
 with ``cc -std=c99 -O2``; a C loop calls it over the readings of a 20 s
 closed-loop run (20 001 samples), 31 times, and reports the median per call.

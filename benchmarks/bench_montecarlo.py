@@ -1,6 +1,6 @@
 """Throughput of the batch engine on the 20 s position preset, and memory at scale.
 
-Target (issue "robustness at scale"): ≥ 2000 runs/s on this 2-core machine,
+Target: ≥ 2000 runs/s on this 2-core machine,
 continuous, each run within 1e-6 rad of the single-run engine; memory bounded
 (chunking) for 100 000 runs.
 

@@ -47,7 +47,9 @@ def test_printed_eigenvalues_are_reproduced(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(PRINTED))
 def test_gf_norm_matches_the_paper_and_is_certified(name: str) -> None:
     cert = flexjoint.load_scenario(name).design.certificate
-    assert abs(cert.gf_hinf - PRINTED[name]["gf"]) < 5e-4  # issue acceptance bound
+    # measured 1.8e-4 (51) and 1.1e-4 (56) off the printed 4 digits; 5e-4 allows for the
+    # paper's own computation of the norm, whose method it does not state
+    assert abs(cert.gf_hinf - PRINTED[name]["gf"]) < 5e-4
     assert cert.certified and cert.observer_stable and cert.feedback_stable and cert.small_gain
 
 

@@ -133,7 +133,7 @@ def test_zoh_of_the_tracking_preset_at_1_ms_is_refused_naming_what_works(
 def test_position_meets_spec_with_a_16_bit_encoder_delay_and_50_nm(
     position: flexjoint.Scenario,
 ) -> None:
-    """The issue's deployment case: 2^16 counts, one-sample delay, |τ| ≤ 50 N·m,
+    """The deployment case of docs/digital.md: 2^16 counts, one-sample delay, |τ| ≤ 50 N·m,
     Ts = 1 ms on the perturbed plant: within 2 % of π/2 by 6 s (measured 5.67 s)."""
     scenario = dataclasses.replace(
         _digital(position, sample_time=1e-3, computation_delay=True),

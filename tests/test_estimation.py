@@ -221,7 +221,7 @@ def test_one_definition_runs_in_every_engine(position4096: flexjoint.Scenario) -
 
 
 def test_position_4096_meets_the_specification(position4096: flexjoint.Scenario) -> None:
-    """Issue targets on the preset's own perturbed plant: 2 % settling ≤ 2.5 s,
+    """Targets of docs/estimation.md on the preset's own perturbed plant: 2 % settling ≤ 2.5 s,
     max |e| after 6 s ≤ 0.005 rad, torque std over the last 10 s ≤ 3 N·m, |τ| ≤ 50
     (measured 2.17 s, 0.0030 rad, 1.48 N·m)."""
     run = flexjoint.simulate(position4096)

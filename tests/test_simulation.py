@@ -18,7 +18,7 @@ def test_position_matches_an_independent_tight_solve(
 ) -> None:
     """Independent code (tests/independent_solver.py), DOP853 at rtol 1e-10.
 
-    Agreement seen: ~3e-11 rad; the issue's requirement is 1e-6 rad.
+    Agreement seen: ~3e-11 rad; the engines' accuracy bar is 1e-6 rad.
     """
     t, y = solve(POSITION, 20.0)
     np.testing.assert_allclose(position_run.t, t, atol=1e-12)
