@@ -83,7 +83,7 @@ def main() -> None:
     )
 
     sampled = dataclasses.replace(
-        position, sampling=DigitalSettings(1e-3, computation_delay=True), torque_limit=50.0
+        position, digital=DigitalSettings(1e-3, computation_delay=True), torque_limit=50.0
     )
     run = flexjoint.simulate(sampled)
     assert run.ok  # the benchmark times a completed run

@@ -46,7 +46,7 @@ def meets_spec(scenario: flexjoint.Scenario, run: flexjoint.SimulationResult) ->
 
 
 def digital(scenario: flexjoint.Scenario, Ts: float, **options: object) -> flexjoint.Scenario:
-    return dataclasses.replace(scenario, sampling=DigitalSettings(Ts, **options))  # type: ignore[arg-type]
+    return dataclasses.replace(scenario, digital=DigitalSettings(Ts, **options))  # type: ignore[arg-type]
 
 
 def sample_rate_table() -> str:

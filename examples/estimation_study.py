@@ -40,7 +40,7 @@ def paper_deployed(name: str) -> flexjoint.Scenario:
     scenario = flexjoint.load_scenario(name)
     return dataclasses.replace(
         scenario,
-        sampling=DigitalSettings(1e-3, Discretization.FOH, computation_delay=True),
+        digital=DigitalSettings(1e-3, Discretization.FOH, computation_delay=True),
         torque_limit=50.0,
     )
 

@@ -80,7 +80,7 @@ def test_omitted_parts_take_the_dataclass_defaults(tmp_path: Path) -> None:
         ("plant", {"m": 2.0}, "Scenario.plant must be PlantParameters, got dict"),
         ("reference", 1.57, "Scenario.reference must be Reference, got float"),
         ("duration", "20", "Scenario.duration must be a number, got str"),
-        ("sampling", 1e-3, "Scenario.sampling must be DigitalSettings or None"),
+        ("digital", 1e-3, "Scenario.digital must be DigitalSettings or None"),
     ],
 )
 def test_wrong_types_name_the_field(field: str, value: object, message: str) -> None:

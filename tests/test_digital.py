@@ -16,7 +16,7 @@ from flexjoint.errors import ParameterError
 
 
 def _digital(scenario: flexjoint.Scenario, **settings: object) -> flexjoint.Scenario:
-    return dataclasses.replace(scenario, sampling=DigitalSettings(**settings))  # type: ignore[arg-type]
+    return dataclasses.replace(scenario, digital=DigitalSettings(**settings))  # type: ignore[arg-type]
 
 
 def _distance(a: flexjoint.SimulationResult, b: flexjoint.SimulationResult, every: float) -> float:
@@ -247,7 +247,7 @@ def test_baselines_run_as_digital_loops(position: flexjoint.Scenario, name: str)
         nominal,
         controller=settings_for(name, nominal),
         duration=30.0,
-        sampling=DigitalSettings(1e-3, discretization=Discretization.FOH),
+        digital=DigitalSettings(1e-3, discretization=Discretization.FOH),
     )
     run = flexjoint.simulate(scenario)
     assert run.ok

@@ -189,7 +189,7 @@ def test_constant_disturbances_are_estimated_and_cancelled(
         position4096,
         perturbation=Perturbation(),
         disturbances=Disturbances(link=Sum((Constant(0.5),)), motor=Sum((Constant(-0.3),))),
-        sampling=None,
+        digital=None,
         sensor=flexjoint.SensorModel(),
         torque_limit=math.inf,
         controller=dataclasses.replace(

@@ -45,21 +45,21 @@ def _cases() -> dict[str, flexjoint.Scenario]:
     cases = {
         "position-4096": flexjoint.load_scenario("position-4096"),
         "tracking-4096": flexjoint.load_scenario("tracking-4096"),
-        "tracking-observer": _case("tracking-observer", sampling=DigitalSettings(1e-3)),
-        "paper-position zoh": _case("paper-position", sampling=DigitalSettings(1e-3)),
+        "tracking-observer": _case("tracking-observer", digital=DigitalSettings(1e-3)),
+        "paper-position zoh": _case("paper-position", digital=DigitalSettings(1e-3)),
         "paper-tracking tustin": _case(
-            "paper-tracking", sampling=DigitalSettings(1e-3, Discretization.TUSTIN)
+            "paper-tracking", digital=DigitalSettings(1e-3, Discretization.TUSTIN)
         ),
         "paper-position conditional": _case(
             "paper-position",
-            sampling=DigitalSettings(
+            digital=DigitalSettings(
                 1e-3, computation_delay=True, anti_windup=AntiWindup.CONDITIONAL
             ),
             torque_limit=30.0,
         ),
         "paper-position applied-input, rate limit": dataclasses.replace(
             pp,
-            sampling=DigitalSettings(
+            digital=DigitalSettings(
                 1e-3, Discretization.FOH, anti_windup=AntiWindup.APPLIED_INPUT
             ),
             torque_limit=30.0,
@@ -69,7 +69,7 @@ def _cases() -> dict[str, flexjoint.Scenario]:
     for baseline in ("pd", "fl", "eso", "smc"):
         for base, label in ((pp, "position"), (pt, "tracking")):
             cases[f"{baseline} {label}"] = dataclasses.replace(
-                base, controller=settings_for(baseline, base), sampling=foh
+                base, controller=settings_for(baseline, base), digital=foh
             )
     return cases
 

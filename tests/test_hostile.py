@@ -270,7 +270,7 @@ def test_a_run_whose_sensors_delivered_nothing_is_degraded() -> None:
     scenario = dataclasses.replace(
         flexjoint.load_scenario("paper-position"),
         duration=2.0,
-        sampling=flexjoint.DigitalSettings(1e-3),
+        digital=flexjoint.DigitalSettings(1e-3),
         sensor=flexjoint.SensorModel(dropout_probability=1.0),
     )
     run = flexjoint.simulate(scenario)
@@ -281,7 +281,7 @@ def test_a_run_whose_sensors_delivered_nothing_is_degraded() -> None:
 @pytest.mark.parametrize(
     ("change", "needle"),
     [
-        ({"duration": 0.05, "sampling": flexjoint.DigitalSettings(0.1)}, "must not exceed"),
+        ({"duration": 0.05, "digital": flexjoint.DigitalSettings(0.1)}, "must not exceed"),
         ({"duration": 0.001}, "solver.step (0.006 s) must not exceed"),
     ],
 )

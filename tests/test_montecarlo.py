@@ -58,7 +58,7 @@ def test_sampled_data_batch_rows_equal_single_runs(short: flexjoint.Scenario) ->
     (same compiled loop, same encoder tables): rows equal single runs bit for bit."""
     scenario = dataclasses.replace(
         short,
-        sampling=flexjoint.DigitalSettings(1e-3, computation_delay=True),
+        digital=flexjoint.DigitalSettings(1e-3, computation_delay=True),
         torque_limit=50.0,
         sensor=flexjoint.SensorModel(counts_per_revolution=2**16),
     )

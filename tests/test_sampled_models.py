@@ -60,7 +60,7 @@ def test_torque_is_finite_without_a_limit(
 
 def test_dropouts_and_corrupt_readings_are_held_and_counted(position: flexjoint.Scenario) -> None:
     sensor = SensorModel(dropout_probability=0.05, corrupt_probability=0.05, seed=3)
-    scenario = dataclasses.replace(position, sampling=DigitalSettings(1e-3), sensor=sensor)
+    scenario = dataclasses.replace(position, digital=DigitalSettings(1e-3), sensor=sensor)
     run = flexjoint.simulate(scenario)
     _, kind, corrupt = sensor.draws(20001)
     bad = (kind == READING_DROPPED) | (kind == READING_CORRUPT) & ~(np.abs(corrupt) <= 1e3)
@@ -76,7 +76,7 @@ def test_same_seed_same_run_other_seed_other_run(position: flexjoint.Scenario) -
     def run(seed: int) -> np.ndarray:
         sensor = SensorModel(counts_per_revolution=2**14, noise_std=1e-4, seed=seed)
         scenario = dataclasses.replace(
-            position, sampling=DigitalSettings(1e-3), sensor=sensor, duration=2.0
+            position, digital=DigitalSettings(1e-3), sensor=sensor, duration=2.0
         )
         return flexjoint.simulate(scenario).tau
 
@@ -88,7 +88,7 @@ def test_quantisation_matches_the_sensor_model(position: flexjoint.Scenario) -> 
     """The readings the compiled loop used are the Python model's on the same angles."""
     sensor = SensorModel(counts_per_revolution=4096, bias_q=1e-3, noise_std=2e-4, seed=5)
     scenario = dataclasses.replace(
-        position, sampling=DigitalSettings(1e-3), sensor=sensor, duration=1.0
+        position, digital=DigitalSettings(1e-3), sensor=sensor, duration=1.0
     )
     run = flexjoint.simulate(scenario)
     expected = sensor.read(run.q, run.theta)
@@ -99,7 +99,7 @@ def test_quantisation_matches_the_sensor_model(position: flexjoint.Scenario) -> 
 def test_rate_limit_holds_between_samples(position: flexjoint.Scenario) -> None:
     scenario = dataclasses.replace(
         position,
-        sampling=DigitalSettings(1e-3),
+        digital=DigitalSettings(1e-3),
         actuator=flexjoint.ActuatorDynamics(rate_limit=200.0),
         duration=3.0,
     )
@@ -114,7 +114,7 @@ def test_motor_lag_is_exact_first_order(position: flexjoint.Scenario) -> None:
     lag = 0.02
     scenario = dataclasses.replace(
         position,
-        sampling=DigitalSettings(1e-3),
+        digital=DigitalSettings(1e-3),
         actuator=flexjoint.ActuatorDynamics(time_constant=lag),
         duration=2.0,
     )
@@ -127,7 +127,7 @@ def test_motor_lag_is_exact_first_order(position: flexjoint.Scenario) -> None:
 
 def test_delay_applies_the_previous_command(position: flexjoint.Scenario) -> None:
     scenario = dataclasses.replace(
-        position, sampling=DigitalSettings(1e-3, computation_delay=True), duration=1.0
+        position, digital=DigitalSettings(1e-3, computation_delay=True), duration=1.0
     )
     run = flexjoint.simulate(scenario)
     assert run.tau[0] == 0.0
@@ -144,7 +144,7 @@ def test_anti_windup_keeps_the_estimate_bounded_under_sustained_saturation(
 
     def peak(anti_windup: AntiWindup) -> float:
         scenario = dataclasses.replace(
-            position, sampling=DigitalSettings(1e-3, anti_windup=anti_windup), torque_limit=22.0
+            position, digital=DigitalSettings(1e-3, anti_windup=anti_windup), torque_limit=22.0
         )
         return float(np.max(np.abs(flexjoint.simulate(scenario).delta_tilde)))
 
@@ -157,7 +157,7 @@ def test_anti_windup_has_no_effect_without_saturation(position: flexjoint.Scenar
         scenario = dataclasses.replace(
             position,
             reference=SetPoint(1.0),
-            sampling=DigitalSettings(1e-3, anti_windup=rule),
+            digital=DigitalSettings(1e-3, anti_windup=rule),
             duration=3.0,
         )
         return flexjoint.simulate(scenario).tau
@@ -186,7 +186,7 @@ def test_scenario_keys_of_the_digital_loop(tmp_path: Path) -> None:
         'discretization = "foh"\n',
     )
     scenario = flexjoint.load_scenario(path)
-    assert scenario.sampling == DigitalSettings(
+    assert scenario.digital == DigitalSettings(
         1e-3,
         discretization=flexjoint.Discretization.FOH,
         computation_delay=True,

@@ -79,9 +79,10 @@ class Scenario:
         Start of the window of "after" metrics (max |e| after, RMS error), s.
     settling_band : float
         Relative band of the settling time (0.02 = 2 %).
-    sampling : DigitalSettings or None
-        Run the controller as a digital loop (``[controller] sample_time`` and
-        companions); ``None`` for the continuous controller.
+    digital : DigitalSettings or None
+        Run the controller as a digital loop in the sampled-data engine
+        (``[controller] sample_time`` and companions); ``None`` for the
+        continuous controller.
     sensor : SensorModel
         Encoders read by a digital controller (``[sensor]``); exact by default.
     actuator : ActuatorDynamics
@@ -107,7 +108,7 @@ class Scenario:
     description: str = ""
     metrics_after: float = 5.0
     settling_band: float = 0.02
-    sampling: DigitalSettings | None = None
+    digital: DigitalSettings | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     actuator: ActuatorDynamics = field(default_factory=ActuatorDynamics)
     uncertainty: UncertaintySet | None = None
@@ -152,7 +153,7 @@ class Scenario:
             "sensor": SensorModel,
             "actuator": ActuatorDynamics,
             "specification": Specification,
-            "sampling": (DigitalSettings, type(None)),
+            "digital": (DigitalSettings, type(None)),
             "uncertainty": (UncertaintySet, type(None)),
             "name": str,
             "description": str,
@@ -225,18 +226,18 @@ class Scenario:
             q_d = self.reference.evaluate(np.linspace(0.0, self.duration, 201))[0]
             spread = float(np.ptp(q_d))
             angles = (float(q_d[-1]),) if spread < 1e-9 else tuple(map(float, q_d))
-        sampling = self.sampling
+        digital = self.digital
         return LoopCheck(
-            sample_time=None if sampling is None else sampling.sample_time,
-            computation_delay=False if sampling is None else sampling.computation_delay,
+            sample_time=None if digital is None else digital.sample_time,
+            computation_delay=False if digital is None else digital.computation_delay,
             angles=angles,
         )
 
     def _noise_sample_time(self, settings: ObserverEIDSettings) -> float:
         if settings.kalman.sample_time is not None:
             return settings.kalman.sample_time
-        if self.sampling is not None:
-            return self.sampling.sample_time
+        if self.digital is not None:
+            return self.digital.sample_time
         raise ScenarioError(
             f"scenario {self.name!r}: estimator 'observer' of a continuous controller needs "
             "'controller.kalman.sample_time' (the period of the readings' noise) or "

@@ -147,7 +147,7 @@ def _build(root: Table, source: str) -> Scenario:
         reference=_reference(top["reference"]),
         controller=controller,
         solver=read_dataclass(SolverOptions, _optional(top, "solver", "solver")),
-        sampling=_sampling(controller_table),
+        digital=_digital(controller_table),
         sensor=read_dataclass(SensorModel, _optional(top, "sensor", "sensor")),
         actuator=read_dataclass(ActuatorDynamics, _without(actuator_table, ACTUATOR)),
         specification=read_dataclass(
@@ -198,7 +198,7 @@ def _without(table: Table, keys: Mapping[str, Key]) -> Table:
     return Table({k: v for k, v in table.data.items() if k not in keys}, table.path)
 
 
-def _sampling(table: Table) -> DigitalSettings | None:
+def _digital(table: Table) -> DigitalSettings | None:
     """``[controller]``'s digital-loop keys, or ``None`` without a sample time."""
     if "sample_time" not in table.data:
         extra = [k for k in DIGITAL if k in table.data]

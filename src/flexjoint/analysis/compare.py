@@ -78,7 +78,7 @@ def run_one(scenario: Scenario, name: str) -> SimulationResult:
     variant = dataclasses.replace(scenario, controller=settings_for(name, scenario))
     controller = build_controller(variant)
     variant = dataclasses.replace(variant, solver=comparison_solver(variant, controller))
-    if variant.sampling is not None:  # every controller through the same digital loop
+    if variant.digital is not None:  # every controller through the same digital loop
         if controller.measures_velocity:
             return SimulationResult.refused(
                 f"{name} reads velocities; the scenario's digital loop reads encoders only",

@@ -106,11 +106,11 @@ def export_c(
     if sample_time is not None:
         if not (isinstance(sample_time, float | int) and 0.0 < sample_time <= 0.1):
             raise ParameterError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
-        sampling = scenario.sampling or DigitalSettings(float(sample_time))
+        sampling = scenario.digital or DigitalSettings(float(sample_time))
         scenario = dataclasses.replace(
-            scenario, sampling=dataclasses.replace(sampling, sample_time=float(sample_time))
+            scenario, digital=dataclasses.replace(sampling, sample_time=float(sample_time))
         )
-    elif scenario.sampling is None:
+    elif scenario.digital is None:
         raise ParameterError(
             f"scenario {scenario.name!r} has no [controller] sample_time: pass --sample-time"
         )

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 def require_scenario(scenario: object, what: str) -> None:
     """Refuse anything but a scenario, with a hint (``what``: the function's name)."""
-    if not all(hasattr(scenario, name) for name in ("true_plant", "sampling", "controller")):
+    if not all(hasattr(scenario, name) for name in ("true_plant", "digital", "controller")):
         hint = (
             f"; load it first: flexjoint.load_scenario({scenario!r})"
             if isinstance(scenario, str)

@@ -31,16 +31,16 @@ def digital_controller(
 
     The sampled loop on the nominal plant is checked at Ts when the controller
     is built. Without a ``[controller] discretization`` (a scenario with no
-    ``sampling``) the first of zoh, foh and tustin whose loop works is used.
+    ``digital``) the first of zoh, foh and tustin whose loop works is used.
 
     Parameters
     ----------
     scenario : Scenario
-        Design, reference, actuator limits and (``scenario.sampling``) the
+        Design, reference, actuator limits and (``scenario.digital``) the
         discretisation, delay and anti-windup rule.
     sample_time : float, optional
-        Ts, s; overrides ``scenario.sampling.sample_time``. Required if the
-        scenario has no ``sampling``.
+        Ts, s; overrides ``scenario.digital.sample_time``. Required if the
+        scenario has no ``digital``.
     allow_uncertified : bool, optional
         Build the controller even if its certificate fails or its sampled loop
         cannot work (:mod:`~flexjoint.control.loop_check`).
@@ -60,7 +60,7 @@ def digital_controller(
         raise DesignError(refusal)
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     # without a [controller] discretization: the first method whose loop works at Ts
-    methods = (settings.discretization,) if scenario.sampling is not None else tuple(Discretization)
+    methods = (settings.discretization,) if scenario.digital is not None else tuple(Discretization)
     verdicts: dict[Discretization, LoopVerdict] = {}
     for i, method in enumerate(methods):
         try:
@@ -148,10 +148,10 @@ def digital_settings(scenario: Scenario, sample_time: float | None) -> DigitalSe
 
 def _requested(scenario: Scenario, sample_time: float | None) -> DigitalSettings:
     if sample_time is not None:
-        base = scenario.sampling or DigitalSettings(sample_time)
+        base = scenario.digital or DigitalSettings(sample_time)
         return dataclasses.replace(base, sample_time=sample_time)
-    if scenario.sampling is None:
+    if scenario.digital is None:
         raise ScenarioError(
             f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
         )
-    return scenario.sampling
+    return scenario.digital

@@ -28,7 +28,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     """Simulate ``scenario``: its true plant under its controller, designed from the nominal.
 
     An EID design is checked against its certificate first; the baselines
-    have none and run as designed. A scenario with ``sampling`` (``[controller]
+    have none and run as designed. A scenario with ``digital`` (``[controller]
     sample_time``) runs the digital controller in the sampled-data engine
     (:func:`simulate_sampled`).
 
@@ -57,7 +57,7 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     state. See :class:`~flexjoint.solver.SolverOptions`.
     """
     require_scenario(scenario, "simulate")
-    if scenario.sampling is not None:
+    if scenario.digital is not None:
         return simulate_sampled(scenario, allow_uncertified=allow_uncertified)
     if not (scenario.sensor.ideal and scenario.actuator.ideal):
         raise ScenarioError(
@@ -132,7 +132,7 @@ def simulate_plant(
     """:func:`simulate` with ``plant`` (and ``disturbances``) as the true plant: the
     single run that row ``i`` of :func:`simulate_batch` given ``plants[i]`` equals."""
     require_scenario(scenario, "simulate_plant")
-    if scenario.sampling is not None:
+    if scenario.digital is not None:
         ctrl = digital_controller(scenario)
         return run_digital(
             plant,
@@ -205,7 +205,7 @@ def simulate_batch(
         raise DesignError(refusal)
     shared = scenario.disturbances if disturbances is None else disturbances
     options = run_options(scenario)
-    if scenario.sampling is not None:
+    if scenario.digital is not None:
         return run_digital_batch(
             plants,
             shared,
