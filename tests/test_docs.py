@@ -26,7 +26,8 @@ def test_readme_has_python_examples() -> None:
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_readme_example_runs(index: int, capsys) -> None:
     namespace: dict[str, object] = {}
-    exec(compile(BLOCKS[index], f"README block {index}", "exec"), namespace)
+    # dont_inherit: the block runs as a user runs it, without this file's __future__ imports
+    exec(compile(BLOCKS[index], f"README block {index}", "exec", dont_inherit=True), namespace)
     assert capsys.readouterr().out.strip()
 
 

@@ -27,6 +27,7 @@ COMMANDS = (
     ("analysis", ["-m", "flexjoint.cli", "analyze", "paper-position", "--out", "analysis"]),
     ("digital", [str(ROOT / "examples" / "digital_study.py"), "--out", "digital"]),
     ("estimation", [str(ROOT / "examples" / "estimation_study.py"), "--out", "estimation"]),
+    ("architecture", [str(ROOT / "tools" / "layers_figure.py"), "architecture/layers.png"]),
 )
 """What writes each folder of ``docs/figures`` (arguments of the docs' Python)."""
 
