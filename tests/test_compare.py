@@ -33,6 +33,7 @@ def test_compare_json_is_one_object_keyed_by_controller(capsys: pytest.CaptureFi
     assert list(data) == ["eid", "pd", "smc"]
     for entry in data.values():
         assert set(entry) >= METRIC_KEYS and set(entry["nominal"]) >= METRIC_KEYS
+        assert set(entry["units"]) >= METRIC_KEYS and entry["units"]["overshoot"] == "%"
     # EID's perturbed run is the one `flexjoint simulate` gives (same metrics)
     single = flexjoint.simulate(flexjoint.load_scenario("paper-position")).metrics()
     assert data["eid"]["settling_time"] == pytest.approx(single.settling_time, abs=2e-3)

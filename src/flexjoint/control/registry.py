@@ -23,6 +23,7 @@ from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
 from ..errors import ParameterError, ScenarioError
+from ..model.params import PlantParameters
 from .base import Controller
 from .baselines import (
     ESOSettings,
@@ -161,6 +162,14 @@ def read_controller(table: Table) -> Any:
     return read_dataclass(entry.settings_type, table, extra={"type": Key(str)})
 
 
+def on_nominal(
+    builder: Callable[[PlantParameters, Any], Controller],
+) -> Callable[[Scenario], Controller]:
+    """An entry's ``build`` from ``builder(nominal, settings)``: the form of a
+    controller designed from the nominal model and its settings alone."""
+    return lambda scenario: builder(scenario.nominal, scenario.controller)
+
+
 def controller_name(settings: object) -> str:
     """The registered name of ``settings``."""
     return entry_for(settings).name
@@ -239,14 +248,14 @@ for _entry in (
     ControllerEntry(
         name="pd",
         settings_type=PDSettings,
-        build=lambda s: pd_controller(s.nominal, s.controller),
+        build=on_nominal(pd_controller),
         defaults=lambda s: PDSettings(),
         summary="PD on the motor angle with gravity compensation (Tomei 1991)",
     ),
     ControllerEntry(
         name="fl",
         settings_type=FLSettings,
-        build=lambda s: fl_controller(s.nominal, s.controller),
+        build=on_nominal(fl_controller),
         defaults=lambda s: FLSettings(),
         matches=lambda c: c.measurement is FLMeasurement.TRACKER,
         summary="feedback linearisation on the tracker's derivatives",
@@ -254,7 +263,7 @@ for _entry in (
     ControllerEntry(
         name="fl-oracle",
         settings_type=FLSettings,
-        build=lambda s: fl_controller(s.nominal, s.controller),
+        build=on_nominal(fl_controller),
         defaults=lambda s: FLSettings(
             feedback=FeedbackWeights(q2=ORACLE_Q2), measurement=FLMeasurement.ORACLE
         ),
@@ -265,14 +274,14 @@ for _entry in (
     ControllerEntry(
         name="eso",
         settings_type=ESOSettings,
-        build=lambda s: eso_controller(s.nominal, s.controller),
+        build=on_nominal(eso_controller),
         defaults=lambda s: ESOSettings(),
         summary="linear ADRC: extended state observer on the flat output",
     ),
     ControllerEntry(
         name="smc",
         settings_type=SMCSettings,
-        build=lambda s: smc_controller(s.nominal, s.controller),
+        build=on_nominal(smc_controller),
         defaults=lambda s: SMCSettings(),
         summary="sliding mode on the tracker's derivatives, boundary layer",
     ),

@@ -11,6 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..analysis.compare import PLANTS, ComparisonRun
+from ..analysis.metrics import METRIC_UNITS
 from .html import write_html
 
 TABLE_METRICS = (
@@ -29,7 +30,8 @@ TABLE_METRICS = (
 
 def summary(runs: list[ComparisonRun]) -> dict[str, dict[str, object]]:
     """One object per controller: status and metrics on the perturbed plant at the top
-    level, the same under ``"nominal"`` for the nominal plant."""
+    level, the same under ``"nominal"`` for the nominal plant, and each metric's unit
+    under ``"units"``."""
     out: dict[str, dict[str, object]] = {}
     for run in runs:
         entry: dict[str, object] = {
@@ -38,6 +40,7 @@ def summary(runs: list[ComparisonRun]) -> dict[str, dict[str, object]]:
             **run.metrics.as_dict(),
         }
         if run.plant == "perturbed":
+            entry["units"] = dict(METRIC_UNITS)
             out.setdefault(run.controller, {}).update(entry)
         else:
             out.setdefault(run.controller, {})["nominal"] = entry

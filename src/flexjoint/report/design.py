@@ -123,6 +123,13 @@ def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
 
     data: dict[str, object] = {
         "scenario": scenario.name,
+        "units": {
+            "observer_poles": "rad/s", "feedback_poles": "rad/s", "closed_loop_poles": "rad/s",
+            "gf_hinf": "1", "gf_peak_frequency": "rad/s",
+            "disturbance_gain_at_1_rad_s": "rad per rad/s^4",
+            "sensitivity.rho.values": "1", "sensitivity.time_constant.values": "s",
+            "sensitivity.*.slowest_pole": "rad/s",
+        },
         **cert.as_dict(),
         "closed_loop_poles": [[float(p.real), float(p.imag)] for p in sorted(loop, key=_real)],
         "disturbance_gain_at_1_rad_s": {

@@ -125,6 +125,20 @@ def write_tuning(
         }
     data: dict[str, object] = {
         "scenario": scenario.name,
+        "units": {
+            **METRIC_UNITS,
+            "time_constant": "s",
+            "gamma": "rad/s",
+            "bandwidth": "rad/s",
+            "rho": "1",
+            "q2": "1",
+            "gf_hinf": "1",
+            "cost": "s (set-point) or rad (moving)",
+            "worst_peak_torque": "N·m",
+            "paper_peak_torques": "N·m",
+            "max_error_after_*": "rad",
+            "fraction_*": "1",
+        },
         "options": dataclasses.asdict(options),
         "bounds": bounds_for(result.paper.settings),
         "paper_peak_torques": list(result.paper_peaks),
