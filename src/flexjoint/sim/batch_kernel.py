@@ -128,13 +128,13 @@ def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):
     k1f, k2f, k3f, k4f = k1.reshape(size), k2.reshape(size), k3.reshape(size), k4.reshape(size)
     for step in range(n_steps):
         j = 2 * step
-        stage(xf, k1f, half, tf)
+        stage(xf, k1f, half, tf, size)
         _derivative(law, tmp, j + 1, k2, work, acc, tau, runs, tables, ctrl)
-        stage(xf, k2f, half, tf)
+        stage(xf, k2f, half, tf, size)
         _derivative(law, tmp, j + 1, k3, work, acc, tau, runs, tables, ctrl)
-        stage(xf, k3f, h, tf)
+        stage(xf, k3f, h, tf, size)
         _derivative(law, tmp, j + 2, k4, work, acc, tau, runs, tables, ctrl)
-        rk4_update(xf, k1f, k2f, k3f, k4f, h, xf)
+        rk4_update(xf, k1f, k2f, k3f, k4f, h, xf, size)
         for k in range(LANES):
             if not alive[k]:
                 continue

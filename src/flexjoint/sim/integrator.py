@@ -22,16 +22,17 @@ _inline = numba.njit(cache=True, error_model="numpy")
 
 
 @_inline
-def stage(x, k, a, out):  # pragma: no cover - compiled
-    """``out = x + a·k``: the argument of an RK4 stage (flat arrays)."""
-    for i in range(x.shape[0]):
+def stage(x, k, a, out, n):  # pragma: no cover - compiled
+    """``out[:n] = x + a·k``: the argument of an RK4 stage (flat arrays; ``n`` given so
+    that a caller with a constant size gets an unrolled loop)."""
+    for i in range(n):
         out[i] = x[i] + a * k[i]
 
 
 @_inline
-def rk4_update(x, k1, k2, k3, k4, h, out):  # pragma: no cover - compiled
-    """``out = x + h/6 (k1 + 2 k2 + 2 k3 + k4)``: classical RK4's step (flat arrays)."""
-    for i in range(x.shape[0]):
+def rk4_update(x, k1, k2, k3, k4, h, out, n):  # pragma: no cover - compiled
+    """``out[:n] = x + h/6 (k1 + 2 k2 + 2 k3 + k4)``: classical RK4's step (flat arrays)."""
+    for i in range(n):
         out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 

@@ -180,13 +180,13 @@ def _integrate(law, x0, grid, tables, ctrl):  # pragma: no cover - compiled
     half = 0.5 * h
     for step in range(n_steps):
         j = 2 * step
-        stage(x, k1, half, tmp)
+        stage(x, k1, half, tmp, n)
         _derivative(tmp, j + 1, k2, work, acc, tables, law, ctrl)
-        stage(x, k2, half, tmp)
+        stage(x, k2, half, tmp, n)
         _derivative(tmp, j + 1, k3, work, acc, tables, law, ctrl)
-        stage(x, k3, h, tmp)
+        stage(x, k3, h, tmp, n)
         _derivative(tmp, j + 2, k4, work, acc, tables, law, ctrl)
-        rk4_update(x, k1, k2, k3, k4, h, x_new)
+        rk4_update(x, k1, k2, k3, k4, h, x_new, n)
         status = state_status(x_new, bound)
         if status != STATUS_OK:
             return Y, TAU, V, status, o

@@ -87,15 +87,15 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
         for sub in range(n_sub):
             j = 2 * sub
             _accelerations(x, acting + gap * factors[j], base + j, plant, visc, dist_tab, k1)
-            stage(x, k1, 0.5 * h, tmp)
+            stage(x, k1, 0.5 * h, tmp, 4)
             tau_half = acting + gap * factors[j + 1]
             _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k2)
-            stage(x, k2, 0.5 * h, tmp)
+            stage(x, k2, 0.5 * h, tmp, 4)
             _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k3)
-            stage(x, k3, h, tmp)
+            stage(x, k3, h, tmp, 4)
             tau_end = acting + gap * factors[j + 2]
             _accelerations(tmp, tau_end, base + j + 2, plant, visc, dist_tab, k4)
-            rk4_update(x, k1, k2, k3, k4, h, x)
+            rk4_update(x, k1, k2, k3, k4, h, x, 4)
         tau_m = acting + gap * factors[2 * n_sub]
         if delay:
             acting = command
