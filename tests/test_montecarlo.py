@@ -299,3 +299,18 @@ def test_absolute_box_and_disturbance_ranges(tmp_path: Path) -> None:
     t = np.linspace(0, 3, 7)
     expected = 2.0 * 0.2 * np.sin(t + 1.0)  # (48): ε1 = 0.2 sin t
     np.testing.assert_allclose(scaled.time_signals(t)[0], expected, rtol=1e-14)
+
+
+def test_batch_result_shares_status_and_draws_its_runs(short: flexjoint.Scenario) -> None:
+    """A batch speaks the single run's Status and draws chosen rows like a run."""
+    plants = _plants(short, 4)
+    plants[1] = dataclasses.replace(plants[1], I=0.005)  # diverges, as above
+    batch = simulate_batch(short, plants)
+    assert batch.statuses == (
+        flexjoint.Status.OK, flexjoint.Status.DIVERGED, flexjoint.Status.OK, flexjoint.Status.OK
+    )
+    fig = batch.plot([0, 2], title="two runs")
+    assert [ax.get_title(loc="left") for ax in fig.axes] == [
+        "(a) Link angles", "(b) Angular error", "(c) Control torque"
+    ]
+    assert len(fig.axes[0].lines) == 3  # the reference and the two runs

@@ -12,7 +12,9 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # results call plots, never the other way
-    from ..sim.result import SimulationResult
+    from collections.abc import Sequence
+
+    from ..sim.result import BatchResult, SimulationResult
 
 
 def plot_result(
@@ -100,3 +102,31 @@ def _panels(result: SimulationResult) -> dict[str, tuple[str, str, list[Line]]]:
         ),
         "torque": ("Control torque", "torque (N·m)", [(result.tau, "-", 1.4, r"$\tau$")]),
     }
+
+
+def plot_batch(batch: BatchResult, runs: Sequence[int] | None = None, title: str = "") -> Figure:
+    """Angle, error and torque of the chosen ``runs`` of a batch (all by default), each
+    over its valid samples: the batch's counterpart of :func:`plot_result`."""
+    chosen = range(batch.q.shape[0]) if runs is None else runs
+    fig = Figure(figsize=(7.5, 6.9), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    axes[0].plot(batch.t, batch.q_ref, "k--", lw=1.0, label="$q_d$")
+    for i in chosen:
+        n = int(batch.n_valid[i])
+        t = batch.t[:n]
+        axes[0].plot(t, batch.q[i, :n], lw=0.8)
+        axes[1].plot(t, batch.q[i, :n] - batch.q_ref[:n], lw=0.8)
+        axes[2].plot(t, batch.tau[i, :n], lw=0.8)
+    for ax, (heading, label) in zip(
+        axes,
+        (("(a) Link angles", "angle (rad)"), ("(b) Angular error", "error $q - q_d$ (rad)"),
+         ("(c) Control torque", r"torque $\tau$ (N·m)")),
+        strict=True,
+    ):  # fmt: skip
+        ax.set_title(heading, loc="left", fontsize=10)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    axes[2].set_xlabel("time (s)")
+    fig.suptitle(title or f"{len(chosen)} runs")
+    return fig

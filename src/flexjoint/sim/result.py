@@ -11,6 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     import pandas as pd
     from matplotlib.figure import Figure
 
@@ -212,3 +214,10 @@ class BatchResult:
             self.t[:n], self.q[i, :n], self.theta[i, :n], self.tau[i, :n], self.q_ref[:n],
             after=after, band=band,
         )  # fmt: skip
+
+    def plot(self, runs: Sequence[int] | None = None, title: str = "") -> Figure:
+        """Angle, error and torque of ``runs`` (all by default), as
+        :meth:`SimulationResult.plot` draws one run (:mod:`flexjoint.report.figures`)."""
+        from ..report.figures import plot_batch
+
+        return plot_batch(self, runs, title)
