@@ -2,7 +2,10 @@
 divergence check and the torque limiter (inlined into each kernel).
 
 Each kernel keeps only its own derivative (one run, lanes of runs, or the plant
-under a held torque) and the order of the four stages around it.
+under a held torque) and the order of the four stages around it. The
+sampled-data kernel, whose plant-only state has four entries, writes its stage
+and update loops out and shares the check: called through these functions its
+1 kHz run measured 15 % slower, interleaved with the earlier kernel.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from ..control.digital_step import HELD_Q, HELD_THETA, digital_step
-from .integrator import STATUS_OK, rk4_update, stage, state_status
+from .integrator import STATUS_OK, state_status
 from .kernel import plant_derivative as _accelerations
 
 
@@ -87,15 +87,19 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
         for sub in range(n_sub):
             j = 2 * sub
             _accelerations(x, acting + gap * factors[j], base + j, plant, visc, dist_tab, k1)
-            stage(x, k1, 0.5 * h, tmp, 4)
+            for i in range(4):
+                tmp[i] = x[i] + 0.5 * h * k1[i]
             tau_half = acting + gap * factors[j + 1]
             _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k2)
-            stage(x, k2, 0.5 * h, tmp, 4)
+            for i in range(4):
+                tmp[i] = x[i] + 0.5 * h * k2[i]
             _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k3)
-            stage(x, k3, h, tmp, 4)
+            for i in range(4):
+                tmp[i] = x[i] + h * k3[i]
             tau_end = acting + gap * factors[j + 2]
             _accelerations(tmp, tau_end, base + j + 2, plant, visc, dist_tab, k4)
-            rk4_update(x, k1, k2, k3, k4, h, x, 4)
+            for i in range(4):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         tau_m = acting + gap * factors[2 * n_sub]
         if delay:
             acting = command
