@@ -113,7 +113,7 @@ def comparison_figure(runs: list[ComparisonRun], title: str) -> Figure:
                 ax.set_title(f"{plant} plant", fontsize=11)
         axes[2, col].set_xlabel("time (s)")
     _limit_torque_axis(axes[2, 0], runs)
-    axes[0, 1].legend(loc="best", fontsize=8)
+    axes[0, 1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)  # off the curves
     fig.suptitle(title)
     return fig
 
