@@ -166,11 +166,18 @@ def test_same_seed_same_table_for_1_and_2_workers_and_dask(
     assert list(one["run"]) == list(range(60))
 
 
+def _restore_sigint() -> None:
+    """In the child: Ctrl-C as at a terminal. A shell's background job inherits SIGINT
+    ignored, and Python then installs no KeyboardInterrupt handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "flexjoint.cli", "montecarlo", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        preexec_fn=_restore_sigint,  # a signal disposition only: safe before exec
     )
 
 
