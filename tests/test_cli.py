@@ -101,3 +101,25 @@ def test_version_and_help_examples(capsys) -> None:  # type: ignore[no-untyped-d
         main(["montecarlo", "--help"])
     text = capsys.readouterr().out
     assert "(default: 500)" in text and "example:" in text
+
+
+def test_listing_and_help_load_no_compiled_kernels() -> None:
+    """``flexjoint scenarios`` and ``--help`` import neither numba nor the engines (the
+    package exports its names lazily), and the help's controller list is the registry's."""
+    check = (
+        "import sys, contextlib, io, flexjoint.cli as cli\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert cli.main(['scenarios']) == 0\n"
+        "    with contextlib.suppress(SystemExit):\n"
+        "        cli.main(['--help'])\n"
+        "heavy = [m for m in ('numba', 'scipy', 'control', 'flexjoint.sim') if m in sys.modules]\n"
+        "print(heavy)\n"
+    )
+    command = [sys.executable, "-c", check]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "[]"
+    from flexjoint.cli import BUILT_IN_CONTROLLERS
+    from flexjoint.control.registry import CONTROLLER_NAMES
+
+    assert ",".join(CONTROLLER_NAMES) == BUILT_IN_CONTROLLERS

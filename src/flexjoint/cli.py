@@ -15,13 +15,19 @@ import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from ._io import printable, quote
 from ._version import __version__
-from .control.registry import CONTROLLER_NAMES
 from .errors import DesignError, FlexjointError
-from .scenario_files import load_scenario, preset_names
+from .scenario_files import preset_description, preset_names
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+BUILT_IN_CONTROLLERS = "eid,pd,fl,fl-oracle,eso,smc"
+"""The help's list of ``compare``'s default controllers (a test checks it against the
+registry, which ``--help`` does not import)."""
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -96,8 +102,8 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("scenario", help="preset name or path to a scenario TOML file")
     cmp.add_argument(
         "--controllers",
-        default=",".join(CONTROLLER_NAMES),
-        help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)}",
+        default=BUILT_IN_CONTROLLERS,
+        help=f"comma-separated registered controllers (default {BUILT_IN_CONTROLLERS})",
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
@@ -226,9 +232,16 @@ def _dispatch(args: argparse.Namespace) -> int:
     return _reproduce(args.out)
 
 
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """:func:`flexjoint.scenario_files.load_scenario`, imported when a command needs it."""
+    from .scenario_files import load_scenario as load
+
+    return load(name_or_path)
+
+
 def _scenarios() -> int:
     for name in preset_names():
-        print(f"{name:20s} {load_scenario(name).description}")
+        print(f"{name:20s} {preset_description(name)}")
     return EXIT_OK
 
 

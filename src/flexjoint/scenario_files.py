@@ -5,11 +5,13 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._io import parse_toml, quote, read_text
 from .errors import ParameterError, ScenarioError
-from .scenario import Scenario
-from .scenario_toml import scenario_from_mapping
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 PRESET_PACKAGE = "flexjoint.scenarios"
 
@@ -18,6 +20,13 @@ def preset_names() -> list[str]:
     """Names of the scenario files shipped with the package."""
     files = resources.files(PRESET_PACKAGE).iterdir()
     return sorted(f.name.removesuffix(".toml") for f in files if f.name.endswith(".toml"))
+
+
+def preset_description(name: str) -> str:
+    """The ``description`` of preset ``name``, read without building the scenario."""
+    text, source = read_scenario_text(name)
+    description = parse_toml(text, source).get("description", "")
+    return description if isinstance(description, str) else ""
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -29,6 +38,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         For an unknown preset, an unreadable file, invalid TOML, an unknown key,
         a wrong type or a value out of range; the message names the key.
     """
+    from .scenario_toml import scenario_from_mapping  # the design layers, only when needed
+
     text, source = read_scenario_text(name_or_path)
     try:
         data = parse_toml(text, source)
