@@ -325,7 +325,7 @@ def _simulate(
     allow: bool,
     sample_time: float | None = None,
 ) -> int:
-    from .report.paper import run_summary, write_run
+    from .report.paper import run_summary, scenario_metrics, write_run
     from .sim.dispatch import simulate, simulate_sampled
     from .sim.result import Status
 
@@ -340,16 +340,16 @@ def _simulate(
         if as_json:
             print(json.dumps({"status": result.status.value, "message": result.message}))
         return EXIT_FAILED_RUN
+    metrics = scenario_metrics(scenario, result)
     if out is not None:
-        summary = write_run(scenario, result, out, "response")
+        summary = write_run(scenario, result, out, "response", metrics)
     else:
-        summary = run_summary(scenario, result)
+        summary = run_summary(scenario, result, metrics)
     if as_json:
         print(json.dumps(summary))
     else:
         print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
         if result.status is Status.OK:  # a failed run has no performance to show
-            metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
             for _, label, unit, value in metrics.table_rows():
                 print(f"  {label.replace(chr(92), ''):34s} {value} {unit}")
         if "sample_time" in summary:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.metrics import METRIC_UNITS
+from ..analysis.metrics import METRIC_UNITS, Metrics
 from ..design.certificate import StabilityCertificate, sort_poles
 from ..design.eid import EIDDesign
 from ..scenario import Scenario
@@ -77,9 +77,19 @@ def compare_design(certificate: StabilityCertificate, printed: PrintedDesign) ->
     }
 
 
-def run_summary(scenario: Scenario, result: SimulationResult) -> dict:
-    """Status, message and metrics of one run; a digital loop adds its sample time and events."""
-    metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band).as_dict()
+def scenario_metrics(scenario: Scenario, result: SimulationResult) -> Metrics:
+    """The metrics of ``result`` with ``scenario``'s window and settling band."""
+    return result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+
+
+def run_summary(
+    scenario: Scenario, result: SimulationResult, computed: Metrics | None = None
+) -> dict:
+    """Status, message and metrics of one run; a digital loop adds its sample time and events.
+
+    ``computed``: :func:`scenario_metrics` of the run, if the caller has them already.
+    """
+    metrics = (computed or scenario_metrics(scenario, result)).as_dict()
     if result.status is not Status.OK:  # a diverged or degraded run has no performance
         metrics = {key: None for key in metrics}
     summary: dict = {
@@ -94,11 +104,17 @@ def run_summary(scenario: Scenario, result: SimulationResult) -> dict:
     return summary
 
 
-def write_run(scenario: Scenario, result: SimulationResult, out: Path, figure: str) -> dict:
+def write_run(
+    scenario: Scenario,
+    result: SimulationResult,
+    out: Path,
+    figure: str,
+    computed: Metrics | None = None,
+) -> dict:
     """Write ``timeseries.csv``, ``metrics.json`` and the figure of one run into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     result.to_csv(out / "timeseries.csv")
-    summary = run_summary(scenario, result)
+    summary = run_summary(scenario, result, computed)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 80))
     fig = result.plot(title=title)
@@ -124,8 +140,8 @@ def reproduce(out_dir: str | Path) -> dict[str, dict]:
         assert isinstance(design, EIDDesign), "the paper presets use the tracker"
         certificate = design.certificate
         result = simulate(scenario)
-        run = write_run(scenario, result, out / name, printed.figure)
-        metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+        metrics = scenario_metrics(scenario, result)
+        run = write_run(scenario, result, out / name, printed.figure, metrics)
         rows[name] = [
             (label, unit, value, printed.metrics.get(key, "—"))
             for key, label, unit, value in metrics.table_rows()

@@ -4,6 +4,7 @@ for. :func:`simulate` is the one a user calls; the others serve the commands."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -132,28 +133,14 @@ def simulate_plant(
     """:func:`simulate` with ``plant`` (and ``disturbances``) as the true plant: the
     single run that row ``i`` of :func:`simulate_batch` given ``plants[i]`` equals."""
     require_scenario(scenario, "simulate_plant")
+    if disturbances is not None:
+        scenario = dataclasses.replace(scenario, disturbances=disturbances)
     if scenario.digital is not None:
-        ctrl = digital_controller(scenario)
-        return run_digital(
-            plant,
-            scenario.disturbances if disturbances is None else disturbances,
-            ctrl,
-            scenario.initial_state,
-            run_options(scenario),
-            scenario.sensor,
-            scenario.actuator,
-        )
+        return run_digital_controller(scenario, digital_controller(scenario), plant)
     controller, refusal = scenario_controller(scenario)
     if controller is None:
         return SimulationResult.refused(refusal, name=scenario.name)
-    return run_continuous(
-        plant,
-        scenario.disturbances if disturbances is None else disturbances,
-        scenario.reference,
-        controller,
-        scenario.initial_state,
-        run_options(scenario),
-    )
+    return run_controller(scenario, controller, plant)
 
 
 def simulate_batch(
