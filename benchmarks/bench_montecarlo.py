@@ -41,9 +41,11 @@ def plants(scenario: flexjoint.Scenario, n: int) -> list:
 
 
 def numpy_batch(scenario: flexjoint.Scenario, runs: list) -> np.ndarray:
-    """RK4 across all runs at once with numpy; returns q at the nodes, (N, n_steps+1)."""
+    """Classical RK4 across all runs at once with numpy, at the step its stability needs
+    (``h·λ_max = 1``, λ_max the controller's fastest mode); returns q at the nodes."""
     ctrl = cached_eid_controller(scenario.design)
-    grid = scenario.solver.grid(scenario.output_step, ctrl.fastest_mode, scenario.duration)
+    rk4 = flexjoint.SolverOptions(step=1.0 / ctrl.fastest_mode)
+    grid = rk4.grid(scenario.output_step, ctrl.fastest_mode, scenario.duration)
     times = grid.half_step_times()
     ref = scenario.reference.evaluate(times)
     drive, out_drive = ctrl.state_drive(ref), ctrl.output_drive(ref)

@@ -37,7 +37,7 @@ def paper_position_in_python() -> flexjoint.Scenario:
             link=flexjoint.Sum((flexjoint.Sinusoid(amplitude=0.2, frequency=1.0),)),
             motor=flexjoint.Sum((flexjoint.Sinusoid(amplitude=0.1, frequency=2.0),)),
         ),
-        solver=flexjoint.SolverOptions(step=0.006),
+        solver=flexjoint.SolverOptions(step=0.04),
         uncertainty=flexjoint.UncertaintySet(
             m=_box(2.0), L=_box(1.0), I=_box(0.5), J=_box(2.0), K=_box(10.0)
         ),

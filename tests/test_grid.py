@@ -1,4 +1,4 @@
-"""The RK4 step and the output grid: exact fractions, full coverage."""
+"""The integration step and the output grid: exact fractions, full coverage."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from flexjoint import SolverOptions
+from flexjoint.solver import MAX_FRACTIONS
 
 
 @given(
@@ -20,17 +21,26 @@ def test_step_is_an_exact_fraction_of_the_output_step(
     grid = SolverOptions(step=step).grid(output_step, 300.0, duration)
     assert grid.step == pytest.approx(output_step * grid.up / grid.down, rel=1e-12)
     assert grid.step <= step * (1 + 1e-11)  # never coarser than asked
-    assert grid.step >= step / 2 or grid.up == 1  # and not needlessly fine
+    # and not needlessly fine (unless the output grid is that much finer)
+    assert grid.step >= step / 2 or grid.up in (1, MAX_FRACTIONS)
     assert grid.n_steps * grid.step >= grid.n_out * output_step * (1 - 1e-12)
     half, out = grid.half_step_times(), grid.output_times()
     assert half.size == 2 * grid.n_steps + 1 and out.size == grid.n_out + 1
     assert half[-1] >= out[-1] - 1e-12
 
 
-def test_automatic_step_on_the_presets() -> None:
-    """1/λ: 10/3 ms at λ = 300 (largest up/down ≤ 3.33 with down ≤ 8); 1 ms at 1000;
-    0.5 ms (1/2 of the output step) at 2000."""
-    assert SolverOptions().grid(1e-3, 300.0, 20.0).step == pytest.approx(1e-2 / 3)
-    assert SolverOptions().grid(1e-3, 1000.0, 20.0).step == pytest.approx(1e-3)
-    grid = SolverOptions().grid(1e-3, 2000.0, 20.0)
+def test_automatic_step_follows_the_plant_and_signals() -> None:
+    """0.05/ω (STEP_RESOLUTION): 10 ms at the presets' ω ≈ 5 rad/s (the spring), 1 ms at
+    50 rad/s, 0.5 ms (1/2 of the output step) at 100; 1/3 ms (1/3) at 140 rad/s,
+    where 0.05/ω = 0.357 ms."""
+    assert SolverOptions().grid(1e-3, 5.0, 20.0).step == pytest.approx(1e-2)
+    assert SolverOptions().grid(1e-3, 50.0, 20.0).step == pytest.approx(1e-3)
+    grid = SolverOptions().grid(1e-3, 100.0, 20.0)
     assert (grid.up, grid.down, grid.step) == (1, 2, pytest.approx(5e-4))
+    assert SolverOptions().grid(1e-3, 140.0, 20.0).step == pytest.approx(1e-3 / 3)
+
+
+def test_automatic_step_caps_the_fractions_of_a_step() -> None:
+    """A coarse step over a fine output grid: at most MAX_FRACTIONS outputs a step."""
+    grid = SolverOptions().grid(1e-5, 5.0, 1.0)
+    assert grid.up == MAX_FRACTIONS and grid.step == pytest.approx(64e-5)

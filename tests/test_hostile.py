@@ -113,7 +113,7 @@ def test_types_where_the_schema_branches(tmp_path: Path, old: str, new: str, nee
     [
         ("duration = 20.0", "duration = 1e9"),
         ("output_step = 0.001", "output_step = 1e-12"),
-        ("step = 0.006", "step = 1e-7"),
+        ("step = 0.04", "step = 1e-7"),
         ("[controller]           # (50)", "[controller]\nsample_time = 1e-9"),
     ],
 )
@@ -282,7 +282,7 @@ def test_a_run_whose_sensors_delivered_nothing_is_degraded() -> None:
     ("change", "needle"),
     [
         ({"duration": 0.05, "digital": flexjoint.DigitalSettings(0.1)}, "must not exceed"),
-        ({"duration": 0.001}, "solver.step (0.006 s) must not exceed"),
+        ({"duration": 0.001}, "solver.step (0.04 s) must not exceed"),
     ],
 )
 def test_steps_longer_than_the_run_are_refused(change: dict, needle: str) -> None:
@@ -297,10 +297,19 @@ def test_initial_state_beyond_the_bound_is_refused(tmp_path: Path) -> None:
         flexjoint.load_scenario(_file(tmp_path, text))
 
 
+UNSTABLE = PRESET.replace(
+    "[[disturbance.link]]   # (48): eps1 = 0.2 sin t\n",
+    '[[disturbance.link]]\ntype = "viscous"\ncoefficient = 50.0\nvelocity = "q_dot"\n\n'
+    "[[disturbance.link]]\n",
+)
+"""The position preset with a link 'damper' that pumps 50 N·m·s/rad of energy in:
+no design holds it, and the loop diverges within 2 s."""
+
+
 def test_a_diverged_run_reports_no_metrics(tmp_path: Path) -> None:
-    """An RK4 step of 50 ms is far beyond the tracker's stability limit (h·γ = 15):
-    the run diverges, and metrics.json holds null, not numbers."""
-    path = _file(tmp_path, PRESET.replace("step = 0.006", "step = 0.05"))
+    """The run diverges, and metrics.json holds null, not numbers."""
+    assert UNSTABLE != PRESET
+    path = _file(tmp_path, UNSTABLE)
     assert main(["simulate", str(path), "--out", str(tmp_path / "o")]) == 1
     data = json.loads((tmp_path / "o" / "metrics.json").read_text(encoding="utf-8"))
     assert data["status"] == "diverged"

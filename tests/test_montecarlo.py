@@ -39,9 +39,10 @@ def _plants(scenario: flexjoint.Scenario, n: int, seed: int = 3) -> list:
 
 @pytest.mark.parametrize("preset", ["paper-position", "paper-tracking"])
 def test_batch_rows_equal_single_runs(preset: str) -> None:
-    """Row i of the batch is the single-run engine on plants[i]: the same RK4 step
-    and scheme, so they agree to rounding (measured 6e-15 and 1.2e-14 rad over 20 s;
-    bound 1e-9 rad, far inside the 1e-6 rad accuracy bar of the engines)."""
+    """Row i of the batch is the single-run engine on plants[i]: the same step, scheme
+    and linear part, the step coefficients summed from the same Chebyshev series by
+    the same compiled code, so they agree to rounding (measured 1e-12 and 2e-11 rad
+    over 20 s; bound 1e-9 rad, far inside the 1e-6 rad accuracy bar of the engines)."""
     scenario = dataclasses.replace(flexjoint.load_scenario(preset), duration=6.0)
     plants = _plants(scenario, 11)
     batch = simulate_batch(scenario, plants)

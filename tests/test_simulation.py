@@ -4,34 +4,38 @@ claims about Fig. 4 and Fig. 5, tracker start, divergence handling."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
-from independent_solver import POSITION, TRACKING, solve
 
 import flexjoint
+from flexjoint import SolverOptions
 from flexjoint.design import TrackerStart
+from flexjoint.model.disturbance import Disturbances, Velocity, Viscous
 
 
 def test_position_matches_an_independent_tight_solve(
-    position_run: flexjoint.SimulationResult,
+    position_run: flexjoint.SimulationResult, position_reference: tuple
 ) -> None:
     """Independent code (tests/independent_solver.py), DOP853 at rtol 1e-10.
 
-    Agreement seen: ~3e-11 rad; the engines' accuracy bar is 1e-6 rad.
+    Agreement seen at the preset's 40 ms step: 1.5e-8 rad (q), 2.5e-7 rad (θ); the
+    engines' accuracy bar is 1e-6 rad.
     """
-    t, y = solve(POSITION, 20.0)
+    t, y = position_reference
     np.testing.assert_allclose(position_run.t, t, atol=1e-12)
     assert np.max(np.abs(position_run.q - y[0])) <= 1e-6
     assert np.max(np.abs(position_run.theta - y[1])) <= 1e-6
 
 
 def test_tracking_matches_an_independent_tight_solve(
-    tracking_run: flexjoint.SimulationResult,
+    tracking_run: flexjoint.SimulationResult, tracking_reference: tuple
 ) -> None:
     """Same on the first 3 s of the tracking preset (γ = 1000 makes the
-    reference solve slow; the transient, where errors would show, is inside)."""
-    t, y = solve(TRACKING, 3.0)
+    reference solve slow; the transient, where errors would show, is inside).
+    Seen at the preset's 10 ms step: 5e-8 rad (q), 4.3e-7 rad (θ)."""
+    t, y = tracking_reference
     n = t.size
     assert np.max(np.abs(tracking_run.q[:n] - y[0])) <= 1e-6
     assert np.max(np.abs(tracking_run.theta[:n] - y[1])) <= 1e-6
@@ -84,11 +88,10 @@ def test_saturation_bounds_the_applied_torque(tracking: flexjoint.Scenario) -> N
 
 
 def test_divergence_stops_with_a_reason_and_no_nan(position: flexjoint.Scenario) -> None:
-    """A step far beyond RK4's stability limit (h·1.17γ ≈ 2.8) must blow up;
-    the engine stops at once and returns only finite samples."""
-    unstable = dataclasses.replace(
-        position, solver=flexjoint.SolverOptions(step=0.02), duration=5.0
-    )
+    """A link 'damper' pumping 50 N·m·s/rad of energy in makes the loop unstable: the
+    engine stops at once and returns only finite samples."""
+    pump = Disturbances(link=Viscous(coefficient=50.0, velocity=Velocity.LINK))
+    unstable = dataclasses.replace(position, disturbances=pump, duration=5.0)
     run = flexjoint.simulate(unstable)
     assert run.status is flexjoint.Status.DIVERGED
     assert run.failure_time is not None and 0 < run.failure_time < 5.0
@@ -97,15 +100,25 @@ def test_divergence_stops_with_a_reason_and_no_nan(position: flexjoint.Scenario)
     assert run.t.size < 5001
 
 
-def test_step_size_convergence(position: flexjoint.Scenario) -> None:
-    """RK4 is 4th order: halving h from 4 ms to 2 ms changes q by far less than 1e-6."""
-    runs = [
-        flexjoint.simulate(
-            dataclasses.replace(position, solver=flexjoint.SolverOptions(step=h))
-        )
-        for h in (0.004, 0.002)
-    ]
-    assert np.max(np.abs(runs[0].q - runs[1].q)) < 1e-8
+@pytest.mark.parametrize(
+    ("name", "steps", "duration"),
+    [("paper-position", (0.064, 0.032, 0.016), 5.0), ("paper-tracking", (0.02, 0.01, 0.005), 3.0)],
+)
+def test_step_size_convergence(
+    request: pytest.FixtureRequest, name: str, steps: tuple, duration: float
+) -> None:
+    """Order 4 in the plant's time scale, far beyond the controller's fast modes
+    (h·γ up to 20): each halving cuts the motor angle's error against the
+    independent DOP853 solve by at least 8 (2⁴ = 16 ideal; measured 11-33), until
+    the 3e-8 rad floor where the tracker's γ³ terms round."""
+    t, y = request.getfixturevalue(name.split("-")[1] + "_reference")
+    scenario = dataclasses.replace(flexjoint.load_scenario(name), duration=duration)
+    errors = []
+    for h in steps:
+        run = flexjoint.simulate(dataclasses.replace(scenario, solver=SolverOptions(step=h)))
+        errors.append(float(np.max(np.abs(run.theta - y[1, : run.t.size]))))
+    for coarse, finer in itertools.pairwise(errors):
+        assert finer < coarse / 8 or finer < 3e-8, errors
 
 
 def test_same_scenario_same_result_bit_for_bit(position: flexjoint.Scenario) -> None:
@@ -169,8 +182,10 @@ def test_delta_tilde_is_the_integral_of_the_innovation(position: flexjoint.Scena
 
 @pytest.mark.parametrize(
     ("name", "tau_tol", "theta_dot_tol"),
-    # tolerances: the preset's own step against a 0.1 ms run (RK4 error ~h⁴); both
-    # well below what a plot or the peak-torque metric can show
+    # tolerances: the preset's own step (40 ms, 10 ms) against a 2.5 ms run over 20 s
+    # (measured 3.4e-4 / 3.4e-3 N·m, 8.9e-6 / 2.6e-5 rad/s, 1.5e-8 / 1.2e-7 rad), well
+    # below what a plot or the peak-torque metric can show; the outputs between steps
+    # come from the method's continuous extension
     [("paper-position", 1e-2, 1e-4), ("paper-tracking", 5e-2, 1e-4)],
 )
 def test_preset_step_resolves_torque_and_velocities(
@@ -179,8 +194,8 @@ def test_preset_step_resolves_torque_and_velocities(
     scenario = flexjoint.load_scenario(name)
     run = flexjoint.simulate(scenario)
     fine = flexjoint.simulate(
-        dataclasses.replace(scenario, solver=flexjoint.SolverOptions(step=1e-4))
+        dataclasses.replace(scenario, solver=flexjoint.SolverOptions(step=2.5e-3))
     )
     assert np.max(np.abs(run.tau - fine.tau)) < tau_tol
     assert np.max(np.abs(run.theta_dot - fine.theta_dot)) < theta_dot_tol
-    assert np.max(np.abs(run.q - fine.q)) < 1e-8
+    assert np.max(np.abs(run.q - fine.q)) < 3e-7

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import logging
 import math
 import sys
 import warnings
@@ -161,9 +162,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     underneath are collected and, if the command succeeds, reported once each
     in one line; a failed command reports its error only.
     """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        code = _run(argv)
+    handler = logging.StreamHandler(sys.stderr)  # the compile notices (sim.compilation)
+    handler.setFormatter(logging.Formatter("flexjoint: %(message)s"))
+    log = logging.getLogger("flexjoint")
+    log.addHandler(handler)
+    level = log.level
+    log.setLevel(logging.INFO)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            code = _run(argv)
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
     if code == EXIT_OK:
         seen = set()
         for w in caught:
@@ -478,6 +489,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from .model.uncertainty import SamplingDesign
     from .report.montecarlo import write_report
     from .sim.assembly import scenario_controller
+    from .sim.dispatch import batch_needs_compiling, prepare_batch
 
     scenario = load_scenario(args.scenario)
     study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)
@@ -492,6 +504,10 @@ def _montecarlo(args: argparse.Namespace) -> int:
         return EXIT_FAILED_RUN
     bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
+        if batch_needs_compiling(scenario):  # a phase of its own, before the first run
+            bar.set_description(f"{scenario.name}: compiling the batch kernel (once)")
+            prepare_batch(scenario)
+            bar.set_description(scenario.name)
 
         def notice(line: str) -> None:
             bar.write(f"flexjoint: {line}", file=sys.stderr)

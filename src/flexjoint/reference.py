@@ -30,6 +30,12 @@ class Reference:
         """``[q_d, q̇_d, q̈_d, q_d⁽³⁾, q_d⁽⁴⁾]`` at times ``t`` (s), shape ``(5, n)``."""
         raise NotImplementedError
 
+    @property
+    def rate(self) -> float:
+        """How fast the reference moves, rad/s (0 for a constant): with the plant's
+        and the disturbances', it sets the automatic integration step."""
+        return 0.0
+
 
 @dataclass(frozen=True)
 class SetPoint(Reference):
@@ -87,6 +93,12 @@ class FilteredSinusoid(Reference):
         for name in ("a0", "a1", "amplitude", "frequency", "q0", "q_dot0"):
             # beyond this the closed form's products overflow a double
             in_range(f"reference.{name}", getattr(self, name), -LARGEST, LARGEST)
+
+    @property
+    def rate(self) -> float:
+        """The larger of the forcing's frequency and the filter's root moduli, rad/s."""
+        roots = np.roots([1.0, self.a1, self.a0]) if self.a0 or self.a1 else np.zeros(1)
+        return float(max(self.frequency, np.max(np.abs(roots))))
 
     def _system(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         w = self.frequency
@@ -215,6 +227,12 @@ class RestToRest(Reference):
         out[0] = self.start + (self.end - self.start) * out[0]
         out[1:] *= self.end - self.start
         return out
+
+    @property
+    def rate(self) -> float:
+        """``10/duration`` rad/s: the 9th-order blend's 4th derivative turns over on
+        about a tenth of the move."""
+        return 10.0 / self.duration
 
     @property
     def peak_velocity(self) -> float:

@@ -11,15 +11,16 @@ from numpy.typing import NDArray
 from ._validation import positive
 from .errors import ParameterError
 
-RK4_STEP_LIMIT = 1.0
-"""Automatic step: ``h · λ_max ≤ 1`` with λ_max the largest of the controller's
-linear-part eigenvalue moduli (the tracker's γ on the presets) and the joint's
-spring frequency. RK4 is stable to ``h·|λ| ≈ 2.8`` and the presets' fastest
-closed-loop poles sit near ``−1.17 γ``; up to ``h·γ ≈ 1.8`` the link angle stays
-within 1e-9 rad, but a start that excites the tracker (the tracking preset's
-first 0.1 s) needs ``h·γ ≲ 0.5`` for the torque to be right to 0.03 N·m. A
-scenario with a smooth start may set a larger ``solver.step`` (the position
-preset uses 6 ms; ``tests/test_simulation.py`` checks both presets)."""
+STEP_RESOLUTION = 0.05
+"""Automatic step: ``h · ω ≤ 0.05`` with ω the fastest of the plant's spring
+frequency, the disturbances' and the reference's frequencies (rad/s). The
+controller's fast modes do not enter: the exponential integrator takes them
+exactly (:mod:`flexjoint.sim.exponential`). On both paper presets this is a
+10 ms step (they set their own: 40 ms and 10 ms); ``tests/test_simulation.py``
+checks them against an independent DOP853 solve and as the step halves."""
+MAX_FRACTIONS = 64
+"""Most output samples inside one step (each fraction of a step has its own
+continuous-output coefficients)."""
 
 
 @dataclass(frozen=True)
@@ -29,8 +30,9 @@ class SolverOptions:
     Parameters
     ----------
     step : float or None
-        RK4 step h, s (> 0). ``None`` chooses ``h`` from the fastest mode
-        (:data:`RK4_STEP_LIMIT`) and makes it commensurate with the output grid.
+        Integration step h, s (> 0). ``None`` chooses ``h`` from the plant's and
+        the signals' frequencies (:data:`STEP_RESOLUTION`). Either is made
+        commensurate with the output grid.
     state_bound : float
         A run whose |q|, |θ| (rad) or |q̇|, |θ̇| (rad/s) exceeds this is stopped
         as diverged (> 0).
@@ -44,26 +46,30 @@ class SolverOptions:
             object.__setattr__(self, "step", positive("solver.step", self.step))
         object.__setattr__(self, "state_bound", positive("solver.state_bound", self.state_bound))
 
-    def grid(self, output_step: float, fastest_mode: float, duration: float) -> Grid:
-        """The RK4 step and its relation to the output grid; see :class:`Grid`.
+    def grid(self, output_step: float, frequency: float, duration: float) -> Grid:
+        """The integration step and its relation to the output grid; see :class:`Grid`.
 
-        ``fastest_mode`` (rad/s) sets the automatic step. The step is the largest
-        ``output_step · up/down`` (``down ≤ 8``) not above the wanted one, so
-        outputs fall at fixed fractions of a step.
+        ``frequency`` (rad/s, the fastest the plant and signals move) sets the
+        automatic step. The step is the largest ``output_step · up/down``
+        (``down ≤ 8``, ``up ≤`` :data:`MAX_FRACTIONS`) not above the wanted one,
+        so outputs fall at fixed fractions of a step.
         """
         if self.step is not None and self.step > duration:
             raise ParameterError(
                 f"solver.step ({self.step:g} s) must not exceed the duration ({duration:g} s)"
             )
-        wanted = self.step if self.step is not None else RK4_STEP_LIMIT / fastest_mode
+        if self.step is not None:
+            wanted = self.step
+        else:
+            wanted = min(STEP_RESOLUTION / max(frequency, 1e-12), duration)
         n_out = round(duration / output_step)
-        # automatic steps get 0.1 % slack: the repeated tracker pole's computed
-        # moduli carry ~1e-4 relative error
-        slack = 1e-3 if self.step is None else 1e-12
-        ratio = wanted / output_step * (1 + slack)
+        ratio = wanted / output_step * (1 + 1e-12)
         if ratio >= 1.0:
             up, down = max(
-                ((math.floor(ratio * d), d) for d in range(1, MAX_DENOMINATOR + 1)),
+                (
+                    (min(math.floor(ratio * d), MAX_FRACTIONS), d)
+                    for d in range(1, MAX_DENOMINATOR + 1)
+                ),
                 key=lambda pair: (pair[0] / pair[1], -pair[1]),
             )
         else:
@@ -82,7 +88,7 @@ MAX_DENOMINATOR = 8
 
 @dataclass(frozen=True)
 class Grid:
-    """RK4 nodes ``k·step`` and output samples ``o·output_step`` on one time axis.
+    """Integration nodes ``k·step`` and output samples ``o·output_step`` on one time axis.
 
     ``step = output_step · up / down``: output ``o`` lies at ``o·down/up`` steps,
     so its position inside a step is an exact fraction.
@@ -96,7 +102,7 @@ class Grid:
 
     @property
     def n_steps(self) -> int:
-        """RK4 steps covering ``n_out`` output samples."""
+        """Steps covering ``n_out`` output samples."""
         return -(-self.n_out * self.down // self.up)
 
     def half_step_times(self) -> NDArray[np.float64]:

@@ -20,7 +20,7 @@ from ..model.params import Perturbation
 from ..scenario import Scenario
 from ..sim.dispatch import run_controller, simulate
 from ..sim.result import SimulationResult
-from ..solver import RK4_STEP_LIMIT, SolverOptions
+from ..solver import SolverOptions
 from .metrics import Metrics
 
 PLANTS = ("perturbed", "nominal")
@@ -57,16 +57,19 @@ def nominal_plant(scenario: Scenario) -> Scenario:
     return dataclasses.replace(scenario, perturbation=Perturbation(), disturbances=Disturbances())
 
 
+COMPARISON_STEP = 5e-3
+"""Largest integration step of a comparison run, s."""
+
+
 def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptions:
     """The scenario's solver with a step every controller resolves.
 
-    A preset's fixed step is tested for its own controller only, so each run
-    uses ``min(scenario step, RK4_STEP_LIMIT/λ_max, output_step)`` (λ_max: the
-    controller's fastest mode or the spring's frequency); the output step caps
-    controllers whose fast dynamics live in the closed loop, not in their states.
+    A preset's step is tested for its own controller only; the baselines'
+    laws switch (the sliding mode's boundary layer) or saturate, where the
+    integrator's linearisation at the start no longer holds, so each run uses
+    at most :data:`COMPARISON_STEP`.
     """
-    spring = scenario.true_plant.spring_frequency
-    step = min(RK4_STEP_LIMIT / max(controller.fastest_mode, spring), scenario.output_step)
+    step = COMPARISON_STEP
     if scenario.solver.step is not None:
         step = min(step, scenario.solver.step)
     return dataclasses.replace(scenario.solver, step=step)

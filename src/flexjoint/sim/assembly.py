@@ -86,4 +86,5 @@ def run_options(scenario: Scenario) -> RunOptions:
         torque_limit=scenario.torque_limit,
         solver=scenario.solver,
         name=scenario.name,
+        model=scenario.plant,
     )

@@ -1,9 +1,11 @@
 """The batch engine: many true plants under one continuous controller, in one compiled call.
 
-Each run is the continuous engine's RK4 on its own plant (same step, same
-scheme), recorded at the RK4 nodes only; the controller and the reference
-are shared. The Monte Carlo study's engine, through
-:func:`~flexjoint.sim.dispatch.simulate_batch`.
+Each run is the continuous engine's exponential Runge–Kutta on its own plant
+(same step, same scheme, same linear part: the given model with the run's
+motor inertia), recorded at the nodes only; the controller and the
+reference are shared. Its viscous gains in the linear part are the shared
+disturbances' (the first run's, if each run has its own). The Monte Carlo
+study's engine, through :func:`~flexjoint.sim.dispatch.simulate_batch`.
 """
 
 from __future__ import annotations
@@ -26,12 +28,16 @@ from .common import (
     kernel_controller,
     kernel_threads,
     plant_tables,
+    signal_frequency,
 )
+from .compilation import announce
+from .exponential import batch_split
 from .parts import RunOptions
 from .result import BatchResult
 
 RECORD_STEP = 5e-3
-"""Default spacing of the recorded nodes, s (rounded to a whole number of RK4 steps)."""
+"""Default spacing of the recorded nodes, s (rounded to a whole number of steps, at
+least one: with the presets' steps the nodes themselves)."""
 
 
 def run_batch(
@@ -61,26 +67,35 @@ def run_batch(
         Threads of the compiled kernel (default: numba's, one per core). The
         result does not depend on it.
     """
-    spring = max(p.spring_frequency for p in plants)
-    grid = options.solver.grid(
-        options.output_step, max(controller.fastest_mode, spring), options.duration
-    )
+    shared = disturbances if isinstance(disturbances, Disturbances) else disturbances[0]
+    frequency = max(signal_frequency(p, shared, reference) for p in plants)
+    grid = options.solver.grid(options.output_step, frequency, options.duration)
     half_times = grid.half_step_times()
     samples = reference.evaluate(half_times)
     tables = BatchTables(
         *plant_tables(plants, disturbances, half_times),
         np.ascontiguousarray(samples.T),
-        controller.state_drive(samples),
         controller.output_drive(samples),
     )
     parts = kernel_controller(controller, options.torque_limit)
     every = max(1, round(record_step / grid.step))
     x0 = closed_loop_start(initial_state, reference, controller)
+    model = plants[0] if options.model is None else options.model
+    split = batch_split(
+        controller,
+        model,
+        shared.velocity_matrix(),
+        x0,
+        samples[:, 0],
+        np.array([p.I for p in plants]),
+        grid.step,
+    )
     X0 = np.ascontiguousarray(np.broadcast_to(x0, (len(plants), x0.size)))
     bound = options.solver.state_bound
     with kernel_threads(threads):
+        announce(BATCH_KERNELS[controller.law], "batch")
         records = BATCH_KERNELS[controller.law](
-            X0, BatchGrid(grid.step, grid.n_steps, every, bound), tables, parts
+            X0, BatchGrid(grid.step, grid.n_steps, every, bound), tables, parts, split
         )
     return batch_result(
         records, every * grid.step, samples[0, :: 2 * every], options.duration, bound

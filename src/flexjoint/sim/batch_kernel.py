@@ -1,12 +1,14 @@
-"""Compiled batch RK4: many true plants under one continuous controller design.
+"""Compiled batch exponential RK: many true plants under one continuous controller.
 
-The single-run kernel's scheme (:mod:`flexjoint.sim.kernel`: classical RK4,
-the same plant source and torque law) with the runs laid side by side: runs
-go in blocks of :data:`LANES`, each block's states as ``(state, lane)`` so
-the controller's shared matrix product vectorises across the lanes, and the
-blocks are spread over the threads (``numba.prange``). Only the RK4 nodes
-are recorded (every ``record_every``-th), which is all a Monte Carlo needs.
-A lane that diverges is marked and frozen; the others go on.
+The single-run kernel's scheme (:mod:`flexjoint.sim.kernel`: the same
+exponential Runge–Kutta method, plant source and torque law) with the runs
+laid side by side: runs go in blocks of :data:`LANES`, each block's states as
+``(state, lane)`` so the products vectorise across the lanes, and the blocks
+are spread over the threads (``numba.prange``). Each run's coefficients
+depend on its motor inertia through ``s = 1/I``; a block evaluates them from
+their Chebyshev expansion in ``s`` (:func:`flexjoint.sim.exponential.batch_split`).
+Only the nodes are recorded (every ``record_every``-th), which is all a Monte
+Carlo needs. A lane that diverges is marked and frozen; the others go on.
 """
 
 from __future__ import annotations
@@ -16,24 +18,26 @@ import numpy as np
 
 from ..control.laws import torque_law
 from ..model.plant import plant_accelerations
-from .integrator import STATUS_OK, rk4_update, saturate, stage, state_status
+from .integrator import STATUS_OK, saturate, series_sum, state_status
 
 LANES = 8
+"""Runs side by side in a block (:func:`_product` is written for eight)."""
 _FAST = {"contract", "arcp", "nsz"}
 """Fused multiply-adds and reciprocals; no 'nnan'/'ninf': the divergence check reads NaN."""
 _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: no cover
-    """Closed-loop derivatives of the lanes' states ``x`` (n, L) at half-step row ``j``
-    (``tables``: :class:`~flexjoint.sim.common.BatchTables`; ``ctrl``:
-    :class:`~flexjoint.sim.common.KernelController`)."""
+def _weights(law, x, j, w, work, acc, tau, runs, C, tables, ctrl, split):  # pragma: no cover
+    """The remainder's weights ``w`` (m, L) of the lanes' states ``x`` (n, L) at half-step
+    row ``j``, and their torques ``tau`` (``C``: the lanes' coefficients, rows as in
+    :class:`~flexjoint.sim.batch.BatchSplit`)."""
     plants, visc, dist, ref = tables.plants, tables.visc, tables.dist, tables.ref
-    drive, out_drive = tables.drive, tables.out_drive
-    blockT, n_ctrl, n_meas, b_tau = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.b_tau
+    out_drive = tables.out_drive
+    blockT, n_ctrl, n_meas = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas
     law_params, tau_limit, n_feat = ctrl.law_params, ctrl.tau_limit, ctrl.n_feat
     lanes = LANES  # a constant trip count: the lane loops vectorise
+    n = x.shape[0]
     n_cols = n_ctrl + n_meas + n_feat
     rows = blockT.shape[1]
     for c in range(n_ctrl):
@@ -45,14 +49,14 @@ def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: 
     if n_feat > 0:
         for k in range(lanes):
             work[n_ctrl + n_meas, k] = np.sin(x[0, k])
-    for r in range(rows):
+    for r in range(n_ctrl, rows):
         for k in range(lanes):
             acc[r, k] = 0.0
     for c in range(n_cols):
-        for r in range(rows):
-            w = blockT[c, r]
+        for r in range(n_ctrl, rows):
+            a = blockT[c, r]
             for k in range(lanes):
-                acc[r, k] += w * work[c, k]
+                acc[r, k] += a * work[c, k]
     for k in range(lanes):
         t = torque_law(
             law,
@@ -72,9 +76,7 @@ def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: 
             law_params,
         )
         tau[k] = saturate(t, tau_limit)
-    for r in range(n_ctrl):
-        for k in range(lanes):
-            out[4 + r, k] = acc[r, k] + drive[j, r] + b_tau[r] * tau[k]
+    l3 = split.l3_row
     for k in range(lanes):
         run = runs[k]
         d = run if dist.shape[0] > 1 else 0
@@ -84,28 +86,102 @@ def _derivative(law, x, j, out, work, acc, tau, runs, tables, ctrl):  # pragma: 
         q_ddot, theta_ddot = _plant(
             x[0, k], x[1, k], tau[k], eps_link, eps_motor, p[0], p[1], p[2], p[3]
         )
-        out[0, k] = x[2, k]
-        out[1, k] = x[3, k]
-        out[2, k] = q_ddot
-        out[3, k] = theta_ddot
+        w[0, k] = q_ddot
+        w[1, k] = theta_ddot
+    for c in range(n):
+        a2 = split.L2[c]
+        for k in range(lanes):
+            w[0, k] -= a2 * x[c, k]
+            w[1, k] -= C[l3 + c, k] * x[c, k]
+    for i in range(5):  # the weights' fixed layout, flexjoint.sim.exponential.WEIGHTS
+        value = ref[j, i]
+        for k in range(lanes):
+            w[2 + i, k] = value
+    for k in range(lanes):
+        w[7, k] = tau[k]
+        w[8, k] = np.sin(x[0, k]) - split.cos_q0 * x[0, k]
+    for c in range(n):
+        g = split.gradient[c]
+        for k in range(lanes):
+            w[7, k] -= g * x[c, k]
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):  # pragma: no cover
+def _product(C, offset, v, columns, out, n):  # pragma: no cover - compiled
+    """``out[r, k] += Σ_c C[offset + c·n + r, k] · v[c, k]`` over ``c`` in ``columns``:
+    each lane's own matrix. Eight named accumulators (one per lane) measured 1.5
+    times faster than the plain triple loop."""
+    for r in range(n):
+        a0, a1, a2, a3 = out[r, 0], out[r, 1], out[r, 2], out[r, 3]
+        a4, a5, a6, a7 = out[r, 4], out[r, 5], out[r, 6], out[r, 7]
+        for i in range(columns.shape[0]):
+            c = columns[i]
+            p = offset + c * n + r
+            a0 += C[p, 0] * v[c, 0]
+            a1 += C[p, 1] * v[c, 1]
+            a2 += C[p, 2] * v[c, 2]
+            a3 += C[p, 3] * v[c, 3]
+            a4 += C[p, 4] * v[c, 4]
+            a5 += C[p, 5] * v[c, 5]
+            a6 += C[p, 6] * v[c, 6]
+            a7 += C[p, 7] * v[c, 7]
+        out[r, 0], out[r, 1], out[r, 2], out[r, 3] = a0, a1, a2, a3
+        out[r, 4], out[r, 5], out[r, 6], out[r, 7] = a4, a5, a6, a7
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _copy(src, dst, n):  # pragma: no cover - compiled
+    for r in range(n):
+        for k in range(LANES):
+            dst[r, k] = src[r, k]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _lane_coefficients(first, last, split, C):  # pragma: no cover - compiled
+    """``C[:, k]``: the coefficients at run ``first + k``'s ``s``."""
+    column = np.empty(C.shape[0])
+    for k in range(LANES):
+        series_sum(
+            split.cheb,
+            split.unscale,
+            split.s[min(first + k, last - 1)],
+            split.s_low,
+            split.s_high,
+            column,
+        )
+        for p in range(C.shape[0]):
+            C[p, k] = column[p]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _block(  # pragma: no cover - compiled
+    law, first, last, X0, grid, tables, ctrl, split, Q, TH, TAU, status, valid
+):
     """Integrate runs ``first:last`` (at most LANES) and record their nodes
     (``grid``: :class:`~flexjoint.sim.common.BatchGrid`)."""
-    h, n_steps, every, bound = grid.step, grid.n_steps, grid.every, grid.bound
+    n_steps, every, bound = grid.n_steps, grid.every, grid.bound
     lanes = last - first  # the runs of this block; lanes beyond repeat the last run
     n = X0.shape[1]
-    rows = ctrl.blockT.shape[1]
+    m = split.m
+    nn = n * n
+    e_h, e_2, mr = 0, nn, 2 * nn  # offsets of e^{hL}ᵀ, e^{hL/2}ᵀ and the 11 (h·a·R)ᵀ
+    mrs = m * n
+    C = np.empty((split.cheb.shape[1], LANES))
+    states = np.arange(n)
+    active = split.active
+    _lane_coefficients(first, last, split, C)
     x = np.empty((n, LANES))
-    tmp = np.empty((n, LANES))
-    k1 = np.empty((n, LANES))
-    k2 = np.empty((n, LANES))
-    k3 = np.empty((n, LANES))
-    k4 = np.empty((n, LANES))
+    u = np.empty((n, LANES))
+    ehx = np.empty((n, LANES))
+    e2x = np.empty((n, LANES))
+    w1 = np.empty((m, LANES))
+    w2 = np.empty((m, LANES))
+    w3 = np.empty((m, LANES))
+    w4 = np.empty((m, LANES))
+    w5 = np.empty((m, LANES))
+    w23 = np.empty((m, LANES))
     work = np.empty((ctrl.n_ctrl + ctrl.n_meas + ctrl.n_feat, LANES))
-    acc = np.empty((rows, LANES))
+    acc = np.empty((ctrl.blockT.shape[1], LANES))
     tau = np.empty(LANES)
     runs = np.empty(LANES, dtype=np.int64)
     alive = np.ones(LANES, dtype=np.bool_)
@@ -115,26 +191,43 @@ def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):
             x[i, k] = X0[runs[k], i]
     for k in range(lanes):
         status[first + k] = STATUS_OK
-    _derivative(law, x, 0, k1, work, acc, tau, runs, tables, ctrl)
+    _weights(law, x, 0, w1, work, acc, tau, runs, C, tables, ctrl, split)
     for k in range(lanes):
         Q[first + k, 0] = x[0, k]
         TH[first + k, 0] = x[1, k]
         TAU[first + k, 0] = tau[k]
     record = 1
-    half = 0.5 * h
-    # flat views of the (state, lane) arrays: the RK4 stages and update run over them
-    size = n * LANES
-    xf, tf = x.reshape(size), tmp.reshape(size)
-    k1f, k2f, k3f, k4f = k1.reshape(size), k2.reshape(size), k3.reshape(size), k4.reshape(size)
     for step in range(n_steps):
         j = 2 * step
-        stage(xf, k1f, half, tf, size)
-        _derivative(law, tmp, j + 1, k2, work, acc, tau, runs, tables, ctrl)
-        stage(xf, k2f, half, tf, size)
-        _derivative(law, tmp, j + 1, k3, work, acc, tau, runs, tables, ctrl)
-        stage(xf, k3f, h, tf, size)
-        _derivative(law, tmp, j + 2, k4, work, acc, tau, runs, tables, ctrl)
-        rk4_update(xf, k1f, k2f, k3f, k4f, h, xf, size)
+        for r in range(n):
+            for k in range(LANES):
+                ehx[r, k] = 0.0
+                e2x[r, k] = 0.0
+        _product(C, e_h, x, states, ehx, n)
+        _product(C, e_2, x, states, e2x, n)
+        _copy(e2x, u, n)
+        _product(C, mr, w1, active, u, n)
+        _weights(law, u, j + 1, w2, work, acc, tau, runs, C, tables, ctrl, split)
+        _copy(e2x, u, n)
+        _product(C, mr + mrs, w1, active, u, n)
+        _product(C, mr + 2 * mrs, w2, active, u, n)
+        _weights(law, u, j + 1, w3, work, acc, tau, runs, C, tables, ctrl, split)
+        for c in range(m):
+            for k in range(LANES):
+                w23[c, k] = w2[c, k] + w3[c, k]
+        _copy(ehx, u, n)
+        _product(C, mr + 3 * mrs, w1, active, u, n)
+        _product(C, mr + 4 * mrs, w23, active, u, n)
+        _weights(law, u, j + 2, w4, work, acc, tau, runs, C, tables, ctrl, split)
+        _copy(e2x, u, n)
+        _product(C, mr + 5 * mrs, w1, active, u, n)
+        _product(C, mr + 6 * mrs, w23, active, u, n)
+        _product(C, mr + 7 * mrs, w4, active, u, n)
+        _weights(law, u, j + 1, w5, work, acc, tau, runs, C, tables, ctrl, split)
+        _copy(ehx, x, n)
+        _product(C, mr + 8 * mrs, w1, active, x, n)
+        _product(C, mr + 9 * mrs, w4, active, x, n)
+        _product(C, mr + 10 * mrs, w5, active, x, n)
         for k in range(LANES):
             if not alive[k]:
                 continue
@@ -146,7 +239,7 @@ def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):
                     valid[first + k] = record
                 for i in range(n):  # frozen at rest: no inf/NaN in the other lanes' work
                     x[i, k] = 0.0
-        _derivative(law, x, j + 2, k1, work, acc, tau, runs, tables, ctrl)
+        _weights(law, x, j + 2, w1, work, acc, tau, runs, C, tables, ctrl, split)
         if (step + 1) % every == 0:
             for k in range(lanes):
                 Q[first + k, record] = x[0, k]
@@ -159,7 +252,7 @@ def _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _batch(law, X0, grid, tables, ctrl):  # pragma: no cover - compiled
+def _batch(law, X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """All runs of ``X0`` (N, n); returns ``(Q, TH, TAU, status, n_valid)``."""
     runs = X0.shape[0]
     n_steps, every = grid[1], grid[2]
@@ -173,33 +266,33 @@ def _batch(law, X0, grid, tables, ctrl):  # pragma: no cover - compiled
     for b in numba.prange(blocks):
         first = b * LANES
         last = min(runs, first + LANES)
-        _block(law, first, last, X0, grid, tables, ctrl, Q, TH, TAU, status, valid)
+        _block(law, first, last, X0, grid, tables, ctrl, split, Q, TH, TAU, status, valid)
     return Q, TH, TAU, status, valid
 
 
 # one compiled kernel per torque law, as in flexjoint.sim.kernel
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def batch_linear(X0, grid, tables, ctrl):  # pragma: no cover - compiled
+def batch_linear(X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """:func:`_batch` for :attr:`TorqueLaw.LINEAR`."""
-    return _batch(0, X0, grid, tables, ctrl)
+    return _batch(0, X0, grid, tables, ctrl, split)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def batch_converter(X0, grid, tables, ctrl):  # pragma: no cover - compiled
+def batch_converter(X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """:func:`_batch` for :attr:`TorqueLaw.CONVERTER`."""
-    return _batch(1, X0, grid, tables, ctrl)
+    return _batch(1, X0, grid, tables, ctrl, split)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def batch_sliding(X0, grid, tables, ctrl):  # pragma: no cover - compiled
+def batch_sliding(X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """:func:`_batch` for :attr:`TorqueLaw.SLIDING`."""
-    return _batch(2, X0, grid, tables, ctrl)
+    return _batch(2, X0, grid, tables, ctrl, split)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def batch_oracle(X0, grid, tables, ctrl):  # pragma: no cover - compiled
+def batch_oracle(X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """:func:`_batch` for :attr:`TorqueLaw.ORACLE`."""
-    return _batch(3, X0, grid, tables, ctrl)
+    return _batch(3, X0, grid, tables, ctrl, split)
 
 
 BATCH_KERNELS = (batch_linear, batch_converter, batch_sliding, batch_oracle)

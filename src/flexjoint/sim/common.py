@@ -70,8 +70,6 @@ class ContinuousTables(NamedTuple):
     """(2, ·) time part of ε1, ε2."""
     ref: Array
     """Reference and its four derivatives, (·, 5)."""
-    drive: Array
-    """The reference's part of the controller derivative."""
     out_drive: Array
     """The reference's part of the controller outputs."""
     ref_out: Array
@@ -89,13 +87,13 @@ class BatchGrid(NamedTuple):
 
 class BatchTables(NamedTuple):
     """The batch kernel's tables: per-run plants and viscous gains, shared (or per-run)
-    disturbance time tables, the shared reference and its drives at the half steps."""
+    disturbance time tables, the shared reference and its part of the controller
+    outputs at the half steps."""
 
     plants: Array
     visc: Array
     dist: Array
     ref: Array
-    drive: Array
     out_drive: Array
 
 
@@ -119,6 +117,14 @@ def closed_loop_start(
     plant0 = initial.as_array()
     reference0 = reference.evaluate(0.0)[:, 0]
     return np.concatenate([plant0, controller.initial_state(plant0[0], plant0[1], reference0)])
+
+
+def signal_frequency(
+    plant: PlantParameters, disturbances: Disturbances, reference: Reference
+) -> float:
+    """The fastest the plant and the signals move, rad/s: the spring's frequency, the
+    disturbances' and the reference's (the automatic step's scale)."""
+    return max(plant.spring_frequency, disturbances.max_frequency(), reference.rate)
 
 
 def warn_unresolved(disturbances: Disturbances, reference: Reference, step: float) -> None:

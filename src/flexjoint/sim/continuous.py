@@ -1,14 +1,18 @@
-"""The continuous-time engine: a true plant under any controller, compiled RK4."""
+"""The continuous-time engine: a true plant under any controller, compiled exponential RK."""
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
+from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from ..model.plant import InitialState
 from ..reference import Reference
+from ..solver import Grid
 from . import kernel
 from .budget import check_memory
 from .common import (
@@ -18,10 +22,42 @@ from .common import (
     divergence_message,
     estimate_series,
     kernel_controller,
+    signal_frequency,
     warn_unresolved,
 )
+from .compilation import announce
+from .exponential import kernel_split
 from .parts import RunOptions
 from .result import SimulationResult, Status
+
+Tables = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+_REFERENCE_TABLES: weakref.WeakKeyDictionary[Controller, dict[tuple[object, ...], Tables]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def reference_tables(controller: Controller, reference: Reference, grid: Grid) -> Tables:
+    """The reference and its part of ``controller``'s outputs at the half steps and at
+    the output samples: they depend on the design, the reference and the grid only,
+    so repeated runs (a user's loop over plants) read them from a cache (read-only
+    arrays; a reference that cannot be hashed is tabulated each time)."""
+    key = (reference, grid.step, grid.n_steps, grid.output_step, grid.n_out)
+    try:
+        entries = _REFERENCE_TABLES.setdefault(controller, {})
+        if key in entries:
+            return entries[key]
+    except TypeError:
+        entries = None
+    half = reference.evaluate(grid.half_step_times())
+    out = reference.evaluate(grid.output_times())
+    value = (half, out, controller.output_drive(half), controller.output_drive(out))
+    for array in value:
+        array.setflags(write=False)
+    if entries is not None:
+        if len(entries) >= 4:
+            entries.pop(next(iter(entries)))
+        entries[key] = value
+    return value
 
 
 def run_continuous(
@@ -57,41 +93,57 @@ def run_continuous(
 
     Notes
     -----
-    Fixed-step RK4 (compiled) on the 4 plant + n_c controller states; the
-    outputs between RK4 nodes are cubic Hermite interpolants, of the same
-    order as the method, and the torque is re-evaluated from the interpolated
-    state. The step resolves the controller's fastest mode and the plant's
-    spring (:class:`~flexjoint.solver.SolverOptions`).
+    Exponential Runge–Kutta of stiff order 4 (compiled) on the 4 plant + n_c
+    controller states, its linear part the closed loop linearised at the start
+    on ``options.model`` with the true motor inertia
+    (:mod:`flexjoint.sim.exponential`). The step resolves the plant and the
+    signals, not the controller's fast modes
+    (:class:`~flexjoint.solver.SolverOptions`); outputs between steps come from
+    the method's continuous extension, and the torque is re-evaluated there.
     """
-    fastest = max(controller.fastest_mode, plant.spring_frequency)
-    grid = options.solver.grid(options.output_step, fastest, options.duration)
+    frequency = signal_frequency(plant, disturbances, reference)
+    grid = options.solver.grid(options.output_step, frequency, options.duration)
     warn_unresolved(disturbances, reference, grid.step)
     outputs = max(len(controller.linear.outputs), 4)
     check_memory(
-        (2 * grid.n_steps + 1) * (7 + controller.state_size + outputs)
-        + (grid.n_out + 1) * (4 + controller.state_size + 6 + 2 * outputs),
-        f"a {options.duration:g} s run on a {grid.step:.3g} s RK4 step with outputs every "
+        (2 * grid.n_steps + 1) * (7 + outputs)
+        + grid.n_steps * (4 + controller.state_size + 27)
+        + (grid.n_out + 1) * (2 * (4 + controller.state_size) + 6 + 2 * outputs),
+        f"a {options.duration:g} s run on a {grid.step:.3g} s step with outputs every "
         f"{options.output_step:.3g} s",
         "duration, output_step or [solver] step",
     )
     half_times, out_times = grid.half_step_times(), grid.output_times()
-    reference_half = reference.evaluate(half_times)
-    reference_out = reference.evaluate(out_times)
+    reference_half, reference_out, drive_half, drive_out = reference_tables(
+        controller, reference, grid
+    )
     tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
         np.ascontiguousarray(disturbances.time_signals(half_times)),
         np.ascontiguousarray(reference_half.T),
-        controller.state_drive(reference_half),
-        controller.output_drive(reference_half),
+        drive_half,
         np.ascontiguousarray(reference_out.T),
-        controller.output_drive(reference_out),
+        drive_out,
     )
     parts = kernel_controller(controller, options.torque_limit)
     bound = options.solver.state_bound
     steps = ContinuousGrid(grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, bound)
+    x0 = closed_loop_start(initial_state, reference, controller)
+    model = plant if options.model is None else options.model
+    split = kernel_split(
+        controller,
+        model,
+        plant.I,
+        tables.visc,
+        x0,
+        reference_half[:, 0],
+        grid.step,
+        grid.up,
+    )
+    announce(kernel.KERNELS[controller.law], "single-run")
     states, tau, outputs, status, emitted = kernel.KERNELS[controller.law](
-        closed_loop_start(initial_state, reference, controller), steps, tables, parts
+        x0, steps, tables, parts, split
     )
     message, failure_time = "", None
     if status != kernel.STATUS_OK:

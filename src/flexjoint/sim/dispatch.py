@@ -15,11 +15,15 @@ from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from .assembly import require_scenario, run_options, scenario_controller
 from .batch import RECORD_STEP, run_batch
+from .batch_kernel import BATCH_KERNELS
 from .budget import check_memory
+from .common import signal_frequency
+from .compilation import needs_compiling
 from .continuous import run_continuous
 from .digital_build import digital_controller, digital_settings
 from .result import BatchResult, SimulationResult
 from .sampled import run_digital, run_digital_batch
+from .sampled_kernel import run_sampled_batch
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -214,3 +218,25 @@ def simulate_batch(
         record_step=record_step,
         threads=threads,
     )
+
+
+def batch_needs_compiling(scenario: Scenario) -> bool:
+    """True if the batch kernel ``scenario``'s studies run has not been compiled on this
+    machine (nor loaded in this process)."""
+    controller, _ = scenario_controller(scenario)
+    if controller is None:
+        return False
+    if scenario.digital is not None:
+        return needs_compiling(run_sampled_batch)
+    return needs_compiling(BATCH_KERNELS[controller.law])
+
+
+def prepare_batch(scenario: Scenario) -> None:
+    """Compile (or load) the batch kernel of ``scenario`` with one short run on its
+    nominal plant, so that a study's progress shows the compile as a phase of its own."""
+    step = scenario.digital.sample_time if scenario.digital is not None else None
+    if step is None:
+        frequency = signal_frequency(scenario.nominal, scenario.disturbances, scenario.reference)
+        step = scenario.solver.grid(scenario.output_step, frequency, scenario.duration).step
+    short = dataclasses.replace(scenario, duration=min(scenario.duration, 2 * step))
+    simulate_batch(short, [scenario.nominal])

@@ -57,3 +57,22 @@ def state_status(x, bound):  # pragma: no cover - compiled
 def saturate(value, limit):  # pragma: no cover - compiled
     """``value`` clipped to ``[−limit, limit]``: the actuator's torque limit."""
     return min(max(value, -limit), limit)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def series_sum(cheb, unscale, s, low, high, out):  # pragma: no cover - compiled
+    """``out = unscale · Σ_d T_d(u) cheb[d]`` at ``u = (2s − low − high)/(high − low)``:
+    the step coefficients at ``s`` from their Chebyshev series. One compiled source
+    (no fast-math) for the single run and every batch lane, so both read the same
+    numbers to the last bit."""
+    terms, size = cheb.shape
+    u = 0.0 if high <= low else (2.0 * s - low - high) / (high - low)
+    t_prev, t = 1.0, u
+    for p in range(size):
+        out[p] = cheb[0, p]
+    for d in range(1, terms):
+        for p in range(size):
+            out[p] += t * cheb[d, p]
+        t_prev, t = t, 2.0 * u * t - t_prev
+    for p in range(size):
+        out[p] *= unscale[p]

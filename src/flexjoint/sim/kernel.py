@@ -1,11 +1,12 @@
-"""Compiled fixed-step RK4 kernel of plant (4)-(5) under any :class:`Controller`.
+"""Compiled exponential Runge–Kutta kernel of plant (4)-(5) under any :class:`Controller`.
 
 The plant source is the function the rest of the package uses, compiled here
 with numba; the controller arrives as the dense transposed block matrix
-``[[A, B_y], [C, D_y]]ᵀ`` plus its torque law. The reference's contribution to
-the controller derivative and outputs, the reference itself and the time
-part of the disturbances are tabulated at every half step, so any reference
-or disturbance runs at compiled speed.
+``[[A, B_y], [C, D_y]]ᵀ`` plus its torque law, and the closed loop's linear
+part ``L`` as the method's coefficients (:mod:`flexjoint.sim.exponential`).
+The reference, its part of the controller outputs and the time part of the
+disturbances are tabulated at every half step, so any reference or
+disturbance runs at compiled speed.
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ from .integrator import (
     STATUS_BOUND,
     STATUS_NONFINITE,
     STATUS_OK,
-    rk4_update,
     saturate,
-    stage,
     state_status,
 )
 
+_FAST = {"contract", "arcp", "nsz"}
+"""Fused multiply-adds; no 'nnan'/'ninf': the divergence check reads NaN."""
 _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
 
 __all__ = ["KERNELS", "PLANT_STATES", "STATUS_BOUND", "STATUS_NONFINITE", "STATUS_OK"]
@@ -103,18 +104,57 @@ def _load(x, work, n_ctrl, n_meas, n_feat):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _derivative(x, j, out, work, acc, tables, law, ctrl):  # pragma: no cover - compiled
-    """Closed-loop derivative at state ``x`` and half-step index ``j`` into ``out``."""
+def _dot(a, x, n):  # pragma: no cover - compiled
+    total = 0.0
+    for i in range(n):
+        total += a[i] * x[i]
+    return total
+
+
+# the products are compiled functions, not inlined into the kernel: inlined, the
+# kernel measured twice as slow (one huge function that LLVM optimises worse)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _add_product(MT, v, m, out, n):  # pragma: no cover - compiled
+    """``out[:n] += MTᵀ[:n, :m] @ v[:m]`` (``MT`` stored transposed, rows contiguous)."""
+    for c in range(m):
+        a = v[c]
+        for r in range(n):
+            out[r] += MT[c, r] * a
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _add_stacked(MT, k, v, columns, out, n):  # pragma: no cover - compiled
+    """``out[:n] += MT[k]ᵀ @ v`` over the rows ``columns`` of ``MT[k]``, indexing the
+    stack (a slice costs a reference count)."""
+    for i in range(columns.shape[0]):
+        c = columns[i]
+        a = v[c]
+        for r in range(n):
+            out[r] += MT[k, c, r] * a
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _weights(x, j, w, work, acc, rates, tables, law, ctrl, split):  # pragma: no cover
+    """The remainder's weights ``w`` at state ``x``, half-step row ``j``; returns τ.
+
+    ``N(x, t) = R w`` (:data:`flexjoint.sim.exponential.WEIGHTS`): the link and
+    motor accelerations less their rows of ``L``, the reference signals, the
+    torque less its linear part and ``sin q`` less its slope.
+    """
     plant, visc, dist_tab, ref_tab = tables.plant, tables.visc, tables.dist, tables.ref
-    drive, out_drive = tables.drive, tables.out_drive
     blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
-    b_tau = ctrl.b_tau
+    n = x.shape[0]
     _load(x, work, n_ctrl, n_meas, n_feat)
-    _block_product(blockT, work, n_ctrl + n_meas + n_feat, 0, blockT.shape[1], acc)
-    tau = _torque(x[0], x[1], x[2], x[3], acc, out_drive, ref_tab, j, law, ctrl)
-    for row in range(n_ctrl):
-        out[PLANT_STATES + row] = acc[row] + drive[j, row] + b_tau[row] * tau
-    plant_derivative(x, tau, j, plant, visc, dist_tab, out)
+    _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
+    tau = _torque(x[0], x[1], x[2], x[3], acc, tables.out_drive, ref_tab, j, law, ctrl)
+    plant_derivative(x, tau, j, plant, visc, dist_tab, rates)
+    w[0] = rates[2] - _dot(split.L2, x, n)
+    w[1] = rates[3] - _dot(split.L3, x, n)
+    for i in range(5):  # the weights' fixed layout, flexjoint.sim.exponential.WEIGHTS
+        w[2 + i] = ref_tab[j, i]
+    w[7] = tau - _dot(split.gradient, x, n)
+    w[8] = np.sin(x[0]) - split.cos_q0 * x[0]
+    return tau
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -128,110 +168,149 @@ def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma
     if n_feat > 0:
         work[n_ctrl + n_meas] = np.sin(Y[o, 0])
     _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
-    TAU[o] = _torque(
-        Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, law, ctrl
-    )
+    TAU[o] = _torque(Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, law, ctrl)
     for r in range(V.shape[1]):
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _integrate(law, x0, grid, tables, ctrl):  # pragma: no cover - compiled
-    """Classical RK4 with step ``h``; outputs on the grid ``o · h · down / up``.
+def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compiled
+    """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``; outputs on
+    the grid ``o · h · down / up`` from the method's continuous extension.
 
-    ``grid``, ``tables`` and ``ctrl`` are the named tuples
+    ``grid``, ``tables``, ``ctrl`` and ``split`` are the named tuples
     :class:`~flexjoint.sim.common.ContinuousGrid`,
-    :class:`~flexjoint.sim.common.ContinuousTables` and
-    :class:`~flexjoint.sim.common.KernelController`. Tables at the half steps
+    :class:`~flexjoint.sim.common.ContinuousTables`,
+    :class:`~flexjoint.sim.common.KernelController` and
+    :class:`~flexjoint.sim.common.KernelSplit`. Tables at the half steps
     ``j·h/2`` (row j): ``dist`` (2, ·) the time part of ε1, ε2; ``ref`` the
-    reference and its 4 derivatives; ``drive`` and ``out_drive`` the reference's
-    part of the controller derivative and of its outputs. ``ref_out`` and
-    ``out_drive_out`` hold the same at the output samples. Between RK4 nodes the
-    outputs are cubic Hermite interpolants (exact at the nodes); torque and
-    outputs are re-evaluated there.
+    reference and its 4 derivatives; ``out_drive`` the reference's part of the
+    controller outputs. ``ref_out`` and ``out_drive_out`` hold the same at the
+    output samples, where torque and outputs are re-evaluated from the state.
 
     Returns ``(Y, TAU, V, status, n_emitted)``: states, torque and linear
     outputs at the output samples, the status code, and how many are valid.
     """
-    h, n_steps, up, down, n_out, bound = (
-        grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, grid.bound
-    )
+    n_steps, up, down, n_out, bound = grid.n_steps, grid.up, grid.down, grid.n_out, grid.bound
     ref_out, out_drive_out = tables.ref_out, tables.out_drive_out
     blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
+    Eh, E2, MR, active = split.Eh, split.E2, split.MR, split.active
     n = x0.shape[0]
+    m = MR.shape[1]
     p = blockT.shape[1] - n_ctrl
-    Y = np.empty((n_out + 1, n))
-    TAU = np.empty(n_out + 1)
-    V = np.empty((n_out + 1, p))
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
+    Z = np.empty((n_steps, n + 3 * m))  # per step [x_k, w1, w4, w5]: its continuous output
+    w1 = np.empty(m)
+    w2 = np.empty(m)
+    w3 = np.empty(m)
+    w4 = np.empty(m)
+    w5 = np.empty(m)
+    w23 = np.empty(m)
+    ehx = np.empty(n)
+    e2x = np.empty(n)
+    u = np.empty(n)
     x_new = np.empty(n)
     work = np.empty(n_ctrl + n_meas + n_feat)
     acc = np.empty(blockT.shape[1])
+    rates = np.empty(PLANT_STATES)
     x = x0.copy()
-    _derivative(x, 0, k1, work, acc, tables, law, ctrl)
-    for i in range(n):
-        Y[0, i] = x[i]
-    _emit(0, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl)
-    o = 1
-    half = 0.5 * h
+    _weights(x, 0, w1, work, acc, rates, tables, law, ctrl, split)
+    status = STATUS_OK
+    done = 0
     for step in range(n_steps):
         j = 2 * step
-        stage(x, k1, half, tmp, n)
-        _derivative(tmp, j + 1, k2, work, acc, tables, law, ctrl)
-        stage(x, k2, half, tmp, n)
-        _derivative(tmp, j + 1, k3, work, acc, tables, law, ctrl)
-        stage(x, k3, h, tmp, n)
-        _derivative(tmp, j + 2, k4, work, acc, tables, law, ctrl)
-        rk4_update(x, k1, k2, k3, k4, h, x_new, n)
+        for r in range(n):
+            ehx[r] = 0.0
+            e2x[r] = 0.0
+        _add_product(Eh, x, n, ehx, n)
+        _add_product(E2, x, n, e2x, n)
+        for r in range(n):
+            u[r] = e2x[r]
+        _add_stacked(MR, 0, w1, active, u, n)
+        _weights(u, j + 1, w2, work, acc, rates, tables, law, ctrl, split)
+        for r in range(n):
+            u[r] = e2x[r]
+        _add_stacked(MR, 1, w1, active, u, n)
+        _add_stacked(MR, 2, w2, active, u, n)
+        _weights(u, j + 1, w3, work, acc, rates, tables, law, ctrl, split)
+        for c in range(m):
+            w23[c] = w2[c] + w3[c]
+        for r in range(n):
+            u[r] = ehx[r]
+        _add_stacked(MR, 3, w1, active, u, n)
+        _add_stacked(MR, 4, w23, active, u, n)
+        _weights(u, j + 2, w4, work, acc, rates, tables, law, ctrl, split)
+        for r in range(n):
+            u[r] = e2x[r]
+        _add_stacked(MR, 5, w1, active, u, n)
+        _add_stacked(MR, 6, w23, active, u, n)
+        _add_stacked(MR, 7, w4, active, u, n)
+        _weights(u, j + 1, w5, work, acc, rates, tables, law, ctrl, split)
+        for r in range(n):
+            x_new[r] = ehx[r]
+        _add_stacked(MR, 8, w1, active, x_new, n)
+        _add_stacked(MR, 9, w4, active, x_new, n)
+        _add_stacked(MR, 10, w5, active, x_new, n)
         status = state_status(x_new, bound)
         if status != STATUS_OK:
-            return Y, TAU, V, status, o
-        _derivative(x_new, j + 2, k4, work, acc, tables, law, ctrl)  # k4 = f at the new node
-        # outputs in (t_k, t_k+1]: o·down/up in units of h, s = position inside the step
-        while o <= n_out and o * down <= (step + 1) * up:
-            s = (o * down - step * up) / up
-            h00 = (1.0 + 2.0 * s) * (1.0 - s) ** 2
-            h10 = s * (1.0 - s) ** 2 * h
-            h01 = s * s * (3.0 - 2.0 * s)
-            h11 = s * s * (s - 1.0) * h
-            for i in range(n):
-                Y[o, i] = h00 * x[i] + h10 * k1[i] + h01 * x_new[i] + h11 * k4[i]
-            _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl)
-            o += 1
-        for i in range(n):
-            x[i] = x_new[i]
-            k1[i] = k4[i]
-    return Y, TAU, V, STATUS_OK, o
+            break
+        for r in range(n):
+            Z[step, r] = x[r]
+            x[r] = x_new[r]
+        for c in range(m):
+            Z[step, n + c] = w1[c]
+            Z[step, n + m + c] = w4[c]
+            Z[step, n + 2 * m + c] = w5[c]
+        done = step + 1
+        _weights(x, j + 2, w1, work, acc, rates, tables, law, ctrl, split)
+    # outputs o·down/up steps in: step (o·down − 1)//up at θ = i/up, one product (BLAS)
+    emitted = min(n_out + 1, (done * up) // down + 1)
+    inside = np.dot(Z[:done], split.dense)
+    Y = np.empty((emitted, n))
+    TAU = np.empty(emitted)
+    V = np.empty((emitted, p))
+    for r in range(n):
+        Y[0, r] = x0[r]
+    for o in range(1, emitted):
+        k = (o * down - 1) // up
+        i = o * down - k * up
+        if i < up:
+            for r in range(n):
+                Y[o, r] = inside[k, (i - 1) * n + r]
+        elif k + 1 < done:  # a node: the propagated state itself
+            for r in range(n):
+                Y[o, r] = Z[k + 1, r]
+        else:
+            for r in range(n):
+                Y[o, r] = x[r]
+    for o in range(emitted):
+        _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl)
+    return Y, TAU, V, status, emitted
 
 
 # One compiled kernel per torque law: ``law`` is a constant inside each, so the
 # other laws' branches (and unused outputs) compile away.
-@numba.njit(cache=True, error_model="numpy")
-def integrate_linear(x0, grid, tables, controller):  # pragma: no cover - compiled
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_linear(x0, grid, tables, controller, split):  # pragma: no cover - compiled
     """:func:`_integrate` for :attr:`TorqueLaw.LINEAR`."""
-    return _integrate(0, x0, grid, tables, controller)
+    return _integrate(0, x0, grid, tables, controller, split)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def integrate_converter(x0, grid, tables, controller):  # pragma: no cover - compiled
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_converter(x0, grid, tables, controller, split):  # pragma: no cover - compiled
     """:func:`_integrate` for :attr:`TorqueLaw.CONVERTER`."""
-    return _integrate(1, x0, grid, tables, controller)
+    return _integrate(1, x0, grid, tables, controller, split)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def integrate_sliding(x0, grid, tables, controller):  # pragma: no cover - compiled
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_sliding(x0, grid, tables, controller, split):  # pragma: no cover - compiled
     """:func:`_integrate` for :attr:`TorqueLaw.SLIDING`."""
-    return _integrate(2, x0, grid, tables, controller)
+    return _integrate(2, x0, grid, tables, controller, split)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def integrate_oracle(x0, grid, tables, controller):  # pragma: no cover - compiled
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_oracle(x0, grid, tables, controller, split):  # pragma: no cover - compiled
     """:func:`_integrate` for :attr:`TorqueLaw.ORACLE`."""
-    return _integrate(3, x0, grid, tables, controller)
+    return _integrate(3, x0, grid, tables, controller, split)
 
 
 KERNELS = (integrate_linear, integrate_converter, integrate_sliding, integrate_oracle)

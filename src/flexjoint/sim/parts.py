@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ..model.params import PlantParameters
 from ..solver import SolverOptions
 
 
@@ -22,9 +23,14 @@ class RunOptions:
     torque_limit : float
         Actuator saturation ``|τ| ≤ torque_limit``, N·m (``inf`` for none).
     solver : SolverOptions
-        RK4 step and divergence bound.
+        Integration step and divergence bound.
     name : str
         Carried into the result, for messages and figures.
+    model : PlantParameters, optional
+        The plant the integrator's linear part is built on (its ``mgL``, ``J``,
+        ``K``; the motor inertia is always the true one): the design's nominal
+        for a scenario, so that a batch row equals its single run. ``None``:
+        the true plant (of the first run, in a batch).
     """
 
     duration: float
@@ -32,3 +38,4 @@ class RunOptions:
     torque_limit: float = math.inf
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = ""
+    model: PlantParameters | None = None

@@ -24,6 +24,7 @@ from ..model.sensors import READING_OK, SensorModel
 from . import kernel
 from .budget import check_memory
 from .common import batch_result, divergence_message, kernel_threads, plant_tables, warn_unresolved
+from .compilation import announce
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult, Status
 from .sampled_kernel import run_sampled, run_sampled_batch
@@ -58,6 +59,7 @@ def run_digital(
         disturbances.velocity_matrix(),
         np.ascontiguousarray(disturbances.time_signals(inputs.half_times)),
     )
+    announce(run_sampled, "sampled-data")
     records = run_sampled(
         inputs.x0, inputs.grid, model, inputs.sensor, inputs.lag, ctrl.kernel_arguments()
     )
@@ -87,6 +89,7 @@ def run_digital_batch(
     )
     every = max(1, round(record_step / ctrl.sample_time))
     with kernel_threads(threads):
+        announce(run_sampled_batch, "sampled-data batch")
         records = run_sampled_batch(
             inputs.x0,
             inputs.grid,
