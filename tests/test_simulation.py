@@ -111,7 +111,7 @@ def test_step_size_convergence(
     (h·γ up to 20): each halving cuts the motor angle's error against the
     independent DOP853 solve by at least 8 (2⁴ = 16 ideal; measured 11-33), until
     the 3e-8 rad floor where the tracker's γ³ terms round."""
-    t, y = request.getfixturevalue(name.split("-")[1] + "_reference")
+    _, y = request.getfixturevalue(name.split("-")[1] + "_reference")
     scenario = dataclasses.replace(flexjoint.load_scenario(name), duration=duration)
     errors = []
     for h in steps:

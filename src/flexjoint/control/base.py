@@ -185,7 +185,8 @@ class Controller:
 
     @cached_property
     def fastest_mode(self) -> float:
-        """Largest eigenvalue modulus of ``A``, rad/s (sets the RK4 step)."""
+        """Largest eigenvalue modulus of ``A``, rad/s (the step classical RK4 would need;
+        the engines' exponential integrator takes these modes exactly)."""
         if not self.state_size:
             return 0.0
         return float(np.max(np.abs(np.linalg.eigvals(self.linear.A))))

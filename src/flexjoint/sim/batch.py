@@ -62,7 +62,7 @@ def run_batch(
     reference, controller, initial_state, options
         As :func:`~flexjoint.sim.continuous.run_continuous`, shared by all runs.
     record_step : float
-        Spacing of the recorded nodes, s (a whole number of RK4 steps, at least one).
+        Spacing of the recorded nodes, s (a whole number of steps, at least one).
     threads : int, optional
         Threads of the compiled kernel (default: numba's, one per core). The
         result does not depend on it.

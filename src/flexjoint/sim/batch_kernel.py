@@ -28,8 +28,8 @@ _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_acce
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _weights(law, x, j, w, work, acc, tau, runs, C, tables, ctrl, split):  # pragma: no cover
-    """The remainder's weights ``w`` (m, L) of the lanes' states ``x`` (n, L) at half-step
+def _weights(law, x, j, W, row, work, acc, tau, runs, C, tables, ctrl, split):  # pragma: no cover
+    """The remainder's weights ``W[row]`` (m, L) of the lanes' states ``x`` (n, L) at half-step
     row ``j``, and their torques ``tau`` (``C``: the lanes' coefficients, rows as in
     :class:`~flexjoint.sim.batch.BatchSplit`)."""
     plants, visc, dist, ref = tables.plants, tables.visc, tables.dist, tables.ref
@@ -86,29 +86,29 @@ def _weights(law, x, j, w, work, acc, tau, runs, C, tables, ctrl, split):  # pra
         q_ddot, theta_ddot = _plant(
             x[0, k], x[1, k], tau[k], eps_link, eps_motor, p[0], p[1], p[2], p[3]
         )
-        w[0, k] = q_ddot
-        w[1, k] = theta_ddot
+        W[row, 0, k] = q_ddot
+        W[row, 1, k] = theta_ddot
     for c in range(n):
         a2 = split.L2[c]
         for k in range(lanes):
-            w[0, k] -= a2 * x[c, k]
-            w[1, k] -= C[l3 + c, k] * x[c, k]
+            W[row, 0, k] -= a2 * x[c, k]
+            W[row, 1, k] -= C[l3 + c, k] * x[c, k]
     for i in range(5):  # the weights' fixed layout, flexjoint.sim.exponential.WEIGHTS
         value = ref[j, i]
         for k in range(lanes):
-            w[2 + i, k] = value
+            W[row, 2 + i, k] = value
     for k in range(lanes):
-        w[7, k] = tau[k]
-        w[8, k] = np.sin(x[0, k]) - split.cos_q0 * x[0, k]
+        W[row, 7, k] = tau[k]
+        W[row, 8, k] = np.sin(x[0, k]) - split.cos_q0 * x[0, k]
     for c in range(n):
         g = split.gradient[c]
         for k in range(lanes):
-            w[7, k] -= g * x[c, k]
+            W[row, 7, k] -= g * x[c, k]
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _product(C, offset, v, columns, out, n):  # pragma: no cover - compiled
-    """``out[r, k] += Σ_c C[offset + c·n + r, k] · v[c, k]`` over ``c`` in ``columns``:
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _product(C, offset, V, row, columns, out, n):  # pragma: no cover - compiled
+    """``out[r, k] += Σ_c C[offset + c·n + r, k] · V[row, c, k]`` over ``c`` in ``columns``:
     each lane's own matrix. Eight named accumulators (one per lane) measured 1.5
     times faster than the plain triple loop."""
     for r in range(n):
@@ -117,26 +117,26 @@ def _product(C, offset, v, columns, out, n):  # pragma: no cover - compiled
         for i in range(columns.shape[0]):
             c = columns[i]
             p = offset + c * n + r
-            a0 += C[p, 0] * v[c, 0]
-            a1 += C[p, 1] * v[c, 1]
-            a2 += C[p, 2] * v[c, 2]
-            a3 += C[p, 3] * v[c, 3]
-            a4 += C[p, 4] * v[c, 4]
-            a5 += C[p, 5] * v[c, 5]
-            a6 += C[p, 6] * v[c, 6]
-            a7 += C[p, 7] * v[c, 7]
+            a0 += C[p, 0] * V[row, c, 0]
+            a1 += C[p, 1] * V[row, c, 1]
+            a2 += C[p, 2] * V[row, c, 2]
+            a3 += C[p, 3] * V[row, c, 3]
+            a4 += C[p, 4] * V[row, c, 4]
+            a5 += C[p, 5] * V[row, c, 5]
+            a6 += C[p, 6] * V[row, c, 6]
+            a7 += C[p, 7] * V[row, c, 7]
         out[r, 0], out[r, 1], out[r, 2], out[r, 3] = a0, a1, a2, a3
         out[r, 4], out[r, 5], out[r, 6], out[r, 7] = a4, a5, a6, a7
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _copy(src, dst, n):  # pragma: no cover - compiled
     for r in range(n):
         for k in range(LANES):
             dst[r, k] = src[r, k]
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _lane_coefficients(first, last, split, C):  # pragma: no cover - compiled
     """``C[:, k]``: the coefficients at run ``first + k``'s ``s``."""
     column = np.empty(C.shape[0])
@@ -153,7 +153,7 @@ def _lane_coefficients(first, last, split, C):  # pragma: no cover - compiled
             C[p, k] = column[p]
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _block(  # pragma: no cover - compiled
     law, first, last, X0, grid, tables, ctrl, split, Q, TH, TAU, status, valid
 ):
@@ -174,12 +174,9 @@ def _block(  # pragma: no cover - compiled
     u = np.empty((n, LANES))
     ehx = np.empty((n, LANES))
     e2x = np.empty((n, LANES))
-    w1 = np.empty((m, LANES))
-    w2 = np.empty((m, LANES))
-    w3 = np.empty((m, LANES))
-    w4 = np.empty((m, LANES))
-    w5 = np.empty((m, LANES))
-    w23 = np.empty((m, LANES))
+    # W rows: w1 (the node), w2, w3, w4, w5 (the stages at c = ½, ½, 1, ½), w2 + w3
+    W = np.empty((6, m, LANES))
+    X = np.empty((1, n, LANES))  # the state as a stack of one, for _product
     work = np.empty((ctrl.n_ctrl + ctrl.n_meas + ctrl.n_feat, LANES))
     acc = np.empty((ctrl.blockT.shape[1], LANES))
     tau = np.empty(LANES)
@@ -191,7 +188,7 @@ def _block(  # pragma: no cover - compiled
             x[i, k] = X0[runs[k], i]
     for k in range(lanes):
         status[first + k] = STATUS_OK
-    _weights(law, x, 0, w1, work, acc, tau, runs, C, tables, ctrl, split)
+    _weights(law, x, 0, W, 0, work, acc, tau, runs, C, tables, ctrl, split)
     for k in range(lanes):
         Q[first + k, 0] = x[0, k]
         TH[first + k, 0] = x[1, k]
@@ -203,43 +200,53 @@ def _block(  # pragma: no cover - compiled
             for k in range(LANES):
                 ehx[r, k] = 0.0
                 e2x[r, k] = 0.0
-        _product(C, e_h, x, states, ehx, n)
-        _product(C, e_2, x, states, e2x, n)
-        _copy(e2x, u, n)
-        _product(C, mr, w1, active, u, n)
-        _weights(law, u, j + 1, w2, work, acc, tau, runs, C, tables, ctrl, split)
-        _copy(e2x, u, n)
-        _product(C, mr + mrs, w1, active, u, n)
-        _product(C, mr + 2 * mrs, w2, active, u, n)
-        _weights(law, u, j + 1, w3, work, acc, tau, runs, C, tables, ctrl, split)
-        for c in range(m):
-            for k in range(LANES):
-                w23[c, k] = w2[c, k] + w3[c, k]
-        _copy(ehx, u, n)
-        _product(C, mr + 3 * mrs, w1, active, u, n)
-        _product(C, mr + 4 * mrs, w23, active, u, n)
-        _weights(law, u, j + 2, w4, work, acc, tau, runs, C, tables, ctrl, split)
-        _copy(e2x, u, n)
-        _product(C, mr + 5 * mrs, w1, active, u, n)
-        _product(C, mr + 6 * mrs, w23, active, u, n)
-        _product(C, mr + 7 * mrs, w4, active, u, n)
-        _weights(law, u, j + 1, w5, work, acc, tau, runs, C, tables, ctrl, split)
-        _copy(ehx, x, n)
-        _product(C, mr + 8 * mrs, w1, active, x, n)
-        _product(C, mr + 9 * mrs, w4, active, x, n)
-        _product(C, mr + 10 * mrs, w5, active, x, n)
-        for k in range(LANES):
-            if not alive[k]:
-                continue
-            code = state_status(x[:, k], bound)
-            if code != STATUS_OK:
-                alive[k] = False
-                if k < lanes:
-                    status[first + k] = code
-                    valid[first + k] = record
-                for i in range(n):  # frozen at rest: no inf/NaN in the other lanes' work
-                    x[i, k] = 0.0
-        _weights(law, x, j + 2, w1, work, acc, tau, runs, C, tables, ctrl, split)
+                X[0, r, k] = x[r, k]
+        _product(C, e_h, X, 0, states, ehx, n)
+        _product(C, e_2, X, 0, states, e2x, n)
+        # the stages and then the new node, through one inlined weights evaluation
+        # (as in the single-run kernel: five copies made the compile far longer)
+        for e in range(5):
+            row, half_steps = e + 1, 1
+            if e == 4:  # the new node
+                row, half_steps = 0, 2
+                _copy(ehx, x, n)
+                _product(C, mr + 8 * mrs, W, 0, active, x, n)
+                _product(C, mr + 9 * mrs, W, 3, active, x, n)
+                _product(C, mr + 10 * mrs, W, 4, active, x, n)
+                for k in range(LANES):
+                    if not alive[k]:
+                        continue
+                    code = state_status(x[:, k], bound)
+                    if code != STATUS_OK:
+                        alive[k] = False
+                        if k < lanes:
+                            status[first + k] = code
+                            valid[first + k] = record
+                        for i in range(n):  # frozen at rest: no inf/NaN in the other lanes
+                            x[i, k] = 0.0
+                _copy(x, u, n)
+            elif e == 0:
+                _copy(e2x, u, n)
+                _product(C, mr, W, 0, active, u, n)
+            elif e == 1:
+                _copy(e2x, u, n)
+                _product(C, mr + mrs, W, 0, active, u, n)
+                _product(C, mr + 2 * mrs, W, 1, active, u, n)
+            elif e == 2:
+                half_steps = 2
+                _copy(ehx, u, n)
+                _product(C, mr + 3 * mrs, W, 0, active, u, n)
+                _product(C, mr + 4 * mrs, W, 5, active, u, n)
+            else:
+                _copy(e2x, u, n)
+                _product(C, mr + 5 * mrs, W, 0, active, u, n)
+                _product(C, mr + 6 * mrs, W, 5, active, u, n)
+                _product(C, mr + 7 * mrs, W, 3, active, u, n)
+            _weights(law, u, j + half_steps, W, row, work, acc, tau, runs, C, tables, ctrl, split)
+            if e == 1:
+                for c in range(m):
+                    for k in range(LANES):
+                        W[5, c, k] = W[1, c, k] + W[2, c, k]
         if (step + 1) % every == 0:
             for k in range(lanes):
                 Q[first + k, record] = x[0, k]

@@ -2,7 +2,7 @@
 
 The engines tabulate the reference, the disturbances and the controller's
 drives on their time grid and record their outputs: the sizes follow from
-the duration, the output step, the RK4 step or sample time, and the number of
+the duration, the output step, the integration step or sample time, and the number of
 runs. A request beyond :func:`memory_limit` is refused before anything is
 allocated, with the size it would take and the keys that set it.
 """

@@ -45,10 +45,10 @@ class KernelController(NamedTuple):
 
 
 class ContinuousGrid(NamedTuple):
-    """The continuous kernel's grid: RK4 step, outputs every ``step·down/up``."""
+    """The continuous kernel's grid: its step, outputs every ``step·down/up``."""
 
     step: float
-    """RK4 step, s."""
+    """Integration step, s."""
     n_steps: int
     up: int
     down: int
@@ -77,7 +77,7 @@ class ContinuousTables(NamedTuple):
 
 
 class BatchGrid(NamedTuple):
-    """The batch kernel's grid: RK4 step, a record every ``every`` steps."""
+    """The batch kernel's grid: its step, a record every ``every`` steps."""
 
     step: float
     n_steps: int
@@ -129,7 +129,7 @@ def signal_frequency(
 
 def warn_unresolved(disturbances: Disturbances, reference: Reference, step: float) -> None:
     """Warn if a disturbance sinusoid or the reference is faster than the plant's
-    integration ``step`` (s) resolves (ω·h > 1: RK4 no longer follows it, above π it
+    integration ``step`` (s) resolves (ω·h > 1: the step no longer follows it, above π it
     aliases)."""
     signals = (
         ("a disturbance", disturbances.max_frequency()),

@@ -20,13 +20,17 @@ TYPICAL_SECONDS = {"single-run": 15, "batch": 25, "sampled-data": 15, "sampled-d
 
 
 def needs_compiling(dispatcher: Any) -> bool:
-    """True if ``dispatcher`` has no compiled version in memory nor in its disk cache."""
-    if dispatcher.signatures:
+    """True if ``dispatcher`` has no compiled version in memory nor in its disk cache
+    (False for anything that is not a numba dispatcher)."""
+    if getattr(dispatcher, "signatures", True):
         return False
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None:  # not cached on disk: it compiles on its first call
+        return True
     try:
         # numba's own check: the index is empty when missing or stale
-        return not dispatcher._cache._cache_file._load_index()
-    except Exception:
+        return not cache_file._load_index()
+    except Exception:  # an unknown numba layout: say nothing
         return False
 
 

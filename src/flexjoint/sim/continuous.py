@@ -37,8 +37,8 @@ _REFERENCE_TABLES: weakref.WeakKeyDictionary[Controller, dict[tuple[object, ...]
 
 
 def reference_tables(controller: Controller, reference: Reference, grid: Grid) -> Tables:
-    """The reference and its part of ``controller``'s outputs at the half steps and at
-    the output samples: they depend on the design, the reference and the grid only,
+    """The reference (rows: samples) and its part of ``controller``'s outputs at the half
+    steps and at the output samples: they depend on the design, the reference and the grid only,
     so repeated runs (a user's loop over plants) read them from a cache (read-only
     arrays; a reference that cannot be hashed is tabulated each time)."""
     key = (reference, grid.step, grid.n_steps, grid.output_step, grid.n_out)
@@ -50,7 +50,12 @@ def reference_tables(controller: Controller, reference: Reference, grid: Grid) -
         entries = None
     half = reference.evaluate(grid.half_step_times())
     out = reference.evaluate(grid.output_times())
-    value = (half, out, controller.output_drive(half), controller.output_drive(out))
+    value = (
+        np.ascontiguousarray(half.T),
+        np.ascontiguousarray(out.T),
+        controller.output_drive(half),
+        controller.output_drive(out),
+    )
     for array in value:
         array.setflags(write=False)
     if entries is not None:
@@ -121,9 +126,9 @@ def run_continuous(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
         np.ascontiguousarray(disturbances.time_signals(half_times)),
-        np.ascontiguousarray(reference_half.T),
+        reference_half,
         drive_half,
-        np.ascontiguousarray(reference_out.T),
+        reference_out,
         drive_out,
     )
     parts = kernel_controller(controller, options.torque_limit)
@@ -137,7 +142,7 @@ def run_continuous(
         plant.I,
         tables.visc,
         x0,
-        reference_half[:, 0],
+        reference_half[0],
         grid.step,
         grid.up,
     )
@@ -156,7 +161,7 @@ def run_continuous(
         q_dot=states[:emitted, 2],
         theta_dot=states[:emitted, 3],
         tau=tau[:emitted],
-        reference=reference_out[:, :emitted],
+        reference=reference_out[:emitted].T,
         controller_states=states[:emitted, 4:],
         controller_labels=controller.linear.states,
         delta_tilde=estimate_series(controller, outputs[:emitted]),

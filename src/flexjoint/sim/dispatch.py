@@ -56,10 +56,11 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
 
     Notes
     -----
-    Fixed-step RK4 (compiled) on the 4 plant + 8 + n_f controller states; the
-    outputs between RK4 nodes are cubic Hermite interpolants, of the same
-    order as the method, and the torque is re-evaluated from the interpolated
-    state. See :class:`~flexjoint.solver.SolverOptions`.
+    Exponential Runge–Kutta of stiff order 4 (compiled) on the 4 plant + 8 + n_f
+    controller states: the closed loop's linear part is integrated exactly, so
+    the step follows the plant, not the tracker's γ; outputs between steps come
+    from the method's continuous extension, the torque re-evaluated there. See
+    :mod:`~flexjoint.sim.exponential` and :class:`~flexjoint.solver.SolverOptions`.
     """
     require_scenario(scenario, "simulate")
     if scenario.digital is not None:
@@ -168,7 +169,7 @@ def simulate_batch(
     disturbances : sequence of Disturbances, optional
         One per run; default ``scenario.disturbances`` for all.
     record_step : float
-        Spacing of the recorded nodes, s (a whole number of RK4 steps, at least one).
+        Spacing of the recorded nodes, s (a whole number of steps, at least one).
     threads : int, optional
         Threads of the compiled kernel (default: numba's, one per core). The
         result does not depend on it.

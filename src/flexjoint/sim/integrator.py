@@ -1,11 +1,9 @@
-"""The compiled pieces every engine's RK4 shares: a stage, the step's update, the
-divergence check and the torque limiter (inlined into each kernel).
+"""The compiled pieces the engines share: the divergence check, the torque limiter and
+the sum of the step coefficients' Chebyshev series.
 
-Each kernel keeps only its own derivative (one run, lanes of runs, or the plant
-under a held torque) and the order of the four stages around it. The
-sampled-data kernel, whose plant-only state has four entries, writes its stage
-and update loops out and shares the check: called through these functions its
-1 kHz run measured 15 % slower, interleaved with the earlier kernel.
+The single-run and batch kernels step the exponential Runge–Kutta method of
+:mod:`flexjoint.sim.exponential`; the sampled-data kernel steps the plant alone
+(four states, a held torque) by classical RK4 with its stage loops written out.
 """
 
 from __future__ import annotations
@@ -20,23 +18,8 @@ PLANT_STATES = 4
 """q, θ, q̇, θ̇: the states the divergence bound applies to."""
 
 _inline = numba.njit(cache=True, error_model="numpy")
-# Compiled as functions that LLVM inlines: numba's own inlining (inline="always")
-# of the stage loop made the single-run kernel twice as slow (measured).
-
-
-@_inline
-def stage(x, k, a, out, n):  # pragma: no cover - compiled
-    """``out[:n] = x + a·k``: the argument of an RK4 stage (flat arrays; ``n`` given so
-    that a caller with a constant size gets an unrolled loop)."""
-    for i in range(n):
-        out[i] = x[i] + a * k[i]
-
-
-@_inline
-def rk4_update(x, k1, k2, k3, k4, h, out, n):  # pragma: no cover - compiled
-    """``out[:n] = x + h/6 (k1 + 2 k2 + 2 k3 + k4)``: classical RK4's step (flat arrays)."""
-    for i in range(n):
-        out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+# compiled as functions that LLVM inlines: numba's own inlining (inline="always")
+# made the kernels slower to run and to compile (measured)
 
 
 @_inline

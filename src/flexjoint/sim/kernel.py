@@ -64,7 +64,7 @@ def _output(acc, out_drive, j, n_ctrl, k):  # pragma: no cover - compiled
     return acc[n_ctrl + k] + out_drive[j, k]
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, law, ctrl):  # pragma: no cover - compiled
     """Limited torque from the block product ``acc`` (outputs in ``acc[n:n+p]``).
 
@@ -123,19 +123,19 @@ def _add_product(MT, v, m, out, n):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _add_stacked(MT, k, v, columns, out, n):  # pragma: no cover - compiled
-    """``out[:n] += MT[k]ᵀ @ v`` over the rows ``columns`` of ``MT[k]``, indexing the
-    stack (a slice costs a reference count)."""
+def _add_stacked(MT, k, W, row, columns, out, n):  # pragma: no cover - compiled
+    """``out[:n] += MT[k]ᵀ @ W[row]`` over the rows ``columns`` of ``MT[k]``, indexing
+    the stacks (a slice costs a reference count)."""
     for i in range(columns.shape[0]):
         c = columns[i]
-        a = v[c]
+        a = W[row, c]
         for r in range(n):
             out[r] += MT[k, c, r] * a
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _weights(x, j, w, work, acc, rates, tables, law, ctrl, split):  # pragma: no cover
-    """The remainder's weights ``w`` at state ``x``, half-step row ``j``; returns τ.
+def _weights(x, j, W, row, work, acc, rates, tables, law, ctrl, split):  # pragma: no cover
+    """The remainder's weights ``W[row]`` at state ``x``, half-step row ``j``; returns τ.
 
     ``N(x, t) = R w`` (:data:`flexjoint.sim.exponential.WEIGHTS`): the link and
     motor accelerations less their rows of ``L``, the reference signals, the
@@ -148,12 +148,12 @@ def _weights(x, j, w, work, acc, rates, tables, law, ctrl, split):  # pragma: no
     _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
     tau = _torque(x[0], x[1], x[2], x[3], acc, tables.out_drive, ref_tab, j, law, ctrl)
     plant_derivative(x, tau, j, plant, visc, dist_tab, rates)
-    w[0] = rates[2] - _dot(split.L2, x, n)
-    w[1] = rates[3] - _dot(split.L3, x, n)
+    W[row, 0] = rates[2] - _dot(split.L2, x, n)
+    W[row, 1] = rates[3] - _dot(split.L3, x, n)
     for i in range(5):  # the weights' fixed layout, flexjoint.sim.exponential.WEIGHTS
-        w[2 + i] = ref_tab[j, i]
-    w[7] = tau - _dot(split.gradient, x, n)
-    w[8] = np.sin(x[0]) - split.cos_q0 * x[0]
+        W[row, 2 + i] = ref_tab[j, i]
+    W[row, 7] = tau - _dot(split.gradient, x, n)
+    W[row, 8] = np.sin(x[0]) - split.cos_q0 * x[0]
     return tau
 
 
@@ -173,7 +173,7 @@ def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``; outputs on
     the grid ``o · h · down / up`` from the method's continuous extension.
@@ -199,21 +199,16 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
     m = MR.shape[1]
     p = blockT.shape[1] - n_ctrl
     Z = np.empty((n_steps, n + 3 * m))  # per step [x_k, w1, w4, w5]: its continuous output
-    w1 = np.empty(m)
-    w2 = np.empty(m)
-    w3 = np.empty(m)
-    w4 = np.empty(m)
-    w5 = np.empty(m)
-    w23 = np.empty(m)
+    # W rows: w1 (the node), w2, w3, w4, w5 (the stages at c = ½, ½, 1, ½), w2 + w3
+    W = np.empty((6, m))
     ehx = np.empty(n)
     e2x = np.empty(n)
     u = np.empty(n)
-    x_new = np.empty(n)
     work = np.empty(n_ctrl + n_meas + n_feat)
     acc = np.empty(blockT.shape[1])
     rates = np.empty(PLANT_STATES)
     x = x0.copy()
-    _weights(x, 0, w1, work, acc, rates, tables, law, ctrl, split)
+    _weights(x, 0, W, 0, work, acc, rates, tables, law, ctrl, split)
     status = STATUS_OK
     done = 0
     for step in range(n_steps):
@@ -223,45 +218,55 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
             e2x[r] = 0.0
         _add_product(Eh, x, n, ehx, n)
         _add_product(E2, x, n, e2x, n)
-        for r in range(n):
-            u[r] = e2x[r]
-        _add_stacked(MR, 0, w1, active, u, n)
-        _weights(u, j + 1, w2, work, acc, rates, tables, law, ctrl, split)
-        for r in range(n):
-            u[r] = e2x[r]
-        _add_stacked(MR, 1, w1, active, u, n)
-        _add_stacked(MR, 2, w2, active, u, n)
-        _weights(u, j + 1, w3, work, acc, rates, tables, law, ctrl, split)
-        for c in range(m):
-            w23[c] = w2[c] + w3[c]
-        for r in range(n):
-            u[r] = ehx[r]
-        _add_stacked(MR, 3, w1, active, u, n)
-        _add_stacked(MR, 4, w23, active, u, n)
-        _weights(u, j + 2, w4, work, acc, rates, tables, law, ctrl, split)
-        for r in range(n):
-            u[r] = e2x[r]
-        _add_stacked(MR, 5, w1, active, u, n)
-        _add_stacked(MR, 6, w23, active, u, n)
-        _add_stacked(MR, 7, w4, active, u, n)
-        _weights(u, j + 1, w5, work, acc, rates, tables, law, ctrl, split)
-        for r in range(n):
-            x_new[r] = ehx[r]
-        _add_stacked(MR, 8, w1, active, x_new, n)
-        _add_stacked(MR, 9, w4, active, x_new, n)
-        _add_stacked(MR, 10, w5, active, x_new, n)
-        status = state_status(x_new, bound)
+        # the stages and then the new node, through one inlined weights evaluation
+        # (five inlined copies made the compile three times longer)
+        for e in range(5):
+            row, half_steps = e + 1, 1
+            if e == 4:  # the new node: check it, keep the step's output data
+                row, half_steps = 0, 2
+                for r in range(n):
+                    u[r] = ehx[r]
+                _add_stacked(MR, 8, W, 0, active, u, n)
+                _add_stacked(MR, 9, W, 3, active, u, n)
+                _add_stacked(MR, 10, W, 4, active, u, n)
+                status = state_status(u, bound)
+                if status != STATUS_OK:
+                    break
+                for r in range(n):
+                    Z[step, r] = x[r]
+                    x[r] = u[r]
+                for c in range(m):
+                    Z[step, n + c] = W[0, c]
+                    Z[step, n + m + c] = W[3, c]
+                    Z[step, n + 2 * m + c] = W[4, c]
+                done = step + 1
+            elif e == 0:
+                for r in range(n):
+                    u[r] = e2x[r]
+                _add_stacked(MR, 0, W, 0, active, u, n)
+            elif e == 1:
+                for r in range(n):
+                    u[r] = e2x[r]
+                _add_stacked(MR, 1, W, 0, active, u, n)
+                _add_stacked(MR, 2, W, 1, active, u, n)
+            elif e == 2:
+                half_steps = 2
+                for r in range(n):
+                    u[r] = ehx[r]
+                _add_stacked(MR, 3, W, 0, active, u, n)
+                _add_stacked(MR, 4, W, 5, active, u, n)
+            else:
+                for r in range(n):
+                    u[r] = e2x[r]
+                _add_stacked(MR, 5, W, 0, active, u, n)
+                _add_stacked(MR, 6, W, 5, active, u, n)
+                _add_stacked(MR, 7, W, 3, active, u, n)
+            _weights(u, j + half_steps, W, row, work, acc, rates, tables, law, ctrl, split)
+            if e == 1:
+                for c in range(m):
+                    W[5, c] = W[1, c] + W[2, c]
         if status != STATUS_OK:
             break
-        for r in range(n):
-            Z[step, r] = x[r]
-            x[r] = x_new[r]
-        for c in range(m):
-            Z[step, n + c] = w1[c]
-            Z[step, n + m + c] = w4[c]
-            Z[step, n + 2 * m + c] = w5[c]
-        done = step + 1
-        _weights(x, j + 2, w1, work, acc, rates, tables, law, ctrl, split)
     # outputs o·down/up steps in: step (o·down − 1)//up at θ = i/up, one product (BLAS)
     emitted = min(n_out + 1, (done * up) // down + 1)
     inside = np.dot(Z[:done], split.dense)
