@@ -19,6 +19,7 @@ nav:
       - The digital controller: digital.md
       - Estimation on coarse encoders: estimation.md
       - Deploying to a C rig: deploy.md
+      - The integrator: integrator.md
       - Architecture: architecture.md
   - API reference:
       - api/index.md

@@ -358,17 +358,17 @@ def fit_family(split: Split, h: float, low: float, high: float) -> Family:
 
     Fitted in balanced coordinates (the tracker's rows span γ⁴; balanced, the
     entries are of one size); the number of terms doubles from 8 until the last
-    two are below :data:`CHEBYSHEV_TOLERANCE` of the largest coefficient, or
-    reach :data:`MAX_TERMS`, where the terms have sunk into the rounding of
-    ``expm`` (φ of an affine family is entire in ``s``: the terms fall faster
-    than geometrically).
+    two are below :data:`CHEBYSHEV_TOLERANCE` of their group's largest value,
+    or a doubling no longer cuts them a hundredfold (they have sunk into the
+    rounding of ``expm``), or :data:`MAX_TERMS` (φ of an affine family is entire
+    in ``s``: the terms fall faster than geometrically; 16 on the presets).
     """
     n, m = split.R.shape
     _, (d, _) = scipy.linalg.matrix_balance(
         h * linear_part(split, 2.0 / (low + high)), permute=False, separate=True
     )
     unscale = balancing_unscale(d, m)
-    terms = 8
+    terms, previous = 8, math.inf
     while True:
         nodes = np.cos(np.pi * (np.arange(terms) + 0.5) / terms)
         inertias = 2.0 / (low + high + nodes * (high - low))
@@ -377,9 +377,11 @@ def fit_family(split: Split, h: float, low: float, high: float) -> Family:
         cheb = 2.0 / terms * (vander.T @ values)
         cheb[0] /= 2.0
         tail = np.max(np.max(np.abs(cheb[-2:]), axis=0) / _group_scale(values, n, m))
-        if tail <= CHEBYSHEV_TOLERANCE or terms >= MAX_TERMS:
+        # done when small, or when doubling no longer cuts it a hundredfold: the
+        # terms have reached the rounding of expm
+        if tail <= CHEBYSHEV_TOLERANCE or tail > 1e-2 * previous or terms >= MAX_TERMS:
             return Family(np.ascontiguousarray(cheb), unscale, low, high)
-        terms *= 2
+        terms, previous = 2 * terms, tail
 
 
 def _group_scale(values: Array, n: int, m: int) -> Array:

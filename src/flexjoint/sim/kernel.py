@@ -173,7 +173,7 @@ def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``; outputs on
     the grid ``o · h · down / up`` from the method's continuous extension.
