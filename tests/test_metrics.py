@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -64,3 +65,32 @@ def test_never_settling_signal_reports_inf_and_json_null() -> None:
     m = compute_metrics(_result(t, 0.5 * np.sin(t), 1.0, np.zeros_like(t)))
     assert m.settling_time == math.inf
     assert m.as_dict()["settling_time"] is None
+
+
+def test_metrics_of_rows_equal_the_one_run_definition() -> None:
+    """The batch form against metrics_from_series row by row, on rows that settle,
+    one that never does, one that does not move, and a shortened (diverged) one;
+    equal to 1e-12 relative (only the order of the sums differs)."""
+    from flexjoint.analysis.metrics import metrics_from_series, metrics_of_rows
+
+    t = np.linspace(0.0, 8.0, 801)
+    target = np.full(t.size, 1.5)
+    rng = np.random.default_rng(7)
+    Q = np.stack(
+        [
+            1.5 * (1 - np.exp(-t * rate)) + 0.01 * np.sin(7 * t) * np.exp(-t)
+            for rate in (0.5, 1.0, 2.0)
+        ]
+        + [1.5 + 0.1 * np.sin(t), np.full(t.size, 1.5), 1.5 * (1 - np.exp(-t))]
+    )
+    TH = Q + 0.01 * rng.standard_normal(Q.shape)
+    TAU = rng.standard_normal(Q.shape)
+    valid = np.full(Q.shape[0], t.size)
+    valid[-1] = 300
+    rows = metrics_of_rows(t, Q, TH, TAU, target, valid, after=5.0, band=0.02)
+    for i, got in enumerate(rows):
+        n = int(valid[i])
+        want = metrics_from_series(t[:n], Q[i, :n], TH[i, :n], TAU[i, :n], target[:n], 5.0, 0.02)
+        for field in dataclasses.fields(want):
+            value = getattr(want, field.name)
+            np.testing.assert_allclose(getattr(got, field.name), value, rtol=1e-12, atol=1e-15)

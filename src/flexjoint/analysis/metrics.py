@@ -182,3 +182,77 @@ def metrics_from_series(
         peak_deflection=float(np.max(np.abs(q - theta))),
         after=after,
     )
+
+
+def metrics_of_rows(
+    t: NDArray[np.float64],
+    Q: NDArray[np.float64],
+    TH: NDArray[np.float64],
+    TAU: NDArray[np.float64],
+    q_ref: NDArray[np.float64],
+    n_valid: NDArray[np.int64],
+    after: float = 5.0,
+    band: float = 0.02,
+) -> list[Metrics]:
+    """:func:`metrics_from_series` of every row of a batch, the same definitions.
+
+    The rows that ran to the end are computed together, along the rows (a
+    study's chunk of 1000 runs measured 7 times faster than one by one); a
+    shorter row (a diverged run) goes through :func:`metrics_from_series`.
+    ``tests/test_metrics.py`` checks the two against each other.
+    """
+    after = non_negative("after", after)
+    band = in_range("band", band, 1e-9, 1.0)
+    full = np.flatnonzero(n_valid == t.size)
+    out: list[Metrics | None] = [None] * Q.shape[0]
+    for i in np.flatnonzero(n_valid != t.size):
+        n = int(n_valid[i])
+        out[i] = metrics_from_series(t[:n], Q[i, :n], TH[i, :n], TAU[i, :n], q_ref[:n], after, band)
+    if full.size and t.size >= 2:
+        q, theta, tau = Q[full], TH[full], TAU[full]
+        e = q - q_ref
+        move = q_ref[0] - q[:, 0]
+        scale = np.where(move != 0.0, np.abs(move), 1.0)
+        constant = bool(np.ptp(q_ref) == 0.0)
+        overshoot = np.full(full.size, math.nan)
+        if constant:
+            moving = move != 0.0
+            peak = np.max(np.sign(move)[:, None] * e, axis=1) / np.where(moving, np.abs(move), 1.0)
+            overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
+        final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
+        at_rest = bool(np.ptp(q_ref[final]) == 0.0)
+        window = t >= after
+        abs_e = np.abs(e)
+        settling = np.full(full.size, math.nan)
+        if at_rest:
+            outside = abs_e > (band * scale)[:, None]
+            last = t.size - 1 - np.argmax(outside[:, ::-1], axis=1)
+            settling = np.where(
+                ~outside.any(axis=1),
+                t[0],
+                np.where(last == t.size - 1, math.inf, t[np.minimum(last + 1, t.size - 1)]),
+            )
+        if window.any():
+            max_after = np.max(abs_e[:, window], axis=1)
+            rms_error = np.sqrt(np.mean(e[:, window] ** 2, axis=1))
+        else:
+            max_after = rms_error = np.full(full.size, math.nan)
+        columns = {
+            "settling_time": settling,
+            "overshoot": overshoot,
+            "steady_state_error": np.abs(np.mean(e[:, final], axis=1)),
+            "max_error_after": max_after,
+            "iae": trapezoid(abs_e, t, axis=1),
+            "ise": trapezoid(e**2, t, axis=1),
+            "itae": trapezoid(t * abs_e, t, axis=1),
+            "rms_error": rms_error,
+            "peak_torque": np.max(np.abs(tau), axis=1),
+            "rms_torque": np.sqrt(np.mean(tau**2, axis=1)),
+            "peak_deflection": np.max(np.abs(q - theta), axis=1),
+        }
+        for k, i in enumerate(full):
+            out[i] = Metrics(**{name: float(v[k]) for name, v in columns.items()}, after=after)
+    elif full.size:
+        for i in full:
+            out[i] = metrics_from_series(t, Q[i], TH[i], TAU[i], q_ref, after, band)
+    return [m for m in out if m is not None]

@@ -150,10 +150,7 @@ def _table(
         data[f"drawn_{name}"] = values[:, k]
     for name in PLANT_KEYS:
         data[name] = np.array([getattr(p, name) for p in plants])
-    metrics = [
-        batch.metrics(i, after=scenario.metrics_after, band=scenario.settling_band)
-        for i in range(len(plants))
-    ]
+    metrics = batch.all_metrics(after=scenario.metrics_after, band=scenario.settling_band)
     for name in METRIC_COLUMNS:
         data[name] = np.array([getattr(m, name) for m in metrics])
     ok = batch.ok

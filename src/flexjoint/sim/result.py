@@ -215,6 +215,14 @@ class BatchResult:
             after=after, band=band,
         )  # fmt: skip
 
+    def all_metrics(self, after: float = 5.0, band: float = 0.02) -> list[Metrics]:
+        """:meth:`metrics` of every run, computed along the runs at once."""
+        from ..analysis.metrics import metrics_of_rows
+
+        return metrics_of_rows(
+            self.t, self.q, self.theta, self.tau, self.q_ref, self.n_valid, after, band
+        )
+
     def plot(self, runs: Sequence[int] | None = None, title: str = "") -> Figure:
         """Angle, error and torque of ``runs`` (all by default), as
         :meth:`SimulationResult.plot` draws one run (:mod:`flexjoint.report.figures`)."""
