@@ -68,9 +68,10 @@ def test_never_settling_signal_reports_inf_and_json_null() -> None:
 
 
 def test_metrics_of_rows_equal_the_one_run_definition() -> None:
-    """The batch form against metrics_from_series row by row, on rows that settle,
-    one that never does, one that does not move, and a shortened (diverged) one;
-    equal to 1e-12 relative (only the order of the sums differs)."""
+    """Rows computed together equal each row computed alone (metrics_from_series), on
+    rows that settle, one that never does, one that does not move, and a shortened
+    (diverged) one; equal to 1e-12 relative (only the order of the sums may differ).
+    The definitions themselves are checked against closed forms above."""
     from flexjoint.analysis.metrics import metrics_from_series, metrics_of_rows
 
     t = np.linspace(0.0, 8.0, 801)

@@ -117,12 +117,19 @@ class Metrics:
 
 def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], band: float) -> float:
     """First time after which ``|error| ≤ band`` holds to the end, s (``inf`` if never)."""
-    outside = np.nonzero(np.abs(error) > band)[0]
-    if outside.size == 0:
-        return float(t[0])
-    if outside[-1] == t.size - 1:
-        return math.inf
-    return float(t[outside[-1] + 1])
+    return float(_settling_rows(t, np.abs(error)[None, :], np.array([band]))[0])
+
+
+def _settling_rows(
+    t: NDArray[np.float64], abs_error: NDArray[np.float64], band: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """:func:`settling_time` of each row of ``abs_error`` against its ``band``."""
+    outside = abs_error > band[:, None]
+    last = t.size - 1 - np.argmax(outside[:, ::-1], axis=1)
+    after_last = t[np.minimum(last + 1, t.size - 1)]
+    return np.where(
+        ~outside.any(axis=1), t[0], np.where(last == t.size - 1, math.inf, after_last)
+    )
 
 
 def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 0.02) -> Metrics:
@@ -154,34 +161,10 @@ def metrics_from_series(
     """:func:`compute_metrics` on bare series (times s, angles rad, torque N·m)."""
     after = non_negative("after", after)
     band = in_range("band", band, 1e-9, 1.0)
-    e = q - q_ref
     if t.size < 2:
         nan = math.nan
         return Metrics(nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, after)
-    move = q_ref[0] - q[0]
-    scale = abs(move) if move != 0.0 else 1.0
-    constant = bool(np.ptp(q_ref) == 0.0)
-    overshoot = math.nan
-    if constant and move != 0.0:
-        overshoot = max(0.0, float(np.max(np.sign(move) * e)) / abs(move) * 100.0)
-    final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
-    at_rest = bool(np.ptp(q_ref[final]) == 0.0)
-    window = t >= after
-    abs_e = np.abs(e)
-    return Metrics(
-        settling_time=settling_time(t, e, band * scale) if at_rest else math.nan,
-        overshoot=overshoot,
-        steady_state_error=float(abs(np.mean(e[final]))),
-        max_error_after=float(np.max(abs_e[window])) if window.any() else math.nan,
-        iae=float(trapezoid(abs_e, t)),
-        ise=float(trapezoid(e**2, t)),
-        itae=float(trapezoid(t * abs_e, t)),
-        rms_error=float(np.sqrt(np.mean(e[window] ** 2))) if window.any() else math.nan,
-        peak_torque=float(np.max(np.abs(tau))),
-        rms_torque=float(np.sqrt(np.mean(tau**2))),
-        peak_deflection=float(np.max(np.abs(q - theta))),
-        after=after,
-    )
+    return _metrics_rows(t, q[None, :], theta[None, :], tau[None, :], q_ref, after, band)[0]
 
 
 def metrics_of_rows(
@@ -194,13 +177,10 @@ def metrics_of_rows(
     after: float = 5.0,
     band: float = 0.02,
 ) -> list[Metrics]:
-    """:func:`metrics_from_series` of every row of a batch, the same definitions.
-
-    The rows that ran to the end are computed together, along the rows (a
-    study's chunk of 1000 runs measured 7 times faster than one by one); a
-    shorter row (a diverged run) goes through :func:`metrics_from_series`.
-    ``tests/test_metrics.py`` checks the two against each other.
-    """
+    """:func:`metrics_from_series` of every row of a batch: one set of definitions
+    (:func:`_metrics_rows`), applied to the rows that ran to the end together (a
+    study's chunk of 1000 runs measured 7 times faster than one by one) and to a
+    shorter row (a diverged run) alone."""
     after = non_negative("after", after)
     band = in_range("band", band, 1e-9, 1.0)
     full = np.flatnonzero(n_valid == t.size)
@@ -208,51 +188,60 @@ def metrics_of_rows(
     for i in np.flatnonzero(n_valid != t.size):
         n = int(n_valid[i])
         out[i] = metrics_from_series(t[:n], Q[i, :n], TH[i, :n], TAU[i, :n], q_ref[:n], after, band)
-    if full.size and t.size >= 2:
-        q, theta, tau = Q[full], TH[full], TAU[full]
-        e = q - q_ref
-        move = q_ref[0] - q[:, 0]
-        scale = np.where(move != 0.0, np.abs(move), 1.0)
-        constant = bool(np.ptp(q_ref) == 0.0)
-        overshoot = np.full(full.size, math.nan)
-        if constant:
-            moving = move != 0.0
-            peak = np.max(np.sign(move)[:, None] * e, axis=1) / np.where(moving, np.abs(move), 1.0)
-            overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
-        final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
-        at_rest = bool(np.ptp(q_ref[final]) == 0.0)
-        window = t >= after
-        abs_e = np.abs(e)
-        settling = np.full(full.size, math.nan)
-        if at_rest:
-            outside = abs_e > (band * scale)[:, None]
-            last = t.size - 1 - np.argmax(outside[:, ::-1], axis=1)
-            settling = np.where(
-                ~outside.any(axis=1),
-                t[0],
-                np.where(last == t.size - 1, math.inf, t[np.minimum(last + 1, t.size - 1)]),
-            )
-        if window.any():
-            max_after = np.max(abs_e[:, window], axis=1)
-            rms_error = np.sqrt(np.mean(e[:, window] ** 2, axis=1))
-        else:
-            max_after = rms_error = np.full(full.size, math.nan)
-        columns = {
-            "settling_time": settling,
-            "overshoot": overshoot,
-            "steady_state_error": np.abs(np.mean(e[:, final], axis=1)),
-            "max_error_after": max_after,
-            "iae": trapezoid(abs_e, t, axis=1),
-            "ise": trapezoid(e**2, t, axis=1),
-            "itae": trapezoid(t * abs_e, t, axis=1),
-            "rms_error": rms_error,
-            "peak_torque": np.max(np.abs(tau), axis=1),
-            "rms_torque": np.sqrt(np.mean(tau**2, axis=1)),
-            "peak_deflection": np.max(np.abs(q - theta), axis=1),
-        }
-        for k, i in enumerate(full):
-            out[i] = Metrics(**{name: float(v[k]) for name, v in columns.items()}, after=after)
-    elif full.size:
+    if full.size and t.size < 2:
         for i in full:
             out[i] = metrics_from_series(t, Q[i], TH[i], TAU[i], q_ref, after, band)
+    elif full.size:
+        rows = _metrics_rows(t, Q[full], TH[full], TAU[full], q_ref, after, band)
+        for i, metrics in zip(full, rows, strict=True):
+            out[i] = metrics
     return [m for m in out if m is not None]
+
+
+def _metrics_rows(
+    t: NDArray[np.float64],
+    q: NDArray[np.float64],
+    theta: NDArray[np.float64],
+    tau: NDArray[np.float64],
+    q_ref: NDArray[np.float64],
+    after: float,
+    band: float,
+) -> list[Metrics]:
+    """The definitions of :class:`Metrics`, along the rows of ``q``, ``theta``, ``tau``
+    (at least two samples, one shared ``t`` and ``q_ref``)."""
+    e = q - q_ref
+    move = q_ref[0] - q[:, 0]
+    scale = np.where(move != 0.0, np.abs(move), 1.0)
+    overshoot = np.full(q.shape[0], math.nan)
+    if np.ptp(q_ref) == 0.0:
+        moving = move != 0.0
+        peak = np.max(np.sign(move)[:, None] * e, axis=1) / scale
+        overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
+    final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
+    window = t >= after
+    abs_e = np.abs(e)
+    settling = np.full(q.shape[0], math.nan)
+    if np.ptp(q_ref[final]) == 0.0:  # at rest at the end
+        settling = _settling_rows(t, abs_e, band * scale)
+    if window.any():
+        max_after = np.max(abs_e[:, window], axis=1)
+        rms_error = np.sqrt(np.mean(e[:, window] ** 2, axis=1))
+    else:
+        max_after = rms_error = np.full(q.shape[0], math.nan)
+    columns = {
+        "settling_time": settling,
+        "overshoot": overshoot,
+        "steady_state_error": np.abs(np.mean(e[:, final], axis=1)),
+        "max_error_after": max_after,
+        "iae": trapezoid(abs_e, t, axis=1),
+        "ise": trapezoid(e**2, t, axis=1),
+        "itae": trapezoid(t * abs_e, t, axis=1),
+        "rms_error": rms_error,
+        "peak_torque": np.max(np.abs(tau), axis=1),
+        "rms_torque": np.sqrt(np.mean(tau**2, axis=1)),
+        "peak_deflection": np.max(np.abs(q - theta), axis=1),
+    }
+    return [
+        Metrics(**{name: float(v[k]) for name, v in columns.items()}, after=after)
+        for k in range(q.shape[0])
+    ]
