@@ -9,7 +9,7 @@ import pytest
 
 from flexjoint.cli import main
 from flexjoint.sim import kernel
-from flexjoint.sim.compilation import announce, needs_compiling
+from flexjoint.sim.compilation import TYPICAL_SECONDS, announce, needs_compiling
 
 
 def test_a_fresh_dispatcher_needs_compiling_and_then_does_not() -> None:
@@ -31,7 +31,8 @@ def test_announce_says_what_and_how_long(caplog: pytest.LogCaptureFixture) -> No
         assert not announce(fresh, "batch")
     (record,) = caplog.records
     assert "compiling the batch kernel" in record.getMessage()
-    assert "once" in record.getMessage() and "about 25 s" in record.getMessage()
+    assert "once" in record.getMessage()
+    assert f"about {TYPICAL_SECONDS['batch']} s" in record.getMessage()
 
 
 def test_the_command_line_prints_the_notice(

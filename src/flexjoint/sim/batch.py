@@ -28,6 +28,7 @@ from .common import (
     kernel_controller,
     kernel_threads,
     plant_tables,
+    reference_table,
     signal_frequency,
 )
 from .compilation import announce
@@ -71,12 +72,10 @@ def run_batch(
     frequency = max(signal_frequency(p, shared, reference) for p in plants)
     grid = options.solver.grid(options.output_step, frequency, options.duration)
     half_times = grid.half_step_times()
-    samples = reference.evaluate(half_times)
-    tables = BatchTables(
-        *plant_tables(plants, disturbances, half_times),
-        np.ascontiguousarray(samples.T),
-        controller.output_drive(samples),
+    samples, drive = reference_table(
+        controller, reference, ("half", grid.step, grid.n_steps), half_times
     )
+    tables = BatchTables(*plant_tables(plants, disturbances, half_times), samples, drive)
     parts = kernel_controller(controller, options.torque_limit)
     every = max(1, round(record_step / grid.step))
     x0 = closed_loop_start(initial_state, reference, controller)
@@ -86,7 +85,7 @@ def run_batch(
         model,
         shared.velocity_matrix(),
         x0,
-        samples[:, 0],
+        samples[0],
         np.array([p.I for p in plants]),
         grid.step,
     )
@@ -98,5 +97,5 @@ def run_batch(
             X0, BatchGrid(grid.step, grid.n_steps, every, bound), tables, parts, split
         )
     return batch_result(
-        records, every * grid.step, samples[0, :: 2 * every], options.duration, bound
+        records, every * grid.step, samples[:: 2 * every, 0], options.duration, bound
     )

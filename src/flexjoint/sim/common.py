@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
+import weakref
 from collections.abc import Iterator, Sequence
 from typing import NamedTuple
 
@@ -95,6 +96,40 @@ class BatchTables(NamedTuple):
     dist: Array
     ref: Array
     out_drive: Array
+
+
+_REFERENCE_TABLES: weakref.WeakKeyDictionary[
+    Controller, dict[tuple[object, ...], tuple[Array, Array]]
+] = weakref.WeakKeyDictionary()
+
+
+def reference_table(
+    controller: Controller, reference: Reference, key: tuple[object, ...], times: Array
+) -> tuple[Array, Array]:
+    """The reference at ``times`` (rows: samples, 5 columns) and its part of
+    ``controller``'s outputs there.
+
+    They depend on the design, the reference and the grid only (``key`` names
+    the grid), so repeated runs (a user's loop over plants, a study's chunks)
+    read them from a cache: read-only arrays; a reference that cannot be hashed
+    is tabulated each time.
+    """
+    entries: dict[tuple[object, ...], tuple[Array, Array]] | None
+    try:
+        entries = _REFERENCE_TABLES.setdefault(controller, {})
+        if (reference, *key) in entries:
+            return entries[(reference, *key)]
+    except TypeError:
+        entries = None
+    samples = reference.evaluate(times)
+    value = (np.ascontiguousarray(samples.T), controller.output_drive(samples))
+    for array in value:
+        array.setflags(write=False)
+    if entries is not None:
+        if len(entries) >= 8:
+            entries.pop(next(iter(entries)))
+        entries[(reference, *key)] = value
+    return value
 
 
 def kernel_controller(controller: Controller, torque_limit: float) -> KernelController:

@@ -15,8 +15,10 @@ from typing import Any
 
 LOG = logging.getLogger("flexjoint")
 
-TYPICAL_SECONDS = {"single-run": 15, "batch": 25, "sampled-data": 15, "sampled-data batch": 20}
-"""Cold compile times measured on a 2-core machine, s (``benchmarks/bench_commands.py``)."""
+TYPICAL_SECONDS = {"single-run": 10, "batch": 15, "sampled-data": 5, "sampled-data batch": 5}
+"""First-call times with an empty cache on the 2-core development machine, s: 9.6,
+14.8, 2.7 and 3.5 measured (the sampled-data kernels after the others, whose
+helpers they share), rounded up."""
 
 
 def needs_compiling(dispatcher: Any) -> bool:

@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
-from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from ..model.plant import InitialState
 from ..reference import Reference
-from ..solver import Grid
 from . import kernel
 from .budget import check_memory
 from .common import (
@@ -22,6 +18,7 @@ from .common import (
     divergence_message,
     estimate_series,
     kernel_controller,
+    reference_table,
     signal_frequency,
     warn_unresolved,
 )
@@ -29,40 +26,6 @@ from .compilation import announce
 from .exponential import kernel_split
 from .parts import RunOptions
 from .result import SimulationResult, Status
-
-Tables = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
-_REFERENCE_TABLES: weakref.WeakKeyDictionary[Controller, dict[tuple[object, ...], Tables]] = (
-    weakref.WeakKeyDictionary()
-)
-
-
-def reference_tables(controller: Controller, reference: Reference, grid: Grid) -> Tables:
-    """The reference (rows: samples) and its part of ``controller``'s outputs at the half
-    steps and at the output samples: they depend on the design, the reference and the grid only,
-    so repeated runs (a user's loop over plants) read them from a cache (read-only
-    arrays; a reference that cannot be hashed is tabulated each time)."""
-    key = (reference, grid.step, grid.n_steps, grid.output_step, grid.n_out)
-    try:
-        entries = _REFERENCE_TABLES.setdefault(controller, {})
-        if key in entries:
-            return entries[key]
-    except TypeError:
-        entries = None
-    half = reference.evaluate(grid.half_step_times())
-    out = reference.evaluate(grid.output_times())
-    value = (
-        np.ascontiguousarray(half.T),
-        np.ascontiguousarray(out.T),
-        controller.output_drive(half),
-        controller.output_drive(out),
-    )
-    for array in value:
-        array.setflags(write=False)
-    if entries is not None:
-        if len(entries) >= 4:
-            entries.pop(next(iter(entries)))
-        entries[key] = value
-    return value
 
 
 def run_continuous(
@@ -119,9 +82,10 @@ def run_continuous(
         "duration, output_step or [solver] step",
     )
     half_times, out_times = grid.half_step_times(), grid.output_times()
-    reference_half, reference_out, drive_half, drive_out = reference_tables(
-        controller, reference, grid
-    )
+    half_key = ("half", grid.step, grid.n_steps)
+    reference_half, drive_half = reference_table(controller, reference, half_key, half_times)
+    out_key = ("out", grid.output_step, grid.n_out)
+    reference_out, drive_out = reference_table(controller, reference, out_key, out_times)
     tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
