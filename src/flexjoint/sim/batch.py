@@ -69,7 +69,8 @@ def run_batch(
         result does not depend on it.
     """
     shared = disturbances if isinstance(disturbances, Disturbances) else disturbances[0]
-    frequency = max(signal_frequency(p, shared, reference) for p in plants)
+    stiffest = max(plants, key=lambda p: p.spring_frequency)
+    frequency = signal_frequency(stiffest, shared, reference)
     grid = options.solver.grid(options.output_step, frequency, options.duration)
     half_times = grid.half_step_times()
     samples, drive = reference_table(
