@@ -21,6 +21,9 @@ from ._version import __version__ as __version__
 if TYPE_CHECKING:
     from .analysis.metrics import Metrics as Metrics
     from .analysis.metrics import compute_metrics as compute_metrics
+    from .arm_scenario import ArmScenario as ArmScenario
+    from .control.arm_eid import ArmController as ArmController
+    from .control.arm_eid import arm_eid_controller as arm_eid_controller
     from .control.base import Controller as Controller
     from .control.baselines import ESOSettings as ESOSettings
     from .control.baselines import FLMeasurement as FLMeasurement
@@ -34,6 +37,7 @@ if TYPE_CHECKING:
     from .control.eid import eid_controller as eid_controller
     from .control.registry import ControllerEntry as ControllerEntry
     from .control.registry import register_controller as register_controller
+    from .design.arm_eid import ArmEIDDesign as ArmEIDDesign
     from .design.certificate import StabilityCertificate as StabilityCertificate
     from .design.eid import EIDDesign as EIDDesign
     from .design.eid import EIDSettings as EIDSettings
@@ -52,6 +56,10 @@ if TYPE_CHECKING:
     from .errors import ParameterError as ParameterError
     from .errors import ScenarioError as ScenarioError
     from .model.actuator import ActuatorDynamics as ActuatorDynamics
+    from .model.arm import ArmParameters as ArmParameters
+    from .model.arm import ArmPerturbation as ArmPerturbation
+    from .model.arm import Joint as Joint
+    from .model.arm import Link as Link
     from .model.disturbance import Constant as Constant
     from .model.disturbance import Disturbances as Disturbances
     from .model.disturbance import Sinusoid as Sinusoid
@@ -68,8 +76,12 @@ if TYPE_CHECKING:
     from .reference import RestToRest as RestToRest
     from .reference import SetPoint as SetPoint
     from .scenario import Scenario as Scenario
+    from .scenario_files import load_arm_scenario as load_arm_scenario
     from .scenario_files import load_scenario as load_scenario
     from .scenario_files import preset_names as preset_names
+    from .sim.arm import ArmResult as ArmResult
+    from .sim.arm import simulate_arm as simulate_arm
+    from .sim.arm_dispatch import simulate_arm_scenario as simulate_arm_scenario
     from .sim.digital_build import digital_controller as digital_controller
     from .sim.dispatch import simulate as simulate
     from .sim.dispatch import simulate_sampled as simulate_sampled
@@ -79,6 +91,18 @@ if TYPE_CHECKING:
     from .specification import Specification as Specification
 
 _EXPORTS = {
+    "ArmParameters": ".model.arm",
+    "ArmPerturbation": ".model.arm",
+    "Joint": ".model.arm",
+    "Link": ".model.arm",
+    "ArmScenario": ".arm_scenario",
+    "load_arm_scenario": ".scenario_files",
+    "ArmEIDDesign": ".design.arm_eid",
+    "ArmController": ".control.arm_eid",
+    "arm_eid_controller": ".control.arm_eid",
+    "ArmResult": ".sim.arm",
+    "simulate_arm": ".sim.arm",
+    "simulate_arm_scenario": ".sim.arm_dispatch",
     "Metrics": ".analysis.metrics",
     "compute_metrics": ".analysis.metrics",
     "Controller": ".control.base",
@@ -159,6 +183,12 @@ def __dir__() -> list[str]:
 __all__ = [
     "ActuatorDynamics",
     "AntiWindup",
+    "ArmController",
+    "ArmEIDDesign",
+    "ArmParameters",
+    "ArmPerturbation",
+    "ArmResult",
+    "ArmScenario",
     "Constant",
     "Controller",
     "ControllerEntry",
@@ -178,7 +208,9 @@ __all__ = [
     "FlexjointError",
     "FlexjointWarning",
     "InitialState",
+    "Joint",
     "KalmanWeights",
+    "Link",
     "LowPassFilter",
     "Metrics",
     "ObserverEIDSettings",
@@ -208,12 +240,16 @@ __all__ = [
     "Velocity",
     "Viscous",
     "__version__",
+    "arm_eid_controller",
     "compute_metrics",
     "digital_controller",
     "eid_controller",
+    "load_arm_scenario",
     "load_scenario",
     "preset_names",
     "register_controller",
     "simulate",
+    "simulate_arm",
+    "simulate_arm_scenario",
     "simulate_sampled",
 ]

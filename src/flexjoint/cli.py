@@ -16,11 +16,11 @@ import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from ._io import printable, quote
 from ._version import __version__
-from .errors import DesignError, FlexjointError
+from .errors import DesignError, FlexjointError, ScenarioError
 from .scenario_files import preset_description, preset_names
 
 if TYPE_CHECKING:
@@ -245,8 +245,14 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """:func:`flexjoint.scenario_files.load_scenario`, imported when a command needs it."""
+    from .scenario_files import is_arm_scenario
     from .scenario_files import load_scenario as load
 
+    if is_arm_scenario(name_or_path):
+        raise ScenarioError(
+            f"{name_or_path} is an arm scenario: `flexjoint simulate` runs arms; this "
+            "command takes single-link scenarios only, for now"
+        )
     return load(name_or_path)
 
 
@@ -337,9 +343,17 @@ def _simulate(
     sample_time: float | None = None,
 ) -> int:
     from .report.paper import run_summary, scenario_metrics, write_run
+    from .scenario_files import is_arm_scenario
     from .sim.dispatch import simulate, simulate_sampled
     from .sim.result import Status
 
+    if is_arm_scenario(scenario_name):
+        if sample_time is not None:
+            raise ScenarioError(
+                f"{scenario_name}: --sample-time is not available for arm scenarios yet; "
+                "they run continuous-time"
+            )
+        return _simulate_arm(scenario_name, as_json, out)
     scenario = load_scenario(scenario_name)
     override = True if allow else None
     if sample_time is not None:
@@ -371,6 +385,45 @@ def _simulate(
         print(f"flexjoint: {result.message}", file=sys.stderr)
         return EXIT_FAILED_RUN
     return EXIT_OK
+
+
+def _simulate_arm(scenario_name: str, as_json: bool, out: Path | None) -> int:
+    from .report.arm_run import arm_summary, write_arm_run
+    from .scenario_files import load_arm_scenario
+    from .sim.arm_dispatch import simulate_arm_scenario
+
+    scenario = load_arm_scenario(scenario_name)
+    if out is not None:
+        result, summary = write_arm_run(scenario, out)
+    else:
+        result = simulate_arm_scenario(scenario)
+        baseline = simulate_arm_scenario(scenario, use_estimate=False)
+        summary = arm_summary(scenario, result, baseline)
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
+        joints: list[dict[str, Any]] = summary["joints"]  # type: ignore[assignment]
+        for i, joint in enumerate(joints):
+            m = joint["metrics"]
+            without = joint.get("max_error_after_without_estimate")
+            print(
+                f"  joint {i + 1}: settling {_number(m['settling_time'])} s, max |e| after "
+                f"{scenario.metrics_after:g} s {_number(m['max_error_after'])} rad "
+                f"(without the EID estimate {_number(without)} rad), "
+                f"peak |tau| {_number(m['peak_torque'])} N·m, "
+                f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
+            )
+        if out is not None:
+            print(f"wrote {out / 'timeseries.csv'}, metrics.json and response.png")
+    if not result.ok:
+        print(f"flexjoint: {result.message}", file=sys.stderr)
+        return EXIT_FAILED_RUN
+    return EXIT_OK
+
+
+def _number(value: object) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else "n/a"
 
 
 def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:

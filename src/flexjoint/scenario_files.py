@@ -11,6 +11,7 @@ from ._io import parse_toml, quote, read_text
 from .errors import ParameterError, ScenarioError
 
 if TYPE_CHECKING:
+    from .arm_scenario import ArmScenario
     from .scenario import Scenario
 
 PRESET_PACKAGE = "flexjoint.scenarios"
@@ -40,14 +41,44 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """
     from .scenario_toml import scenario_from_mapping  # the design layers, only when needed
 
+    data, source = _parsed(name_or_path)
+    if "links" in data:
+        raise ScenarioError(
+            f"{source} is an arm scenario ([[links]]); load it with load_arm_scenario"
+        )
+    return scenario_from_mapping(data, source=source)
+
+
+def load_arm_scenario(name_or_path: str | Path) -> ArmScenario:
+    """Load an n-link arm scenario (a TOML file with ``[[links]]``) by preset name or path.
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`load_scenario`; also for a single-link file.
+    """
+    from .arm_scenario_toml import arm_scenario_from_mapping
+
+    data, source = _parsed(name_or_path)
+    if "links" not in data:
+        raise ScenarioError(f"{source} is a single-link scenario; load it with load_scenario")
+    return arm_scenario_from_mapping(data, source=source)
+
+
+def is_arm_scenario(name_or_path: str | Path) -> bool:
+    """Whether a preset or file describes an n-link arm (it has ``[[links]]``)."""
+    data, _ = _parsed(name_or_path)
+    return "links" in data
+
+
+def _parsed(name_or_path: str | Path) -> tuple[dict[str, object], str]:
     text, source = read_scenario_text(name_or_path)
     try:
-        data = parse_toml(text, source)
+        return parse_toml(text, source), source
     except ScenarioError:
         raise
     except ParameterError as exc:
         raise ScenarioError(str(exc)) from None
-    return scenario_from_mapping(data, source=source)
 
 
 def read_scenario_text(name_or_path: str | Path) -> tuple[str, str]:

@@ -1,0 +1,130 @@
+"""An arm scenario: an n-link flexible-joint arm, its per-joint signals and its EID design.
+
+The data only; files are read by :mod:`flexjoint.arm_scenario_toml`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+
+from ._validation import finite, in_range, non_negative, positive
+from .design.arm_eid import ArmEIDDesign
+from .design.eid import EIDSettings
+from .errors import ParameterError
+from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
+from .model.disturbance import Disturbances
+from .model.plant import InitialState
+from .reference import Reference
+from .specification import Specification
+
+UNCERTAIN_FIELDS = LINK_FIELDS + JOINT_FIELDS
+"""Parameters a Monte Carlo box can draw, for every link and joint."""
+
+
+@dataclass(frozen=True, eq=False)
+class ArmScenario:
+    """Everything one arm run needs.
+
+    Parameters
+    ----------
+    name, description : str
+    nominal : ArmParameters
+        The model the controller is designed from.
+    perturbation : ArmPerturbation
+        Nominal → true arm.
+    references, disturbances, initial_state : tuple
+        One per joint.
+    controller : tuple of EIDSettings
+        One per joint (the same object repeated for a shared table).
+    duration, output_step : float
+        s.
+    step : float or None
+        RK4 step, s; None picks it from the controller's fastest mode.
+    torque_limit : float
+        Per-joint limit, N·m (inf for none).
+    metrics_after, settling_band : float
+        As in the single-link scenarios.
+    specification : Specification
+        Per joint: every joint must meet it.
+    uncertainty : mapping
+        Monte Carlo box: ± relative fraction per :data:`UNCERTAIN_FIELDS` key,
+        drawn independently for every link and joint.
+    state_bound : float
+        A run stops as diverged beyond this (rad, rad/s).
+    """
+
+    name: str
+    nominal: ArmParameters
+    references: tuple[Reference, ...]
+    controller: tuple[EIDSettings, ...]
+    perturbation: ArmPerturbation = field(default_factory=ArmPerturbation)
+    disturbances: tuple[Disturbances, ...] = ()
+    initial_state: tuple[InitialState, ...] = ()
+    description: str = ""
+    duration: float = 20.0
+    output_step: float = 1e-3
+    step: float | None = None
+    torque_limit: float = math.inf
+    metrics_after: float = 5.0
+    settling_band: float = 0.02
+    specification: Specification = field(default_factory=Specification)
+    uncertainty: Mapping[str, float] = field(default_factory=dict)
+    state_bound: float = 1e6
+
+    def __post_init__(self) -> None:
+        n = self.nominal.n
+        if not self.disturbances:
+            object.__setattr__(self, "disturbances", (Disturbances(),) * n)
+        if not self.initial_state:
+            object.__setattr__(self, "initial_state", (InitialState(),) * n)
+        for what in ("references", "disturbances", "initial_state", "controller"):
+            items = tuple(getattr(self, what))
+            if len(items) != n:
+                raise ParameterError(
+                    f"{what} must hold one entry per joint ({n} joints), got {len(items)}"
+                )
+            object.__setattr__(self, what, items)
+        object.__setattr__(self, "duration", positive("duration", self.duration))
+        object.__setattr__(self, "output_step", positive("output_step", self.output_step))
+        if self.output_step > self.duration:
+            raise ParameterError(
+                f"output_step must be <= duration ({self.duration:g} s), got {self.output_step!r}"
+            )
+        if self.step is not None:
+            object.__setattr__(self, "step", positive("solver.step", self.step))
+        if not math.isinf(self.torque_limit):
+            object.__setattr__(self, "torque_limit", positive("torque_limit", self.torque_limit))
+        object.__setattr__(self, "metrics_after", non_negative("metrics.after", self.metrics_after))
+        object.__setattr__(
+            self, "settling_band", in_range("metrics.settling_band", self.settling_band, 1e-9, 1.0)
+        )
+        object.__setattr__(self, "state_bound", positive("solver.state_bound", self.state_bound))
+        box = {}
+        for key, value in dict(self.uncertainty).items():
+            if key not in UNCERTAIN_FIELDS:
+                raise ParameterError(
+                    f"uncertainty.{key} is not an arm parameter; allowed: "
+                    f"{', '.join(UNCERTAIN_FIELDS)}"
+                )
+            box[key] = in_range(f"uncertainty.{key}", finite(f"uncertainty.{key}", value),
+                                0.0, 0.9)
+        object.__setattr__(self, "uncertainty", box)
+        self.true_arm  # noqa: B018 - a perturbation that makes a parameter <= 0 fails here
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.nominal.n
+
+    @cached_property
+    def true_arm(self) -> ArmParameters:
+        """The perturbed arm the runs integrate."""
+        return self.perturbation.apply(self.nominal)
+
+    @cached_property
+    def design(self) -> ArmEIDDesign:
+        """Per-joint EID designs on the nominal arm."""
+        return ArmEIDDesign.from_settings(self.nominal, self.controller)

@@ -1,0 +1,182 @@
+"""Arm scenario files: the TOML layout of an n-link arm, read into an :class:`ArmScenario`.
+
+Layout (see the shipped ``two-link-*`` presets)::
+
+    name, description, duration, output_step, g     top level
+    [[links]]        mass, length, com, inertia       (required, base link first)
+    [joint]          stiffness = [...], rotor_inertia = [...]   one value per joint (required)
+    [perturbation]   relative fractions: mass, length, com, inertia, stiffness,
+                     rotor_inertia; a number (every joint) or an array (one each)
+    [[initial_state]] q, theta, q_dot, theta_dot      one table per joint
+    [[reference]]    as the single-link [reference]   one table per joint (required)
+    [[disturbance]]  one per joint, each with [[disturbance.link]] / [[disturbance.motor]]
+    [controller]     the single-link EID table (tracker estimator), for every joint
+    [actuator]       torque_limit (per joint)
+    [solver]         step, state_bound
+    [metrics]        after, settling_band
+    [specification]  settling_time, max_error_after, peak_torque (every joint)
+    [uncertainty]    ± relative fraction per arm parameter (Monte Carlo box)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from ._io import quote
+from ._schema import Key, Table, describe, read_dataclass
+from .arm_scenario import UNCERTAIN_FIELDS, ArmScenario
+from .design.eid import EIDSettings
+from .errors import ParameterError, ScenarioError
+from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
+from .model.disturbance import Disturbances
+from .model.plant import InitialState
+from .scenario_toml import DISTURBANCE, _controller, _reference, _terms
+from .specification import Specification
+
+TOP = {
+    "name": Key(str),
+    "description": Key(str),
+    "duration": Key(float),
+    "output_step": Key(float),
+    "g": Key(float),
+    "links": Key(list, required=True),
+    "joint": Key(Table, required=True),
+    "perturbation": Key(Table),
+    "initial_state": Key(list),
+    "reference": Key(list, required=True),
+    "disturbance": Key(list),
+    "controller": Key(Table, required=True),
+    "actuator": Key(Table),
+    "solver": Key(Table),
+    "metrics": Key(Table),
+    "specification": Key(Table),
+    "uncertainty": Key(Table),
+}
+
+
+def is_arm_mapping(data: Mapping[str, object]) -> bool:
+    """Whether parsed TOML describes an arm (it has ``[[links]]``)."""
+    return "links" in data
+
+
+def arm_scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") -> ArmScenario:
+    """Validate parsed TOML and build the :class:`ArmScenario`.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source`` and the offending key.
+    """
+    try:
+        return _build(Table(data, ""), source)
+    except (ScenarioError, ParameterError) as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _build(root: Table, source: str) -> ArmScenario:
+    top = root.read(TOP)
+    links = tuple(read_dataclass(Link, table) for table in top["links"])
+    n = len(links)
+    if n == 0:
+        raise ScenarioError("scenario key 'links' must hold at least one [[links]] table")
+    joint = _per_joint(top["joint"], JOINT_FIELDS, n, required=True)
+    joints = tuple(
+        Joint(stiffness=joint["stiffness"][i], rotor_inertia=joint["rotor_inertia"][i])
+        for i in range(n)
+    )
+    nominal = ArmParameters(links, joints, g=top.get("g", 9.8))
+    perturbation = ArmPerturbation()
+    if "perturbation" in top:
+        values = _per_joint(top["perturbation"], UNCERTAIN_FIELDS, n, required=False)
+        perturbation = ArmPerturbation(
+            links=tuple({f: values[f][i] for f in LINK_FIELDS if f in values} for i in range(n)),
+            joints=tuple({f: values[f][i] for f in JOINT_FIELDS if f in values}
+                         for i in range(n)),
+        )
+    settings, _ = _controller(top["controller"])
+    if not isinstance(settings, EIDSettings):
+        raise ScenarioError(
+            "scenario key 'controller' must be the tracker-based EID controller (type = "
+            "\"eid\", estimator = \"tracker\") for an arm"
+        )
+    solver = _optional(top, "solver").read({"step": Key(float), "state_bound": Key(float)})
+    metrics = _optional(top, "metrics").read({"after": Key(float), "settling_band": Key(float)})
+    actuator = _optional(top, "actuator").read({"torque_limit": Key(float)})
+    fields: dict[str, Any] = {
+        key: top[key] for key in ("description", "duration", "output_step") if key in top
+    }
+    if "step" in solver:
+        fields["step"] = solver["step"]
+    if "state_bound" in solver:
+        fields["state_bound"] = solver["state_bound"]
+    if "after" in metrics:
+        fields["metrics_after"] = metrics["after"]
+    if "settling_band" in metrics:
+        fields["settling_band"] = metrics["settling_band"]
+    fields.update(actuator)
+    if "uncertainty" in top:
+        fields["uncertainty"] = top["uncertainty"].read({f: Key(float) for f in UNCERTAIN_FIELDS})
+    return ArmScenario(
+        name=top.get("name", source),
+        nominal=nominal,
+        perturbation=perturbation,
+        references=tuple(_reference(t) for t in _one_each(top, "reference", n)),
+        disturbances=tuple(_disturbances(t) for t in _one_each(top, "disturbance", n)),
+        initial_state=tuple(
+            read_dataclass(InitialState, t) for t in _one_each(top, "initial_state", n)
+        ),
+        controller=(settings,) * n,
+        specification=read_dataclass(Specification, _optional(top, "specification")),
+        **fields,
+    )
+
+
+def _optional(top: Mapping[str, Any], key: str) -> Table:
+    return top[key] if key in top else Table({}, key)
+
+
+def _one_each(top: Mapping[str, Any], key: str, n: int) -> list[Table]:
+    """The array of tables ``key``, one per joint; all defaults when omitted."""
+    if key not in top:
+        return [Table({}, f"{key}[{i}]") for i in range(n)]
+    tables: list[Table] = top[key]
+    if len(tables) != n:
+        raise ScenarioError(
+            f"scenario key {quote(key)} must hold one [[{key}]] table per joint ({n}), "
+            f"got {len(tables)}"
+        )
+    return tables
+
+
+def _disturbances(table: Table) -> Disturbances:
+    terms = table.read(DISTURBANCE)
+    return Disturbances(link=_terms(terms.get("link", [])), motor=_terms(terms.get("motor", [])))
+
+
+def _per_joint(
+    table: Table, fields: tuple[str, ...], n: int, required: bool
+) -> dict[str, list[float]]:
+    """Keys of ``table`` holding a number (every joint) or an array of n numbers."""
+    unknown = [k for k in table.data if k not in fields]
+    if unknown:
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path(unknown[0]))} is unknown; allowed keys in "
+            f"[{table.path}]: {', '.join(fields)}"
+        )
+    out: dict[str, list[float]] = {}
+    for key in fields:
+        if key not in table.data:
+            if required:
+                raise ScenarioError(f"scenario key {quote(table.key_path(key))} is required")
+            continue
+        value = table.data[key]
+        values = value if isinstance(value, list) else [value] * n
+        numbers = [v for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
+        if len(numbers) != len(values) or len(values) != n:
+            raise ScenarioError(
+                f"scenario key {quote(table.key_path(key))} must be a number or an array of "
+                f"{n} numbers (one per joint), got {describe(value)}"
+            )
+        out[key] = [float(v) for v in numbers]
+    return out

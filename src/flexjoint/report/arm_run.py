@@ -1,0 +1,69 @@
+"""Numbers and files of one arm run: per-joint metrics, the specification per joint,
+and the same run without the EID estimate for comparison."""
+
+from __future__ import annotations
+
+import json
+import math
+import textwrap
+from pathlib import Path
+
+from ..arm_scenario import ArmScenario
+from ..sim.arm import ArmResult
+from ..sim.arm_dispatch import simulate_arm_scenario
+
+
+def arm_summary(
+    scenario: ArmScenario, result: ArmResult, baseline: ArmResult | None = None
+) -> dict[str, object]:
+    """The JSON object of ``flexjoint simulate`` on an arm scenario.
+
+    ``joints[i]`` holds joint i's metrics (units as :class:`Metrics`), whether it
+    meets the scenario's specification, and with ``baseline`` the max |e| after
+    ``metrics.after`` of the run without the EID estimate and the ratio.
+    """
+    joints = []
+    metrics = result.metrics(scenario.metrics_after, scenario.settling_band) if result.ok else ()
+    other = (
+        baseline.metrics(scenario.metrics_after, scenario.settling_band)
+        if baseline is not None and baseline.ok
+        else ()
+    )
+    for i, m in enumerate(metrics):
+        entry: dict[str, object] = {
+            "metrics": m.as_dict(),
+            "meets_specification": scenario.specification.met(
+                m.settling_time, m.max_error_after, m.peak_torque
+            ),
+        }
+        if other:
+            without = other[i].max_error_after
+            entry["max_error_after_without_estimate"] = without if math.isfinite(without) else None
+            ratio = without / m.max_error_after if m.max_error_after > 0 else math.inf
+            entry["estimate_reduction"] = ratio if math.isfinite(ratio) else None
+        joints.append(entry)
+    certificates = [c.as_dict() for c in scenario.design.certificates]
+    return {
+        "scenario": scenario.name,
+        "status": result.status.value,
+        "message": result.message,
+        "joints": joints,
+        "meets_specification": bool(joints) and all(j["meets_specification"] for j in joints),
+        "certificates": certificates,
+    }
+
+
+def write_arm_run(scenario: ArmScenario, out: Path) -> tuple[ArmResult, dict[str, object]]:
+    """Run ``scenario`` with and without the EID estimate; write ``timeseries.csv``,
+    ``metrics.json`` and ``response.png`` (both runs per joint) into ``out``."""
+    result = simulate_arm_scenario(scenario)
+    baseline = simulate_arm_scenario(scenario, use_estimate=False)
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_pandas().to_csv(out / "timeseries.csv")
+    summary = arm_summary(scenario, result, baseline)
+    (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 90))
+    from .arm_figures import plot_arm_result
+
+    plot_arm_result(result, baseline, title=title).savefig(out / "response.png", dpi=120)
+    return result, summary

@@ -1,0 +1,35 @@
+"""One entry for arm scenarios: build the parts of an :class:`ArmScenario` and simulate."""
+
+from __future__ import annotations
+
+from ..arm_scenario import ArmScenario
+from ..control.arm_eid import arm_eid_controller
+from .arm import ArmResult, simulate_arm
+
+
+def simulate_arm_scenario(scenario: ArmScenario, use_estimate: bool = True) -> ArmResult:
+    """Simulate ``scenario``'s true arm under its EID controller.
+
+    ``use_estimate=False`` runs the same controller without the EID estimate
+    (δ̃ left out of every ``u_e``), the comparison the estimate is judged by.
+
+    Examples
+    --------
+    >>> from flexjoint import load_arm_scenario
+    >>> result = simulate_arm_scenario(load_arm_scenario("two-link-position"))
+    >>> result.ok, result.n
+    (True, 2)
+    """
+    return simulate_arm(
+        scenario.true_arm,
+        arm_eid_controller(scenario.design, use_estimate=use_estimate),
+        scenario.references,
+        scenario.disturbances,
+        scenario.initial_state,
+        scenario.duration,
+        scenario.output_step,
+        step=scenario.step,
+        torque_limit=scenario.torque_limit,
+        bound=scenario.state_bound,
+        name=scenario.name,
+    )

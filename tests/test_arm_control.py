@@ -1,0 +1,143 @@
+"""EID control of n-link arms: the converter's algebra, n = 1 against the paper path,
+the two-link presets' claims, scenario files and the command line."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint import cli
+from flexjoint._io import parse_toml
+from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
+from flexjoint.control.arm_eid import arm_converter, arm_eid_controller
+from flexjoint.design.arm_eid import ArmEIDDesign
+from flexjoint.errors import ScenarioError
+from flexjoint.model.arm import ArmParameters
+from flexjoint.model.arm_dynamics import inverse_dynamics, jerk_terms, mass_matrix
+from flexjoint.scenario_files import read_scenario_text
+from flexjoint.sim.arm import simulate_arm
+
+
+def test_converter_leaves_decoupled_paper_chains() -> None:
+    # with exact derivatives on the nominal arm: q⁽⁴⁾ − q_d⁽⁴⁾ = u_e − D (q̈ − q̈_d), per
+    # joint ((17) with J = M_ii(0)); closed form from differentiating the link equation
+    # twice, rounding only
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    arm, design = scenario.nominal, scenario.design
+    H, G, Ic = arm.dynamics_coefficients()
+    K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q, q1, q2, q3 = rng.uniform(-1.5, 1.5, size=(4, 2))
+        reference = rng.uniform(-1.0, 1.0, size=(2, 5))
+        u_e = rng.uniform(-5.0, 5.0, size=2)
+        theta = q + inverse_dynamics(q, q1, q2, H, G, Ic, arm.g) / K
+        tau = arm_converter(u_e, q1, q2, q3, q, theta, reference, H, G, Ic, arm.g, K, I,
+                            design.decoupling)
+        theta2 = (tau + K * (q - theta)) / I
+        q4 = np.linalg.solve(mass_matrix(q, H, Ic),
+                             K * theta2 - K * q2 - jerk_terms(q, q1, q2, q3, H, G, arm.g))
+        np.testing.assert_allclose(
+            q4 - reference[:, 4], u_e - design.decoupling * (q2 - reference[:, 2]),
+            rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("preset", "printed"),
+    [
+        # (51)/(56) presets, the README's reproduced digits (Fig. 4, Fig. 5)
+        ("paper-position", {"settling_time": 5.547, "max_error_after": 0.0707,
+                            "peak_torque": 23.95}),
+        ("paper-tracking", {"max_error_after": 0.0656, "peak_torque": 74.14}),
+    ],
+)
+def test_one_link_arm_reproduces_the_paper_presets(preset: str, printed: dict) -> None:
+    scenario = flexjoint.load_scenario(preset)
+    single = flexjoint.simulate(scenario)
+    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
+                                        scenario.controller)
+    chain = design.chains[0]
+    # the chain's design is the paper's, to the bit
+    np.testing.assert_array_equal(chain.Kf, scenario.design.Kf)
+    np.testing.assert_array_equal(chain.Kl, scenario.design.Kl)
+    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant),
+                       arm_eid_controller(design), [scenario.reference],
+                       [scenario.disturbances], [scenario.initial_state],
+                       scenario.duration, scenario.output_step)
+    assert arm.ok
+    # two independent integrators (exponential RK vs RK4 at |λ|h <= 1); the single-run
+    # engine is within 5e-8 rad of DOP853, so 1e-6 is the issue's accuracy bar
+    assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
+    metrics = arm.metrics()[0]
+    for key, value in printed.items():
+        digits = len(str(value).split(".")[1])
+        assert round(getattr(metrics, key), digits) == value, key
+
+
+def test_two_link_position_settles_both_joints_by_6_s() -> None:
+    # the issue's claim: both joints within 2 % of their set-points by 6 s
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    result = flexjoint.simulate_arm_scenario(scenario)
+    assert result.ok
+    late = result.t >= 6.0
+    for i, reference in enumerate(scenario.references):
+        move = abs(reference.end - reference.start)  # type: ignore[attr-defined]
+        assert np.max(np.abs(result.q[late, i] - reference.end)) < 0.02 * move  # type: ignore[attr-defined]
+
+
+def test_two_link_tracking_estimate_cuts_the_error_fivefold() -> None:
+    # the issue's claim: the EID estimate cuts max |e| after 5 s by at least 5x per joint
+    scenario = flexjoint.load_arm_scenario("two-link-tracking")
+    with_estimate = flexjoint.simulate_arm_scenario(scenario).metrics()
+    without = flexjoint.simulate_arm_scenario(scenario, use_estimate=False).metrics()
+    for a, b in zip(with_estimate, without, strict=True):
+        assert b.max_error_after >= 5.0 * a.max_error_after
+
+
+def _preset_data(name: str) -> dict:
+    text, source = read_scenario_text(name)
+    return parse_toml(text, source)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["joint"].pop("stiffness"), r"'joint\.stiffness' is required"),
+        (lambda d: d["joint"].update(stiffness=[100.0]), r"array of 2 numbers"),
+        (lambda d: d["links"][0].update(mas=1.0), r"'links\[0\]\.mas' is unknown"),
+        (lambda d: d["reference"].pop(), r"one \[\[reference\]\] table per joint"),
+        (lambda d: d["links"][1].update(mass=-1.0), r"mass must be a finite number > 0"),
+        (lambda d: d["perturbation"].update(stiffness=-2.0), r"stiffness"),
+        (lambda d: d["uncertainty"].update(bogus=0.1), r"'uncertainty\.bogus' is unknown"),
+        (lambda d: d.update(controller={"type": "pd", "kp": 10.0, "kd": 1.0}),
+         r"tracker-based EID"),
+    ],
+)
+def test_arm_scenario_errors_name_the_key(edit, message: str) -> None:
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    edit(data)
+    with pytest.raises(ScenarioError, match=message):
+        arm_scenario_from_mapping(data, "test")
+
+
+def test_single_and_arm_loaders_refuse_each_others_files() -> None:
+    with pytest.raises(ScenarioError, match="load_arm_scenario"):
+        flexjoint.load_scenario("two-link-position")
+    with pytest.raises(ScenarioError, match="load_scenario"):
+        flexjoint.load_arm_scenario("paper-position")
+
+
+def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    assert cli.main(["simulate", "two-link-position", "--json", "--out", str(tmp_path)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["status"] == "ok" and len(summary["joints"]) == 2
+    assert summary["meets_specification"] is True
+    assert all(j["estimate_reduction"] > 5.0 for j in summary["joints"])
+    for name in ("timeseries.csv", "metrics.json", "response.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert cli.main(["compare", "two-link-position"]) == 2
+    assert "arm scenario" in capsys.readouterr().err
