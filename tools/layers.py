@@ -15,14 +15,18 @@ LAYERS = (
     ("parts", ("model", "reference", "specification", "solver")),
     ("design", ("design",)),
     ("control", ("control",)),
-    ("scenario data", ("scenario",)),
-    ("scenario files", ("scenario_toml", "scenario_files", "scenarios")),
+    ("scenario data", ("scenario", "arm_scenario")),
+    ("scenario files", ("scenario_toml", "arm_scenario_toml", "scenario_files", "scenarios")),
     ("sim", ("sim",)),
     ("analysis", ("analysis",)),
     ("top", ("report", "export", "cli", "")),
 )
 """Layers bottom-up, by the first part of the module's name inside the package."""
-LEAVES = ("flexjoint.analysis.metrics", "flexjoint.report.figures")
+LEAVES = (
+    "flexjoint.analysis.metrics",
+    "flexjoint.report.figures",
+    "flexjoint.report.arm_figures",
+)
 """Modules that import only the ground: any layer may call them (a result its metrics
 and its figure)."""
 
@@ -75,7 +79,12 @@ def layer(name: str) -> int:
     return next(i for i, (_, firsts) in enumerate(LAYERS) if inner in firsts)
 
 
-ENGINES = ("flexjoint.sim.continuous", "flexjoint.sim.sampled", "flexjoint.sim.batch")
+ENGINES = (
+    "flexjoint.sim.continuous",
+    "flexjoint.sim.sampled",
+    "flexjoint.sim.batch",
+    "flexjoint.sim.arm",
+)
 """The engines: they take parts (plant, disturbances, reference, controller, options)."""
 
 

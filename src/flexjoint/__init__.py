@@ -79,9 +79,9 @@ if TYPE_CHECKING:
     from .scenario_files import load_arm_scenario as load_arm_scenario
     from .scenario_files import load_scenario as load_scenario
     from .scenario_files import preset_names as preset_names
-    from .sim.arm import ArmResult as ArmResult
     from .sim.arm import simulate_arm as simulate_arm
     from .sim.arm_dispatch import simulate_arm_scenario as simulate_arm_scenario
+    from .sim.arm_result import ArmResult as ArmResult
     from .sim.digital_build import digital_controller as digital_controller
     from .sim.dispatch import simulate as simulate
     from .sim.dispatch import simulate_sampled as simulate_sampled
@@ -100,7 +100,7 @@ _EXPORTS = {
     "ArmEIDDesign": ".design.arm_eid",
     "ArmController": ".control.arm_eid",
     "arm_eid_controller": ".control.arm_eid",
-    "ArmResult": ".sim.arm",
+    "ArmResult": ".sim.arm_result",
     "simulate_arm": ".sim.arm",
     "simulate_arm_scenario": ".sim.arm_dispatch",
     "Metrics": ".analysis.metrics",

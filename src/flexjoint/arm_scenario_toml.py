@@ -27,11 +27,11 @@ from ._io import quote
 from ._schema import Key, Table, describe, read_dataclass
 from .arm_scenario import UNCERTAIN_FIELDS, ArmScenario
 from .design.eid import EIDSettings
-from .errors import ParameterError, ScenarioError
+from .errors import ScenarioError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
 from .model.disturbance import Disturbances
 from .model.plant import InitialState
-from .scenario_toml import DISTURBANCE, _controller, _reference, _terms
+from .scenario_toml import DISTURBANCE, _controller, _reference, _terms, read_with_source
 from .specification import Specification
 
 TOP = {
@@ -68,10 +68,7 @@ def arm_scenario_from_mapping(data: Mapping[str, object], source: str = "scenari
     ScenarioError
         Naming ``source`` and the offending key.
     """
-    try:
-        return _build(Table(data, ""), source)
-    except (ScenarioError, ParameterError) as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+    return read_with_source(_build, data, source)
 
 
 def _build(root: Table, source: str) -> ArmScenario:

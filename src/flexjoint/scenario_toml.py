@@ -38,8 +38,8 @@ Layout (every table optional unless marked; see the shipped presets)::
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, TypeVar
 
 from ._io import quote
 from ._schema import Interval, Key, Table, construct, dataclass_keys, describe, read_dataclass
@@ -76,6 +76,7 @@ TOP = {
     "metrics": Key(Table),
 }
 """Top-level keys; the scalars are :class:`Scenario` fields of the same name."""
+T = TypeVar("T")
 DISTURBANCE = {"link": Key(list), "motor": Key(list)}
 TERM_CLASSES = {"constant": Constant, "sinusoid": Sinusoid, "viscous": Viscous}
 REFERENCE_CLASSES = {
@@ -101,11 +102,16 @@ def scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") 
     ScenarioError
         Naming ``source`` and the offending key.
     """
+    return read_with_source(_build, data, source)
+
+
+def read_with_source(
+    build: Callable[[Table, str], T], data: Mapping[str, object], source: str
+) -> T:
+    """``build(root table, source)`` with every error prefixed by ``source``."""
     try:
-        return _build(Table(data, ""), source)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
-    except ParameterError as exc:
+        return build(Table(data, ""), source)
+    except (ScenarioError, ParameterError) as exc:
         raise ScenarioError(f"{source}: {exc}") from None
 
 

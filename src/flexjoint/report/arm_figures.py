@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from matplotlib.figure import Figure
 
 if TYPE_CHECKING:  # results call plots, never the other way
-    from ..sim.arm import ArmResult
+    from ..sim.arm_result import ArmResult
 
 
 def plot_arm_result(

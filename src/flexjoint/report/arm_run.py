@@ -9,8 +9,8 @@ import textwrap
 from pathlib import Path
 
 from ..arm_scenario import ArmScenario
-from ..sim.arm import ArmResult
 from ..sim.arm_dispatch import simulate_arm_scenario
+from ..sim.arm_result import ArmResult
 
 
 def arm_summary(

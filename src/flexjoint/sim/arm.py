@@ -1,7 +1,7 @@
 """Continuous-time simulation of an n-link arm under its EID controller.
 
 The engine takes parts (true arm, controller, per-joint references,
-disturbances and initial states), never a scenario; RK4 on the whole loop in
+disturbances and initial states); RK4 on the whole loop in
 :mod:`flexjoint.sim.arm_kernel`.
 """
 
@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,100 +21,17 @@ from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..reference import Reference
 from .arm_kernel import integrate_arm
+from .arm_result import ArmResult
 from .common import divergence_message
 from .integrator import STATUS_OK
 from .result import Status
 
-if TYPE_CHECKING:
-    import pandas as pd
-    from matplotlib.figure import Figure
-
-    from ..analysis.metrics import Metrics
-
 Array = NDArray[np.float64]
 STABILITY_MARGIN = 1.0
 """Automatic step: ``h·|λ|max ≤ 1`` on the controller's fastest mode (RK4 is
-stable to 2.8); measured on the two-link presets it keeps q within 1e-9 rad of
-a step 4× smaller."""
-
-
-@dataclass(frozen=True, eq=False)
-class ArmResult:
-    """Time series of one arm run; per-joint signals are columns.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        s.
-    q, theta, q_dot, theta_dot : ndarray, shape (N, n)
-        Link and motor angles (rad) and velocities (rad/s).
-    tau : ndarray, shape (N, n)
-        Applied motor torques, N·m.
-    reference : ndarray, shape (n, 5, N)
-        Each joint's q_d and its four derivatives.
-    delta_tilde : ndarray, shape (N, n)
-        Each chain's filtered EID estimate δ̃ (33), rad/s⁴.
-    controller_states : ndarray, shape (N, n_c)
-    status : Status
-    message : str
-    name : str
-    """
-
-    t: Array
-    q: Array
-    theta: Array
-    q_dot: Array
-    theta_dot: Array
-    tau: Array
-    reference: Array = field(repr=False)
-    delta_tilde: Array = field(repr=False)
-    controller_states: Array = field(repr=False)
-    status: Status = Status.OK
-    message: str = ""
-    name: str = ""
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return int(self.q.shape[1])
-
-    @property
-    def ok(self) -> bool:
-        """True when the run completed."""
-        return self.status is Status.OK
-
-    @property
-    def error(self) -> Array:
-        """Tracking errors ``q − q_d``, rad, shape (N, n)."""
-        return np.asarray(self.q - self.reference[:, 0, :].T)
-
-    def metrics(self, after: float = 5.0, band: float = 0.02) -> tuple[Metrics, ...]:
-        """Per-joint :class:`~flexjoint.analysis.metrics.Metrics` (settling, errors, torque)."""
-        from ..analysis.metrics import metrics_from_series
-
-        return tuple(
-            metrics_from_series(self.t, self.q[:, i], self.theta[:, i], self.tau[:, i],
-                                self.reference[i, 0], after=after, band=band)
-            for i in range(self.n)
-        )
-
-    def to_pandas(self) -> pd.DataFrame:
-        """One column per signal and joint (``q1``, ``q2``, …), indexed by t."""
-        import pandas as pd
-
-        columns: dict[str, Array] = {}
-        for name in ("q", "theta", "q_dot", "theta_dot", "tau", "delta_tilde"):
-            for i in range(self.n):
-                columns[f"{name}{i + 1}"] = getattr(self, name)[:, i]
-        for i in range(self.n):
-            columns[f"q_ref{i + 1}"] = self.reference[i, 0]
-        return pd.DataFrame(columns, index=pd.Index(self.t, name="t"))
-
-    def plot(self, title: str | None = None) -> Figure:
-        """Angles, errors and torques per joint (:mod:`flexjoint.report.arm_figures`)."""
-        from ..report.arm_figures import plot_arm_result
-
-        return plot_arm_result(self, title=title)
+stable to 2.8). Measured on the two-link presets (1 ms): q within 4e-10 rad of
+a 0.1 ms step; the torque within 0.008 N·m (position) and 0.23 N·m (tracking,
+in the first 50 ms, where the tracker peaks)."""
 
 
 def simulate_arm(

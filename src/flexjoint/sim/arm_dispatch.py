@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from ..arm_scenario import ArmScenario
 from ..control.arm_eid import arm_eid_controller
-from .arm import ArmResult, simulate_arm
+from .arm import simulate_arm
+from .arm_result import ArmResult
 
 
 def simulate_arm_scenario(scenario: ArmScenario, use_estimate: bool = True) -> ArmResult:

@@ -1,0 +1,98 @@
+"""The result of an arm run: per-joint time series and a status."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .result import Status
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from ..analysis.metrics import Metrics
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ArmResult:
+    """Time series of one arm run; per-joint signals are columns.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        s.
+    q, theta, q_dot, theta_dot : ndarray, shape (N, n)
+        Link and motor angles (rad) and velocities (rad/s).
+    tau : ndarray, shape (N, n)
+        Applied motor torques, N·m.
+    reference : ndarray, shape (n, 5, N)
+        Each joint's q_d and its four derivatives.
+    delta_tilde : ndarray, shape (N, n)
+        Each chain's filtered EID estimate δ̃ (33), rad/s⁴.
+    controller_states : ndarray, shape (N, n_c)
+    status : Status
+    message : str
+    name : str
+    """
+
+    t: Array
+    q: Array
+    theta: Array
+    q_dot: Array
+    theta_dot: Array
+    tau: Array
+    reference: Array = field(repr=False)
+    delta_tilde: Array = field(repr=False)
+    controller_states: Array = field(repr=False)
+    status: Status = Status.OK
+    message: str = ""
+    name: str = ""
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.q.shape[1])
+
+    @property
+    def ok(self) -> bool:
+        """True when the run completed."""
+        return self.status is Status.OK
+
+    @property
+    def error(self) -> Array:
+        """Tracking errors ``q − q_d``, rad, shape (N, n)."""
+        return np.asarray(self.q - self.reference[:, 0, :].T)
+
+    def metrics(self, after: float = 5.0, band: float = 0.02) -> tuple[Metrics, ...]:
+        """Per-joint :class:`~flexjoint.analysis.metrics.Metrics` (settling, errors, torque)."""
+        from ..analysis.metrics import metrics_from_series
+
+        return tuple(
+            metrics_from_series(self.t, self.q[:, i], self.theta[:, i], self.tau[:, i],
+                                self.reference[i, 0], after=after, band=band)
+            for i in range(self.n)
+        )
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One column per signal and joint (``q1``, ``q2``, …), indexed by t."""
+        import pandas as pd
+
+        columns: dict[str, Array] = {}
+        for name in ("q", "theta", "q_dot", "theta_dot", "tau", "delta_tilde"):
+            for i in range(self.n):
+                columns[f"{name}{i + 1}"] = getattr(self, name)[:, i]
+        for i in range(self.n):
+            columns[f"q_ref{i + 1}"] = self.reference[i, 0]
+        return pd.DataFrame(columns, index=pd.Index(self.t, name="t"))
+
+    def plot(self, title: str | None = None) -> Figure:
+        """Angles, errors and torques per joint (:mod:`flexjoint.report.arm_figures`)."""
+        from ..report.arm_figures import plot_arm_result
+
+        return plot_arm_result(self, title=title)
