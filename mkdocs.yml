@@ -20,6 +20,7 @@ nav:
       - Estimation on coarse encoders: estimation.md
       - Deploying to a C rig: deploy.md
       - The integrator: integrator.md
+      - Multi-link arms: multilink.md
       - Architecture: architecture.md
   - API reference:
       - api/index.md

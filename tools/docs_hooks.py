@@ -28,6 +28,10 @@ COMMANDS = (
     ("digital", [str(ROOT / "examples" / "digital_study.py"), "--out", "digital"]),
     ("estimation", [str(ROOT / "examples" / "estimation_study.py"), "--out", "estimation"]),
     ("architecture", [str(ROOT / "tools" / "layers_figure.py"), "architecture/layers.png"]),
+    ("multilink position",
+     ["-m", "flexjoint.cli", "simulate", "two-link-position", "--out", "multilink/position"]),
+    ("multilink tracking",
+     ["-m", "flexjoint.cli", "simulate", "two-link-tracking", "--out", "multilink/tracking"]),
 )
 """What writes each folder of ``docs/figures`` (arguments of the docs' Python)."""
 
