@@ -141,3 +141,53 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
         assert (tmp_path / name).stat().st_size > 0
     assert cli.main(["compare", "two-link-position"]) == 2
     assert "arm scenario" in capsys.readouterr().err
+
+
+def test_batch_rows_equal_single_runs() -> None:
+    # the batch runs the same compiled step per arm, so rows equal single runs exactly
+    from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
+    from flexjoint.sim.arm import simulate_arm_batch
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    dims = box_dimensions(scenario)
+    unit = draw_unit(3, len(dims), seed=4, design="uniform")
+    arms = [drawn_arm(scenario, {d: 0.2 * u - 0.1 for d, u in zip(dims, row, strict=True)})
+            for row in unit]
+    controller = arm_eid_controller(scenario.design)
+    parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state,
+             scenario.duration, scenario.output_step)
+    batch = simulate_arm_batch(arms, *parts)
+    for r, arm in enumerate(arms):
+        single = simulate_arm(arm, *parts)
+        np.testing.assert_array_equal(batch.q[r], single.q)
+        np.testing.assert_array_equal(batch.tau[r], single.tau)
+
+
+def test_uniform_draws_depend_on_seed_and_run_only() -> None:
+    from flexjoint.analysis.arm_montecarlo import draw_unit
+
+    few, many = draw_unit(3, 12, 5, "uniform"), draw_unit(10, 12, 5, "uniform")
+    np.testing.assert_array_equal(few, many[:3])
+    assert not np.array_equal(few, draw_unit(3, 12, 6, "uniform"))
+    lhs = draw_unit(10, 12, 5, "lhs")  # one point per stratum in every dimension
+    assert all(sorted((lhs[:, d] * 10).astype(int)) == list(range(10)) for d in range(12))
+
+
+def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    assert cli.main(["montecarlo", "two-link-position", "--runs", "12", "--seed", "1",
+                     "--design", "uniform", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["runs"] == 12
+    assert 0.0 <= summary["fraction_meeting_spec"] <= summary["fraction_stable"] <= 1.0
+    assert summary["runs_per_second"] > 0.0
+    assert set(summary["box"]) == {f"{k}_{i}" for k in ("mass", "length", "com", "inertia",
+                                                      "stiffness", "rotor_inertia")
+                                   for i in (1, 2)}
+    import pandas as pd
+
+    table = pd.read_parquet(tmp_path / "results.parquet")
+    assert list(table["run"]) == list(range(12))
+    assert (tmp_path / "envelope.png").stat().st_size > 0
+    assert "runs/s" in capsys.readouterr().out
+    assert cli.main(["montecarlo", "two-link-position", "--runs", "2", "--resume",
+                     "--out", str(tmp_path / "x")]) == 2

@@ -541,9 +541,12 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from .analysis.montecarlo import MAX_CHUNKS, Study, execute
     from .model.uncertainty import SamplingDesign
     from .report.montecarlo import write_report
+    from .scenario_files import is_arm_scenario
     from .sim.assembly import scenario_controller
     from .sim.dispatch import batch_needs_compiling, prepare_batch
 
+    if is_arm_scenario(args.scenario):
+        return _montecarlo_arm(args)
     scenario = load_scenario(args.scenario)
     study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)
     if study.n_chunks > MAX_CHUNKS:
@@ -578,6 +581,39 @@ def _montecarlo(args: argparse.Namespace) -> int:
         f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, "
         "worst.png, report.md, report.html"
     )
+    return EXIT_OK
+
+
+def _montecarlo_arm(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .analysis.arm_montecarlo import run_arm_study
+    from .report.arm_montecarlo import write_arm_study
+    from .scenario_files import load_arm_scenario
+
+    unsupported = [flag for flag, given in (
+        ("--resume", args.resume), ("--scheduler", args.scheduler is not None),
+        ("--dask-local", args.dask_local is not None),
+    ) if given]  # fmt: skip
+    if unsupported:
+        raise ScenarioError(
+            f"{args.scenario}: {', '.join(unsupported)} is not available for arm scenarios yet"
+        )
+    if args.design == "corners":
+        raise ScenarioError(f"{args.scenario}: --design corners is not available for arms; "
+                            "use lhs or uniform")
+    scenario = load_arm_scenario(args.scenario)
+    bar = tqdm(total=args.runs, unit="run", desc=scenario.name, file=sys.stderr)
+    with bar:
+        study = run_arm_study(scenario, args.runs, args.seed, args.design, threads=args.workers,
+                              progress=bar.update)
+    data = write_arm_study(study, args.out)
+    print(
+        f"{scenario.name}: {data['runs']} runs, stable {data['fraction_stable']:.1%}, "
+        f"meeting the spec {data['fraction_meeting_spec']:.1%}, "
+        f"{data['runs_per_second']:.0f} runs/s"
+    )
+    print(f"wrote {args.out}/results.parquet, summary.json, envelope.png, report.md")
     return EXIT_OK
 
 

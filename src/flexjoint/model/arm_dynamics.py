@@ -25,48 +25,82 @@ _jit = numba.njit(cache=True, error_model="numpy")
 
 
 @_jit
-def absolute(q: Array) -> Array:
-    """``φ = S q``: absolute link angles from relative joint angles (cumulative sum)."""
-    out = np.empty_like(q)
+def absolute_into(q: Array, out: Array) -> None:
+    """``out = S q``: absolute link angles from relative joint angles (cumulative sum)."""
     total = 0.0
     for k in range(q.shape[0]):
         total += q[k]
         out[k] = total
+
+
+@_jit
+def absolute(q: Array) -> Array:
+    """``φ = S q``: absolute link angles from relative joint angles (cumulative sum)."""
+    out = np.empty_like(q)
+    absolute_into(q, out)
     return out
+
+
+@_jit
+def to_joints_inplace(Q: Array) -> None:
+    """``Q ← Sᵀ Q``: generalised forces on absolute angles to joint torques."""
+    total = 0.0
+    for k in range(Q.shape[0] - 1, -1, -1):
+        total += Q[k]
+        Q[k] = total
 
 
 @_jit
 def to_joints(Q: Array) -> Array:
     """``Sᵀ Q``: generalised forces on absolute angles to joint torques (reverse cumulative sum)."""
-    out = np.empty_like(Q)
-    total = 0.0
-    for k in range(Q.shape[0] - 1, -1, -1):
-        total += Q[k]
-        out[k] = total
+    out = Q.copy()
+    to_joints_inplace(out)
     return out
 
 
 @_jit
-def mass_matrix(q: Array, H: Array, Ic: Array) -> Array:
-    """``M(q) = Sᵀ M_φ S``, kg·m², with ``M_φ,kn = H_kn cos(φ_k − φ_n) + δ_kn Ic_k``."""
-    n = q.shape[0]
-    phi = absolute(q)
-    Mphi = np.empty((n, n))
+def mass_matrix_into(phi: Array, H: Array, Ic: Array, out: Array) -> None:
+    """``out = M = Sᵀ M_φ S``, kg·m², at absolute angles ``phi``, with
+    ``M_φ,kn = H_kn cos(φ_k − φ_n) + δ_kn Ic_k``."""
+    n = phi.shape[0]
     for k in range(n):
         for m in range(n):
-            Mphi[k, m] = H[k, m] * np.cos(phi[k] - phi[m])
-        Mphi[k, k] += Ic[k]
+            out[k, m] = H[k, m] * np.cos(phi[k] - phi[m])
+        out[k, k] += Ic[k]
     # Sᵀ X S: reverse cumulative sums along both axes
     for k in range(n - 2, -1, -1):
         for m in range(n):
-            Mphi[k, m] += Mphi[k + 1, m]
+            out[k, m] += out[k + 1, m]
     for m in range(n - 2, -1, -1):
         for k in range(n):
-            Mphi[k, m] += Mphi[k, m + 1]
+            out[k, m] += out[k, m + 1]
     for k in range(n):  # exactly symmetric: the two sums round differently
         for m in range(k):
-            Mphi[k, m] = Mphi[m, k]
-    return Mphi
+            out[k, m] = out[m, k]
+
+
+@_jit
+def mass_matrix(q: Array, H: Array, Ic: Array) -> Array:
+    """``M(q)``, kg·m², at joint angles ``q`` (rad)."""
+    n = q.shape[0]
+    out = np.empty((n, n))
+    mass_matrix_into(absolute(q), H, Ic, out)
+    return out
+
+
+@_jit
+def inverse_dynamics_into(
+    phi: Array, w: Array, a: Array, H: Array, G: Array, Ic: Array, g: float, out: Array
+) -> None:
+    """``out = h``, N·m, from absolute angles, velocities and accelerations ``φ, φ̇, φ̈``."""
+    n = phi.shape[0]
+    for k in range(n):
+        total = Ic[k] * a[k] + g * G[k] * np.sin(phi[k])
+        for m in range(n):
+            d = phi[k] - phi[m]
+            total += H[k, m] * (np.cos(d) * a[m] + np.sin(d) * w[m] * w[m])
+        out[k] = total
+    to_joints_inplace(out)
 
 
 @_jit
@@ -74,30 +108,17 @@ def inverse_dynamics(
     q: Array, q1: Array, q2: Array, H: Array, G: Array, Ic: Array, g: float
 ) -> Array:
     """``h = M(q) q̈ + c(q, q̇) + g(q)``, N·m: joint torques that produce ``q̈``."""
-    n = q.shape[0]
-    phi, w, a = absolute(q), absolute(q1), absolute(q2)
-    Q = np.empty(n)
-    for k in range(n):
-        total = Ic[k] * a[k] + g * G[k] * np.sin(phi[k])
-        for m in range(n):
-            d = phi[k] - phi[m]
-            total += H[k, m] * (np.cos(d) * a[m] + np.sin(d) * w[m] * w[m])
-        Q[k] = total
-    return to_joints(Q)
+    out = np.empty_like(q)
+    inverse_dynamics_into(absolute(q), absolute(q1), absolute(q2), H, G, Ic, g, out)
+    return out
 
 
 @_jit
-def jerk_terms(
-    q: Array, q1: Array, q2: Array, q3: Array, H: Array, G: Array, g: float
-) -> Array:
-    """``Ξ = d²h/dt² − M(q) q⁽⁴⁾``, N·m: the part of ``ḧ`` that ``q⁽⁴⁾`` does not enter.
-
-    The arm's analogue of the paper's ``−J ξ`` in (15): for one link it is
-    ``mgL(q̈ cos q − q̇² sin q)``. Needs q̇, q̈ and q⁽³⁾ (the tracker's z2..z4).
-    """
-    n = q.shape[0]
-    phi, w, a, j = absolute(q), absolute(q1), absolute(q2), absolute(q3)
-    Q = np.empty(n)
+def jerk_terms_into(
+    phi: Array, w: Array, a: Array, j: Array, H: Array, G: Array, g: float, out: Array
+) -> None:
+    """``out = Ξ``, N·m, from the absolute angles and their first three derivatives."""
+    n = phi.shape[0]
     for k in range(n):
         s, c = np.sin(phi[k]), np.cos(phi[k])
         total = g * G[k] * (c * a[k] - s * w[k] * w[k])
@@ -117,8 +138,22 @@ def jerk_terms(
                 + 4.0 * s1 * w[m] * a[m]
                 + sd * (2.0 * a[m] * a[m] + 2.0 * w[m] * j[m])
             )
-        Q[k] = total
-    return to_joints(Q)
+        out[k] = total
+    to_joints_inplace(out)
+
+
+@_jit
+def jerk_terms(
+    q: Array, q1: Array, q2: Array, q3: Array, H: Array, G: Array, g: float
+) -> Array:
+    """``Ξ = d²h/dt² − M(q) q⁽⁴⁾``, N·m: the part of ``ḧ`` that ``q⁽⁴⁾`` does not enter.
+
+    The arm's analogue of the paper's ``−J ξ`` in (15): for one link it is
+    ``mgL(q̈ cos q − q̇² sin q)``. Needs q̇, q̈ and q⁽³⁾ (the tracker's z2..z4).
+    """
+    out = np.empty_like(q)
+    jerk_terms_into(absolute(q), absolute(q1), absolute(q2), absolute(q3), H, G, g, out)
+    return out
 
 
 @_jit

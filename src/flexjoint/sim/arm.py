@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,9 +21,9 @@ from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..reference import Reference
-from .arm_kernel import integrate_arm
-from .arm_result import ArmResult
-from .common import divergence_message
+from .arm_kernel import integrate_arm, integrate_arm_batch
+from .arm_result import ArmBatch, ArmResult
+from .common import divergence_message, kernel_threads
 from .integrator import STATUS_OK
 from .result import Status
 
@@ -67,7 +68,123 @@ def simulate_arm(
     bound : float
         A run stops as diverged when an angle or velocity exceeds this.
     """
-    n = true_arm.n
+    loop = _loop(true_arm.n, controller, references, disturbances, initial, duration,
+                 output_step, step, torque_limit)
+    n, every, h = true_arm.n, loop.every, loop.h
+    H, G, Ic = true_arm.dynamics_coefficients()
+    plant = (H, G, Ic, true_arm.g, true_arm.stiffness, true_arm.rotor_inertia)
+    states, torques, status, failed = integrate_arm(
+        loop.x0, h, loop.steps, every, loop.ctrl, loop.conv, plant, *loop.tables,
+        loop.torque_limit, bound,
+    )
+    rows = states.shape[0]
+    xc = states[:, 4 * n :]
+    outputs = xc @ controller.C.T  # the D part of δ̃ is zero: it is a filter state
+    return ArmResult(
+        t=np.arange(rows) * output_step,
+        q=states[:, :n],
+        theta=states[:, n : 2 * n],
+        q_dot=states[:, 2 * n : 3 * n],
+        theta_dot=states[:, 3 * n : 4 * n],
+        tau=torques,
+        reference=loop.output_reference(rows),
+        delta_tilde=np.ascontiguousarray(outputs[:, 3::4]),
+        controller_states=xc,
+        status=Status.OK if status == STATUS_OK else Status.DIVERGED,
+        message="" if status == STATUS_OK else divergence_message(status, failed * h, bound),
+        name=name,
+    )
+
+
+def simulate_arm_batch(
+    true_arms: Sequence[ArmParameters],
+    controller: ArmController,
+    references: Sequence[Reference],
+    disturbances: Sequence[Disturbances],
+    initial: Sequence[InitialState],
+    duration: float,
+    output_step: float = 1e-3,
+    step: float | None = None,
+    torque_limit: float = math.inf,
+    bound: float = 1e6,
+    threads: int | None = None,
+) -> ArmBatch:
+    """:func:`simulate_arm` for many true arms at once, on numba's threads.
+
+    Every row is the single run of its arm (the same compiled step); only q, θ
+    and τ are kept. ``threads`` caps the threads (default: numba's).
+    """
+    if not true_arms:
+        raise ParameterError("true_arms must hold at least one arm")
+    n = true_arms[0].n
+    if any(arm.n != n for arm in true_arms):
+        raise ParameterError("every arm of a batch must have the same number of links")
+    loop = _loop(n, controller, references, disturbances, initial, duration, output_step,
+                 step, torque_limit)
+    runs = len(true_arms)
+    coefficients = [arm.dynamics_coefficients() for arm in true_arms]
+    Hs = np.stack([c[0] for c in coefficients])
+    Gs = np.stack([c[1] for c in coefficients])
+    Ics = np.stack([c[2] for c in coefficients])
+    Ks = np.stack([arm.stiffness for arm in true_arms])
+    Is = np.stack([arm.rotor_inertia for arm in true_arms])
+    g = true_arms[0].g
+    if any(arm.g != g for arm in true_arms):
+        raise ParameterError("every arm of a batch must have the same g")
+    outputs = loop.steps // loop.every + 1
+    angles = np.zeros((runs, outputs, 2 * n))
+    torques = np.zeros((runs, outputs, n))
+    rows = np.zeros(runs, dtype=np.int64)
+    status = np.zeros(runs, dtype=np.int64)
+    failed = np.zeros(runs, dtype=np.int64)
+    with kernel_threads(threads):
+        integrate_arm_batch(
+            loop.x0, loop.h, loop.steps, loop.every, loop.ctrl, loop.conv, Hs, Gs, Ics, g, Ks,
+            Is, *loop.tables, loop.torque_limit, bound, angles, torques, rows, status, failed,
+        )
+    return ArmBatch(
+        t=np.arange(outputs, dtype=np.float64) * output_step,
+        q=angles[:, :, :n],
+        theta=angles[:, :, n:],
+        tau=torques,
+        reference=loop.output_reference(outputs),
+        rows=rows,
+        status=tuple(Status.OK if s == STATUS_OK else Status.DIVERGED for s in status),
+        failure_time=failed.astype(np.float64) * loop.h,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class _Loop:
+    """What a run needs besides the true arm: grid, tables, start and controller."""
+
+    every: int
+    h: float
+    steps: int
+    x0: Array
+    ctrl: tuple[Array, Array, Array, Array, int]
+    conv: tuple[Array, Array, Array, float, Array, Array, Array]
+    tables: tuple[Array, Array, Array, Array]
+    torque_limit: float
+
+    def output_reference(self, rows: int) -> Array:
+        """The reference at the output samples, shape (n, 5, rows)."""
+        ref = self.tables[3]
+        return np.ascontiguousarray(ref[:, :, : 2 * (rows - 1) * self.every + 1 : 2 * self.every])
+
+
+def _loop(
+    n: int,
+    controller: ArmController,
+    references: Sequence[Reference],
+    disturbances: Sequence[Disturbances],
+    initial: Sequence[InitialState],
+    duration: float,
+    output_step: float,
+    step: float | None,
+    torque_limit: float,
+) -> _Loop:
+    """Validate the parts and tabulate the signals at half steps."""
     if controller.n != n:
         raise ParameterError(
             f"the controller is designed for {controller.n} joints, the arm has {n}"
@@ -82,13 +199,12 @@ def simulate_arm(
         raise ParameterError(
             f"output_step must be <= duration ({duration:g} s), got {output_step!r}"
         )
-    torque_limit = positive("torque_limit", torque_limit) if math.isfinite(torque_limit) \
-        else math.inf
+    limit = positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
     every = _substeps(controller, output_step, step)
     h = output_step / every
     steps = round(duration / output_step) * every
     half_times: Array = 0.5 * h * np.arange(2 * steps + 1, dtype=np.float64)
-    ref = np.stack([r.evaluate(half_times) for r in references])
+    ref = np.ascontiguousarray(np.stack([r.evaluate(half_times) for r in references]))
     eps = [d.time_signals(half_times) for d in disturbances]
     eps1 = np.ascontiguousarray(np.stack([e[0] for e in eps]))
     eps2 = np.ascontiguousarray(np.stack([e[1] for e in eps]))
@@ -96,29 +212,15 @@ def simulate_arm(
     plant0 = np.array([s.as_array() for s in initial])  # (n, 4): q, θ, q̇, θ̇
     xc0 = controller.initial_state(plant0[:, 0], plant0[:, 1], ref[:, :, 0])
     x0 = np.concatenate([plant0[:, 0], plant0[:, 1], plant0[:, 2], plant0[:, 3], xc0])
-    ctrl = (controller.A, controller.B, controller.C, controller.D, controller.chain_states)
-    H, G, Ic = true_arm.dynamics_coefficients()
-    plant = (H, G, Ic, true_arm.g, true_arm.stiffness, true_arm.rotor_inertia)
-    states, torques, status, failed = integrate_arm(
-        x0, h, steps, every, ctrl, controller.converter_constants(), plant,
-        eps1, eps2, gains, ref, torque_limit, bound,
-    )
-    rows = states.shape[0]
-    xc = states[:, 4 * n :]
-    outputs = xc @ controller.C.T  # the D part of δ̃ is zero: it is a filter state
-    return ArmResult(
-        t=np.arange(rows) * output_step,
-        q=states[:, :n],
-        theta=states[:, n : 2 * n],
-        q_dot=states[:, 2 * n : 3 * n],
-        theta_dot=states[:, 3 * n : 4 * n],
-        tau=torques,
-        reference=np.ascontiguousarray(ref[:, :, : 2 * (rows - 1) * every + 1 : 2 * every]),
-        delta_tilde=np.ascontiguousarray(outputs[:, 3::4]),
-        controller_states=xc,
-        status=Status.OK if status == STATUS_OK else Status.DIVERGED,
-        message="" if status == STATUS_OK else divergence_message(status, failed * h, bound),
-        name=name,
+    return _Loop(
+        every=every,
+        h=h,
+        steps=steps,
+        x0=x0,
+        ctrl=(controller.A, controller.B, controller.C, controller.D, controller.chain_states),
+        conv=controller.converter_constants(),
+        tables=(eps1, eps2, gains, ref),
+        torque_limit=limit,
     )
 
 

@@ -3,8 +3,14 @@
 State ``[q, θ, q̇, θ̇, x_c]`` (n each, then the controller's states). The
 reference and the disturbances' time parts are tabulated at half steps
 (column ``2k`` is t = k·h); the disturbances' velocity parts are four gains
-per joint. The controller's fast modes (γ) bound the step: RK4 is stable to
-about 2.8/|λ|max, 9 ms at γ = 300.
+per joint. The controller's fast modes (γ, the observer) bound the step: RK4
+is stable to ``h·|λ|max ≈ 2.8``.
+
+Every derivative writes into preallocated buffers (a :class:`Workspace` per
+run): the model's functions of :mod:`flexjoint.model.arm_dynamics` in their
+``*_into`` forms and a small Cholesky solve written out, since numba's
+``np.linalg.solve`` allocates and calls LAPACK on 2 × 2 systems. Measured: 4 µs
+an evaluation with allocating calls, well under 1 µs without.
 """
 
 from __future__ import annotations
@@ -12,110 +18,223 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..model.arm_dynamics import jerk_terms, link_accelerations, mass_matrix
+from ..model.arm_dynamics import (
+    absolute_into,
+    inverse_dynamics_into,
+    jerk_terms_into,
+    mass_matrix_into,
+)
 from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 
 _jit = numba.njit(cache=True, error_model="numpy")
 
+# rows of the per-run work array (n columns each)
+PHI, W, ACC, JERK, XI, REST, TAU, BIAS, ZERO, RHS, QDD, SCRATCH = range(12)
+WORK_ROWS = 12
+
 
 @_jit
-def arm_torque(xc, q, theta, j, ctrl, conv, ref, limit):  # pragma: no cover - compiled
-    """Converter torque (limited) and the controller inputs ``w`` at table column ``j``."""
+def workspace(n, states, controller_states):  # pragma: no cover - compiled
+    """Buffers of one run: work rows, three n × n matrices, the inputs w, the outputs v
+    and the four RK stages."""
+    return (
+        np.zeros((WORK_ROWS, n)),
+        np.zeros((3, n, n)),
+        np.zeros(7 * n),
+        np.zeros(4 * n),
+        np.zeros((5, states)),
+    )
+
+
+@_jit
+def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
+    """``out = M⁻¹ b`` for a symmetric positive definite ``M`` (n small), ``L`` scratch.
+
+    A non-positive pivot gives NaN, which the integrator reports as divergence."""
+    n = b.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(s) if s > 0.0 else np.nan
+            else:
+                L[i, j] = s / L[j, j]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@_jit
+def arm_torque(xc, q, theta, col, ctrl, conv, ref, limit, ws):  # pragma: no cover - compiled
+    """Converter torques (limited) into ``work[TAU]``, with the inputs ``w`` filled."""
     C, D, cs = ctrl[2], ctrl[3], ctrl[4]
     H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
+    work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
     n = q.shape[0]
-    w = np.zeros(7 * n)
     for i in range(n):
         w[7 * i] = q[i]
+        w[7 * i + 1] = 0.0
         for d in range(5):
-            w[7 * i + 2 + d] = ref[i, d, j]
-    v = C @ xc + D @ w
-    u_e = np.empty(n)
-    z2 = np.empty(n)
-    z3 = np.empty(n)
-    z4 = np.empty(n)
+            w[7 * i + 2 + d] = ref[i, d, col]
+    for r in range(v.shape[0]):
+        total = 0.0
+        for c in range(xc.shape[0]):
+            total += C[r, c] * xc[c]
+        for c in range(w.shape[0]):
+            total += D[r, c] * w[c]
+        v[r] = total
+    # the tracker's derivative estimates z2, z3 (outputs) and z4 (a state), per joint
     for i in range(n):
-        u_e[i] = v[4 * i]
-        z2[i] = v[4 * i + 1]
-        z3[i] = v[4 * i + 2]
-        z4[i] = xc[cs * i + 3]
-    M = mass_matrix(q, H, Ic)
-    xi = jerk_terms(q, z2, z3, z4, H, G, g)
-    rest = np.empty(n)
-    a = np.empty(n)
+        work[SCRATCH, i] = v[4 * i + 1]
+        work[REST, i] = v[4 * i + 2]
+        work[RHS, i] = xc[cs * i + 3]
+    absolute_into(q, work[PHI])
+    absolute_into(work[SCRATCH], work[W])
+    absolute_into(work[REST], work[ACC])
+    absolute_into(work[RHS], work[JERK])
+    M = mats[0]
+    mass_matrix_into(work[PHI], H, Ic, M)
+    jerk_terms_into(work[PHI], work[W], work[ACC], work[JERK], H, G, g, work[XI])
     for i in range(n):
-        rest[i] = z3[i] - ref[i, 2, j]
-        a[i] = u_e[i] + ref[i, 4, j]
-    rhs = M @ a + xi - M @ (Dd * rest)
-    tau = np.empty(n)
+        work[REST, i] = v[4 * i + 2] - ref[i, 2, col]  # ë estimate
     for i in range(n):
-        total = rhs[i] + K[i] * (ref[i, 2, j] + rest[i])
-        tau[i] = min(max(I[i] * total / K[i] - K[i] * (q[i] - theta[i]), -limit), limit)
-        w[7 * i + 1] = tau[i]
-    return tau, w
+        total = work[XI, i] + K[i] * (ref[i, 2, col] + work[REST, i])
+        for m in range(n):
+            total += M[i, m] * (v[4 * m] + ref[m, 4, col] - Dd[m] * work[REST, m])
+        tau = I[i] * total / K[i] - K[i] * (q[i] - theta[i])
+        tau = min(max(tau, -limit), limit)
+        work[TAU, i] = tau
+        w[7 * i + 1] = tau
 
 
 @_jit
-def arm_derivative(x, j, ctrl, conv, plant, eps1, eps2, gains, ref, limit):  # pragma: no cover
-    """``ẋ`` of the closed loop and the applied torque at table column ``j``."""
+def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, dx):
+    """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``."""
     A, B = ctrl[0], ctrl[1]
     Ht, Gt, Ict, gt, Kt, It = plant
+    work, mats, w = ws[0], ws[1], ws[2]
     n = Kt.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
     xc = x[4 * n :]
-    tau, w = arm_torque(xc, q, theta, j, ctrl, conv, ref, limit)
-    dx = np.empty_like(x)
-    spring = Kt * (q - theta)
-    e1 = eps1[:, j] + gains[:, 0] * q1 + gains[:, 1] * theta1
-    e2 = eps2[:, j] + gains[:, 2] * q1 + gains[:, 3] * theta1
-    dx[:n] = q1
-    dx[n : 2 * n] = theta1
-    dx[2 * n : 3 * n] = link_accelerations(q, q1, e1 - spring, Ht, Gt, Ict, gt)
-    dx[3 * n : 4 * n] = (spring + tau + e2) / It
-    dx[4 * n :] = A @ xc + B @ w
-    return dx, tau
+    arm_torque(xc, q, theta, col, ctrl, conv, ref, limit, ws)
+    absolute_into(q, work[PHI])
+    absolute_into(q1, work[W])
+    inverse_dynamics_into(work[PHI], work[W], work[ZERO], Ht, Gt, Ict, gt, work[BIAS])
+    Mt = mats[1]
+    mass_matrix_into(work[PHI], Ht, Ict, Mt)
+    for i in range(n):
+        spring = Kt[i] * (q[i] - theta[i])
+        e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]
+        e2 = eps2[i, col] + gains[i, 2] * q1[i] + gains[i, 3] * theta1[i]
+        work[RHS, i] = e1 - spring - work[BIAS, i]
+        dx[i] = q1[i]
+        dx[n + i] = theta1[i]
+        dx[3 * n + i] = (spring + work[TAU, i] + e2) / It[i]
+    cholesky_solve(Mt, work[RHS], mats[2], work[QDD])
+    for i in range(n):
+        dx[2 * n + i] = work[QDD, i]
+    offset = 4 * n
+    for r in range(xc.shape[0]):
+        total = 0.0
+        for c in range(xc.shape[0]):
+            total += A[r, c] * xc[c]
+        for c in range(w.shape[0]):
+            total += B[r, c] * w[c]
+        dx[offset + r] = total
+
+
+@_jit
+def _status(x, n, bound):  # pragma: no cover - compiled
+    status = STATUS_OK
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            status = STATUS_NONFINITE
+    for i in range(4 * n):
+        if status == STATUS_OK and abs(x[i]) > bound:
+            status = STATUS_BOUND
+    return status
+
+
+@_jit
+def integrate_arm_into(
+    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound, states,
+    torques,
+):  # pragma: no cover - compiled
+    """RK4 over ``steps`` steps of ``h`` s, writing rows every ``every`` steps into
+    ``states`` (the first ``states.shape[1]`` states: ``2n`` keeps q and θ only) and
+    ``torques``; returns ``(rows written, status, failed step)``."""
+    n = plant[4].shape[0]
+    ws = workspace(n, x0.shape[0], x0.shape[0] - 4 * n)
+    stages = ws[4]
+    k1, k2, k3, k4, y = stages[0], stages[1], stages[2], stages[3], stages[4]
+    work = ws[0]
+    x = x0.copy()
+    row = 0
+    half = 0.5 * h
+    for k in range(steps + 1):
+        col = 2 * k
+        arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k1)
+        if k % every == 0:
+            for i in range(states.shape[1]):
+                states[row, i] = x[i]
+            torques[row] = work[TAU]
+            row += 1
+        if k == steps:
+            break
+        for i in range(x.shape[0]):
+            y[i] = x[i] + half * k1[i]
+        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k2)
+        for i in range(x.shape[0]):
+            y[i] = x[i] + half * k2[i]
+        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k3)
+        for i in range(x.shape[0]):
+            y[i] = x[i] + h * k3[i]
+        arm_derivative(y, col + 2, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k4)
+        for i in range(x.shape[0]):
+            x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        status = _status(x, n, bound)
+        if status != STATUS_OK:
+            return row, status, k + 1
+    return row, STATUS_OK, steps
 
 
 @_jit
 def integrate_arm(
     x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound
 ):  # pragma: no cover - compiled
-    """RK4 over ``steps`` steps of ``h`` s; outputs every ``every`` steps.
-
-    Returns ``(states, torques, status, failed_step)``: rows at t = 0, every·h, …
-    up to the last finite sample, the integrator status and the step it failed at.
-    """
+    """:func:`integrate_arm_into` with its own output arrays; returns
+    ``(states, torques, status, failed_step)`` up to the last finite sample."""
     n = plant[4].shape[0]
     outputs = steps // every + 1
     states = np.empty((outputs, x0.shape[0]))
     torques = np.empty((outputs, n))
-    x = x0.copy()
-    row = 0
-    for k in range(steps + 1):
-        j = 2 * k
-        if k % every == 0:
-            _, tau = arm_derivative(x, j, ctrl, conv, plant, eps1, eps2, gains, ref, limit)
-            states[row] = x
-            torques[row] = tau
-            row += 1
-        if k == steps:
-            break
-        k1, _ = arm_derivative(x, j, ctrl, conv, plant, eps1, eps2, gains, ref, limit)
-        k2, _ = arm_derivative(x + 0.5 * h * k1, j + 1, ctrl, conv, plant, eps1, eps2, gains,
-                               ref, limit)
-        k3, _ = arm_derivative(x + 0.5 * h * k2, j + 1, ctrl, conv, plant, eps1, eps2, gains,
-                               ref, limit)
-        k4, _ = arm_derivative(x + h * k3, j + 2, ctrl, conv, plant, eps1, eps2, gains, ref,
-                               limit)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        status = STATUS_OK
-        for i in range(x.shape[0]):
-            if not np.isfinite(x[i]):
-                status = STATUS_NONFINITE
-        for i in range(4 * n):
-            if status == STATUS_OK and abs(x[i]) > bound:
-                status = STATUS_BOUND
-        if status != STATUS_OK:
-            return states[:row], torques[:row], status, k + 1
-    return states[:row], torques[:row], STATUS_OK, steps
+    rows, status, failed = integrate_arm_into(
+        x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound, states,
+        torques,
+    )
+    return states[:rows], torques[:rows], status, failed
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def integrate_arm_batch(
+    x0, h, steps, every, ctrl, conv, Hs, Gs, Ics, g, Ks, Is, eps1, eps2, gains, ref, limit,
+    bound, angles, torques, rows, status, failed,
+):  # pragma: no cover - compiled
+    """:func:`integrate_arm_into` for many true arms (run r: ``Hs[r]``, ``Gs[r]``,
+    ``Ics[r]``, ``Ks[r]``, ``Is[r]``) on numba's threads; q and θ into ``angles[r]``."""
+    for r in numba.prange(Hs.shape[0]):
+        plant = (Hs[r], Gs[r], Ics[r], g, Ks[r], Is[r])
+        rows[r], status[r], failed[r] = integrate_arm_into(
+            x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound,
+            angles[r], torques[r],
+        )

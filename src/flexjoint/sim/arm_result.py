@@ -96,3 +96,46 @@ class ArmResult:
         from ..report.arm_figures import plot_arm_result
 
         return plot_arm_result(self, title=title)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmBatch:
+    """Many arm runs on one grid: q, θ and τ per run.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        s.
+    q, theta : ndarray, shape (R, N, n)
+        rad; a diverged run's samples after ``rows[r]`` are zero.
+    tau : ndarray, shape (R, N, n)
+        N·m.
+    reference : ndarray, shape (n, 5, N)
+    rows : ndarray of int, shape (R,)
+        Samples each run wrote.
+    status : tuple of Status
+    failure_time : ndarray, shape (R,)
+        s; when a diverged run stopped.
+    """
+
+    t: Array
+    q: Array
+    theta: Array
+    tau: Array
+    reference: Array = field(repr=False)
+    rows: NDArray[np.int64] = field(repr=False)
+    status: tuple[Status, ...] = ()
+    failure_time: Array = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """Which runs completed."""
+        return np.array([s is Status.OK for s in self.status])
+
+    def metrics(self, joint: int, after: float = 5.0, band: float = 0.02) -> list[Metrics]:
+        """Joint ``joint``'s :class:`~flexjoint.analysis.metrics.Metrics` of every run."""
+        from ..analysis.metrics import metrics_of_rows
+
+        return metrics_of_rows(self.t, self.q[:, :, joint], self.theta[:, :, joint],
+                               self.tau[:, :, joint], self.reference[joint, 0], self.rows,
+                               after, band)

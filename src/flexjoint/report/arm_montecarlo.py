@@ -1,0 +1,99 @@
+"""Files of an arm Monte Carlo study: the runs' table, a summary, the error envelope."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from ..analysis.arm_montecarlo import ArmStudy, box_dimensions
+
+
+def arm_study_summary(study: ArmStudy) -> dict[str, object]:
+    """The JSON object of ``summary.json`` (fractions in [0, 1], throughput in runs/s)."""
+    scenario = study.scenario
+    table = study.table
+    joints = []
+    stable = table[table["status"] == "ok"]
+    for j in range(scenario.n):
+        column = stable[f"max_error_after_{j + 1}"]
+        finite = column[column.map(math.isfinite)]
+        joints.append({
+            "max_error_after_median": float(finite.median()) if len(finite) else None,
+            "max_error_after_worst": float(finite.max()) if len(finite) else None,
+            "peak_torque_worst": float(stable[f"peak_torque_{j + 1}"].max())
+            if len(stable) else None,
+        })
+    return {
+        "scenario": scenario.name,
+        "runs": study.runs,
+        "fraction_stable": study.fraction_stable,
+        "fraction_meeting_spec": study.fraction_meeting_spec,
+        "runs_per_second": study.runs_per_second,
+        "seconds": study.seconds,
+        "box": {f"{k}_{i + 1}": scenario.uncertainty[k] for k, i in box_dimensions(scenario)},
+        "joints": joints,
+        "statistics": "median and worst over the stable runs",
+        "units": {"max_error_after": "rad", "peak_torque": "N·m", "runs_per_second": "1/s",
+                  "seconds": "s", "box": "± relative fraction"},
+    }
+
+
+def envelope_figure(study: ArmStudy) -> Figure:
+    """Per joint, the band between the smallest and largest error of the runs that meet
+    the specification, and the stable runs that miss it as lines."""
+    n = study.scenario.n
+    fig = Figure(figsize=(5.0 * n + 1.0, 3.6), layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for j, ax in enumerate(axes):
+        low, high = study.envelope[j]
+        ax.fill_between(study.t, low, high, color="tab:blue", alpha=0.35,
+                        label=f"runs meeting the spec ({study.fraction_meeting_spec:.1%})")
+        for k, error in enumerate(study.outliers):
+            ax.plot(study.t, error[:, j], color="tab:red", lw=0.6, alpha=0.7,
+                    label="stable, missing the spec" if k == 0 else None)
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.set_title(f"joint {j + 1}: error q − q_d over {study.runs} arms", loc="left",
+                     fontsize=10)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("rad")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, frameon=False)
+    fig.suptitle(f"{study.scenario.name}: Monte Carlo envelope")
+    return fig
+
+
+def write_arm_study(study: ArmStudy, out: Path) -> dict[str, object]:
+    """Write ``results.parquet``, ``summary.json``, ``envelope.png`` and ``report.md``."""
+    out.mkdir(parents=True, exist_ok=True)
+    study.table.to_parquet(out / "results.parquet", index=False)
+    summary = arm_study_summary(study)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    envelope_figure(study).savefig(out / "envelope.png", dpi=120)
+    lines = [
+        f"# Monte Carlo: {study.scenario.name}",
+        "",
+        f"{study.runs} arms drawn from the [uncertainty] box (± relative fraction per "
+        "link and joint parameter).",
+        "",
+        "| quantity | value |",
+        "|---|---|",
+        f"| stable | {study.fraction_stable:.1%} |",
+        f"| meeting the specification (every joint) | {study.fraction_meeting_spec:.1%} |",
+        f"| batch engine throughput | {study.runs_per_second:.0f} runs/s |",
+    ]
+    joints: list[dict[str, float | None]] = summary["joints"]  # type: ignore[assignment]
+    for j, joint in enumerate(joints):
+        lines.append(f"| joint {j + 1}: median / worst max \\|e\\| after "
+                     f"{study.scenario.metrics_after:g} s (rad) | "
+                     f"{_number(joint['max_error_after_median'])} / "
+                     f"{_number(joint['max_error_after_worst'])} |")
+    lines += ["", "![envelope](envelope.png)", ""]
+    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    return summary
+
+
+def _number(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.4g}"
