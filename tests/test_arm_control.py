@@ -191,3 +191,45 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
     assert "runs/s" in capsys.readouterr().out
     assert cli.main(["montecarlo", "two-link-position", "--runs", "2", "--resume",
                      "--out", str(tmp_path / "x")]) == 2
+
+
+def test_engine_matches_an_independent_stiff_solve() -> None:
+    # the closed loop written again in numpy (controller matrices, ArmController.torque,
+    # the model's link accelerations) and solved by scipy's LSODA at rtol 1e-10 (DOP853
+    # and Radau agree with it to 1e-15 here, but take 8x and 30x longer); RK4 at the
+    # automatic 1 ms step is within 4e-10 rad of a 0.1 ms step, measured 3.9e-10 here
+    from scipy.integrate import solve_ivp
+
+    from flexjoint.model.arm_dynamics import link_accelerations
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    controller = arm_eid_controller(scenario.design)
+    arm, n = scenario.true_arm, scenario.n
+    H, G, Ic = arm.dynamics_coefficients()
+    K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
+
+    def reference(t: float) -> np.ndarray:
+        return np.array([r.evaluate(t)[:, 0] for r in scenario.references])
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
+        r = reference(t)
+        tau = controller.torque(xc, q, theta, r)
+        w = np.zeros((n, 7))
+        w[:, 0], w[:, 1], w[:, 2:] = q, tau, r
+        eps = [d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances]
+        spring = K * (q - theta)
+        e1 = np.array([e[0] for e in eps])
+        e2 = np.array([e[1] for e in eps])
+        q2 = link_accelerations(q, q1, e1 - spring, H, G, Ic, arm.g)
+        return np.concatenate([q1, theta1, q2, (spring + tau + e2) / I,
+                               controller.A @ xc + controller.B @ w.ravel()])
+
+    duration = 1.0  # the fast start and half the move
+    result = simulate_arm(arm, controller, scenario.references, scenario.disturbances,
+                          scenario.initial_state, duration, scenario.output_step)
+    x0 = np.concatenate([np.zeros(4 * n), result.controller_states[0]])
+    sol = solve_ivp(rhs, (0.0, duration), x0, method="LSODA", rtol=1e-10, atol=1e-10,
+                    t_eval=result.t)
+    assert sol.success
+    assert np.max(np.abs(sol.y[:n].T - result.q)) < 2e-9

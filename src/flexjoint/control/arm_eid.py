@@ -18,6 +18,7 @@ this is (15). The controller reads only the link and motor angles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,11 +68,15 @@ class ArmController:
         """Number of controller states."""
         return int(self.A.shape[0])
 
-    def converter_constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
-        """``(H, G, Ic, g, K, I, D)`` of the nominal arm, for the compiled converter."""
+    @cached_property
+    def _constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
         arm = self.design.nominal
         H, G, Ic = arm.dynamics_coefficients()
         return H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia, self.design.decoupling
+
+    def converter_constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
+        """``(H, G, Ic, g, K, I, D)`` of the nominal arm, for the compiled converter."""
+        return self._constants
 
     def initial_state(self, q0: Array, theta0: Array, reference0: Array) -> Array:
         """Controller state at t = 0: each joint's start rule of the single-link EID.

@@ -1,0 +1,82 @@
+"""Speed of the two-link arm engine against scipy solve_ivp, in the same process.
+
+Baseline: scipy.integrate.solve_ivp, LSODA at rtol = atol = 1e-10, with a
+plain-numpy right-hand side of the same closed loop (the controller's
+matrices, ``ArmController.torque`` and the model's link accelerations), over
+the first second of ``two-link-position``; the two agree to about 4e-10 rad,
+the RK4 engine's own error at its automatic step. Also the batch engine's
+throughput on the preset (10 s runs), and its ratio to one-by-one runs.
+Medians of repeated runs.
+
+Run: ``.venv/bin/python benchmarks/bench_arm.py``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import median_time
+
+import flexjoint
+from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
+from flexjoint.control.arm_eid import arm_eid_controller
+from flexjoint.model.arm_dynamics import link_accelerations
+from flexjoint.sim.arm import simulate_arm, simulate_arm_batch
+
+
+def main() -> None:
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    controller = arm_eid_controller(scenario.design)
+    arm, n = scenario.true_arm, scenario.n
+    H, G, Ic = arm.dynamics_coefficients()
+    K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
+    parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state)
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
+        r = np.array([ref.evaluate(t)[:, 0] for ref in scenario.references])
+        tau = controller.torque(xc, q, theta, r)
+        w = np.zeros((n, 7))
+        w[:, 0], w[:, 1], w[:, 2:] = q, tau, r
+        eps = np.array([d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances])
+        spring = K * (q - theta)
+        q2 = link_accelerations(q, q1, eps[:, 0] - spring, H, G, Ic, arm.g)
+        return np.concatenate([q1, theta1, q2, (spring + tau + eps[:, 1]) / I,
+                               controller.A @ xc + controller.B @ w.ravel()])
+
+    short = simulate_arm(arm, *parts, 1.0, scenario.output_step)
+    x0 = np.concatenate([np.zeros(4 * n), short.controller_states[0]])
+
+    def lsoda() -> np.ndarray:
+        sol = solve_ivp(rhs, (0.0, 1.0), x0, method="LSODA", rtol=1e-10, atol=1e-10,
+                        t_eval=short.t)
+        return np.asarray(sol.y[:n].T)
+
+    error = float(np.max(np.abs(lsoda() - short.q)))
+    t_engine = median_time(lambda: simulate_arm(arm, *parts, 1.0, scenario.output_step), 15)
+    t_lsoda = median_time(lsoda, 3)
+    print(f"1 s of two-link-position: engine {t_engine * 1e3:.1f} ms, LSODA {t_lsoda:.2f} s "
+          f"({t_lsoda / t_engine:.0f}x), max |q_engine - q_lsoda| {error:.1e} rad")
+
+    dims = box_dimensions(scenario)
+    unit = draw_unit(400, len(dims), seed=0, design="lhs")
+    width = np.array([scenario.uncertainty[k] for k, _ in dims])
+    arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
+            for row in unit]
+    full = (scenario.duration, scenario.output_step)
+    simulate_arm_batch(arms[:2], *parts, *full)  # compile or load
+    t_one = median_time(lambda: simulate_arm(arms[0], *parts, *full), 7)
+    t_batch = median_time(lambda: simulate_arm_batch(arms, *parts, *full), 3)
+    print(f"10 s runs: one run {t_one * 1e3:.0f} ms ({1 / t_one:.1f} runs/s), batch of "
+          f"{len(arms)}: {len(arms) / t_batch:.1f} runs/s ({t_one * len(arms) / t_batch:.2f}x "
+          "one by one)")
+
+
+if __name__ == "__main__":
+    main()
