@@ -13,7 +13,8 @@ import flexjoint
 from flexjoint import cli
 from flexjoint._io import parse_toml
 from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
-from flexjoint.control.arm_eid import arm_converter, arm_eid_controller
+from flexjoint.control.arm_base import arm_converter
+from flexjoint.control.arm_eid import arm_eid_controller
 from flexjoint.design.arm_eid import ArmEIDDesign
 from flexjoint.errors import ScenarioError
 from flexjoint.model.arm import ArmParameters
@@ -139,7 +140,7 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
     assert all(j["estimate_reduction"] > 5.0 for j in summary["joints"])
     for name in ("timeseries.csv", "metrics.json", "response.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert cli.main(["compare", "two-link-position"]) == 2
+    assert cli.main(["design", "two-link-position"]) == 2
     assert "arm scenario" in capsys.readouterr().err
 
 
@@ -215,8 +216,8 @@ def test_engine_matches_an_independent_stiff_solve() -> None:
         q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
         r = reference(t)
         tau = controller.torque(xc, q, theta, r)
-        w = np.zeros((n, 7))
-        w[:, 0], w[:, 1], w[:, 2:] = q, tau, r
+        w = np.zeros((n, 8))
+        w[:, 0], w[:, 1], w[:, 2], w[:, 3:] = q, theta, tau, r
         eps = [d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances]
         spring = K * (q - theta)
         e1 = np.array([e[0] for e in eps])
@@ -233,3 +234,55 @@ def test_engine_matches_an_independent_stiff_solve() -> None:
                     t_eval=result.t)
     assert sol.success
     assert np.max(np.abs(sol.y[:n].T - result.q)) < 2e-9
+
+
+@pytest.mark.parametrize("baseline", ["pd", "fl"])
+def test_one_link_baselines_equal_the_single_link_ones(baseline: str) -> None:
+    # the arm PD (inverse-dynamics feed-forward) and FL (converter) on one link are the
+    # single-link baselines: same runs to the two engines' accuracy (1e-6 rad bar)
+    import dataclasses
+
+    from flexjoint.control.arm_baselines import arm_fl_controller, arm_pd_controller
+    from flexjoint.control.baselines.fl import FLSettings
+    from flexjoint.control.baselines.pd import PDSettings
+
+    scenario = flexjoint.load_scenario("paper-position")
+    settings = PDSettings() if baseline == "pd" else FLSettings()
+    single = flexjoint.simulate(dataclasses.replace(scenario, controller=settings))
+    nominal = ArmParameters.from_single_link(scenario.nominal)
+    controller = (arm_pd_controller(nominal, settings) if baseline == "pd"
+                  else arm_fl_controller(nominal, settings))
+    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant), controller,
+                       [scenario.reference], [scenario.disturbances], [scenario.initial_state],
+                       scenario.duration, scenario.output_step)
+    assert arm.ok and single.ok
+    assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
+    assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3
+
+
+def test_motor_reference_is_the_static_and_moving_inverse_dynamics() -> None:
+    # at rest: θ_d = q_d + g(q_d)/K and τ_d = g(q_d); moving: θ̇_d is dθ_d/dt (central
+    # differences on a 9th-order move, error O(h²) ≈ 1e-7 at h = 1e-4)
+    from flexjoint.control.arm_base import motor_reference
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    arm = scenario.nominal
+    H, G, Ic = arm.dynamics_coefficients()
+    t = np.array([0.7, 0.7 + 1e-4, 0.7 - 1e-4, 3.0])
+    reference = np.stack([r.evaluate(t) for r in scenario.references])
+    motor = motor_reference(arm, reference)
+    rest = reference[:, 0, 3]
+    gravity = inverse_dynamics(rest, np.zeros(2), np.zeros(2), H, G, Ic, arm.g)
+    np.testing.assert_allclose(motor[0, :, 3], rest + gravity / arm.stiffness, rtol=1e-14)
+    np.testing.assert_allclose(motor[2, :, 3], gravity, rtol=1e-12)
+    rate = (motor[0, :, 1] - motor[0, :, 2]) / 2e-4
+    np.testing.assert_allclose(motor[1, :, 0], rate, rtol=1e-6)
+
+
+def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["compare", "two-link-position", "--controllers", "eid,pd", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"eid", "pd"}
+    assert len(data["eid"]["joints"]) == 2 and data["eid"]["status"] == "ok"
+    assert data["eid"]["nominal"]["status"] == "ok"
+    assert cli.main(["compare", "two-link-position", "--controllers", "eid,smc"]) == 2

@@ -19,6 +19,7 @@ from flexjoint.model.arm import ArmParameters, ArmPerturbation, Joint, Link
 from flexjoint.model.arm_dynamics import (
     arm_energy,
     inverse_dynamics,
+    inverse_dynamics_rate,
     jerk_terms,
     link_accelerations,
     mass_matrix,
@@ -68,6 +69,7 @@ def symbolic_model(n: int):
         for order in range(4, -1, -1):
             subs[sp.diff(q[i], t, order) if order else q[i]] = jet[i][order]
     M = sp.Matrix(n, n, lambda a, b: sp.diff(h[a], sp.diff(q[b], t, 2)))
+    h1 = [sp.diff(hi, t).subs(subs) for hi in h]
     h2 = [sp.diff(hi, t, 2) for hi in h]
     xi = [
         (h2[a] - sum(M[a, b] * sp.diff(q[b], t, 4) for b in range(n))).subs(subs)
@@ -80,6 +82,7 @@ def symbolic_model(n: int):
         sp.lambdify(args, M.subs(subs), "numpy"),
         sp.lambdify(args, [hi.subs(subs) for hi in h], "numpy"),
         sp.lambdify(args, [sp.simplify(v) if n == 1 else v for v in xi], "numpy"),
+        sp.lambdify(args, h1, "numpy"),
     )
 
 
@@ -101,10 +104,10 @@ def _random_jet(rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("arm", [THREE_LINKS], ids=["3-link"])
-def test_mass_matrix_bias_and_jerk_terms_match_sympy(arm: ArmParameters) -> None:
+def test_mass_matrix_bias_rate_and_jerk_terms_match_sympy(arm: ArmParameters) -> None:
     # reference: sympy Euler-Lagrange from Cartesian positions; agreement to
     # rounding (1e-12 relative on O(1)-O(10) numbers)
-    M_ref, h_ref, xi_ref = symbolic_model(arm.n)
+    M_ref, h_ref, xi_ref, h1_ref = symbolic_model(arm.n)
     H, G, Ic = arm.dynamics_coefficients()
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -117,6 +120,9 @@ def test_mass_matrix_bias_and_jerk_terms_match_sympy(arm: ArmParameters) -> None
         np.testing.assert_allclose(h, np.array(h_ref(*args), dtype=float), rtol=1e-12, atol=1e-11)
         xi = jerk_terms(q, q1, q2, q3, H, G, arm.g)
         np.testing.assert_allclose(xi, np.array(xi_ref(*args), dtype=float), rtol=1e-11, atol=1e-10)
+        h1 = inverse_dynamics_rate(q, q1, q2, q3, H, G, Ic, arm.g)
+        np.testing.assert_allclose(h1, np.array(h1_ref(*args), dtype=float), rtol=1e-12,
+                                   atol=1e-11)
 
 
 def test_mass_matrix_is_symmetric_positive_definite() -> None:

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from .analysis.metrics import Metrics as Metrics
     from .analysis.metrics import compute_metrics as compute_metrics
     from .arm_scenario import ArmScenario as ArmScenario
-    from .control.arm_eid import ArmController as ArmController
+    from .control.arm_base import ArmController as ArmController
     from .control.arm_eid import arm_eid_controller as arm_eid_controller
     from .control.base import Controller as Controller
     from .control.baselines import ESOSettings as ESOSettings
@@ -98,7 +98,7 @@ _EXPORTS = {
     "ArmScenario": ".arm_scenario",
     "load_arm_scenario": ".scenario_files",
     "ArmEIDDesign": ".design.arm_eid",
-    "ArmController": ".control.arm_eid",
+    "ArmController": ".control.arm_base",
     "arm_eid_controller": ".control.arm_eid",
     "ArmResult": ".sim.arm_result",
     "simulate_arm": ".sim.arm",

@@ -430,7 +430,10 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
     """Exit 0 even if a controller diverges: that is a finding, shown in its status."""
     from .analysis.compare import compare, parse_controllers
     from .report.compare import markdown_table, summary, write_comparison
+    from .scenario_files import is_arm_scenario
 
+    if is_arm_scenario(scenario_name):
+        return _compare_arm(scenario_name, controllers, as_json, out)
     names = parse_controllers(controllers)
     scenario = load_scenario(scenario_name)
     runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr))
@@ -444,6 +447,34 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
         print(markdown_table(runs, scenario.metrics_after), end="")
         if out is not None:
             print(f"wrote {out / 'comparison.md'}, .csv, .json, comparison.png and report.html")
+    return EXIT_OK
+
+
+def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:
+    from .analysis.arm_compare import ARM_CONTROLLERS, compare_arm, parse_arm_controllers
+    from .report.arm_compare import (
+        arm_comparison_summary,
+        arm_markdown_table,
+        write_arm_comparison,
+    )
+    from .scenario_files import load_arm_scenario
+
+    text = ",".join(ARM_CONTROLLERS) if controllers == BUILT_IN_CONTROLLERS else controllers
+    names = parse_arm_controllers(text)
+    scenario = load_arm_scenario(scenario_name)
+    runs = compare_arm(scenario, names,
+                       progress=lambda what: print(f"running {what}", file=sys.stderr))
+    after = scenario.metrics_after
+    if out is not None:
+        data = write_arm_comparison(runs, out, scenario.name, after)
+    else:
+        data = arm_comparison_summary(runs, after)
+    if as_json:
+        print(json.dumps(data))
+    else:
+        print(arm_markdown_table(runs, after), end="")
+        if out is not None:
+            print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
     return EXIT_OK
 
 

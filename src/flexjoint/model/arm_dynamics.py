@@ -114,6 +114,38 @@ def inverse_dynamics(
 
 
 @_jit
+def inverse_dynamics_rate_into(
+    phi: Array, w: Array, a: Array, j: Array, H: Array, G: Array, Ic: Array, g: float,
+    out: Array,
+) -> None:
+    """``out = dh/dt``, N·m/s, from the absolute angles and their first three derivatives."""
+    n = phi.shape[0]
+    for k in range(n):
+        total = Ic[k] * j[k] + g * G[k] * np.cos(phi[k]) * w[k]
+        for m in range(n):
+            d = phi[k] - phi[m]
+            d1 = w[k] - w[m]
+            sd, cd = np.sin(d), np.cos(d)
+            total += H[k, m] * (
+                -sd * d1 * a[m] + cd * j[m] + cd * d1 * w[m] * w[m] + 2.0 * sd * w[m] * a[m]
+            )
+        out[k] = total
+    to_joints_inplace(out)
+
+
+@_jit
+def inverse_dynamics_rate(
+    q: Array, q1: Array, q2: Array, q3: Array, H: Array, G: Array, Ic: Array, g: float
+) -> Array:
+    """``dh/dt``, N·m/s, along a motion with derivatives ``q̇, q̈, q⁽³⁾``: what the
+    motor-angle feed-forward ``θ̇_d = q̇_d + K⁻¹ ḣ`` needs."""
+    out = np.empty_like(q)
+    inverse_dynamics_rate_into(absolute(q), absolute(q1), absolute(q2), absolute(q3), H, G, Ic,
+                               g, out)
+    return out
+
+
+@_jit
 def jerk_terms_into(
     phi: Array, w: Array, a: Array, j: Array, H: Array, G: Array, g: float, out: Array
 ) -> None:

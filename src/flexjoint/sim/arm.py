@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validation import positive
-from ..control.arm_eid import ArmController
+from ..control.arm_base import CHAIN_OUTPUTS, ArmController
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
@@ -79,7 +79,12 @@ def simulate_arm(
     )
     rows = states.shape[0]
     xc = states[:, 4 * n :]
-    outputs = xc @ controller.C.T  # the D part of δ̃ is zero: it is a filter state
+    estimate = controller.estimate_output
+    delta = (
+        (xc @ controller.C.T)[:, estimate::CHAIN_OUTPUTS]  # δ̃ is a filter state: no D part
+        if estimate is not None
+        else np.full((rows, n), np.nan)
+    )
     return ArmResult(
         t=np.arange(rows) * output_step,
         q=states[:, :n],
@@ -88,7 +93,7 @@ def simulate_arm(
         theta_dot=states[:, 3 * n : 4 * n],
         tau=torques,
         reference=loop.output_reference(rows),
-        delta_tilde=np.ascontiguousarray(outputs[:, 3::4]),
+        delta_tilde=np.ascontiguousarray(delta),
         controller_states=xc,
         status=Status.OK if status == STATUS_OK else Status.DIVERGED,
         message="" if status == STATUS_OK else divergence_message(status, failed * h, bound),
@@ -162,9 +167,9 @@ class _Loop:
     h: float
     steps: int
     x0: Array
-    ctrl: tuple[Array, Array, Array, Array, int]
+    ctrl: tuple[Array, Array, Array, Array, int, int]
     conv: tuple[Array, Array, Array, float, Array, Array, Array]
-    tables: tuple[Array, Array, Array, Array]
+    tables: tuple[Array, Array, Array, Array, Array]
     torque_limit: float
 
     def output_reference(self, rows: int) -> Array:
@@ -217,9 +222,10 @@ def _loop(
         h=h,
         steps=steps,
         x0=x0,
-        ctrl=(controller.A, controller.B, controller.C, controller.D, controller.chain_states),
+        ctrl=(controller.A, controller.B, controller.C, controller.D, controller.chain_states,
+              int(controller.law)),
         conv=controller.converter_constants(),
-        tables=(eps1, eps2, gains, ref),
+        tables=(eps1, eps2, gains, ref, np.ascontiguousarray(controller.feedforward_table(ref))),
         torque_limit=limit,
     )
 

@@ -40,7 +40,7 @@ def workspace(n, states, controller_states):  # pragma: no cover - compiled
     return (
         np.zeros((WORK_ROWS, n)),
         np.zeros((3, n, n)),
-        np.zeros(7 * n),
+        np.zeros(8 * n),
         np.zeros(4 * n),
         np.zeros((5, states)),
     )
@@ -74,17 +74,21 @@ def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
 
 
 @_jit
-def arm_torque(xc, q, theta, col, ctrl, conv, ref, limit, ws):  # pragma: no cover - compiled
-    """Converter torques (limited) into ``work[TAU]``, with the inputs ``w`` filled."""
-    C, D, cs = ctrl[2], ctrl[3], ctrl[4]
+def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no cover
+    """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
+
+    ``ctrl = (A, B, C, D, chain_states, law)``: law 0 is ``τ = v0 + ff``, law 1 the
+    converter (:mod:`flexjoint.control.arm_base`)."""
+    C, D, cs, law = ctrl[2], ctrl[3], ctrl[4], ctrl[5]
     H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
     n = q.shape[0]
     for i in range(n):
-        w[7 * i] = q[i]
-        w[7 * i + 1] = 0.0
+        w[8 * i] = q[i]
+        w[8 * i + 1] = theta[i]
+        w[8 * i + 2] = 0.0
         for d in range(5):
-            w[7 * i + 2 + d] = ref[i, d, col]
+            w[8 * i + 3 + d] = ref[i, d, col]
     for r in range(v.shape[0]):
         total = 0.0
         for c in range(xc.shape[0]):
@@ -92,6 +96,12 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, limit, ws):  # pragma: no cov
         for c in range(w.shape[0]):
             total += D[r, c] * w[c]
         v[r] = total
+    if law == 0:
+        for i in range(n):
+            tau = min(max(v[4 * i] + ff[i, col], -limit), limit)
+            work[TAU, i] = tau
+            w[8 * i + 2] = tau
+        return
     # the tracker's derivative estimates z2, z3 (outputs) and z4 (a state), per joint
     for i in range(n):
         work[SCRATCH, i] = v[4 * i + 1]
@@ -113,11 +123,11 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, limit, ws):  # pragma: no cov
         tau = I[i] * total / K[i] - K[i] * (q[i] - theta[i])
         tau = min(max(tau, -limit), limit)
         work[TAU, i] = tau
-        w[7 * i + 1] = tau
+        w[8 * i + 2] = tau
 
 
 @_jit
-def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, dx):
+def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, dx):
     """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``."""
     A, B = ctrl[0], ctrl[1]
     Ht, Gt, Ict, gt, Kt, It = plant
@@ -126,7 +136,7 @@ def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws,
     q, theta = x[:n], x[n : 2 * n]
     q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
     xc = x[4 * n :]
-    arm_torque(xc, q, theta, col, ctrl, conv, ref, limit, ws)
+    arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws)
     absolute_into(q, work[PHI])
     absolute_into(q1, work[W])
     inverse_dynamics_into(work[PHI], work[W], work[ZERO], Ht, Gt, Ict, gt, work[BIAS])
@@ -167,8 +177,8 @@ def _status(x, n, bound):  # pragma: no cover - compiled
 
 @_jit
 def integrate_arm_into(
-    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound, states,
-    torques,
+    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
+    states, torques,
 ):  # pragma: no cover - compiled
     """RK4 over ``steps`` steps of ``h`` s, writing rows every ``every`` steps into
     ``states`` (the first ``states.shape[1]`` states: ``2n`` keeps q and θ only) and
@@ -183,7 +193,7 @@ def integrate_arm_into(
     half = 0.5 * h
     for k in range(steps + 1):
         col = 2 * k
-        arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k1)
+        arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k1)
         if k % every == 0:
             for i in range(states.shape[1]):
                 states[row, i] = x[i]
@@ -193,13 +203,13 @@ def integrate_arm_into(
             break
         for i in range(x.shape[0]):
             y[i] = x[i] + half * k1[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k2)
+        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k2)
         for i in range(x.shape[0]):
             y[i] = x[i] + half * k2[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k3)
+        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k3)
         for i in range(x.shape[0]):
             y[i] = x[i] + h * k3[i]
-        arm_derivative(y, col + 2, ctrl, conv, plant, eps1, eps2, gains, ref, limit, ws, k4)
+        arm_derivative(y, col + 2, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k4)
         for i in range(x.shape[0]):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         status = _status(x, n, bound)
@@ -210,7 +220,7 @@ def integrate_arm_into(
 
 @_jit
 def integrate_arm(
-    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound
+    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound
 ):  # pragma: no cover - compiled
     """:func:`integrate_arm_into` with its own output arrays; returns
     ``(states, torques, status, failed_step)`` up to the last finite sample."""
@@ -219,22 +229,22 @@ def integrate_arm(
     states = np.empty((outputs, x0.shape[0]))
     torques = np.empty((outputs, n))
     rows, status, failed = integrate_arm_into(
-        x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound, states,
-        torques,
+        x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
+        states, torques,
     )
     return states[:rows], torques[:rows], status, failed
 
 
 @numba.njit(cache=True, error_model="numpy", parallel=True)
 def integrate_arm_batch(
-    x0, h, steps, every, ctrl, conv, Hs, Gs, Ics, g, Ks, Is, eps1, eps2, gains, ref, limit,
-    bound, angles, torques, rows, status, failed,
+    x0, h, steps, every, ctrl, conv, Hs, Gs, Ics, g, Ks, Is, eps1, eps2, gains, ref, ff,
+    limit, bound, angles, torques, rows, status, failed,
 ):  # pragma: no cover - compiled
     """:func:`integrate_arm_into` for many true arms (run r: ``Hs[r]``, ``Gs[r]``,
     ``Ics[r]``, ``Ks[r]``, ``Is[r]``) on numba's threads; q and θ into ``angles[r]``."""
     for r in numba.prange(Hs.shape[0]):
         plant = (Hs[r], Gs[r], Ics[r], g, Ks[r], Is[r])
         rows[r], status[r], failed[r] = integrate_arm_into(
-            x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, limit, bound,
+            x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
             angles[r], torques[r],
         )

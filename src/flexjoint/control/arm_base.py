@@ -1,0 +1,237 @@
+"""The controller contract of an n-link arm: single-link linear parts stacked per joint,
+plus one joint-coupled torque law.
+
+Every arm controller is the single-link controllers' linear parts, one per
+joint, stacked block-diagonally with inputs ``w`` of :data:`CHAIN_INPUTS` per
+joint (``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾]``) and four outputs ``v`` per joint,
+and one of two torque laws (:class:`ArmLaw`):
+
+- ``LINEAR``: ``τ_i = v_i,0 + f_i(r)``, with ``f`` a feed-forward through the
+  nominal arm's inverse dynamics along the references (PD);
+- ``CONVERTER``: the multi-variable converter, the analogue of (15) with the
+  nominal ``M(q)``, on ``u_e = v_i,0`` and the tracker's ``z2 = v_i,1``,
+  ``z3 = v_i,2`` and ``z4`` (state 3 of each joint's block):
+
+      K θ̈_d = M(q)(u_e + q_d⁽⁴⁾) + Ξ(q, z) + K q̈_d + (K − M(q) D)(z3 − q̈_d),
+      τ = I θ̈_d − K(q − θ),
+
+  with ``Ξ`` the jerk terms of :func:`~flexjoint.model.arm_dynamics.jerk_terms`
+  and ``D`` the chains' decoupling. Differentiating ``M q̈ + c + g + K(q − θ) = ε1``
+  twice shows this leaves ``e_i⁽⁴⁾ = −D_i ë_i + u_e,i`` on the nominal arm with
+  exact derivatives: n decoupled paper chains (17). For one link ``K = M D``
+  and this is (15).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import block_diag
+
+from ..errors import ParameterError
+from ..model.arm import ArmParameters
+from ..model.arm_dynamics import (
+    inverse_dynamics,
+    inverse_dynamics_rate,
+    jerk_terms,
+    mass_matrix,
+)
+from .base import Controller, controller_inputs
+
+Array = NDArray[np.float64]
+CHAIN_INPUTS = 8
+"""Per joint the stacked linear part reads ``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾]``."""
+CHAIN_OUTPUTS = 4
+"""Per joint four outputs (fewer are padded with zeros)."""
+_LAYOUT = controller_inputs(2)
+
+
+class ArmLaw(IntEnum):
+    """Which torque law an :class:`ArmController` applies (module docstring)."""
+
+    LINEAR = 0
+    CONVERTER = 1
+
+
+@dataclass(frozen=True, eq=False)
+class ArmController:
+    """Stacked linear part ``ẋ = A x + B w``, ``v = C x + D w`` and a torque law.
+
+    Attributes
+    ----------
+    name : str
+    nominal : ArmParameters
+        The model the law uses.
+    chains : tuple of Controller
+        Each joint's single-link controller (its start rule and labels).
+    A, B, C, D : ndarray
+        Block-diagonal over joints; see :data:`CHAIN_INPUTS`, :data:`CHAIN_OUTPUTS`.
+    law : ArmLaw
+    decoupling : ndarray, shape (n,)
+        ``D_i`` of the converter, 1/s² (zeros for the linear law).
+    feedforward : ndarray, shape (n, 3), optional
+        Weights of ``[θ_d, θ̇_d, τ_d]`` per joint in the linear law.
+    estimate_output : int or None
+        Index (of the four per joint) of the EID estimate δ̃, if any.
+    """
+
+    name: str
+    nominal: ArmParameters
+    chains: tuple[Controller, ...]
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    law: ArmLaw
+    decoupling: Array
+    feedforward: Array | None = None
+    estimate_output: int | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.nominal.n
+
+    @property
+    def state_size(self) -> int:
+        """Number of controller states."""
+        return int(self.A.shape[0])
+
+    @property
+    def chain_states(self) -> int:
+        """States per joint (tracker z1..z4 first for the converter law)."""
+        return self.state_size // self.n
+
+    @cached_property
+    def _constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
+        H, G, Ic = self.nominal.dynamics_coefficients()
+        arm = self.nominal
+        return H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia, self.decoupling
+
+    def converter_constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
+        """``(H, G, Ic, g, K, I, D)`` of the nominal arm, for the compiled law."""
+        return self._constants
+
+    def initial_state(self, q0: Array, theta0: Array, reference0: Array) -> Array:
+        """Controller state at t = 0: each joint's start rule; ``reference0`` is (n, 5)."""
+        return np.concatenate([
+            chain.initial_state(float(q0[i]), float(theta0[i]), reference0[i])
+            for i, chain in enumerate(self.chains)
+        ])
+
+    def feedforward_table(self, reference: Array) -> Array:
+        """``f(r)`` of the linear law, N·m, shape (n, N), for references (n, 5, N); zeros
+        for the converter law."""
+        if self.feedforward is None:
+            return np.zeros((self.n, reference.shape[2]))
+        motor = motor_reference(self.nominal, reference)  # (3, n, N)
+        return np.asarray(np.einsum("jk,kjt->jt", self.feedforward, motor))
+
+    def torque(self, x: Array, q: Array, theta: Array, reference: Array) -> Array:
+        """Torques, N·m, at one instant (numpy; the kernels compile the same laws).
+
+        ``reference`` has shape (n, 5).
+        """
+        w = np.zeros((self.n, CHAIN_INPUTS))
+        w[:, 0], w[:, 1], w[:, 3:] = q, theta, reference
+        v = (self.C @ x + self.D @ w.ravel()).reshape(self.n, CHAIN_OUTPUTS)
+        if self.law is ArmLaw.LINEAR:
+            return np.asarray(v[:, 0] + self.feedforward_table(reference[:, :, None])[:, 0])
+        z4 = x.reshape(self.n, self.chain_states)[:, 3]
+        return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, reference,
+                             *self.converter_constants())
+
+
+def arm_converter(
+    u_e: Array, z2: Array, z3: Array, z4: Array, q: Array, theta: Array, reference: Array,
+    H: Array, G: Array, Ic: Array, g: float, K: Array, I: Array, D: Array,  # noqa: E741
+) -> Array:
+    """Motor torques of the arm's converter (module docstring), N·m, for one instant."""
+    M = mass_matrix(q, H, Ic)
+    xi = jerk_terms(q, z2, z3, z4, H, G, g)
+    r2, r4 = reference[:, 2], reference[:, 4]
+    rest = z3 - r2
+    rhs = M @ (u_e + r4) + xi + K * r2 + K * rest - M @ (D * rest)
+    return np.asarray(I * rhs / K - K * (q - theta))
+
+
+def motor_reference(arm: ArmParameters, reference: Array) -> Array:
+    """``[θ_d, θ̇_d, τ_d]`` of the nominal arm along references (n, 5, N), shape (3, n, N).
+
+    From the link equation without disturbances: ``θ = q + K⁻¹ h(q, q̇, q̈)``,
+    ``θ̇ = q̇ + K⁻¹ ḣ``, ``K θ̈ = K q̈ + M q⁽⁴⁾ + Ξ`` and ``τ = I θ̈ − K(q − θ)``,
+    along ``q = q_d``: the arm's version of the single-link ``motor_reference``.
+    """
+    H, G, Ic = arm.dynamics_coefficients()
+    K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
+    out = np.empty((3, reference.shape[0], reference.shape[2]))
+    for t in range(reference.shape[2]):
+        q, q1, q2, q3, q4 = reference[:, :, t].T
+        theta = q + inverse_dynamics(q, q1, q2, H, G, Ic, arm.g) / K
+        theta1 = q1 + inverse_dynamics_rate(q, q1, q2, q3, H, G, Ic, arm.g) / K
+        theta2 = q2 + (mass_matrix(q, H, Ic) @ q4 + jerk_terms(q, q1, q2, q3, H, G, arm.g)) / K
+        out[0, :, t] = theta
+        out[1, :, t] = theta1
+        out[2, :, t] = I * theta2 - K * (q - theta)
+    return out
+
+
+def stack_chains(
+    name: str,
+    nominal: ArmParameters,
+    chains: Sequence[Controller],
+    law: ArmLaw,
+    decoupling: Array | None = None,
+    feedforward: Array | None = None,
+    estimate_output: int | None = None,
+) -> ArmController:
+    """An :class:`ArmController` from one single-link controller per joint.
+
+    Each chain's inputs are placed by label into :data:`CHAIN_INPUTS`; it may read
+    q, θ, τ and the reference. Its outputs are padded to :data:`CHAIN_OUTPUTS`.
+    """
+    if len(chains) != nominal.n:
+        raise ParameterError(f"an arm of {nominal.n} joints needs {nominal.n} chains, "
+                             f"got {len(chains)}")
+    sizes = {len(c.linear.states) for c in chains}
+    if len(sizes) != 1:
+        raise ParameterError(
+            f"every joint's controller must have the same number of states, got {sorted(sizes)}"
+        )
+    Bs, Cs, Ds = [], [], []
+    for chain in chains:
+        lin = chain.linear
+        unknown = [label for label in lin.inputs if label not in _LAYOUT]
+        if unknown:
+            raise ParameterError(
+                f"{chain.name} reads {', '.join(unknown)}: an arm controller measures the "
+                "link and motor angles only"
+            )
+        columns = [_LAYOUT.index(label) for label in lin.inputs]
+        B = np.zeros((lin.A.shape[0], CHAIN_INPUTS))
+        B[:, columns] = lin.B
+        C = np.zeros((CHAIN_OUTPUTS, lin.A.shape[0]))
+        C[: lin.C.shape[0]] = lin.C
+        D = np.zeros((CHAIN_OUTPUTS, CHAIN_INPUTS))
+        D[: lin.D.shape[0], columns] = lin.D
+        Bs.append(B)
+        Cs.append(C)
+        Ds.append(D)
+    return ArmController(
+        name=name,
+        nominal=nominal,
+        chains=tuple(chains),
+        A=block_diag(*[c.linear.A for c in chains]),
+        B=block_diag(*Bs),
+        C=block_diag(*Cs),
+        D=block_diag(*Ds),
+        law=law,
+        decoupling=np.zeros(nominal.n) if decoupling is None else np.asarray(decoupling),
+        feedforward=feedforward,
+        estimate_output=estimate_output,
+    )

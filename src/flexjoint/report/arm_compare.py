@@ -1,0 +1,92 @@
+"""Tables, JSON and the figure of an arm comparison."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from ..analysis.arm_compare import ArmComparisonRun
+from ..sim.arm_result import ArmResult
+
+
+def _joints(result: ArmResult, after: float, band: float) -> list[dict[str, float | None]]:
+    if not result.ok:
+        return []
+    return [m.as_dict() for m in result.metrics(after, band)]
+
+
+def arm_comparison_summary(
+    runs: Sequence[ArmComparisonRun], after: float = 5.0, band: float = 0.02
+) -> dict[str, object]:
+    """Per controller: ``status``, ``message``, ``joints`` (metrics per joint) and the same
+    under ``"nominal"``."""
+    def entry(result: ArmResult) -> dict[str, object]:
+        return {"status": result.status.value, "message": result.message,
+                "joints": _joints(result, after, band)}
+
+    return {run.name: {**entry(run.perturbed), "nominal": entry(run.nominal)} for run in runs}
+
+
+def _cell(value: float | None) -> str:
+    return "—" if value is None or not math.isfinite(value) else f"{value:.4g}"
+
+
+def arm_markdown_table(runs: Sequence[ArmComparisonRun], after: float = 5.0) -> str:
+    """One row per controller and joint: max |e| after ``after`` and peak |τ|, perturbed
+    and nominal."""
+    lines = [
+        f"| controller | joint | max \\|e\\| after {after:g} s (rad) | peak \\|τ\\| (N·m) | "
+        f"nominal: max \\|e\\| after {after:g} s (rad) |",
+        "|---|---|---|---|---|",
+    ]
+    for run in runs:
+        perturbed = _joints(run.perturbed, after, 0.02)
+        nominal = _joints(run.nominal, after, 0.02)
+        for j in range(run.perturbed.n):
+            p = perturbed[j] if perturbed else {}
+            q = nominal[j] if nominal else {}
+            status = "" if run.perturbed.ok else f" ({run.perturbed.status.value})"
+            lines.append(
+                f"| {run.name}{status} | {j + 1} | {_cell(p.get('max_error_after'))} | "
+                f"{_cell(p.get('peak_torque'))} | {_cell(q.get('max_error_after'))} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def arm_comparison_figure(runs: Sequence[ArmComparisonRun], title: str) -> Figure:
+    """Per joint, every controller's error on the perturbed arm."""
+    n = runs[0].perturbed.n
+    fig = Figure(figsize=(5.0 * n + 1.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for j, ax in enumerate(axes):
+        for run in runs:
+            result = run.perturbed
+            if result.t.size:
+                ax.plot(result.t, result.error[:, j], lw=1.0, label=run.name)
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.set_title(f"joint {j + 1}: error q − q_d, perturbed arm", loc="left", fontsize=10)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("rad")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+def write_arm_comparison(
+    runs: Sequence[ArmComparisonRun], out: Path, title: str, after: float = 5.0
+) -> dict[str, object]:
+    """Write ``comparison.md``, ``comparison.json`` and ``comparison.png`` into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    data = arm_comparison_summary(runs, after)
+    (out / "comparison.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    table = arm_markdown_table(runs, after)
+    (out / "comparison.md").write_text(
+        f"# {title}\n\n{table}\n![errors](comparison.png)\n", encoding="utf-8"
+    )
+    arm_comparison_figure(runs, title).savefig(out / "comparison.png", dpi=120)
+    return data
