@@ -286,3 +286,92 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     assert len(data["eid"]["joints"]) == 2 and data["eid"]["status"] == "ok"
     assert data["eid"]["nominal"]["status"] == "ok"
     assert cli.main(["compare", "two-link-position", "--controllers", "eid,smc"]) == 2
+
+
+def test_digital_arm_at_1_khz_follows_the_continuous_loop() -> None:
+    # foh at 1 ms: the sampled loop within 1e-3 rad of the continuous one (measured
+    # 1.5e-4 and 1.0e-4 rad; a single link at 1 kHz differs by 4e-3, DESIGN.md)
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled
+
+    for name in ("two-link-position", "two-link-tracking"):
+        scenario = flexjoint.load_arm_scenario(name)
+        digital = flexjoint.digital_controller(scenario, 1e-3)
+        assert digital.discrete.method.value == "foh"
+        sampled = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
+                                       scenario.initial_state, scenario.duration)
+        continuous = flexjoint.simulate_arm_scenario(scenario)
+        assert sampled.ok
+        assert np.max(np.abs(sampled.q - continuous.q)) < 1e-3
+
+
+def test_arm_loop_check_agrees_with_the_sampled_run() -> None:
+    # the build-time check refuses 8 ms (foh) and the run there diverges; it accepts 4 ms
+    # and the run there settles
+    from flexjoint.control.discretize import Discretization
+    from flexjoint.errors import DesignError
+    from flexjoint.sim.arm_digital_build import arm_digital_controller
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    quiet = [flexjoint.Disturbances()] * 2
+    with pytest.raises(DesignError, match="cannot work"):
+        arm_digital_controller(scenario, 8e-3, Discretization.FOH)
+    forced = arm_digital_controller(scenario, 8e-3, Discretization.FOH, allow_unworkable=True)
+    run = simulate_arm_sampled(scenario.nominal, forced, quiet, scenario.initial_state,
+                               scenario.duration)
+    assert not run.ok
+    accepted = arm_digital_controller(scenario, 4e-3, Discretization.FOH)
+    run = simulate_arm_sampled(scenario.nominal, accepted, quiet, scenario.initial_state,
+                               scenario.duration)
+    assert run.ok and max(m.max_error_after for m in run.metrics()) < 0.01
+
+
+def test_one_link_digital_arm_equals_the_single_link_digital_controller() -> None:
+    # the same linear part discretised the same way and the same law: equal commands
+    # for the same readings, to rounding: the two discretise differently laid-out input
+    # matrices, and the tracker's γ⁴ entries amplify 1e-16 to about 1e-9 relative
+    # (measured 1.1e-9 at most over 3 s)
+    import dataclasses
+
+    from flexjoint.control.arm_digital import ArmDigitalController
+    from flexjoint.control.digital import DigitalSettings
+    from flexjoint.control.discretize import Discretization
+
+    scenario = flexjoint.load_scenario("paper-position")
+    settings = DigitalSettings(sample_time=1e-3, discretization=Discretization.FOH)
+    single = flexjoint.digital_controller(dataclasses.replace(scenario, digital=settings))
+    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
+                                        scenario.controller)
+    arm = ArmDigitalController(arm_eid_controller(design), [scenario.reference], 1e-3,
+                               Discretization.FOH)
+    run = flexjoint.simulate(scenario)
+    single.reset(run.q[0], run.theta[0])
+    arm.reset([run.q[0]], [run.theta[0]])
+    for k in range(0, 3000):
+        np.testing.assert_allclose(arm.step([run.q[k]], [run.theta[k]]),
+                                   [single.step(run.q[k], run.theta[k])], rtol=1e-8, atol=1e-8)
+
+
+def test_digital_arm_validates_its_readings() -> None:
+    from flexjoint.errors import ParameterError
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    digital = flexjoint.digital_controller(scenario, 1e-3)
+    with pytest.raises(ParameterError, match="before reset"):
+        digital.step([0.0, 0.0], [0.0, 0.0])
+    digital.reset([0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(ParameterError, match="q must hold 2 angles"):
+        digital.step([0.0], [0.0, 0.0])
+    tau = digital.step([float("nan"), 0.0], [0.0, 0.0])
+    assert np.all(np.isfinite(tau)) and digital.replaced_readings == 1
+    with pytest.raises(ParameterError, match="sample_time"):
+        flexjoint.digital_controller(scenario)
+
+
+def test_cli_runs_an_arm_as_a_digital_loop(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["simulate", "two-link-position", "--sample-time", "2e-3", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["sample_time"] == 2e-3 and summary["discretization"] == "foh"
+    assert summary["meets_specification"] is True
+    assert cli.main(["simulate", "two-link-position", "--sample-time", "1e-2"]) == 2
+    assert "cannot work" in capsys.readouterr().err

@@ -348,12 +348,7 @@ def _simulate(
     from .sim.result import Status
 
     if is_arm_scenario(scenario_name):
-        if sample_time is not None:
-            raise ScenarioError(
-                f"{scenario_name}: --sample-time is not available for arm scenarios yet; "
-                "they run continuous-time"
-            )
-        return _simulate_arm(scenario_name, as_json, out)
+        return _simulate_arm(scenario_name, as_json, out, sample_time)
     scenario = load_scenario(scenario_name)
     override = True if allow else None
     if sample_time is not None:
@@ -387,14 +382,20 @@ def _simulate(
     return EXIT_OK
 
 
-def _simulate_arm(scenario_name: str, as_json: bool, out: Path | None) -> int:
+def _simulate_arm(
+    scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None
+) -> int:
     from .report.arm_run import arm_summary, write_arm_run
     from .scenario_files import load_arm_scenario
     from .sim.arm_dispatch import simulate_arm_scenario
 
     scenario = load_arm_scenario(scenario_name)
     if out is not None:
-        result, summary = write_arm_run(scenario, out)
+        result, summary = write_arm_run(scenario, out, sample_time)
+    elif sample_time is not None:
+        from .report.arm_run import sampled_arm_run
+
+        result, summary = sampled_arm_run(scenario, sample_time)
     else:
         result = simulate_arm_scenario(scenario)
         baseline = simulate_arm_scenario(scenario, use_estimate=False)
@@ -409,11 +410,15 @@ def _simulate_arm(scenario_name: str, as_json: bool, out: Path | None) -> int:
             without = joint.get("max_error_after_without_estimate")
             print(
                 f"  joint {i + 1}: settling {_number(m['settling_time'])} s, max |e| after "
-                f"{scenario.metrics_after:g} s {_number(m['max_error_after'])} rad "
-                f"(without the EID estimate {_number(without)} rad), "
-                f"peak |tau| {_number(m['peak_torque'])} N·m, "
+                f"{scenario.metrics_after:g} s {_number(m['max_error_after'])} rad"
+                + (f" (without the EID estimate {_number(without)} rad)" if without else "")
+                + ", "
+                + f"peak |tau| {_number(m['peak_torque'])} N·m, "
                 f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
             )
+        if "sample_time" in summary:
+            print(f"  sample_time {summary['sample_time']:g} s, discretization "
+                  f"{summary['discretization']}, replaced readings {summary['replaced_readings']}")
         if out is not None:
             print(f"wrote {out / 'timeseries.csv'}, metrics.json and response.png")
     if not result.ok:

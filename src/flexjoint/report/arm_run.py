@@ -9,8 +9,10 @@ import textwrap
 from pathlib import Path
 
 from ..arm_scenario import ArmScenario
+from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import simulate_arm_scenario
 from ..sim.arm_result import ArmResult
+from ..sim.arm_sampled import simulate_arm_sampled
 
 
 def arm_summary(
@@ -53,14 +55,38 @@ def arm_summary(
     }
 
 
-def write_arm_run(scenario: ArmScenario, out: Path) -> tuple[ArmResult, dict[str, object]]:
-    """Run ``scenario`` with and without the EID estimate; write ``timeseries.csv``,
-    ``metrics.json`` and ``response.png`` (both runs per joint) into ``out``."""
-    result = simulate_arm_scenario(scenario)
-    baseline = simulate_arm_scenario(scenario, use_estimate=False)
+def sampled_arm_run(
+    scenario: ArmScenario, sample_time: float
+) -> tuple[ArmResult, dict[str, object]]:
+    """``scenario`` under its digital controller at ``sample_time`` (s), and its summary
+    (with ``sample_time``, ``discretization`` and ``replaced_readings``)."""
+    digital = arm_digital_controller(scenario, sample_time)
+    result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
+                                  scenario.initial_state, scenario.duration,
+                                  bound=scenario.state_bound, name=scenario.name)
+    summary = arm_summary(scenario, result)
+    summary.update(sample_time=digital.sample_time,
+                   discretization=digital.discrete.method.value,
+                   replaced_readings=digital.replaced_readings)
+    return result, summary
+
+
+def write_arm_run(
+    scenario: ArmScenario, out: Path, sample_time: float | None = None
+) -> tuple[ArmResult, dict[str, object]]:
+    """Run ``scenario`` (continuous: with and without the EID estimate; with
+    ``sample_time``: its digital controller); write ``timeseries.csv``,
+    ``metrics.json`` and ``response.png`` into ``out``."""
+    baseline: ArmResult | None
+    if sample_time is None:
+        result = simulate_arm_scenario(scenario)
+        baseline = simulate_arm_scenario(scenario, use_estimate=False)
+        summary = arm_summary(scenario, result, baseline)
+    else:
+        result, summary = sampled_arm_run(scenario, sample_time)
+        baseline = None
     out.mkdir(parents=True, exist_ok=True)
     result.to_pandas().to_csv(out / "timeseries.csv")
-    summary = arm_summary(scenario, result, baseline)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 90))
     from .arm_figures import plot_arm_result

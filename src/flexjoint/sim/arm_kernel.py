@@ -134,25 +134,9 @@ def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit,
     work, mats, w = ws[0], ws[1], ws[2]
     n = Kt.shape[0]
     q, theta = x[:n], x[n : 2 * n]
-    q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
     xc = x[4 * n :]
     arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws)
-    absolute_into(q, work[PHI])
-    absolute_into(q1, work[W])
-    inverse_dynamics_into(work[PHI], work[W], work[ZERO], Ht, Gt, Ict, gt, work[BIAS])
-    Mt = mats[1]
-    mass_matrix_into(work[PHI], Ht, Ict, Mt)
-    for i in range(n):
-        spring = Kt[i] * (q[i] - theta[i])
-        e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]
-        e2 = eps2[i, col] + gains[i, 2] * q1[i] + gains[i, 3] * theta1[i]
-        work[RHS, i] = e1 - spring - work[BIAS, i]
-        dx[i] = q1[i]
-        dx[n + i] = theta1[i]
-        dx[3 * n + i] = (spring + work[TAU, i] + e2) / It[i]
-    cholesky_solve(Mt, work[RHS], mats[2], work[QDD])
-    for i in range(n):
-        dx[2 * n + i] = work[QDD, i]
+    _plant_rate(x, col, work[TAU], Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, work, mats, dx)
     offset = 4 * n
     for r in range(xc.shape[0]):
         total = 0.0
@@ -248,3 +232,52 @@ def integrate_arm_batch(
             x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
             angles[r], torques[r],
         )
+
+
+@_jit
+def plant_held(x, tau, first, m, h, plant, eps1, eps2, gains, work):  # pragma: no cover
+    """``m`` RK4 steps of ``h`` s of the plant alone (``x = [q, θ, q̇, θ̇]``, in place) under
+    the held torques ``tau``, from half-step table column ``first``; returns the status."""
+    Ht, Gt, Ict, gt, Kt, It = plant
+    n = Kt.shape[0]
+    stages = work[0]
+    rows, mats = work[1], work[2]
+    k1, k2, k3, k4, y = stages[0], stages[1], stages[2], stages[3], stages[4]
+    for step in range(m):
+        col = first + 2 * step
+        _plant_rate(x, col, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k1)
+        for i in range(4 * n):
+            y[i] = x[i] + 0.5 * h * k1[i]
+        _plant_rate(y, col + 1, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k2)
+        for i in range(4 * n):
+            y[i] = x[i] + 0.5 * h * k2[i]
+        _plant_rate(y, col + 1, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k3)
+        for i in range(4 * n):
+            y[i] = x[i] + h * k3[i]
+        _plant_rate(y, col + 2, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k4)
+        for i in range(4 * n):
+            x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return _status(x, n, np.inf)
+
+
+@_jit
+def _plant_rate(x, col, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, work, mats, dx):
+    # pragma: no cover - compiled
+    n = Kt.shape[0]
+    q, theta = x[:n], x[n : 2 * n]
+    q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
+    absolute_into(q, work[PHI])
+    absolute_into(q1, work[W])
+    inverse_dynamics_into(work[PHI], work[W], work[ZERO], Ht, Gt, Ict, gt, work[BIAS])
+    mass_matrix_into(work[PHI], Ht, Ict, mats[1])
+    for i in range(n):
+        spring = Kt[i] * (q[i] - theta[i])
+        e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]
+        e2 = eps2[i, col] + gains[i, 2] * q1[i] + gains[i, 3] * theta1[i]
+        work[RHS, i] = e1 - spring - work[BIAS, i]
+        dx[i] = q1[i]
+        dx[n + i] = theta1[i]
+        dx[3 * n + i] = (spring + tau[i] + e2) / It[i]
+    cholesky_solve(mats[1], work[RHS], mats[2], work[QDD])
+    for i in range(n):
+        dx[2 * n + i] = work[QDD, i]

@@ -5,25 +5,43 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
+from ..arm_scenario import ArmScenario
+from ..control.arm_digital import ArmDigitalController
 from ..control.base import Controller
 from ..control.digital import DigitalController, DigitalSettings
 from ..control.discretize import Discretization
 from ..control.loop_check import LoopVerdict, check_loop
 from ..errors import DesignError, FlexjointWarning, ParameterError, ScenarioError
+from .arm_digital_build import arm_digital_controller
 from .assembly import require_scenario, scenario_controller
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
 
+@overload
 def digital_controller(
-    scenario: Scenario,
+    scenario: Scenario, sample_time: float | None = None, *, allow_uncertified: bool | None = None
+) -> DigitalController: ...
+
+
+@overload
+def digital_controller(
+    scenario: ArmScenario,
     sample_time: float | None = None,
     *,
     allow_uncertified: bool | None = None,
-) -> DigitalController:
+) -> ArmDigitalController: ...
+
+
+def digital_controller(
+    scenario: Scenario | ArmScenario,
+    sample_time: float | None = None,
+    *,
+    allow_uncertified: bool | None = None,
+) -> DigitalController | ArmDigitalController:
     """The controller of ``scenario`` as a digital loop at ``sample_time``.
 
     Use ``ctrl.reset(q0, theta0)``, then ``tau = ctrl.step(q, theta)`` once per
@@ -52,7 +70,18 @@ def digital_controller(
     DesignError
         For an EID design refused by its certificate, or a discretisation whose
         sampled loop is unstable (the message names those that work).
+
+    An :class:`~flexjoint.arm_scenario.ArmScenario` gives its arm controller
+    (:func:`~flexjoint.sim.arm_digital_build.arm_digital_controller`; ``sample_time``
+    required): ``reset`` and ``step`` then take one angle per joint.
     """
+    if isinstance(scenario, ArmScenario):
+        if sample_time is None:
+            raise ParameterError("digital_controller of an arm scenario needs a sample_time (s)")
+        if allow_uncertified is None and not scenario.design.certified:
+            raise DesignError(f"{scenario.name}: a chain's design fails its certificate")
+        return arm_digital_controller(scenario, sample_time,
+                                      allow_unworkable=bool(allow_uncertified))
     require_scenario(scenario, "digital_controller")
     settings = digital_settings(scenario, sample_time)
     controller, refusal = scenario_controller(scenario, allow_uncertified)

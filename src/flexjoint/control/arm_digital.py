@@ -1,0 +1,181 @@
+"""An arm controller as a digital loop: ``reset(q0, theta0)``, then ``tau = step(q, theta)``.
+
+The stacked linear part of an :class:`~flexjoint.control.arm_base.ArmController`
+is discretised at Ts (:func:`~flexjoint.control.discretize.discretize`: the
+angles and the reference are sampled, the torque is held); its law (the
+arm's converter or the linear law with its feed-forward) is evaluated at the
+samples. The k-th call of :meth:`ArmDigitalController.step` after
+:meth:`~ArmDigitalController.reset` is sample time ``k·Ts``.
+
+Per sample: readings that are not finite replace by the last good ones (and
+are counted); the law's torques are computed and limited to ``±torque_limit``;
+the state advances with the torque that acts until the next sample (this
+command, or the previous one under a one-sample computation delay).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validation import positive
+from ..errors import ParameterError
+from ..reference import Reference
+from .arm_base import CHAIN_INPUTS, CHAIN_OUTPUTS, ArmController, ArmLaw, arm_converter
+from .discretize import DiscreteLinearPart, Discretization, discretize
+
+Array = NDArray[np.float64]
+SAMPLED = (0, 1, 3, 4, 5, 6, 7)
+"""Columns of the per-joint inputs that are sampled: q, θ and the reference."""
+HELD = 2
+"""The per-joint column held between samples: the torque."""
+BLOCK = 4096
+"""Samples of reference tabulated at a time."""
+
+
+class ArmDigitalController:
+    """The arm controller at sample time Ts; see the module docstring.
+
+    Parameters
+    ----------
+    controller : ArmController
+    references : sequence of Reference
+        One per joint, evaluated at the samples.
+    sample_time : float
+        Ts, s (> 0, ≤ 0.1).
+    discretization : Discretization
+    computation_delay : bool
+        The torque computed at sample k acts from sample k+1.
+    torque_limit : float
+        Per-joint limit, N·m (> 0; inf for none).
+    """
+
+    def __init__(
+        self,
+        controller: ArmController,
+        references: Sequence[Reference],
+        sample_time: float,
+        discretization: Discretization = Discretization.FOH,
+        computation_delay: bool = False,
+        torque_limit: float = math.inf,
+    ) -> None:
+        Ts = positive("controller.sample_time", sample_time)
+        if Ts > 0.1:
+            raise ParameterError(f"controller.sample_time must lie in (0, 0.1] s, got {Ts!r}")
+        if len(references) != controller.n:
+            raise ParameterError(
+                f"references must hold one entry per joint ({controller.n}), got {len(references)}"
+            )
+        self.controller = controller
+        self.references = tuple(references)
+        self.computation_delay = bool(computation_delay)
+        self.torque_limit = (
+            positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
+        )
+        n = controller.n
+        sampled = [CHAIN_INPUTS * i + c for i in range(n) for c in SAMPLED]
+        held = [CHAIN_INPUTS * i + HELD for i in range(n)]
+        self.discrete: DiscreteLinearPart = discretize(
+            controller.A, controller.B[:, sampled], controller.B[:, held], controller.C,
+            controller.D[:, sampled], Ts, discretization,
+        )  # fmt: skip
+        if np.any(controller.D[:, held] != 0.0):
+            raise ParameterError(f"{controller.name} feeds its own torque through: not causal")
+        self._xi = np.zeros(controller.state_size)
+        self._last = np.zeros((2, n))
+        self._pending = np.zeros(n)
+        self._k = -1
+        self._table = np.zeros((n, 5, 0))
+        self._table_first = 0
+        self.replaced_readings = 0
+        """How many readings were not finite and replaced by the last good ones."""
+
+    @property
+    def sample_time(self) -> float:
+        """Ts, s."""
+        return self.discrete.sample_time
+
+    def _reference(self, k: int) -> Array:
+        """The references at sample ``k``, (n, 5), from a table refilled every
+        :data:`BLOCK` samples."""
+        if not self._table_first <= k < self._table_first + self._table.shape[2]:
+            times = (k + np.arange(BLOCK)) * self.sample_time
+            self._table = np.stack([r.evaluate(times) for r in self.references])
+            self._table_first = k
+        return np.ascontiguousarray(self._table[:, :, k - self._table_first])
+
+    def sampled(self, q: Array, theta: Array, r: Array) -> Array:
+        """The sampled inputs ``s`` (per joint q, θ and the reference) at one sample."""
+        s = np.empty((self.controller.n, len(SAMPLED)))
+        s[:, 0], s[:, 1], s[:, 2:] = q, theta, r
+        return s.ravel()
+
+    def reset(self, q0: Sequence[float] | Array, theta0: Sequence[float] | Array) -> None:
+        """Start at sample 0 from the first readings (rad, one per joint)."""
+        q, theta = self._readings(q0, theta0, initial=True)
+        r0 = self._reference(0)
+        x0 = self.controller.initial_state(q, theta, r0)
+        self._xi = self.discrete.discrete_state(x0, self.sampled(q, theta, r0))
+        self._last[:] = q, theta
+        self._pending[:] = 0.0
+        self.replaced_readings = 0
+        self._k = 0
+
+    def step(self, q: Sequence[float] | Array, theta: Sequence[float] | Array) -> Array:
+        """Torque commands, N·m (one per joint), for the readings at sample ``k``."""
+        if self._k < 0:
+            raise ParameterError("step before reset: call reset(q0, theta0) first")
+        q_k, theta_k = self._readings(q, theta, initial=False)
+        r = self._reference(self._k)
+        s = self.sampled(q_k, theta_k, r)
+        d = self.discrete
+        v = (d.C_d @ self._xi + d.D_d @ s).reshape(self.controller.n, CHAIN_OUTPUTS)
+        tau = self.law(v, d.continuous_state(self._xi, s), q_k, theta_k, r)
+        tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        acting = self._pending if self.computation_delay else tau
+        self._xi = d.Phi @ self._xi + d.Gamma_s @ s + d.Gamma_h @ acting
+        out = acting.copy()
+        self._pending = tau
+        self._k += 1
+        return out
+
+    def law(self, v: Array, x: Array, q: Array, theta: Array, r: Array) -> Array:
+        """Torques before the limit, N·m, from the outputs ``v`` (n, 4), the continuous
+        state ``x``, the readings and the references (n, 5) at a sample."""
+        c = self.controller
+        if c.law is ArmLaw.LINEAR:
+            return np.asarray(v[:, 0] + c.feedforward_table(r[:, :, None])[:, 0])
+        z4 = x.reshape(c.n, c.chain_states)[:, 3]
+        return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, r,
+                             *c.converter_constants())
+
+    def _readings(
+        self, q: Sequence[float] | Array, theta: Sequence[float] | Array, initial: bool
+    ) -> tuple[Array, Array]:
+        n = self.controller.n
+        values = []
+        for name, reading in (("q", q), ("theta", theta)):
+            try:
+                array = np.array(reading, dtype=float).reshape(-1)  # a copy: repaired below
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"{name} must be {n} real numbers (rad), got {reading!r}"
+                ) from None
+            if array.shape != (n,):
+                raise ParameterError(f"{name} must hold {n} angles (rad), got {array.size}")
+            values.append(array)
+        q_k, theta_k = values
+        if initial:
+            if not (np.all(np.isfinite(q_k)) and np.all(np.isfinite(theta_k))):
+                raise ParameterError("reset needs finite angles")
+            return q_k, theta_k
+        for row, array in enumerate((q_k, theta_k)):
+            bad = ~np.isfinite(array)
+            if bad.any():
+                self.replaced_readings += int(bad.sum())
+                array[bad] = self._last[row, bad]
+            self._last[row] = array
+        return q_k, theta_k

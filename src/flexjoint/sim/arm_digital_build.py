@@ -1,0 +1,156 @@
+"""From an arm scenario to its digital controller, with its sampled loop checked when
+it is built.
+
+The check: the one-sample map of the sampled loop on the nominal arm (the
+controller's own discrete update and law, the plant integrated over Ts under
+the held torque, the torque in flight a state under a one-sample delay) is
+linearised by central differences at frozen points of the references (plant
+and tracker on the references and their derivatives, observer and filter at
+zero); the loop is locally stable there if the map's spectral radius is below
+1. As for a single link (:mod:`flexjoint.control.loop_check`), failing at more
+than half of the points means the discretisation cannot work at Ts (measured:
+zoh at 2 ms on both two-link presets, ρ ≈ 1.02-1.03 at every point).
+
+Without a discretization the builder tries foh, tustin, then zoh: zoh passes
+the check at 1 ms (ρ ≤ 1.0007, unstable at one frozen point of the move) but
+lags, ending ``two-link-tracking`` 0.10 / 0.07 rad off where foh ends
+0.014 / 0.019 rad off, as the continuous loop does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..arm_scenario import ArmScenario
+from ..control.arm_base import ArmController, ArmLaw, motor_reference
+from ..control.arm_digital import ArmDigitalController
+from ..control.arm_eid import arm_eid_controller
+from ..control.discretize import Discretization
+from ..errors import DesignError
+from ..model.arm import ArmParameters
+from .arm_kernel import WORK_ROWS, plant_held
+from .arm_sampled import PLANT_RESOLUTION
+
+Array = NDArray[np.float64]
+CHECK_POINTS = 11
+"""Frozen points along the references at which the sampled loop is checked."""
+ORDER = (Discretization.FOH, Discretization.TUSTIN, Discretization.ZOH)
+"""Discretisations tried, in order, when the caller names none."""
+
+
+@dataclass(frozen=True)
+class ArmLoopVerdict:
+    """The largest spectral radius found, when, and the share of unstable points."""
+
+    spectral_radius: float
+    time: float
+    unstable_fraction: float
+
+    @property
+    def unworkable(self) -> bool:
+        """Unstable at more than half of the points."""
+        return self.unstable_fraction > 0.5
+
+
+def check_arm_loop(
+    digital: ArmDigitalController, nominal: ArmParameters, duration: float
+) -> ArmLoopVerdict:
+    """The verdict of the module docstring for ``digital`` on ``nominal``."""
+    worst, when, unstable = 0.0, 0.0, 0
+    times = np.linspace(0.0, duration, CHECK_POINTS)
+    for t in times:
+        rho = _spectral_radius(digital, nominal, t)
+        unstable += rho >= 1.0
+        if not rho < worst:
+            worst, when = rho, float(t)
+    return ArmLoopVerdict(worst, when, unstable / len(times))
+
+
+def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float) -> float:
+    c: ArmController = digital.controller
+    n = c.n
+    r = np.array([ref.evaluate(t)[:, 0] for ref in digital.references])  # (n, 5)
+    motor = motor_reference(arm, r[:, :, None])[:, :, 0]
+    plant0 = np.concatenate([r[:, 0], motor[0], r[:, 1], motor[1]])
+    xc = np.zeros(c.state_size)
+    for i in range(n):
+        if c.law is ArmLaw.CONVERTER:
+            xc[c.chain_states * i : c.chain_states * i + 4] = r[i, :4]
+    d = digital.discrete
+    xi0 = d.discrete_state(xc, digital.sampled(r[:, 0], motor[0], r))
+    delay = digital.computation_delay
+    X0 = np.concatenate([plant0, xi0, np.zeros(n) if delay else np.zeros(0)])
+    Ts = d.sample_time
+    m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
+    H, G, Ic = arm.dynamics_coefficients()
+    plant = (H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
+    quiet = np.zeros((n, 2 * m + 1))
+    gains = np.zeros((n, 4))
+    work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
+
+    def one_sample(X: Array) -> Array:
+        x, xi = X[: 4 * n].copy(), X[4 * n : 4 * n + c.state_size]
+        s = digital.sampled(x[:n], x[n : 2 * n], r)
+        v = (d.C_d @ xi + d.D_d @ s).reshape(n, 4)
+        tau = digital.law(v, d.continuous_state(xi, s), x[:n], x[n : 2 * n], r)
+        acting = X[4 * n + c.state_size :] if delay else tau
+        plant_held(x, np.ascontiguousarray(acting), 0, m, Ts / m, plant, quiet, quiet, gains,
+                   work)
+        xi_next = d.Phi @ xi + d.Gamma_s @ s + d.Gamma_h @ acting
+        return np.concatenate([x, xi_next, tau if delay else np.zeros(0)])
+
+    size = X0.size
+    J = np.empty((size, size))
+    for j in range(size):
+        step = 1e-6 * max(1.0, abs(X0[j]))
+        up, down = X0.copy(), X0.copy()
+        up[j] += step
+        down[j] -= step
+        J[:, j] = (one_sample(up) - one_sample(down)) / (2.0 * step)
+    if not np.all(np.isfinite(J)):
+        return math.inf
+    return float(np.max(np.abs(np.linalg.eigvals(J))))
+
+
+def arm_digital_controller(
+    scenario: ArmScenario,
+    sample_time: float,
+    discretization: Discretization | None = None,
+    computation_delay: bool = False,
+    allow_unworkable: bool = False,
+) -> ArmDigitalController:
+    """The EID controller of ``scenario`` as a digital loop at ``sample_time`` (s).
+
+    Use ``ctrl.reset(q0, theta0)``, then ``tau = ctrl.step(q, theta)`` once per
+    sample (one angle per joint). Without a ``discretization`` the first of zoh,
+    foh, tustin and zoh (:data:`ORDER`) whose sampled loop works on the nominal arm is
+    used.
+
+    Raises
+    ------
+    DesignError
+        If no discretisation tried works at ``sample_time`` (the message gives the
+        spectral radii), unless ``allow_unworkable``.
+    """
+    controller = arm_eid_controller(scenario.design)
+    methods = (discretization,) if discretization is not None else ORDER
+    verdicts = []
+    for method in methods:
+        digital = ArmDigitalController(controller, scenario.references, sample_time, method,
+                                       computation_delay, scenario.torque_limit)
+        verdict = check_arm_loop(digital, scenario.nominal, scenario.duration)
+        if not verdict.unworkable or allow_unworkable:
+            return digital
+        verdicts.append((method, verdict))
+    found = "; ".join(
+        f"{m.value}: spectral radius {v.spectral_radius:.4f} at t = {v.time:g} s, unstable at "
+        f"{v.unstable_fraction:.0%} of the points" for m, v in verdicts
+    )
+    raise DesignError(
+        f"{scenario.name}: the sampled loop cannot work at controller.sample_time = "
+        f"{sample_time:g} s ({found}); use a shorter sample time or another discretization"
+    )

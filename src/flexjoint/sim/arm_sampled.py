@@ -1,0 +1,102 @@
+"""Sampled-data simulation of an arm under its digital controller.
+
+The controller (:class:`~flexjoint.control.arm_digital.ArmDigitalController`)
+runs once per sample, in Python, exactly as on a rig; between samples the
+plant alone is integrated by compiled RK4 under the held torques
+(:func:`~flexjoint.sim.arm_kernel.plant_held`), with ``PLANT_RESOLUTION``
+steps per radian of the arm's fastest joint mode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validation import positive
+from ..control.arm_digital import ArmDigitalController
+from ..errors import ParameterError
+from ..model.arm import ArmParameters
+from ..model.disturbance import Disturbances
+from ..model.plant import InitialState
+from .arm_kernel import WORK_ROWS, plant_held
+from .arm_result import ArmResult
+from .common import divergence_message
+from .integrator import STATUS_OK
+from .result import Status
+
+Array = NDArray[np.float64]
+PLANT_RESOLUTION = 0.05
+"""Plant sub-step ``h ≤ 0.05/ω`` with ω the fastest joint mode (RK4 error ~ (hω)⁵)."""
+
+
+def simulate_arm_sampled(
+    true_arm: ArmParameters,
+    digital: ArmDigitalController,
+    disturbances: Sequence[Disturbances],
+    initial: Sequence[InitialState],
+    duration: float,
+    bound: float = 1e6,
+    name: str = "",
+) -> ArmResult:
+    """Run ``digital`` on ``true_arm`` for ``duration`` s; outputs at the samples.
+
+    ``tau`` is the torque that acts from each sample on; ``delta_tilde`` is NaN
+    (the digital controller's states are not recorded).
+    """
+    n = true_arm.n
+    if digital.controller.n != n:
+        raise ParameterError(
+            f"the controller is designed for {digital.controller.n} joints, the arm has {n}"
+        )
+    for what, items in (("disturbances", disturbances), ("initial", initial)):
+        if len(items) != n:
+            raise ParameterError(f"{what} must hold one entry per joint ({n}), got {len(items)}")
+    duration = positive("duration", duration)
+    Ts = digital.sample_time
+    samples = round(duration / Ts)
+    m = max(1, math.ceil(Ts * true_arm.spring_frequency() / PLANT_RESOLUTION))
+    h = Ts / m
+    half = 0.5 * h * np.arange(2 * m * samples + 1, dtype=np.float64)
+    eps = [d.time_signals(half) for d in disturbances]
+    eps1 = np.ascontiguousarray(np.stack([e[0] for e in eps]))
+    eps2 = np.ascontiguousarray(np.stack([e[1] for e in eps]))
+    gains = np.array([d.velocity_matrix().ravel() for d in disturbances])
+    H, G, Ic = true_arm.dynamics_coefficients()
+    plant = (H, G, Ic, true_arm.g, true_arm.stiffness, true_arm.rotor_inertia)
+    work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
+    x = np.concatenate([[s.q for s in initial], [s.theta for s in initial],
+                        [s.q_dot for s in initial], [s.theta_dot for s in initial]])
+    states = np.zeros((samples + 1, 4 * n))
+    torques = np.zeros((samples + 1, n))
+    digital.reset(x[:n], x[n : 2 * n])
+    status, rows = STATUS_OK, samples + 1
+    for k in range(samples + 1):
+        tau = digital.step(x[:n], x[n : 2 * n])
+        states[k], torques[k] = x, tau
+        if k == samples:
+            break
+        status = plant_held(x, tau, 2 * m * k, m, h, plant, eps1, eps2, gains, work)
+        if status == STATUS_OK and np.max(np.abs(x)) > bound:
+            status = 2
+        if status != STATUS_OK:
+            rows = k + 1
+            break
+    times = np.arange(rows, dtype=np.float64) * Ts
+    reference = np.stack([r.evaluate(times) for r in digital.references])
+    return ArmResult(
+        t=times,
+        q=states[:rows, :n],
+        theta=states[:rows, n : 2 * n],
+        q_dot=states[:rows, 2 * n : 3 * n],
+        theta_dot=states[:rows, 3 * n :],
+        tau=torques[:rows],
+        reference=reference,
+        delta_tilde=np.full((rows, n), np.nan),
+        controller_states=np.zeros((rows, 0)),
+        status=Status.OK if status == STATUS_OK else Status.DIVERGED,
+        message="" if status == STATUS_OK else divergence_message(status, rows * Ts, bound),
+        name=name,
+    )
