@@ -32,6 +32,11 @@ COMMANDS = (
      ["-m", "flexjoint.cli", "simulate", "two-link-position", "--out", "multilink/position"]),
     ("multilink tracking",
      ["-m", "flexjoint.cli", "simulate", "two-link-tracking", "--out", "multilink/tracking"]),
+    ("multilink compare",
+     ["-m", "flexjoint.cli", "compare", "two-link-tracking", "--out", "multilink/compare"]),
+    ("multilink montecarlo",
+     ["-m", "flexjoint.cli", "montecarlo", "two-link-position", "--runs", "200", "--seed", "1",
+      "--out", "multilink/montecarlo"]),
 )
 """What writes each folder of ``docs/figures`` (arguments of the docs' Python)."""
 
