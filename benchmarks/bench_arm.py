@@ -20,13 +20,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from independent_arm import closed_loop_rhs
 from timing import median_time
 
 import flexjoint
 from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
 from flexjoint.control.arm_eid import arm_eid_controller
-from flexjoint.model.arm_dynamics import link_accelerations
 from flexjoint.sim.arm import simulate_arm, simulate_arm_batch
 
 
@@ -34,21 +35,8 @@ def main() -> None:
     scenario = flexjoint.load_arm_scenario("two-link-position")
     controller = arm_eid_controller(scenario.design)
     arm, n = scenario.true_arm, scenario.n
-    H, G, Ic = arm.dynamics_coefficients()
-    K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
     parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state)
-
-    def rhs(t: float, x: np.ndarray) -> np.ndarray:
-        q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
-        r = np.array([ref.evaluate(t)[:, 0] for ref in scenario.references])
-        tau = controller.torque(xc, q, theta, r)
-        w = np.zeros((n, 7))
-        w[:, 0], w[:, 1], w[:, 2:] = q, tau, r
-        eps = np.array([d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances])
-        spring = K * (q - theta)
-        q2 = link_accelerations(q, q1, eps[:, 0] - spring, H, G, Ic, arm.g)
-        return np.concatenate([q1, theta1, q2, (spring + tau + eps[:, 1]) / I,
-                               controller.A @ xc + controller.B @ w.ravel()])
+    rhs = closed_loop_rhs(scenario, controller)
 
     short = simulate_arm(arm, *parts, 1.0, scenario.output_step)
     x0 = np.concatenate([np.zeros(4 * n), short.controller_states[0]])

@@ -195,36 +195,17 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
 
 
 def test_engine_matches_an_independent_stiff_solve() -> None:
-    # the closed loop written again in numpy (controller matrices, ArmController.torque,
-    # the model's link accelerations) and solved by scipy's LSODA at rtol 1e-10 (DOP853
-    # and Radau agree with it to 1e-15 here, but take 8x and 30x longer); RK4 at the
-    # automatic 1 ms step is within 4e-10 rad of a 0.1 ms step, measured 3.9e-10 here
+    # the closed loop written again in numpy (tests/independent_arm.py) and solved by
+    # scipy's LSODA at rtol 1e-10 (DOP853 and Radau agree with it to 1e-15 here, but take
+    # 8x and 30x longer); RK4 at the automatic 1 ms step is within 4e-10 rad of a 0.1 ms
+    # step, measured 3.9e-10 here
+    from independent_arm import closed_loop_rhs
     from scipy.integrate import solve_ivp
-
-    from flexjoint.model.arm_dynamics import link_accelerations
 
     scenario = flexjoint.load_arm_scenario("two-link-position")
     controller = arm_eid_controller(scenario.design)
     arm, n = scenario.true_arm, scenario.n
-    H, G, Ic = arm.dynamics_coefficients()
-    K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
-
-    def reference(t: float) -> np.ndarray:
-        return np.array([r.evaluate(t)[:, 0] for r in scenario.references])
-
-    def rhs(t: float, x: np.ndarray) -> np.ndarray:
-        q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
-        r = reference(t)
-        tau = controller.torque(xc, q, theta, r)
-        w = np.zeros((n, 8))
-        w[:, 0], w[:, 1], w[:, 2], w[:, 3:] = q, theta, tau, r
-        eps = [d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances]
-        spring = K * (q - theta)
-        e1 = np.array([e[0] for e in eps])
-        e2 = np.array([e[1] for e in eps])
-        q2 = link_accelerations(q, q1, e1 - spring, H, G, Ic, arm.g)
-        return np.concatenate([q1, theta1, q2, (spring + tau + e2) / I,
-                               controller.A @ xc + controller.B @ w.ravel()])
+    rhs = closed_loop_rhs(scenario, controller)
 
     duration = 1.0  # the fast start and half the move
     result = simulate_arm(arm, controller, scenario.references, scenario.disturbances,
