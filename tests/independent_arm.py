@@ -10,7 +10,7 @@ from collections.abc import Callable
 import numpy as np
 
 from flexjoint.arm_scenario import ArmScenario
-from flexjoint.control.arm_base import CHAIN_INPUTS, ArmController
+from flexjoint.control.arm_base import ArmController
 from flexjoint.model.arm_dynamics import link_accelerations
 
 
@@ -26,12 +26,11 @@ def closed_loop_rhs(
         q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
         r = np.array([ref.evaluate(t)[:, 0] for ref in scenario.references])
         tau = controller.torque(xc, q, theta, r)
-        w = np.zeros((n, CHAIN_INPUTS))
-        w[:, 0], w[:, 1], w[:, 2], w[:, 3:8] = q, theta, tau, r
+        w = controller.inputs(q, theta, tau, r)
         eps = np.array([d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances])
         spring = K * (q - theta)
         q2 = link_accelerations(q, q1, eps[:, 0] - spring, H, G, Ic, arm.g)
         return np.concatenate([q1, theta1, q2, (spring + tau + eps[:, 1]) / I,
-                               controller.A @ xc + controller.B @ w.ravel()])
+                               controller.A @ xc + controller.B @ w])
 
     return rhs

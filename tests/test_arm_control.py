@@ -115,7 +115,7 @@ def _preset_data(name: str) -> dict:
         (lambda d: d["perturbation"].update(stiffness=-2.0), r"stiffness"),
         (lambda d: d["uncertainty"].update(bogus=0.1), r"'uncertainty\.bogus' is unknown"),
         (lambda d: d.update(controller={"type": "pd", "kp": 10.0, "kd": 1.0}),
-         r"tracker-based EID"),
+         r"the EID controller"),
     ],
 )
 def test_arm_scenario_errors_name_the_key(edit, message: str) -> None:
@@ -356,3 +356,71 @@ def test_cli_runs_an_arm_as_a_digital_loop(capsys: pytest.CaptureFixture[str]) -
     assert summary["meets_specification"] is True
     assert cli.main(["simulate", "two-link-position", "--sample-time", "1e-2"]) == 2
     assert "cannot work" in capsys.readouterr().err
+
+
+KALMAN = {
+    "type": "eid", "estimator": "observer",
+    "kalman": {"measurement_noise": 4.43e-4, "link_disturbance": 3e4,
+               "motor_disturbance": 50.0, "sample_time": 0.001},
+    "feedback": {"q2": 3.0, "r2": 1.0, "bandwidth": 9.0},
+    "filter": {"time_constant": 0.01, "order": 1, "kind": "binomial"},
+}
+"""The Kalman-estimator settings of the tracking-observer preset."""
+
+
+def test_one_link_kalman_estimator_equals_the_single_link_one() -> None:
+    # the estimator choice carries over: one link through the arm path is the
+    # tracking-observer preset (linearisation angle to the finite difference's 1e-11)
+    scenario = flexjoint.load_scenario("tracking-observer")
+    single = flexjoint.simulate(scenario)
+    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
+                                        scenario.controller, [scenario.reference])
+    assert design.estimator == "observer"
+    assert design.chains[0].linearization_angle == pytest.approx(
+        scenario.design.linearization_angle, abs=1e-9)
+    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant),
+                       arm_eid_controller(design), [scenario.reference],
+                       [scenario.disturbances], [scenario.initial_state],
+                       scenario.duration, scenario.output_step)
+    assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
+    assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3
+
+
+def test_coupled_loop_check_refuses_what_the_chains_alone_would_pass() -> None:
+    # per-joint Kalman EID with its linear law: each chain passes on its own model, the
+    # coupled two-link loop is unstable and the forced run leaves the references; with a
+    # light second link (weak coupling) the same design passes and tracks
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    data["controller"] = copy.deepcopy(KALMAN)
+    scenario = arm_scenario_from_mapping(data, "test")
+    assert all(c.certified for c in scenario.design.certificates)
+    assert scenario.coupled_check.unworkable
+    assert "coupled loop is unstable" in (scenario.refusal or "")
+    refused = flexjoint.simulate_arm_scenario(scenario)
+    assert refused.status is flexjoint.Status.REFUSED and not refused.t.size
+    forced = flexjoint.simulate_arm_scenario(scenario, allow_uncertified=True)
+    assert max(m.max_error_after for m in forced.metrics()) > 1.0
+    data["links"][1].update(mass=0.01, inertia=0.01 / 12)
+    light = arm_scenario_from_mapping(data, "test")
+    assert light.refusal is None
+    assert max(m.max_error_after for m in flexjoint.simulate_arm_scenario(light).metrics()) < 0.05
+
+
+@pytest.mark.parametrize("preset", ["two-link-position", "two-link-tracking"])
+def test_presets_pass_the_coupled_loop_check(preset: str) -> None:
+    verdict = flexjoint.load_arm_scenario(preset).coupled_check
+    assert verdict.unstable_fraction == 0.0 and verdict.largest_real_part < 0.0
+
+
+def test_cli_refuses_an_unstable_coupled_arm(capsys: pytest.CaptureFixture[str],
+                                             tmp_path) -> None:
+    import tomli_w
+
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    data["controller"] = copy.deepcopy(KALMAN)
+    path = tmp_path / "kalman-arm.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    assert cli.main(["simulate", str(path)]) == 1
+    assert "coupled loop is unstable" in capsys.readouterr().err
+    assert cli.main(["montecarlo", str(path), "--runs", "4", "--out", str(tmp_path / "mc")]) == 1
+    assert not (tmp_path / "mc").exists()

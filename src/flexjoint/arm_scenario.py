@@ -11,8 +11,12 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 from ._validation import finite, in_range, non_negative, positive
+from .control.arm_eid import arm_eid_controller
+from .control.arm_loop_check import CoupledLoopVerdict, check_coupled_loop
 from .design.arm_eid import ArmEIDDesign
+from .design.certificate import StabilityCertificate
 from .design.eid import EIDSettings
+from .design.observer_eid import ObserverCertificate, ObserverEIDSettings
 from .errors import ParameterError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
@@ -37,8 +41,9 @@ class ArmScenario:
         Nominal → true arm.
     references, disturbances, initial_state : tuple
         One per joint.
-    controller : tuple of EIDSettings
-        One per joint (the same object repeated for a shared table).
+    controller : tuple of EIDSettings or ObserverEIDSettings
+        One per joint (the same object repeated for a shared table); the Kalman
+        estimator needs ``kalman.sample_time``.
     duration, output_step : float
         s.
     step : float or None
@@ -59,7 +64,7 @@ class ArmScenario:
     name: str
     nominal: ArmParameters
     references: tuple[Reference, ...]
-    controller: tuple[EIDSettings, ...]
+    controller: tuple[EIDSettings | ObserverEIDSettings, ...]
     perturbation: ArmPerturbation = field(default_factory=ArmPerturbation)
     disturbances: tuple[Disturbances, ...] = ()
     initial_state: tuple[InitialState, ...] = ()
@@ -127,4 +132,32 @@ class ArmScenario:
     @cached_property
     def design(self) -> ArmEIDDesign:
         """Per-joint EID designs on the nominal arm."""
-        return ArmEIDDesign.from_settings(self.nominal, self.controller)
+        return ArmEIDDesign.from_settings(self.nominal, self.controller, self.references)
+
+    @cached_property
+    def coupled_check(self) -> CoupledLoopVerdict:
+        """The coupled loop's local stability along the references
+        (:mod:`flexjoint.control.arm_loop_check`)."""
+        return check_coupled_loop(arm_eid_controller(self.design), self.nominal,
+                                  self.references, self.duration)
+
+    @property
+    def refusal(self) -> str | None:
+        """Why the EID design may not run (a chain's certificate or the coupled loop), or
+        None."""
+        certificates: tuple[StabilityCertificate | ObserverCertificate, ...] = (
+            self.design.certificates
+        )
+        reasons = [
+            f"joint {i + 1}: {'; '.join(c.failures())}"
+            for i, c in enumerate(certificates)
+            if not c.certified
+        ]
+        verdict = self.coupled_check
+        if verdict.unworkable:
+            reasons.append(
+                f"the coupled loop is unstable at {verdict.unstable_fraction:.0%} of the "
+                f"checked points (largest real part {verdict.largest_real_part:+.3g} 1/s at "
+                f"t = {verdict.time:g} s)"
+            )
+        return f"{self.name}: " + "; ".join(reasons) if reasons else None

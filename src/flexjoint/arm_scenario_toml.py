@@ -10,7 +10,8 @@ Layout (see the shipped ``two-link-*`` presets)::
     [[initial_state]] q, theta, q_dot, theta_dot      one table per joint
     [[reference]]    as the single-link [reference]   one table per joint (required)
     [[disturbance]]  one per joint, each with [[disturbance.link]] / [[disturbance.motor]]
-    [controller]     the single-link EID table (tracker estimator), for every joint
+    [controller]     the single-link EID table (tracker or observer estimator), for
+                     every joint; the observer needs [controller.kalman] sample_time
     [actuator]       torque_limit (per joint)
     [solver]         step, state_bound
     [metrics]        after, settling_band
@@ -27,6 +28,7 @@ from ._io import quote
 from ._schema import Key, Table, describe, read_dataclass
 from .arm_scenario import UNCERTAIN_FIELDS, ArmScenario
 from .design.eid import EIDSettings
+from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
 from .model.disturbance import Disturbances
@@ -92,10 +94,10 @@ def _build(root: Table, source: str) -> ArmScenario:
                          for i in range(n)),
         )
     settings, _ = _controller(top["controller"])
-    if not isinstance(settings, EIDSettings):
+    if not isinstance(settings, EIDSettings | ObserverEIDSettings):
         raise ScenarioError(
-            "scenario key 'controller' must be the tracker-based EID controller (type = "
-            "\"eid\", estimator = \"tracker\") for an arm"
+            "scenario key 'controller' must be the EID controller (type = \"eid\") for an "
+            "arm; the baselines run through flexjoint compare"
         )
     solver = _optional(top, "solver").read({"step": Key(float), "state_bound": Key(float)})
     metrics = _optional(top, "metrics").read({"after": Key(float), "settling_band": Key(float)})

@@ -348,7 +348,7 @@ def _simulate(
     from .sim.result import Status
 
     if is_arm_scenario(scenario_name):
-        return _simulate_arm(scenario_name, as_json, out, sample_time)
+        return _simulate_arm(scenario_name, as_json, out, sample_time, allow)
     scenario = load_scenario(scenario_name)
     override = True if allow else None
     if sample_time is not None:
@@ -383,22 +383,32 @@ def _simulate(
 
 
 def _simulate_arm(
-    scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None
+    scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None,
+    allow: bool,
 ) -> int:
-    from .report.arm_run import arm_summary, write_arm_run
+    from .report.arm_run import arm_summary, sampled_arm_run, write_arm_run
     from .scenario_files import load_arm_scenario
     from .sim.arm_dispatch import simulate_arm_scenario
 
     scenario = load_arm_scenario(scenario_name)
+    refusal = scenario.refusal
+    if refusal is not None and not allow:
+        print(f"flexjoint: refused: {printable(refusal)} (--allow-uncertified runs it)",
+              file=sys.stderr)
+        if as_json:
+            print(json.dumps({"status": "refused", "message": refusal}))
+        return EXIT_FAILED_RUN
     if out is not None:
-        result, summary = write_arm_run(scenario, out, sample_time)
+        result, summary = write_arm_run(scenario, out, sample_time, allow)
     elif sample_time is not None:
-        from .report.arm_run import sampled_arm_run
-
-        result, summary = sampled_arm_run(scenario, sample_time)
+        result, summary = sampled_arm_run(scenario, sample_time, allow)
     else:
-        result = simulate_arm_scenario(scenario)
-        baseline = simulate_arm_scenario(scenario, use_estimate=False)
+        result = simulate_arm_scenario(scenario, allow_uncertified=allow)
+        baseline = (
+            simulate_arm_scenario(scenario, use_estimate=False, allow_uncertified=allow)
+            if scenario.design.estimator == "tracker"
+            else None
+        )
         summary = arm_summary(scenario, result, baseline)
     if as_json:
         print(json.dumps(summary))
@@ -639,6 +649,9 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{args.scenario}: --design corners is not available for arms; "
                             "use lhs or uniform")
     scenario = load_arm_scenario(args.scenario)
+    if scenario.refusal is not None:  # before anything is written, as for a single link
+        print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)
+        return EXIT_FAILED_RUN
     bar = tqdm(total=args.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar:
         study = run_arm_study(scenario, args.runs, args.seed, args.design, threads=args.workers,

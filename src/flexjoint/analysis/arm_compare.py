@@ -21,6 +21,7 @@ from ..control.arm_baselines import arm_fl_controller, arm_pd_controller
 from ..control.arm_eid import arm_eid_controller
 from ..control.baselines.fl import FLSettings
 from ..control.baselines.pd import PDSettings
+from ..design.eid import EIDSettings
 from ..errors import ScenarioError
 from ..model.disturbance import Disturbances
 from ..sim.arm import simulate_arm
@@ -53,8 +54,9 @@ def arm_controller(name: str, scenario: ArmScenario) -> ArmController:
         return arm_eid_controller(scenario.design, use_estimate=False)
     settings = scenario.controller[0]
     if name == "fl":
+        gamma = settings.gamma if isinstance(settings, EIDSettings) else FLSettings().gamma
         return arm_fl_controller(
-            scenario.nominal, FLSettings(feedback=settings.feedback, gamma=settings.gamma)
+            scenario.nominal, FLSettings(feedback=settings.feedback, gamma=gamma)
         )
     if name == "pd":
         return arm_pd_controller(scenario.nominal, ARM_PD)

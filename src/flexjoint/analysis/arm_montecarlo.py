@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from .._validation import positive_int
 from ..arm_scenario import ArmScenario
 from ..control.arm_eid import arm_eid_controller
-from ..errors import ParameterError
+from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
 from ..sim.arm import simulate_arm_batch
 from ..sim.result import Status
@@ -126,6 +126,8 @@ def run_arm_study(
     runs = positive_int("runs", runs, MAX_ARM_RUNS)
     if not scenario.uncertainty:
         raise ParameterError(f"{scenario.name} has no [uncertainty] box to draw from")
+    if scenario.refusal is not None:
+        raise DesignError(f"refused: {scenario.refusal}")
     dims = box_dimensions(scenario)
     unit = draw_unit(runs, len(dims), seed, design)
     width = np.array([scenario.uncertainty[key] for key, _ in dims])

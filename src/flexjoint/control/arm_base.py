@@ -3,8 +3,12 @@ plus one joint-coupled torque law.
 
 Every arm controller is the single-link controllers' linear parts, one per
 joint, stacked block-diagonally with inputs ``w`` of :data:`CHAIN_INPUTS` per
-joint (``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾]``) and four outputs ``v`` per joint,
-and one of two torque laws (:class:`ArmLaw`):
+joint (``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾, g̃_i]``) and four outputs ``v`` per
+joint, and one of two torque laws (:class:`ArmLaw`). ``g̃_i = g_i(q)/(mgL)_i`` is
+joint i's gravity torque of the measured angles on the nominal arm, normalised
+by its chain's ``mgL``: the input a single-link linear part calls ``sin_q``
+(the Kalman estimator injects the known gravity through it); for one link it
+is ``sin q``.
 
 - ``LINEAR``: ``τ_i = v_i,0 + f_i(r)``, with ``f`` a feed-forward through the
   nominal arm's inverse dynamics along the references (PD);
@@ -41,14 +45,16 @@ from ..model.arm_dynamics import (
     jerk_terms,
     mass_matrix,
 )
-from .base import Controller, controller_inputs
+from .base import FEATURES, Controller, controller_inputs
 
 Array = NDArray[np.float64]
-CHAIN_INPUTS = 8
-"""Per joint the stacked linear part reads ``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾]``."""
+_LAYOUT = (*controller_inputs(2), FEATURES[0])
+CHAIN_INPUTS = len(_LAYOUT)
+"""Per joint the stacked linear part reads ``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾, g̃_i]``."""
+GRAVITY = _LAYOUT.index(FEATURES[0])
+"""Column of ``g̃_i`` in a joint's inputs."""
 CHAIN_OUTPUTS = 4
 """Per joint four outputs (fewer are padded with zeros)."""
-_LAYOUT = controller_inputs(2)
 
 
 class ArmLaw(IntEnum):
@@ -78,6 +84,8 @@ class ArmController:
         Weights of ``[θ_d, θ̇_d, τ_d]`` per joint in the linear law.
     estimate_output : int or None
         Index (of the four per joint) of the EID estimate δ̃, if any.
+    gravity_scale : ndarray, shape (n,), optional
+        ``1/(mgL)_i`` of each chain when a linear part reads ``g̃_i``; None if none does.
     """
 
     name: str
@@ -91,6 +99,7 @@ class ArmController:
     decoupling: Array
     feedforward: Array | None = None
     estimate_output: int | None = None
+    gravity_scale: Array | None = None
 
     @property
     def n(self) -> int:
@@ -124,6 +133,21 @@ class ArmController:
             for i, chain in enumerate(self.chains)
         ])
 
+    def gravity_feature(self, q: Array) -> Array:
+        """``g̃ = g(q)/(mgL)`` per joint on the nominal arm (zeros if no part reads it)."""
+        if self.gravity_scale is None:
+            return np.zeros(self.n)
+        H, G, Ic, g = self._constants[:4]
+        zero = np.zeros(self.n)
+        return np.asarray(inverse_dynamics(q, zero, zero, H, G, Ic, g) * self.gravity_scale)
+
+    def inputs(self, q: Array, theta: Array, tau: Array, reference: Array) -> Array:
+        """The stacked inputs ``w`` for readings, torques and references (n, 5)."""
+        w = np.zeros((self.n, CHAIN_INPUTS))
+        w[:, 0], w[:, 1], w[:, 2], w[:, 3:8] = q, theta, tau, reference
+        w[:, GRAVITY] = self.gravity_feature(q)
+        return w.ravel()
+
     def feedforward_table(self, reference: Array) -> Array:
         """``f(r)`` of the linear law, N·m, shape (n, N), for references (n, 5, N); zeros
         for the converter law."""
@@ -137,9 +161,8 @@ class ArmController:
 
         ``reference`` has shape (n, 5).
         """
-        w = np.zeros((self.n, CHAIN_INPUTS))
-        w[:, 0], w[:, 1], w[:, 3:] = q, theta, reference
-        v = (self.C @ x + self.D @ w.ravel()).reshape(self.n, CHAIN_OUTPUTS)
+        w = self.inputs(q, theta, np.zeros(self.n), reference)
+        v = (self.C @ x + self.D @ w).reshape(self.n, CHAIN_OUTPUTS)
         if self.law is ArmLaw.LINEAR:
             return np.asarray(v[:, 0] + self.feedforward_table(reference[:, :, None])[:, 0])
         z4 = x.reshape(self.n, self.chain_states)[:, 3]
@@ -189,11 +212,13 @@ def stack_chains(
     decoupling: Array | None = None,
     feedforward: Array | None = None,
     estimate_output: int | None = None,
+    gravity_scale: Array | None = None,
 ) -> ArmController:
     """An :class:`ArmController` from one single-link controller per joint.
 
     Each chain's inputs are placed by label into :data:`CHAIN_INPUTS`; it may read
-    q, θ, τ and the reference. Its outputs are padded to :data:`CHAIN_OUTPUTS`.
+    q, θ, τ, the reference and ``sin_q`` (then ``gravity_scale`` is required). Its
+    outputs are padded to :data:`CHAIN_OUTPUTS`.
     """
     if len(chains) != nominal.n:
         raise ParameterError(f"an arm of {nominal.n} joints needs {nominal.n} chains, "
@@ -213,6 +238,8 @@ def stack_chains(
                 "link and motor angles only"
             )
         columns = [_LAYOUT.index(label) for label in lin.inputs]
+        if FEATURES[0] in lin.inputs and gravity_scale is None:
+            raise ParameterError(f"{chain.name} reads sin_q: give the chains' gravity_scale")
         B = np.zeros((lin.A.shape[0], CHAIN_INPUTS))
         B[:, columns] = lin.B
         C = np.zeros((CHAIN_OUTPUTS, lin.A.shape[0]))
@@ -234,4 +261,5 @@ def stack_chains(
         decoupling=np.zeros(nominal.n) if decoupling is None else np.asarray(decoupling),
         feedforward=feedforward,
         estimate_output=estimate_output,
+        gravity_scale=gravity_scale,
     )

@@ -24,12 +24,19 @@ from numpy.typing import NDArray
 from .._validation import positive
 from ..errors import ParameterError
 from ..reference import Reference
-from .arm_base import CHAIN_INPUTS, CHAIN_OUTPUTS, ArmController, ArmLaw, arm_converter
+from .arm_base import (
+    CHAIN_INPUTS,
+    CHAIN_OUTPUTS,
+    GRAVITY,
+    ArmController,
+    ArmLaw,
+    arm_converter,
+)
 from .discretize import DiscreteLinearPart, Discretization, discretize
 
 Array = NDArray[np.float64]
-SAMPLED = (0, 1, 3, 4, 5, 6, 7)
-"""Columns of the per-joint inputs that are sampled: q, θ and the reference."""
+SAMPLED = (0, 1, 3, 4, 5, 6, 7, GRAVITY)
+"""Columns of the per-joint inputs that are sampled: q, θ, the reference and ``g̃(q)``."""
 HELD = 2
 """The per-joint column held between samples: the torque."""
 BLOCK = 4096
@@ -108,10 +115,12 @@ class ArmDigitalController:
         return np.ascontiguousarray(self._table[:, :, k - self._table_first])
 
     def sampled(self, q: Array, theta: Array, r: Array) -> Array:
-        """The sampled inputs ``s`` (per joint q, θ and the reference) at one sample."""
-        s = np.empty((self.controller.n, len(SAMPLED)))
-        s[:, 0], s[:, 1], s[:, 2:] = q, theta, r
-        return s.ravel()
+        """The sampled inputs ``s`` (per joint q, θ, the reference, ``g̃(q)``) at one sample."""
+        return np.asarray(
+            self.controller.inputs(q, theta, np.zeros(self.controller.n), r)
+            .reshape(self.controller.n, CHAIN_INPUTS)[:, list(SAMPLED)]
+            .ravel()
+        )
 
     def reset(self, q0: Sequence[float] | Array, theta0: Sequence[float] | Array) -> None:
         """Start at sample 0 from the first readings (rad, one per joint)."""

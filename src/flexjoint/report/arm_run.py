@@ -56,11 +56,11 @@ def arm_summary(
 
 
 def sampled_arm_run(
-    scenario: ArmScenario, sample_time: float
+    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False
 ) -> tuple[ArmResult, dict[str, object]]:
     """``scenario`` under its digital controller at ``sample_time`` (s), and its summary
     (with ``sample_time``, ``discretization`` and ``replaced_readings``)."""
-    digital = arm_digital_controller(scenario, sample_time)
+    digital = arm_digital_controller(scenario, sample_time, allow_unworkable=allow_uncertified)
     result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
                                   scenario.initial_state, scenario.duration,
                                   bound=scenario.state_bound, name=scenario.name)
@@ -72,18 +72,24 @@ def sampled_arm_run(
 
 
 def write_arm_run(
-    scenario: ArmScenario, out: Path, sample_time: float | None = None
+    scenario: ArmScenario, out: Path, sample_time: float | None = None,
+    allow_uncertified: bool = False,
 ) -> tuple[ArmResult, dict[str, object]]:
     """Run ``scenario`` (continuous: with and without the EID estimate; with
     ``sample_time``: its digital controller); write ``timeseries.csv``,
     ``metrics.json`` and ``response.png`` into ``out``."""
     baseline: ArmResult | None
     if sample_time is None:
-        result = simulate_arm_scenario(scenario)
-        baseline = simulate_arm_scenario(scenario, use_estimate=False)
+        result = simulate_arm_scenario(scenario, allow_uncertified=allow_uncertified)
+        baseline = (
+            simulate_arm_scenario(scenario, use_estimate=False,
+                                  allow_uncertified=allow_uncertified)
+            if scenario.design.estimator == "tracker"
+            else None
+        )
         summary = arm_summary(scenario, result, baseline)
     else:
-        result, summary = sampled_arm_run(scenario, sample_time)
+        result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified)
         baseline = None
     out.mkdir(parents=True, exist_ok=True)
     result.to_pandas().to_csv(out / "timeseries.csv")
@@ -91,5 +97,6 @@ def write_arm_run(
     title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 90))
     from .arm_figures import plot_arm_result
 
-    plot_arm_result(result, baseline, title=title).savefig(out / "response.png", dpi=120)
+    if result.t.size:
+        plot_arm_result(result, baseline, title=title).savefig(out / "response.png", dpi=120)
     return result, summary

@@ -167,7 +167,7 @@ class _Loop:
     h: float
     steps: int
     x0: Array
-    ctrl: tuple[Array, Array, Array, Array, int, int]
+    ctrl: tuple[Array, Array, Array, Array, int, int, Array]
     conv: tuple[Array, Array, Array, float, Array, Array, Array]
     tables: tuple[Array, Array, Array, Array, Array]
     torque_limit: float
@@ -223,7 +223,8 @@ def _loop(
         steps=steps,
         x0=x0,
         ctrl=(controller.A, controller.B, controller.C, controller.D, controller.chain_states,
-              int(controller.law)),
+              int(controller.law),
+              np.zeros(n) if controller.gravity_scale is None else controller.gravity_scale),
         conv=controller.converter_constants(),
         tables=(eps1, eps2, gains, ref, np.ascontiguousarray(controller.feedforward_table(ref))),
         torque_limit=limit,

@@ -133,9 +133,13 @@ def arm_digital_controller(
     Raises
     ------
     DesignError
-        If no discretisation tried works at ``sample_time`` (the message gives the
-        spectral radii), unless ``allow_unworkable``.
+        If the design is refused (:attr:`ArmScenario.refusal`) or no discretisation
+        tried works at ``sample_time`` (the message gives the spectral radii), unless
+        ``allow_unworkable``.
     """
+    refusal = scenario.refusal
+    if refusal is not None and not allow_unworkable:
+        raise DesignError(f"refused: {refusal}")
     controller = arm_eid_controller(scenario.design)
     methods = (discretization,) if discretization is not None else ORDER
     verdicts = []

@@ -8,11 +8,16 @@ from .arm import simulate_arm
 from .arm_result import ArmResult
 
 
-def simulate_arm_scenario(scenario: ArmScenario, use_estimate: bool = True) -> ArmResult:
+def simulate_arm_scenario(
+    scenario: ArmScenario, use_estimate: bool = True, allow_uncertified: bool = False
+) -> ArmResult:
     """Simulate ``scenario``'s true arm under its EID controller.
 
     ``use_estimate=False`` runs the same controller without the EID estimate
     (δ̃ left out of every ``u_e``), the comparison the estimate is judged by.
+    A design whose chain fails its certificate or whose coupled loop is unstable
+    (:attr:`ArmScenario.refusal`) is not run (status ``refused``) unless
+    ``allow_uncertified``.
 
     Examples
     --------
@@ -21,6 +26,9 @@ def simulate_arm_scenario(scenario: ArmScenario, use_estimate: bool = True) -> A
     >>> result.ok, result.n
     (True, 2)
     """
+    refusal = scenario.refusal
+    if refusal is not None and not allow_uncertified:
+        return ArmResult.refused(refusal, scenario.n, scenario.name)
     return simulate_arm(
         scenario.true_arm,
         arm_eid_controller(scenario.design, use_estimate=use_estimate),

@@ -28,6 +28,10 @@ from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 
 _jit = numba.njit(cache=True, error_model="numpy")
 
+INPUTS = 9
+"""Per joint ``[q, θ, τ, r0..r4, g̃]``, as :data:`flexjoint.control.arm_base.CHAIN_INPUTS`."""
+FEATURE = 8
+
 # rows of the per-run work array (n columns each)
 PHI, W, ACC, JERK, XI, REST, TAU, BIAS, ZERO, RHS, QDD, SCRATCH = range(12)
 WORK_ROWS = 12
@@ -40,7 +44,7 @@ def workspace(n, states, controller_states):  # pragma: no cover - compiled
     return (
         np.zeros((WORK_ROWS, n)),
         np.zeros((3, n, n)),
-        np.zeros(8 * n),
+        np.zeros(INPUTS * n),
         np.zeros(4 * n),
         np.zeros((5, states)),
     )
@@ -77,18 +81,24 @@ def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
 def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no cover
     """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
 
-    ``ctrl = (A, B, C, D, chain_states, law)``: law 0 is ``τ = v0 + ff``, law 1 the
-    converter (:mod:`flexjoint.control.arm_base`)."""
-    C, D, cs, law = ctrl[2], ctrl[3], ctrl[4], ctrl[5]
+    ``ctrl = (A, B, C, D, chain_states, law, gravity_scale)``: law 0 is ``τ = v0 + ff``,
+    law 1 the converter (:mod:`flexjoint.control.arm_base`); ``g̃`` is filled when
+    ``gravity_scale`` is not all zero."""
+    C, D, cs, law, scale = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6]
     H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
     n = q.shape[0]
     for i in range(n):
-        w[8 * i] = q[i]
-        w[8 * i + 1] = theta[i]
-        w[8 * i + 2] = 0.0
+        w[INPUTS * i] = q[i]
+        w[INPUTS * i + 1] = theta[i]
+        w[INPUTS * i + 2] = 0.0
         for d in range(5):
-            w[8 * i + 3 + d] = ref[i, d, col]
+            w[INPUTS * i + 3 + d] = ref[i, d, col]
+    if np.any(scale != 0.0):
+        absolute_into(q, work[PHI])
+        inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
+        for i in range(n):
+            w[INPUTS * i + FEATURE] = work[SCRATCH, i] * scale[i]
     for r in range(v.shape[0]):
         total = 0.0
         for c in range(xc.shape[0]):
@@ -100,7 +110,7 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         for i in range(n):
             tau = min(max(v[4 * i] + ff[i, col], -limit), limit)
             work[TAU, i] = tau
-            w[8 * i + 2] = tau
+            w[INPUTS * i + 2] = tau
         return
     # the tracker's derivative estimates z2, z3 (outputs) and z4 (a state), per joint
     for i in range(n):
@@ -123,7 +133,7 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         tau = I[i] * total / K[i] - K[i] * (q[i] - theta[i])
         tau = min(max(tau, -limit), limit)
         work[TAU, i] = tau
-        w[8 * i + 2] = tau
+        w[INPUTS * i + 2] = tau
 
 
 @_jit

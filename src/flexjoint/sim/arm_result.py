@@ -54,6 +54,15 @@ class ArmResult:
     message: str = ""
     name: str = ""
 
+    @classmethod
+    def refused(cls, message: str, n: int, name: str = "") -> ArmResult:
+        """An empty result carrying the reason a design was refused."""
+        empty = np.zeros((0, n))
+        return cls(t=np.zeros(0), q=empty, theta=empty, q_dot=empty, theta_dot=empty, tau=empty,
+                   reference=np.zeros((n, 5, 0)), delta_tilde=empty,
+                   controller_states=np.zeros((0, 0)), status=Status.REFUSED, message=message,
+                   name=name)
+
     @property
     def n(self) -> int:
         """Number of joints."""
