@@ -116,6 +116,11 @@ def _preset_data(name: str) -> dict:
         (lambda d: d["uncertainty"].update(bogus=0.1), r"'uncertainty\.bogus' is unknown"),
         (lambda d: d.update(controller={"type": "pd", "kp": 10.0, "kd": 1.0}),
          r"the EID controller"),
+        (lambda d: d["links"][0].update(mass=1e308), r"mass × length² overflows"),
+        (lambda d: d["perturbation"].update(mass=-1.0), r"perturbed arm is not physical"),
+        (lambda d: (d.update(links=d["links"] * 7),
+                    d["joint"].update(stiffness=100.0, rotor_inertia=0.5)),
+         r"at most 12 links"),
     ],
 )
 def test_arm_scenario_errors_name_the_key(edit, message: str) -> None:
@@ -424,3 +429,13 @@ def test_cli_refuses_an_unstable_coupled_arm(capsys: pytest.CaptureFixture[str],
     assert "coupled loop is unstable" in capsys.readouterr().err
     assert cli.main(["montecarlo", str(path), "--runs", "4", "--out", str(tmp_path / "mc")]) == 1
     assert not (tmp_path / "mc").exists()
+
+
+def test_arm_runs_beyond_the_memory_budget_are_refused_before_allocating() -> None:
+    from flexjoint.errors import ParameterError
+
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    data["duration"] = 1e7
+    scenario = arm_scenario_from_mapping(data, "test")
+    with pytest.raises(ParameterError, match="GiB limit"):
+        flexjoint.simulate_arm_scenario(scenario)

@@ -21,6 +21,9 @@ from ..errors import ParameterError
 from .params import PlantParameters
 
 Array = NDArray[np.float64]
+MAX_LINKS = 12
+"""Most links an arm may have: the model and the design grow as n² and n³, and the
+kernels are written for small n (a Cholesky solve per step)."""
 LINK_FIELDS = ("mass", "length", "com", "inertia")
 JOINT_FIELDS = ("stiffness", "rotor_inertia")
 
@@ -103,6 +106,10 @@ class ArmParameters:
         links, joints = tuple(self.links), tuple(self.joints)
         if not links:
             raise ParameterError("an arm needs at least one link, got none")
+        if len(links) > MAX_LINKS:
+            raise ParameterError(
+                f"an arm may have at most {MAX_LINKS} links, got {len(links)}"
+            )
         if len(joints) != len(links):
             raise ParameterError(
                 f"an arm needs one joint per link: {len(links)} links, {len(joints)} joints"
@@ -116,6 +123,16 @@ class ArmParameters:
         object.__setattr__(self, "links", links)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "g", non_negative("g", self.g))
+        H, G, Ic = self.dynamics_coefficients()
+        scale = max(float(np.max(np.abs(H))), float(np.max(Ic)), 1e-300)
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(G)) and np.isfinite(scale)
+                and scale < 1e150):
+            raise ParameterError(
+                "links: mass × length² overflows (the inertia constants are not finite or "
+                "exceed 1e150 kg·m²); give masses in kg and lengths in m"
+            )
+        if not self.g * float(np.max(np.abs(G))) < 1e150:
+            raise ParameterError("links: the gravity torques m·g·length exceed 1e150 N·m")
 
     @classmethod
     def from_single_link(cls, p: PlantParameters) -> ArmParameters:
@@ -236,14 +253,18 @@ class ArmPerturbation:
 
     def apply(self, nominal: ArmParameters) -> ArmParameters:
         """The perturbed arm; g is not perturbed."""
-        links = [
-            Link(**_scaled(link, LINK_FIELDS, _table(self.links, i, nominal.n, "links")))
-            for i, link in enumerate(nominal.links)
-        ]
-        joints = [
-            Joint(**_scaled(joint, JOINT_FIELDS, _table(self.joints, i, nominal.n, "joints")))
-            for i, joint in enumerate(nominal.joints)
-        ]
+        try:
+            links = [
+                Link(**_scaled(link, LINK_FIELDS, _table(self.links, i, nominal.n, "links")))
+                for i, link in enumerate(nominal.links)
+            ]
+            joints = [
+                Joint(**_scaled(joint, JOINT_FIELDS,
+                                _table(self.joints, i, nominal.n, "joints")))
+                for i, joint in enumerate(nominal.joints)
+            ]
+        except ParameterError as exc:
+            raise ParameterError(f"the perturbed arm is not physical: {exc}") from None
         return ArmParameters(tuple(links), tuple(joints), g=nominal.g)
 
 

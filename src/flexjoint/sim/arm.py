@@ -23,6 +23,7 @@ from ..model.plant import InitialState
 from ..reference import Reference
 from .arm_kernel import integrate_arm, integrate_arm_batch
 from .arm_result import ArmBatch, ArmResult
+from .budget import check_memory
 from .common import divergence_message, kernel_threads
 from .integrator import STATUS_OK
 from .result import Status
@@ -137,6 +138,8 @@ def simulate_arm_batch(
     if any(arm.g != g for arm in true_arms):
         raise ParameterError("every arm of a batch must have the same g")
     outputs = loop.steps // loop.every + 1
+    check_memory(float(runs) * outputs * 3 * n, f"a batch of {runs} arm runs",
+                 "the runs per batch, duration or output_step")
     angles = np.zeros((runs, outputs, 2 * n))
     torques = np.zeros((runs, outputs, n))
     rows = np.zeros(runs, dtype=np.int64)
@@ -207,7 +210,11 @@ def _loop(
     limit = positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
     every = _substeps(controller, output_step, step)
     h = output_step / every
-    steps = round(duration / output_step) * every
+    outputs = duration / output_step
+    # tables at half steps: the references (5 per joint), two disturbances; and the outputs
+    check_memory(2.0 * outputs * every * 7 * n + outputs * (5 * n + controller.state_size),
+                 "the arm run's tables", "duration, output_step or [solver] step")
+    steps = round(outputs) * every
     half_times: Array = 0.5 * h * np.arange(2 * steps + 1, dtype=np.float64)
     ref = np.ascontiguousarray(np.stack([r.evaluate(half_times) for r in references]))
     eps = [d.time_signals(half_times) for d in disturbances]

@@ -23,6 +23,7 @@ from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from .arm_kernel import WORK_ROWS, plant_held
 from .arm_result import ArmResult
+from .budget import check_memory
 from .common import divergence_message
 from .integrator import STATUS_OK
 from .result import Status
@@ -56,8 +57,10 @@ def simulate_arm_sampled(
             raise ParameterError(f"{what} must hold one entry per joint ({n}), got {len(items)}")
     duration = positive("duration", duration)
     Ts = digital.sample_time
-    samples = round(duration / Ts)
     m = max(1, math.ceil(Ts * true_arm.spring_frequency() / PLANT_RESOLUTION))
+    check_memory(duration / Ts * (2 * m * 2 * n + 5 * n + 6 * n), "the sampled arm run's tables",
+                 "duration or the sample time")
+    samples = round(duration / Ts)
     h = Ts / m
     half = 0.5 * h * np.arange(2 * m * samples + 1, dtype=np.float64)
     eps = [d.time_signals(half) for d in disturbances]
