@@ -45,3 +45,24 @@ def test_the_command_line_prints_the_notice(
     assert main(["simulate", "paper-position", "--out", str(tmp_path / "o")]) == 0
     err = capsys.readouterr().err
     assert err.count("flexjoint: compiling the single-run kernel: once on this machine") == 1
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--help"], ["scenarios"], ["design", "paper-position"], ["design", "tracking-observer"]],
+    ids=["help", "scenarios", "design", "design-observer"],
+)
+def test_commands_that_compute_no_run_load_no_compiled_kernels(argv: list[str]) -> None:
+    # issue: --help, scenarios and design import no compiled kernels (nor numba), so they
+    # answer at once on a fresh machine; checked in a fresh interpreter
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom flexjoint.cli import main\n"
+        f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
+        "print('numba' in sys.modules, any(m.startswith('flexjoint.sim') for m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout.strip().splitlines()[-1] == "False False"

@@ -19,7 +19,6 @@ from flexjoint.cli import main
 from flexjoint.design.kalman import ObserverModel
 from flexjoint.design.observer_eid import ObserverEIDDesign, linearized_plant
 from flexjoint.design.sampled_loop import sampled_loop
-from flexjoint.sim.assembly import design_certificate
 from flexjoint.sim.dispatch import simulate_batch
 
 LSB = 2 * math.pi / 4096
@@ -108,7 +107,7 @@ def test_sampled_certificate_matches_python_control_loop(position4096: flexjoint
     reference = float(np.max(np.abs(control.poles(loop))))
     mine = sampled_loop((A_p, b_p), ctrl, angle, Ts, delay=True).spectral_radius
     assert abs(mine - reference) < 1e-9
-    assert design_certificate(position4096).certified
+    assert position4096.certificate.certified
 
 
 def test_noise_gain_matches_simulated_linear_loop(position4096: flexjoint.Scenario) -> None:
@@ -133,7 +132,7 @@ def test_noise_gain_matches_simulated_linear_loop(position4096: flexjoint.Scenar
         z = loop.A @ z + loop.B @ n[k]
     measured = float(np.sqrt(np.mean(taus[20_000:] ** 2)))
     assert measured == pytest.approx(loop.torque_rms(1.0), rel=0.10)
-    cert = design_certificate(position4096)
+    cert = position4096.certificate
     assert cert.noise_gain == pytest.approx(loop.torque_rms(1 / math.sqrt(12)), rel=1e-12)
 
 
@@ -256,7 +255,7 @@ def test_uncertified_loop_is_refused(tracking4096: flexjoint.Scenario) -> None:
         feedback=dataclasses.replace(settings.feedback, q2=3.0, bandwidth=5.0),  # type: ignore[union-attr]
     )
     s = dataclasses.replace(tracking4096, controller=slow)
-    assert not design_certificate(s).certified
+    assert not s.certificate.certified
     run = flexjoint.simulate(s)
     assert run.status is flexjoint.Status.REFUSED
     assert "spectral radius" in run.message

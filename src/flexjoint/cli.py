@@ -272,11 +272,10 @@ def design_summary(scenario_name: str) -> dict[str, object]:
     scenario's encoder, ``L``, ``Kf``, ``k_state``).
     """
     from .design.observer_eid import ObserverEIDDesign
-    from .sim.assembly import design_certificate
 
     scenario = load_scenario(scenario_name)
     design = scenario.design
-    certificate = design_certificate(scenario)
+    certificate = scenario.certificate
     out: dict[str, object] = {"scenario": scenario.name, **certificate.as_dict()}
     out["Kf"] = design.Kf[0].tolist()
     if isinstance(design, ObserverEIDDesign):

@@ -18,8 +18,15 @@ from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
 from .control.registry import controller_names, entry_for
 from .design.cache import eid_design, observer_design
+from .design.certificate import StabilityCertificate
 from .design.eid import EIDDesign, EIDSettings
-from .design.observer_eid import LoopCheck, ObserverEIDDesign, ObserverEIDSettings
+from .design.observer_eid import (
+    LoopCheck,
+    ObserverCertificate,
+    ObserverEIDDesign,
+    ObserverEIDSettings,
+    observer_certificate,
+)
 from .errors import ScenarioError
 from .model.actuator import ActuatorDynamics
 from .model.disturbance import Disturbances
@@ -213,6 +220,15 @@ class Scenario:
                 "the EID design and its certificate need type 'eid'"
             )
         return eid_design(self.plant, self.controller)
+
+    @property
+    def certificate(self) -> StabilityCertificate | ObserverCertificate:
+        """The certificate of the EID design: (45)-(47) for the tracker, the loop check
+        at the scenario's sample time for the Kalman estimator."""
+        design = self.design
+        if isinstance(design, ObserverEIDDesign):
+            return observer_certificate(design, self.loop_check)
+        return design.certificate
 
     @property
     def loop_check(self) -> LoopCheck:

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model.params import PlantParameters
-from .laws import TorqueLaw, torque_law
+from .laws import TorqueLaw
 from .linear import LinearPart
 
 MEASUREMENTS = ("q", "theta", "q_dot", "theta_dot")
@@ -250,6 +250,8 @@ class Controller:
 
     def torque(self, state: Array, plant: Array, reference: Array, limit: float = np.inf) -> float:
         """Applied torque τ, N·m, limited to ``|τ| ≤ limit``."""
+        from .law_kernel import torque_law  # the compiled laws, loaded when first used
+
         v = np.zeros(4)
         outputs = self.outputs(state, plant, reference)[:4]
         v[: outputs.size] = outputs

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from .._validation import positive
 from ..errors import ParameterError
 from ..reference import Reference
-from . import digital_step as core
+from . import digital_layout as core
 from .base import Controller
 from .discretize import DiscreteLinearPart, Discretization, discretize
 
@@ -214,7 +214,7 @@ class DigitalController:
                 raise ParameterError("step before reset: call reset(q0, theta0) first")
             self.fill_tables(k, TABLE_BLOCK)
         try:
-            tau: float = core.digital_step(
+            tau: float = self._compiled_step()(
                 q, theta, k - self._table_start, self._block, self._xi, self._scratch,
                 self._tables, self._law, self.controller.law_params, self._limits, self._memory,
             )  # fmt: skip
@@ -228,6 +228,13 @@ class DigitalController:
             raise
         self._k = k + 1
         return tau
+
+    @staticmethod
+    def _compiled_step():  # type: ignore[no-untyped-def]
+        """The compiled sample update, loaded on the first step (not on import)."""
+        from .digital_step import digital_step
+
+        return digital_step
 
     # -- inspection ----------------------------------------------------------------
     @property

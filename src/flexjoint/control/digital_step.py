@@ -10,28 +10,24 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .laws import torque_law
-
-# slots of the ``memory`` vector
-HELD_Q = 0
-HELD_THETA = 1
-LAST_COMMAND = 2
-LAST_DEFICIT = 3
-BAD_Q = 4
-BAD_THETA = 5
-LIMITED = 6
-FAULTS = 7
-OUTPUTS = 8  # v0..v3 of the last sample
-MEMORY_SIZE = 12
-
-# slots of the ``limits`` vector
-TORQUE_LIMIT = 0
-RATE_STEP = 1
-MEASUREMENT_BOUND = 2
-DELAY = 3
-FROZEN_FIRST = 4  # states held while the command is limited (conditional integration)
-FROZEN_LAST = 5
-LIMITS_SIZE = 6
+from .digital_layout import (
+    BAD_Q,
+    BAD_THETA,
+    DELAY,
+    FAULTS,
+    FROZEN_FIRST,
+    FROZEN_LAST,
+    HELD_Q,
+    HELD_THETA,
+    LAST_COMMAND,
+    LAST_DEFICIT,
+    LIMITED,
+    MEASUREMENT_BOUND,
+    OUTPUTS,
+    RATE_STEP,
+    TORQUE_LIMIT,
+)
+from .law_kernel import torque_law
 
 
 @numba.njit(cache=True, error_model="numpy")

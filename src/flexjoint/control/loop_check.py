@@ -31,7 +31,7 @@ from ..design.sampled_loop import close_loop, zoh
 from ..model.params import PlantParameters
 from .base import Controller, motor_reference
 from .digital import DigitalController
-from .laws import torque_law
+from .law_kernel import torque_law
 
 Array = NDArray[np.float64]
 CHECK_POINTS = 51

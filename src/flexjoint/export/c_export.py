@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING
 from .._version import __version__
 from ..control.digital import DigitalSettings
 from ..errors import ParameterError
-from ..sim.assembly import design_certificate
 from ..sim.digital_build import digital_controller
 from .c_source import header, source
 from .model import controller_model
@@ -162,7 +161,7 @@ def provenance(scenario: Scenario, model: object, prefix: str) -> str:
         f"| measured inputs | {', '.join(model.inputs[: model.m])} |",
     ]
     try:
-        certificate = design_certificate(scenario)
+        certificate = scenario.certificate
     except ParameterError:
         certificate = None
     if certificate is not None:

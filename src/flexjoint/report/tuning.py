@@ -25,7 +25,6 @@ from ..analysis.tuning import (
 )
 from ..design.observer_eid import ObserverEIDSettings
 from ..model.uncertainty import SamplingDesign
-from ..sim.assembly import design_certificate
 from ..sim.dispatch import simulate
 from ..sim.result import SimulationResult
 from .html import write_html
@@ -112,7 +111,7 @@ def write_tuning(
         m = run.metrics(after=scenario.metrics_after, band=scenario.settling_band)
         checks[name] = {
             **_row(evaluation),
-            "certified": design_certificate(variant).certified,
+            "certified": variant.certificate.certified,
             "scenario_plant": {
                 "status": run.status.value,
                 f"max_error_after_{options.after:g}s": m3.max_error_after,

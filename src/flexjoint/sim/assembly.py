@@ -9,13 +9,10 @@ from typing import TYPE_CHECKING
 from ..control.base import Controller
 from ..control.eid import eid_controller
 from ..control.registry import build_controller
-from ..design.certificate import StabilityCertificate
 from ..design.eid import EIDSettings
 from ..design.observer_eid import (
-    ObserverCertificate,
     ObserverEIDDesign,
     ObserverEIDSettings,
-    observer_certificate,
 )
 from ..errors import ParameterError
 from .parts import RunOptions
@@ -50,22 +47,13 @@ def scenario_controller(
         return build_controller(scenario), ""
     design = scenario.design
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
-    certificate = design_certificate(scenario)
+    certificate = scenario.certificate
     if not certificate.certified and not override:
         reasons = "; ".join(certificate.failures())
         return None, f"design refused: {reasons} (pass allow_uncertified to simulate anyway)"
     if isinstance(design, ObserverEIDDesign):
         return build_controller(scenario), ""
     return cached_eid_controller(design), ""
-
-
-def design_certificate(scenario: Scenario) -> StabilityCertificate | ObserverCertificate:
-    """The certificate of an EID scenario's design: (45)-(47) for the tracker, the
-    loop check at the scenario's sample time for the Kalman estimator."""
-    design = scenario.design
-    if isinstance(design, ObserverEIDDesign):
-        return observer_certificate(design, scenario.loop_check)
-    return design.certificate
 
 
 _CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, Controller] = weakref.WeakKeyDictionary()

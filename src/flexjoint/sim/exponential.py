@@ -36,7 +36,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from ..control.base import Controller
-from ..control.laws import torque_law
+from ..control.law_kernel import torque_law
 from ..model.params import PlantParameters
 from .integrator import series_sum
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..control.laws import torque_law
+from ..control.law_kernel import torque_law
 from ..model.plant import plant_accelerations
 from .integrator import (
     PLANT_STATES,

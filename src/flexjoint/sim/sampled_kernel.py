@@ -12,7 +12,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..control.digital_step import HELD_Q, HELD_THETA, digital_step
+from ..control.digital_layout import HELD_Q, HELD_THETA
+from ..control.digital_step import digital_step
 from .integrator import STATUS_OK, state_status
 from .kernel import plant_derivative as _accelerations
 
