@@ -439,3 +439,16 @@ def test_arm_runs_beyond_the_memory_budget_are_refused_before_allocating() -> No
     scenario = arm_scenario_from_mapping(data, "test")
     with pytest.raises(ParameterError, match="GiB limit"):
         flexjoint.simulate_arm_scenario(scenario)
+
+
+def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
+    from flexjoint.analysis.arm_montecarlo import run_arm_study
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    eid = run_arm_study(scenario, 4, seed=2, design="uniform")
+    pd = run_arm_study(scenario, 4, seed=2, design="uniform", controller="pd")
+    draws = [c for c in eid.table.columns if c.startswith("mass_")]
+    assert eid.table[draws].equals(pd.table[draws])  # the same arms
+    assert not eid.table["max_error_after_1"].equals(pd.table["max_error_after_1"])
+    with pytest.raises(ScenarioError, match="unknown arm controller"):
+        run_arm_study(scenario, 2, controller="smc")

@@ -22,11 +22,11 @@ from numpy.typing import NDArray
 
 from .._validation import positive_int
 from ..arm_scenario import ArmScenario
-from ..control.arm_eid import arm_eid_controller
 from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
 from ..sim.arm import simulate_arm_batch
 from ..sim.result import Status
+from .arm_compare import arm_controller
 
 MAX_ARM_RUNS = 1_000_000
 CHUNK = 200
@@ -121,18 +121,23 @@ def run_arm_study(
     design: str = "lhs",
     threads: int | None = None,
     progress: Callable[[int], None] | None = None,
+    controller: str = "eid",
 ) -> ArmStudy:
-    """Run ``runs`` true arms drawn from ``scenario.uncertainty``; see the module docstring."""
+    """Run ``runs`` true arms drawn from ``scenario.uncertainty``; see the module docstring.
+
+    ``controller`` names one of :data:`~flexjoint.analysis.arm_compare.ARM_CONTROLLERS`
+    (default the scenario's EID design, which must not be refused).
+    """
     runs = positive_int("runs", runs, MAX_ARM_RUNS)
     if not scenario.uncertainty:
         raise ParameterError(f"{scenario.name} has no [uncertainty] box to draw from")
-    if scenario.refusal is not None:
+    if controller == "eid" and scenario.refusal is not None:
         raise DesignError(f"refused: {scenario.refusal}")
     dims = box_dimensions(scenario)
     unit = draw_unit(runs, len(dims), seed, design)
     width = np.array([scenario.uncertainty[key] for key, _ in dims])
     draws = -width + 2.0 * width * unit
-    controller = arm_eid_controller(scenario.design)
+    law = arm_controller(controller, scenario)
     spec = scenario.specification
     rows: list[dict[str, object]] = []
     lows: list[NDArray[np.float64]] = []
@@ -144,7 +149,7 @@ def run_arm_study(
         chunk = draws[first : first + CHUNK]
         arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in chunk]
         batch = simulate_arm_batch(
-            arms, controller, scenario.references, scenario.disturbances,
+            arms, law, scenario.references, scenario.disturbances,
             scenario.initial_state, scenario.duration, scenario.output_step, step=scenario.step,
             torque_limit=scenario.torque_limit, bound=scenario.state_bound, threads=threads,
         )  # fmt: skip
