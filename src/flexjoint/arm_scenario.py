@@ -141,7 +141,7 @@ class ArmScenario:
         return check_coupled_loop(arm_eid_controller(self.design), self.nominal,
                                   self.references, self.duration)
 
-    @property
+    @cached_property
     def refusal(self) -> str | None:
         """Why the EID design may not run (a chain's certificate or the coupled loop), or
         None."""

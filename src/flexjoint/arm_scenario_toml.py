@@ -31,9 +31,13 @@ from .design.eid import EIDSettings
 from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
-from .model.disturbance import Disturbances
 from .model.plant import InitialState
-from .scenario_toml import DISTURBANCE, _controller, _reference, _terms, read_with_source
+from .scenario_toml import (
+    controller_settings,
+    disturbances_from,
+    read_with_source,
+    reference_from,
+)
 from .specification import Specification
 
 TOP = {
@@ -93,7 +97,7 @@ def _build(root: Table, source: str) -> ArmScenario:
             joints=tuple({f: values[f][i] for f in JOINT_FIELDS if f in values}
                          for i in range(n)),
         )
-    settings, _ = _controller(top["controller"])
+    settings, _ = controller_settings(top["controller"])
     if not isinstance(settings, EIDSettings | ObserverEIDSettings):
         raise ScenarioError(
             "scenario key 'controller' must be the EID controller (type = \"eid\") for an "
@@ -120,8 +124,8 @@ def _build(root: Table, source: str) -> ArmScenario:
         name=top.get("name", source),
         nominal=nominal,
         perturbation=perturbation,
-        references=tuple(_reference(t) for t in _one_each(top, "reference", n)),
-        disturbances=tuple(_disturbances(t) for t in _one_each(top, "disturbance", n)),
+        references=tuple(reference_from(t) for t in _one_each(top, "reference", n)),
+        disturbances=tuple(disturbances_from(t) for t in _one_each(top, "disturbance", n)),
         initial_state=tuple(
             read_dataclass(InitialState, t) for t in _one_each(top, "initial_state", n)
         ),
@@ -146,11 +150,6 @@ def _one_each(top: Mapping[str, Any], key: str, n: int) -> list[Table]:
             f"got {len(tables)}"
         )
     return tables
-
-
-def _disturbances(table: Table) -> Disturbances:
-    terms = table.read(DISTURBANCE)
-    return Disturbances(link=_terms(terms.get("link", [])), motor=_terms(terms.get("motor", [])))
 
 
 def _per_joint(

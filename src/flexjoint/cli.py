@@ -385,9 +385,8 @@ def _simulate_arm(
     scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None,
     allow: bool,
 ) -> int:
-    from .report.arm_run import arm_summary, sampled_arm_run, write_arm_run
+    from .report.arm_run import arm_run, write_arm_run
     from .scenario_files import load_arm_scenario
-    from .sim.arm_dispatch import simulate_arm_scenario
 
     scenario = load_arm_scenario(scenario_name)
     refusal = scenario.refusal
@@ -399,16 +398,8 @@ def _simulate_arm(
         return EXIT_FAILED_RUN
     if out is not None:
         result, summary = write_arm_run(scenario, out, sample_time, allow)
-    elif sample_time is not None:
-        result, summary = sampled_arm_run(scenario, sample_time, allow)
     else:
-        result = simulate_arm_scenario(scenario, allow_uncertified=allow)
-        baseline = (
-            simulate_arm_scenario(scenario, use_estimate=False, allow_uncertified=allow)
-            if scenario.design.estimator == "tracker"
-            else None
-        )
-        summary = arm_summary(scenario, result, baseline)
+        result, _, summary = arm_run(scenario, sample_time, allow)
     if as_json:
         print(json.dumps(summary))
     else:

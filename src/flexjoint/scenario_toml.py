@@ -122,11 +122,10 @@ def _optional(table: dict[str, Any], key: str, path: str) -> Table:
 def _build(root: Table, source: str) -> Scenario:
     top = root.read(TOP)
     nominal = read_dataclass(PlantParameters, top["plant"])
-    disturbance = _optional(top, "disturbance", "disturbance").read(DISTURBANCE)
     metrics_table = _optional(top, "metrics", "metrics")
     metrics = metrics_table.read({key: Key(float) for key in METRICS})
     controller_table = top["controller"]
-    controller, allow = _controller(_without(controller_table, DIGITAL))
+    controller, allow = controller_settings(_without(controller_table, DIGITAL))
     actuator_table = _optional(top, "actuator", "actuator")
     torque = _only(actuator_table, ACTUATOR).read(ACTUATOR)
     fields: dict[str, Any] = {
@@ -147,10 +146,8 @@ def _build(root: Table, source: str) -> Scenario:
         initial_state=read_dataclass(
             InitialState, _optional(top, "initial_state", "initial_state")
         ),
-        disturbances=Disturbances(
-            link=_terms(disturbance.get("link", [])), motor=_terms(disturbance.get("motor", []))
-        ),
-        reference=_reference(top["reference"]),
+        disturbances=disturbances_from(_optional(top, "disturbance", "disturbance")),
+        reference=reference_from(top["reference"]),
         controller=controller,
         solver=read_dataclass(SolverOptions, _optional(top, "solver", "solver")),
         digital=_digital(controller_table),
@@ -236,16 +233,24 @@ def _typed(table: Table, classes: Mapping[str, type], what: str) -> Any:
     return read_dataclass(classes[kind], table, extra={"type": Key(str)})
 
 
+def disturbances_from(table: Table) -> Disturbances:
+    """ε1 and ε2 of a ``[disturbance]`` table (``[[disturbance.link]]``,
+    ``[[disturbance.motor]]``)."""
+    terms = table.read(DISTURBANCE)
+    return Disturbances(link=_terms(terms.get("link", [])), motor=_terms(terms.get("motor", [])))
+
+
 def _terms(tables: list[Table]) -> Term:
     return Sum(tuple(_typed(table, TERM_CLASSES, "disturbance term") for table in tables))
 
 
-def _reference(table: Table) -> Reference:
+def reference_from(table: Table) -> Reference:
+    """The reference of a ``[reference]`` table (its ``type`` picks the class)."""
     reference: Reference = _typed(table, REFERENCE_CLASSES, "reference")
     return reference
 
 
-def _controller(table: Table) -> tuple[Any, bool | None]:
+def controller_settings(table: Table) -> tuple[Any, bool | None]:
     """The controller settings of ``[controller]`` (through the registry) and its
     ``allow_uncertified``, a key only a type with a certificate accepts."""
     entry = file_entry(table.data.get("type", "eid"))

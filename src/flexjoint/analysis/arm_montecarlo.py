@@ -17,13 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import scipy.stats.qmc
 from numpy.typing import NDArray
 
 from .._validation import positive_int
 from ..arm_scenario import ArmScenario
 from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
+from ..model.uncertainty import SamplingDesign, unit_cube
 from ..sim.arm import simulate_arm_batch
 from ..sim.result import Status
 from .arm_compare import arm_controller
@@ -42,16 +42,13 @@ def box_dimensions(scenario: ArmScenario) -> list[tuple[str, int]]:
 
 
 def draw_unit(runs: int, dimensions: int, seed: int, design: str) -> NDArray[np.float64]:
-    """Points of the unit cube, one row per run (module docstring)."""
-    if design == "uniform":
-        return np.array([
-            np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,))).random(dimensions)
-            for i in range(runs)
-        ]).reshape(runs, dimensions)
-    if design == "lhs":
-        rng = np.random.default_rng(np.random.SeedSequence(seed))
-        return np.asarray(scipy.stats.qmc.LatinHypercube(d=dimensions, rng=rng).random(runs))
-    raise ParameterError(f"design must be one of {', '.join(DESIGNS)} for an arm, got {design!r}")
+    """Points of the unit cube, one row per run (module docstring):
+    :func:`~flexjoint.model.uncertainty.unit_cube` of ``uniform`` or ``lhs``."""
+    if design not in DESIGNS:
+        raise ParameterError(
+            f"design must be one of {', '.join(DESIGNS)} for an arm, got {design!r}"
+        )
+    return unit_cube(SamplingDesign(design), dimensions, runs, seed)
 
 
 def drawn_arm(

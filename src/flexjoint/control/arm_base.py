@@ -117,6 +117,11 @@ class ArmController:
         return self.state_size // self.n
 
     @cached_property
+    def fastest_mode(self) -> float:
+        """Largest eigenvalue modulus of ``A``, rad/s: what an explicit step must resolve."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    @cached_property
     def _constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
         H, G, Ic = self.nominal.dynamics_coefficients()
         arm = self.nominal

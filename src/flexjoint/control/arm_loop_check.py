@@ -22,7 +22,7 @@ points is a refusal.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,13 +31,11 @@ from numpy.typing import NDArray
 from ..model.arm import ArmParameters
 from ..model.arm_dynamics import link_accelerations
 from ..reference import Reference
-from .arm_base import ArmController, ArmLaw, motor_reference
+from .arm_base import ArmController, motor_reference
 
 Array = NDArray[np.float64]
 CHECK_POINTS = 11
 """Frozen points along the references."""
-KALMAN_STATES = 4
-"""The Kalman chain's first states estimate ``[q, θ, q̇, θ̇]`` of its joint."""
 
 
 @dataclass(frozen=True)
@@ -72,20 +70,52 @@ def check_coupled_loop(
     return CoupledLoopVerdict(float(worst), when, unstable / len(times))
 
 
+OPERATING_STATES = {
+    "z1": ("ref", 0), "z2": ("ref", 1), "z3": ("ref", 2), "z4": ("ref", 3),
+    "q_hat": ("plant", 0), "theta_hat": ("plant", 1),
+    "q_dot_hat": ("plant", 2), "theta_dot_hat": ("plant", 3),
+    "theta_filter": ("plant", 1),
+}
+"""Controller states set at an operating point, by label: the tracker on the reference's
+derivatives, a state estimate or filtered angle on the plant's; every other state 0."""
+
+
+def operating_point(
+    c: ArmController, arm: ArmParameters, r: Array
+) -> tuple[Array, Array]:
+    """``(plant [q, θ, q̇, θ̇], controller state)`` frozen on references ``r`` (n, 5): the
+    plant on them (motor side from the nominal inverse dynamics), the controller per
+    :data:`OPERATING_STATES`."""
+    motor = motor_reference(arm, r[:, :, None])[:, :, 0]
+    plant = np.stack([r[:, 0], motor[0], r[:, 1], motor[1]])  # (4, n)
+    xc = np.zeros(c.state_size)
+    for i, chain in enumerate(c.chains):
+        for k, label in enumerate(chain.linear.states):
+            source = OPERATING_STATES.get(label)
+            if source is not None:
+                kind, index = source
+                xc[c.chain_states * i + k] = r[i, index] if kind == "ref" else plant[index, i]
+    return plant.ravel(), xc
+
+
+def central_jacobian(f: Callable[[Array], Array], x0: Array) -> Array:
+    """``∂f/∂x`` at ``x0`` by central differences, step ``1e-6·max(1, |x_j|)``."""
+    J = np.empty((x0.size, x0.size))
+    for j in range(x0.size):
+        step = 1e-6 * max(1.0, abs(x0[j]))
+        up, down = x0.copy(), x0.copy()
+        up[j] += step
+        down[j] -= step
+        J[:, j] = (f(up) - f(down)) / (2.0 * step)
+    return J
+
+
 def _largest_real_part(
     c: ArmController, arm: ArmParameters, references: Sequence[Reference], t: float
 ) -> float:
     n = c.n
     r = np.array([ref.evaluate(t)[:, 0] for ref in references])  # (n, 5)
-    motor = motor_reference(arm, r[:, :, None])[:, :, 0]
-    plant0 = np.concatenate([r[:, 0], motor[0], r[:, 1], motor[1]])
-    xc0 = np.zeros(c.state_size)
-    for i in range(n):
-        block = slice(c.chain_states * i, c.chain_states * i + 4)
-        if c.law is ArmLaw.CONVERTER:
-            xc0[block] = r[i, :4]  # the tracker on the reference's derivatives
-        else:
-            xc0[block] = plant0[[i, n + i, 2 * n + i, 3 * n + i]][:KALMAN_STATES]
+    plant0, xc0 = operating_point(c, arm, r)
     H, G, Ic = arm.dynamics_coefficients()
     K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
 
@@ -98,14 +128,7 @@ def _largest_real_part(
         q2 = link_accelerations(q, q1, -spring, H, G, Ic, arm.g)
         return np.concatenate([q1, theta1, q2, (spring + tau) / I, c.A @ xc + c.B @ w])
 
-    x0 = np.concatenate([plant0, xc0])
-    J = np.empty((x0.size, x0.size))
-    for j in range(x0.size):
-        step = 1e-6 * max(1.0, abs(x0[j]))
-        up, down = x0.copy(), x0.copy()
-        up[j] += step
-        down[j] -= step
-        J[:, j] = (rhs(up) - rhs(down)) / (2.0 * step)
+    J = central_jacobian(rhs, np.concatenate([plant0, xc0]))
     if not np.all(np.isfinite(J)):
         return float("inf")
     return float(np.max(np.linalg.eigvals(J).real))

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -166,7 +167,7 @@ class ArmEIDDesign:
         """``"tracker"`` or ``"observer"`` (the Kalman estimator)."""
         return "observer" if isinstance(self.chains[0], ObserverEIDDesign) else "tracker"
 
-    @property
+    @cached_property
     def certificates(self) -> tuple[StabilityCertificate, ...] | tuple[ObserverCertificate, ...]:
         """Conditions (45)-(47) per chain, or each Kalman chain's loop check on its own
         single-link model along its reference."""

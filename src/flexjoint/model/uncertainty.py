@@ -56,6 +56,23 @@ class SamplingDesign(Enum):
     CORNERS = "corners"
 
 
+def unit_cube(
+    design: SamplingDesign, d: int, runs: int, seed: int, first: int = 0, last: int | None = None
+) -> Array:
+    """Points ``first .. last−1`` of a ``runs``-run design in the unit cube of dimension
+    ``d``, shape (last−first, d); see the module docstring for the designs."""
+    last = runs if last is None else last
+    if design is SamplingDesign.UNIFORM:
+        return np.array(
+            [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,))).random(d)
+             for i in range(first, last)]
+        ).reshape(last - first, d)  # fmt: skip
+    if design is SamplingDesign.LHS:
+        rng = np.random.default_rng(np.random.SeedSequence(seed))
+        return np.asarray(scipy.stats.qmc.LatinHypercube(d=d, rng=rng).random(runs)[first:last])
+    return np.array(list(itertools.product((0.0, 1.0), repeat=d)))[first:last]
+
+
 @dataclass(frozen=True)
 class UncertaintySet:
     """Bounds of the true plant and of the disturbances, each ``(low, high)`` or ``None``.
@@ -131,17 +148,7 @@ class UncertaintySet:
 
     def draw(self, design: SamplingDesign, runs: int, seed: int, first: int, last: int) -> Array:
         """Values of runs ``first .. last−1`` of a ``runs``-run design, shape (last−first, d)."""
-        d = len(self.dimensions)
-        if design is SamplingDesign.UNIFORM:
-            unit = np.array(
-                [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,))).random(d)
-                 for i in range(first, last)]
-            ).reshape(last - first, d)  # fmt: skip
-        elif design is SamplingDesign.LHS:
-            rng = np.random.default_rng(np.random.SeedSequence(seed))
-            unit = scipy.stats.qmc.LatinHypercube(d=d, rng=rng).random(runs)[first:last]
-        else:
-            unit = np.array(list(itertools.product((0.0, 1.0), repeat=d)))[first:last]
+        unit = unit_cube(design, len(self.dimensions), runs, seed, first, last)
         low = np.array([getattr(self, k)[0] for k in self.dimensions])
         high = np.array([getattr(self, k)[1] for k in self.dimensions])
         return np.asarray(low + unit * (high - low))

@@ -71,26 +71,30 @@ def sampled_arm_run(
     return result, summary
 
 
+def arm_run(
+    scenario: ArmScenario, sample_time: float | None = None, allow_uncertified: bool = False
+) -> tuple[ArmResult, ArmResult | None, dict[str, object]]:
+    """``(result, baseline, summary)``: continuous with and (tracker estimator) without
+    the EID estimate, or with ``sample_time`` its digital controller (no baseline)."""
+    if sample_time is not None:
+        result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified)
+        return result, None, summary
+    result = simulate_arm_scenario(scenario, allow_uncertified=allow_uncertified)
+    baseline = (
+        simulate_arm_scenario(scenario, use_estimate=False, allow_uncertified=allow_uncertified)
+        if scenario.design.estimator == "tracker"
+        else None
+    )
+    return result, baseline, arm_summary(scenario, result, baseline)
+
+
 def write_arm_run(
     scenario: ArmScenario, out: Path, sample_time: float | None = None,
     allow_uncertified: bool = False,
 ) -> tuple[ArmResult, dict[str, object]]:
-    """Run ``scenario`` (continuous: with and without the EID estimate; with
-    ``sample_time``: its digital controller); write ``timeseries.csv``,
-    ``metrics.json`` and ``response.png`` into ``out``."""
-    baseline: ArmResult | None
-    if sample_time is None:
-        result = simulate_arm_scenario(scenario, allow_uncertified=allow_uncertified)
-        baseline = (
-            simulate_arm_scenario(scenario, use_estimate=False,
-                                  allow_uncertified=allow_uncertified)
-            if scenario.design.estimator == "tracker"
-            else None
-        )
-        summary = arm_summary(scenario, result, baseline)
-    else:
-        result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified)
-        baseline = None
+    """:func:`arm_run`, writing ``timeseries.csv``, ``metrics.json`` and ``response.png``
+    into ``out``."""
+    result, baseline, summary = arm_run(scenario, sample_time, allow_uncertified)
     out.mkdir(parents=True, exist_ok=True)
     result.to_pandas().to_csv(out / "timeseries.csv")
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -242,5 +242,4 @@ def _substeps(controller: ArmController, output_step: float, step: float | None)
     if step is not None:
         step = positive("solver.step", step)
         return max(1, math.ceil(output_step / step - 1e-9))
-    fastest = float(np.max(np.abs(np.linalg.eigvals(controller.A))))
-    return max(1, math.ceil(output_step * fastest / STABILITY_MARGIN - 1e-9))
+    return max(1, math.ceil(output_step * controller.fastest_mode / STABILITY_MARGIN - 1e-9))

@@ -26,9 +26,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..arm_scenario import ArmScenario
-from ..control.arm_base import ArmController, ArmLaw, motor_reference
+from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
+from ..control.arm_loop_check import central_jacobian, operating_point
 from ..control.discretize import Discretization
 from ..errors import DesignError
 from ..model.arm import ArmParameters
@@ -74,14 +75,9 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
     c: ArmController = digital.controller
     n = c.n
     r = np.array([ref.evaluate(t)[:, 0] for ref in digital.references])  # (n, 5)
-    motor = motor_reference(arm, r[:, :, None])[:, :, 0]
-    plant0 = np.concatenate([r[:, 0], motor[0], r[:, 1], motor[1]])
-    xc = np.zeros(c.state_size)
-    for i in range(n):
-        if c.law is ArmLaw.CONVERTER:
-            xc[c.chain_states * i : c.chain_states * i + 4] = r[i, :4]
+    plant0, xc = operating_point(c, arm, r)
     d = digital.discrete
-    xi0 = d.discrete_state(xc, digital.sampled(r[:, 0], motor[0], r))
+    xi0 = d.discrete_state(xc, digital.sampled(plant0[:n], plant0[n : 2 * n], r))
     delay = digital.computation_delay
     X0 = np.concatenate([plant0, xi0, np.zeros(n) if delay else np.zeros(0)])
     Ts = d.sample_time
@@ -99,18 +95,11 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
         tau = digital.law(v, d.continuous_state(xi, s), x[:n], x[n : 2 * n], r)
         acting = X[4 * n + c.state_size :] if delay else tau
         plant_held(x, np.ascontiguousarray(acting), 0, m, Ts / m, plant, quiet, quiet, gains,
-                   work)
+                   work, math.inf)
         xi_next = d.Phi @ xi + d.Gamma_s @ s + d.Gamma_h @ acting
         return np.concatenate([x, xi_next, tau if delay else np.zeros(0)])
 
-    size = X0.size
-    J = np.empty((size, size))
-    for j in range(size):
-        step = 1e-6 * max(1.0, abs(X0[j]))
-        up, down = X0.copy(), X0.copy()
-        up[j] += step
-        down[j] -= step
-        J[:, j] = (one_sample(up) - one_sample(down)) / (2.0 * step)
+    J = central_jacobian(one_sample, X0)
     if not np.all(np.isfinite(J)):
         return math.inf
     return float(np.max(np.abs(np.linalg.eigvals(J))))

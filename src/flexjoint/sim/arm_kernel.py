@@ -38,7 +38,7 @@ WORK_ROWS = 12
 
 
 @_jit
-def workspace(n, states, controller_states):  # pragma: no cover - compiled
+def workspace(n, states):  # pragma: no cover - compiled
     """Buffers of one run: work rows, three n × n matrices, the inputs w, the outputs v
     and the four RK stages."""
     return (
@@ -78,6 +78,18 @@ def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
 
 
 @_jit
+def affine(P, x, Q, u, out, offset):  # pragma: no cover - compiled
+    """``out[offset:offset + rows] = P x + Q u`` (loops: the matrices are small)."""
+    for r in range(P.shape[0]):
+        total = 0.0
+        for c in range(x.shape[0]):
+            total += P[r, c] * x[c]
+        for c in range(u.shape[0]):
+            total += Q[r, c] * u[c]
+        out[offset + r] = total
+
+
+@_jit
 def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no cover
     """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
 
@@ -99,13 +111,7 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
         for i in range(n):
             w[INPUTS * i + FEATURE] = work[SCRATCH, i] * scale[i]
-    for r in range(v.shape[0]):
-        total = 0.0
-        for c in range(xc.shape[0]):
-            total += C[r, c] * xc[c]
-        for c in range(w.shape[0]):
-            total += D[r, c] * w[c]
-        v[r] = total
+    affine(C, xc, D, w, v, 0)
     if law == 0:
         for i in range(n):
             tau = min(max(v[4 * i] + ff[i, col], -limit), limit)
@@ -147,14 +153,7 @@ def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit,
     xc = x[4 * n :]
     arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws)
     _plant_rate(x, col, work[TAU], Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, work, mats, dx)
-    offset = 4 * n
-    for r in range(xc.shape[0]):
-        total = 0.0
-        for c in range(xc.shape[0]):
-            total += A[r, c] * xc[c]
-        for c in range(w.shape[0]):
-            total += B[r, c] * w[c]
-        dx[offset + r] = total
+    affine(A, xc, B, w, dx, 4 * n)
 
 
 @_jit
@@ -178,7 +177,7 @@ def integrate_arm_into(
     ``states`` (the first ``states.shape[1]`` states: ``2n`` keeps q and θ only) and
     ``torques``; returns ``(rows written, status, failed step)``."""
     n = plant[4].shape[0]
-    ws = workspace(n, x0.shape[0], x0.shape[0] - 4 * n)
+    ws = workspace(n, x0.shape[0])
     stages = ws[4]
     k1, k2, k3, k4, y = stages[0], stages[1], stages[2], stages[3], stages[4]
     work = ws[0]
@@ -245,9 +244,10 @@ def integrate_arm_batch(
 
 
 @_jit
-def plant_held(x, tau, first, m, h, plant, eps1, eps2, gains, work):  # pragma: no cover
+def plant_held(x, tau, first, m, h, plant, eps1, eps2, gains, work, bound):  # pragma: no cover
     """``m`` RK4 steps of ``h`` s of the plant alone (``x = [q, θ, q̇, θ̇]``, in place) under
-    the held torques ``tau``, from half-step table column ``first``; returns the status."""
+    the held torques ``tau``, from half-step table column ``first``; returns the status
+    (non-finite, or beyond ``bound``)."""
     Ht, Gt, Ict, gt, Kt, It = plant
     n = Kt.shape[0]
     stages = work[0]
@@ -267,7 +267,7 @@ def plant_held(x, tau, first, m, h, plant, eps1, eps2, gains, work):  # pragma: 
         _plant_rate(y, col + 2, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k4)
         for i in range(4 * n):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return _status(x, n, np.inf)
+    return _status(x, n, bound)
 
 
 @_jit

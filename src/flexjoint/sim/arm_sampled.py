@@ -81,9 +81,7 @@ def simulate_arm_sampled(
         states[k], torques[k] = x, tau
         if k == samples:
             break
-        status = plant_held(x, tau, 2 * m * k, m, h, plant, eps1, eps2, gains, work)
-        if status == STATUS_OK and np.max(np.abs(x)) > bound:
-            status = 2
+        status = plant_held(x, tau, 2 * m * k, m, h, plant, eps1, eps2, gains, work, bound)
         if status != STATUS_OK:
             rows = k + 1
             break
