@@ -26,7 +26,7 @@ def closed_loop_rhs(
         q, theta, q1, theta1, xc = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:4 * n], x[4 * n:]
         r = np.array([ref.evaluate(t)[:, 0] for ref in scenario.references])
         tau = controller.torque(xc, q, theta, r)
-        w = controller.inputs(q, theta, tau, r)
+        w = controller.inputs(q, theta, tau, r, xc)
         eps = np.array([d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances])
         spring = K * (q - theta)
         q2 = link_accelerations(q, q1, eps[:, 0] - spring, H, G, Ic, arm.g)

@@ -23,6 +23,7 @@ from flexjoint.model.arm_dynamics import (
     jerk_terms,
     link_accelerations,
     mass_matrix,
+    static_rate,
 )
 from flexjoint.model.params import PlantParameters
 
@@ -101,6 +102,29 @@ def _symbolic_args(arm: ArmParameters, jet: np.ndarray) -> tuple[float, ...]:
 def _random_jet(rng: np.random.Generator, n: int) -> np.ndarray:
     """Columns q, q̇, q̈, q⁽³⁾, q⁽⁴⁾ for n joints, shape (n, 5)."""
     return rng.uniform(-2.0, 2.0, size=(n, 5))
+
+
+def test_static_rate_is_the_derivative_of_sympys_mass_matrix_and_gravity() -> None:
+    # reference: d/dt [M(q) a + g(q)] along q̇ with a held, by central differences
+    # (step 1e-6 rad: truncation ~1e-12, rounding ~1e-10 on O(10) numbers) of sympy's
+    # M and of its h at zero velocity and acceleration (= g)
+    arm = THREE_LINKS
+    M_ref, h_ref, _, _ = symbolic_model(arm.n)
+    H, G, _ = arm.dynamics_coefficients()
+    rng = np.random.default_rng(5)
+
+    def static(q: np.ndarray, a: np.ndarray) -> np.ndarray:
+        jet = np.zeros((arm.n, 5))
+        jet[:, 0] = q
+        args = _symbolic_args(arm, jet)
+        return np.array(M_ref(*args), dtype=float) @ a + np.array(h_ref(*args), dtype=float)
+
+    for _ in range(5):
+        q, q1, a = rng.uniform(-2.0, 2.0, size=(3, arm.n))
+        step = 1e-6
+        expected = (static(q + step * q1, a) - static(q - step * q1, a)) / (2 * step)
+        np.testing.assert_allclose(static_rate(q, q1, a, H, G, arm.g), expected, rtol=1e-8,
+                                   atol=1e-8)
 
 
 @pytest.mark.parametrize("arm", [THREE_LINKS], ids=["3-link"])

@@ -16,6 +16,7 @@ from .control.arm_loop_check import CoupledLoopVerdict, check_coupled_loop
 from .design.arm_eid import ArmEIDDesign
 from .design.certificate import StabilityCertificate
 from .design.eid import EIDSettings
+from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverCertificate, ObserverEIDSettings
 from .errors import ParameterError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
@@ -44,6 +45,9 @@ class ArmScenario:
     controller : tuple of EIDSettings or ObserverEIDSettings
         One per joint (the same object repeated for a shared table); the Kalman
         estimator needs ``kalman.sample_time``.
+    derivatives : KalmanWeights or None
+        With tracker settings: Kalman filters of these weights give each chain's
+        derivatives instead of the tracker (:mod:`flexjoint.control.arm_kalman`).
     duration, output_step : float
         s.
     step : float or None
@@ -66,6 +70,7 @@ class ArmScenario:
     references: tuple[Reference, ...]
     controller: tuple[EIDSettings | ObserverEIDSettings, ...]
     perturbation: ArmPerturbation = field(default_factory=ArmPerturbation)
+    derivatives: KalmanWeights | None = None
     disturbances: tuple[Disturbances, ...] = ()
     initial_state: tuple[InitialState, ...] = ()
     description: str = ""
@@ -92,6 +97,10 @@ class ArmScenario:
                     f"{what} must hold one entry per joint ({n} joints), got {len(items)}"
                 )
             object.__setattr__(self, what, items)
+        if self.derivatives is not None and not isinstance(self.derivatives, KalmanWeights):
+            raise ParameterError(
+                f"derivatives must be KalmanWeights or None, got {self.derivatives!r}"
+            )
         object.__setattr__(self, "duration", positive("duration", self.duration))
         object.__setattr__(self, "output_step", positive("output_step", self.output_step))
         if self.output_step > self.duration:
@@ -132,7 +141,8 @@ class ArmScenario:
     @cached_property
     def design(self) -> ArmEIDDesign:
         """Per-joint EID designs on the nominal arm."""
-        return ArmEIDDesign.from_settings(self.nominal, self.controller, self.references)
+        return ArmEIDDesign.from_settings(self.nominal, self.controller, self.references,
+                                          self.derivatives)
 
     @cached_property
     def coupled_check(self) -> CoupledLoopVerdict:

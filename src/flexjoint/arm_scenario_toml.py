@@ -11,7 +11,10 @@ Layout (see the shipped ``two-link-*`` presets)::
     [[reference]]    as the single-link [reference]   one table per joint (required)
     [[disturbance]]  one per joint, each with [[disturbance.link]] / [[disturbance.motor]]
     [controller]     the single-link EID table (tracker or observer estimator), for
-                     every joint; the observer needs [controller.kalman] sample_time
+                     every joint; the observer needs [controller.kalman] sample_time;
+                     derivatives = "kalman" with [controller.kalman] replaces the
+                     tracker chains' tracker by Kalman filters (gamma then sets only
+                     the fl baseline's tracker)
     [actuator]       torque_limit (per joint)
     [solver]         step, state_bound
     [metrics]        after, settling_band
@@ -28,6 +31,7 @@ from ._io import quote
 from ._schema import Key, Table, describe, read_dataclass
 from .arm_scenario import UNCERTAIN_FIELDS, ArmScenario
 from .design.eid import EIDSettings
+from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
@@ -97,7 +101,7 @@ def _build(root: Table, source: str) -> ArmScenario:
             joints=tuple({f: values[f][i] for f in JOINT_FIELDS if f in values}
                          for i in range(n)),
         )
-    settings, _ = controller_settings(top["controller"])
+    settings, derivatives = _controller(top["controller"])
     if not isinstance(settings, EIDSettings | ObserverEIDSettings):
         raise ScenarioError(
             "scenario key 'controller' must be the EID controller (type = \"eid\") for an "
@@ -130,9 +134,40 @@ def _build(root: Table, source: str) -> ArmScenario:
             read_dataclass(InitialState, t) for t in _one_each(top, "initial_state", n)
         ),
         controller=(settings,) * n,
+        derivatives=derivatives,
         specification=read_dataclass(Specification, _optional(top, "specification")),
         **fields,
     )
+
+
+DERIVATIVES = ("tracker", "kalman")
+"""Where the tracker chains' derivatives come from (``[controller] derivatives``)."""
+
+
+def _controller(table: Table) -> tuple[Any, KalmanWeights | None]:
+    """The EID settings and, with ``derivatives = "kalman"``, the Kalman weights."""
+    kind = table.data.get("derivatives", "tracker")
+    if not isinstance(kind, str) or kind not in DERIVATIVES:
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path('derivatives'))} must be one of "
+            f"{', '.join(DERIVATIVES)}, got {describe(kind)}"
+        )
+    rest = Table({k: v for k, v in table.data.items() if k != "derivatives"}, table.path)
+    if kind == "tracker":
+        return controller_settings(rest)[0], None
+    if rest.data.get("estimator", "tracker") != "tracker":
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path('derivatives'))} = \"kalman\" replaces the "
+            "tracker: it needs estimator = \"tracker\""
+        )
+    if "kalman" not in rest.data:
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path('kalman'))} is required with "
+            "derivatives = \"kalman\""
+        )
+    kalman = read_dataclass(KalmanWeights, Table(rest.data["kalman"], table.key_path("kalman")))
+    tracker = Table({k: v for k, v in rest.data.items() if k != "kalman"}, table.path)
+    return controller_settings(tracker)[0], kalman
 
 
 def _optional(top: Mapping[str, Any], key: str) -> Table:

@@ -24,6 +24,13 @@ is ``sin q``.
   twice shows this leaves ``e_i⁽⁴⁾ = −D_i ë_i + u_e,i`` on the nominal arm with
   exact derivatives: n decoupled paper chains (17). For one link ``K = M D``
   and this is (15).
+- ``KALMAN_CONVERTER``: the same converter with the derivatives from each joint's
+  Kalman filter instead of the tracker (:mod:`flexjoint.control.arm_kalman`):
+  ``z2 = v_i,1``, ``z3 = v_i,2`` and ``z4 = j_i + ḋ̂1,i/J_i``, where the linear
+  parts also read two functions of the measured angles and the estimated
+  velocities, :data:`ARM_FEATURES`: ``a = M(q)⁻¹(K(θ − q) − g(q))``, the link
+  accelerations the springs and gravity give, and ``j = M(q)⁻¹(K(θ̇̂ − q̇̂) −
+  d/dt[M a + g])``, their rate.
 """
 
 from __future__ import annotations
@@ -32,29 +39,55 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import block_diag
 
+from ..design.kalman import OBSERVER_STATES
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.arm_dynamics import (
     inverse_dynamics,
     inverse_dynamics_rate,
     jerk_terms,
+    link_accelerations,
     mass_matrix,
+    static_rate,
 )
-from .base import FEATURES, Controller, controller_inputs
+from .base import FEATURES, controller_inputs
+from .linear import LinearPart
 
 Array = NDArray[np.float64]
-_LAYOUT = (*controller_inputs(2), FEATURES[0])
+ARM_FEATURES = ("link_acceleration", "link_jerk")
+"""Inputs ``a_i`` and ``j_i`` of the Kalman-derivative chains (module docstring)."""
+_LAYOUT = (*controller_inputs(2), FEATURES[0], *ARM_FEATURES)
 CHAIN_INPUTS = len(_LAYOUT)
-"""Per joint the stacked linear part reads ``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾, g̃_i]``."""
+"""Per joint the stacked linear part reads
+``[q_i, θ_i, τ_i, q_d,i, …, q_d,i⁽⁴⁾, g̃_i, a_i, j_i]``."""
 GRAVITY = _LAYOUT.index(FEATURES[0])
 """Column of ``g̃_i`` in a joint's inputs."""
+ACCELERATION, JERK = (_LAYOUT.index(name) for name in ARM_FEATURES)
+"""Columns of ``a_i`` and ``j_i``."""
+Q_DOT, THETA_DOT, D1_RATE = (OBSERVER_STATES.index(name)
+                             for name in ("q_dot_hat", "theta_dot_hat", "d1_dot_hat"))
+"""States of a Kalman-derivative chain the law reads: q̇̂, θ̇̂ and ḋ̂1."""
 CHAIN_OUTPUTS = 4
 """Per joint four outputs (fewer are padded with zeros)."""
+
+
+class Chain(Protocol):
+    """One joint's part of an arm controller: a single-link :class:`Controller` or a
+    :class:`~flexjoint.control.arm_kalman.KalmanChain`."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def linear(self) -> LinearPart: ...
+
+    def initial_state(self, q0: float, theta0: float, reference0: Array) -> Array: ...
 
 
 class ArmLaw(IntEnum):
@@ -62,6 +95,7 @@ class ArmLaw(IntEnum):
 
     LINEAR = 0
     CONVERTER = 1
+    KALMAN_CONVERTER = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,8 +107,8 @@ class ArmController:
     name : str
     nominal : ArmParameters
         The model the law uses.
-    chains : tuple of Controller
-        Each joint's single-link controller (its start rule and labels).
+    chains : tuple of Chain
+        Each joint's controller part (its start rule and labels).
     A, B, C, D : ndarray
         Block-diagonal over joints; see :data:`CHAIN_INPUTS`, :data:`CHAIN_OUTPUTS`.
     law : ArmLaw
@@ -90,7 +124,7 @@ class ArmController:
 
     name: str
     nominal: ArmParameters
-    chains: tuple[Controller, ...]
+    chains: tuple[Chain, ...]
     A: Array
     B: Array
     C: Array
@@ -146,11 +180,28 @@ class ArmController:
         zero = np.zeros(self.n)
         return np.asarray(inverse_dynamics(q, zero, zero, H, G, Ic, g) * self.gravity_scale)
 
-    def inputs(self, q: Array, theta: Array, tau: Array, reference: Array) -> Array:
-        """The stacked inputs ``w`` for readings, torques and references (n, 5)."""
+    def link_features(self, q: Array, theta: Array, x: Array) -> tuple[Array, Array]:
+        """``(a, j)`` of :data:`ARM_FEATURES` at readings ``q``, ``θ`` and controller
+        state ``x`` (the Kalman chains' velocity estimates), rad/s² and rad/s³."""
+        H, G, Ic, g, K = self._constants[:5]
+        a = link_accelerations(q, np.zeros(self.n), K * (theta - q), H, G, Ic, g)
+        X = x.reshape(self.n, self.chain_states)
+        q1 = X[:, Q_DOT]
+        rate = K * (X[:, THETA_DOT] - q1) - static_rate(q, q1, a, H, G, g)
+        return a, np.asarray(np.linalg.solve(mass_matrix(q, H, Ic), rate), dtype=float)
+
+    def inputs(
+        self, q: Array, theta: Array, tau: Array, reference: Array, x: Array | None = None
+    ) -> Array:
+        """The stacked inputs ``w`` for readings, torques and references (n, 5); the
+        Kalman-derivative law also needs the controller state ``x``."""
         w = np.zeros((self.n, CHAIN_INPUTS))
         w[:, 0], w[:, 1], w[:, 2], w[:, 3:8] = q, theta, tau, reference
         w[:, GRAVITY] = self.gravity_feature(q)
+        if self.law is ArmLaw.KALMAN_CONVERTER:
+            if x is None:
+                raise ValueError("the Kalman-derivative law's inputs need the controller state")
+            w[:, ACCELERATION], w[:, JERK] = self.link_features(q, theta, x)
         return w.ravel()
 
     def feedforward_table(self, reference: Array) -> Array:
@@ -166,11 +217,16 @@ class ArmController:
 
         ``reference`` has shape (n, 5).
         """
-        w = self.inputs(q, theta, np.zeros(self.n), reference)
+        w = self.inputs(q, theta, np.zeros(self.n), reference, x)
         v = (self.C @ x + self.D @ w).reshape(self.n, CHAIN_OUTPUTS)
         if self.law is ArmLaw.LINEAR:
             return np.asarray(v[:, 0] + self.feedforward_table(reference[:, :, None])[:, 0])
-        z4 = x.reshape(self.n, self.chain_states)[:, 3]
+        X = x.reshape(self.n, self.chain_states)
+        if self.law is ArmLaw.KALMAN_CONVERTER:
+            K, D = self._constants[4], self._constants[6]
+            z4 = w.reshape(self.n, CHAIN_INPUTS)[:, JERK] + X[:, D1_RATE] * D / K
+        else:
+            z4 = X[:, 3]
         return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, reference,
                              *self.converter_constants())
 
@@ -212,7 +268,7 @@ def motor_reference(arm: ArmParameters, reference: Array) -> Array:
 def stack_chains(
     name: str,
     nominal: ArmParameters,
-    chains: Sequence[Controller],
+    chains: Sequence[Chain],
     law: ArmLaw,
     decoupling: Array | None = None,
     feedforward: Array | None = None,

@@ -3,6 +3,8 @@ and one coupled law (:mod:`flexjoint.control.arm_base`).
 
 - Tracker estimator (the paper's): the tracker (13), observer (19), estimate
   (32), filter (33) and laws (35), (41) per joint, through the arm's converter.
+- Kalman derivatives (``derivatives = "kalman"``): the tracker chain with each
+  joint's tracker replaced by a Kalman filter (:mod:`flexjoint.control.arm_kalman`).
 - Kalman estimator (``estimator = "observer"``): each joint's Kalman filter,
   filtered disturbance estimates and feedback
   (:mod:`flexjoint.control.eid_observer`), reading the joint's normalised
@@ -21,6 +23,7 @@ from ..design.eid import EIDDesign
 from ..design.observer_eid import CONTROLLER_OUTPUTS, ObserverEIDDesign
 from ..errors import ParameterError
 from .arm_base import ArmController, ArmLaw, stack_chains
+from .arm_kalman import arm_kalman_controller
 from .eid import LINEAR_OUTPUTS, eid_controller
 from .eid_observer import observer_eid_controller
 
@@ -40,6 +43,8 @@ def arm_eid_controller(design: ArmEIDDesign, use_estimate: bool = True) -> ArmCo
                 "use_estimate=False is defined for the tracker estimator only"
             )
         return _kalman_controller(design)
+    if design.derivatives == "kalman":
+        return arm_kalman_controller(design, use_estimate)
     chains = [eid_controller(c) for c in design.chains if isinstance(c, EIDDesign)]
     controller = stack_chains(
         "eid" if use_estimate else "eid-no-estimate", design.nominal, chains,

@@ -123,7 +123,7 @@ def _largest_real_part(
         q, theta, q1, theta1 = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n : 4 * n]
         xc = x[4 * n :]
         tau = c.torque(xc, q, theta, r)
-        w = c.inputs(q, theta, tau, r)
+        w = c.inputs(q, theta, tau, r, xc)
         spring = K * (q - theta)
         q2 = link_accelerations(q, q1, -spring, H, G, Ic, arm.g)
         return np.concatenate([q1, theta1, q2, (spring + tau) / I, c.A @ xc + c.B @ w])

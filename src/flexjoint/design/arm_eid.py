@@ -15,6 +15,11 @@ single-link model, fed the joint's gravity of the measured angles (normalised
 by the chain's ``mgL``, so one link reads ``sin q``) and linearised where the
 mean normalised gravity stiffness ``∂g_i/∂q_i / (mgL)_i`` along the joint's
 reference (first 20 s) equals ``cos q_lin``: for one link, the single-link rule.
+
+With ``[controller] derivatives = "kalman"`` the chains are the tracker design's,
+but each joint's derivatives come from a Kalman filter on its chain model
+(:mod:`flexjoint.control.arm_kalman`) instead of the tracker (13); the gains are
+designed here.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from ..model.params import PlantParameters
 from ..reference import Reference
 from .certificate import StabilityCertificate
 from .eid import EIDDesign, EIDSettings
+from .kalman import KalmanWeights, ObserverModel, kalman_gain
 from .observer_eid import (
     LoopCheck,
     ObserverCertificate,
@@ -110,12 +116,18 @@ class ArmEIDDesign:
         ``D_i = K_i / M_ii(0)``, 1/s²: the ``−A[3, 2]`` of each chain (17).
     check_angles : tuple of tuple of float
         Per Kalman chain, the angles its loop is certified at (empty for the tracker).
+    kalman : KalmanWeights or None
+        The Kalman derivative filters' weights (``derivatives = "kalman"``), else None.
+    kalman_gains : tuple of ndarray
+        Their gains ``L`` (7, 2) per joint (empty for the tracker).
     """
 
     nominal: ArmParameters
     chains: tuple[EIDDesign, ...] | tuple[ObserverEIDDesign, ...]
     decoupling: NDArray[np.float64] = field(repr=False)
     check_angles: tuple[tuple[float, ...], ...] = ()
+    kalman: KalmanWeights | None = None
+    kalman_gains: tuple[NDArray[np.float64], ...] = field(default=(), repr=False)
 
     @classmethod
     def from_settings(
@@ -123,11 +135,14 @@ class ArmEIDDesign:
         nominal: ArmParameters,
         settings: EIDSettings | ObserverEIDSettings | Sequence[EIDSettings | ObserverEIDSettings],
         references: Sequence[Reference] = (),
+        derivatives: KalmanWeights | None = None,
     ) -> ArmEIDDesign:
         """Design every chain, with one ``settings`` for all joints or one per joint.
 
         The Kalman estimator (``ObserverEIDSettings``) needs the joints' ``references``
         (to linearise) and ``kalman.sample_time`` (the readings' noise period).
+        ``derivatives`` (tracker settings only) replaces the tracker by Kalman filters
+        with these weights; its ``sample_time`` is required.
         """
         single = isinstance(settings, EIDSettings | ObserverEIDSettings)
         per_joint = [settings] * nominal.n if single else list(settings)  # type: ignore[arg-type]
@@ -141,7 +156,22 @@ class ArmEIDDesign:
         if all(isinstance(s, EIDSettings) for s in per_joint):
             chains = tuple(EIDDesign.from_settings(p, s) for p, s in zip(plants, per_joint,  # type: ignore[arg-type]
                                                                           strict=True))
-            return cls(nominal=nominal, chains=chains, decoupling=decoupling)
+            if derivatives is None:
+                return cls(nominal=nominal, chains=chains, decoupling=decoupling)
+            if derivatives.sample_time is None:
+                raise ParameterError(
+                    "controller.kalman.sample_time (the readings' noise period, s) is required "
+                    "for Kalman derivatives"
+                )
+            gains = tuple(kalman_gain(ObserverModel.from_nominal(p), derivatives,
+                                      derivatives.sample_time) for p in plants)
+            return cls(nominal=nominal, chains=chains, decoupling=decoupling,
+                       kalman=derivatives, kalman_gains=gains)
+        if derivatives is not None:
+            raise ParameterError(
+                'controller.derivatives = "kalman" replaces the tracker: it needs the tracker '
+                'estimator, not estimator = "observer"'
+            )
         if not all(isinstance(s, ObserverEIDSettings) for s in per_joint):
             raise ParameterError("every joint must use the same estimator (tracker or observer)")
         if len(references) != nominal.n:
@@ -166,6 +196,12 @@ class ArmEIDDesign:
     def estimator(self) -> str:
         """``"tracker"`` or ``"observer"`` (the Kalman estimator)."""
         return "observer" if isinstance(self.chains[0], ObserverEIDDesign) else "tracker"
+
+    @property
+    def derivatives(self) -> str:
+        """Where the tracker chains' derivatives come from: ``"tracker"`` (13) or
+        ``"kalman"``."""
+        return "kalman" if self.kalman is not None else "tracker"
 
     @cached_property
     def certificates(self) -> tuple[StabilityCertificate, ...] | tuple[ObserverCertificate, ...]:

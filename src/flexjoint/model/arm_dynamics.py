@@ -146,6 +146,30 @@ def inverse_dynamics_rate(
 
 
 @_jit
+def static_rate_into(
+    phi: Array, w: Array, a: Array, H: Array, G: Array, g: float, out: Array
+) -> None:
+    """``out = d/dt [M(q) q̈ + g(q)]`` along ``φ̇ = w`` with the accelerations ``a`` held,
+    N·m/s, from absolute angles, velocities and accelerations (no Coriolis terms)."""
+    n = phi.shape[0]
+    for k in range(n):
+        total = g * G[k] * np.cos(phi[k]) * w[k]
+        for m in range(n):
+            total -= H[k, m] * np.sin(phi[k] - phi[m]) * (w[k] - w[m]) * a[m]
+        out[k] = total
+    to_joints_inplace(out)
+
+
+@_jit
+def static_rate(q: Array, q1: Array, q2: Array, H: Array, G: Array, g: float) -> Array:
+    """``d/dt [M(q) q̈ + g(q)]`` at joint angles ``q``, velocities ``q̇`` and accelerations
+    ``q̈`` held fixed, N·m/s: what the rate of ``M⁻¹(K(θ − q) − g)`` needs."""
+    out = np.empty_like(q)
+    static_rate_into(absolute(q), absolute(q1), absolute(q2), H, G, g, out)
+    return out
+
+
+@_jit
 def jerk_terms_into(
     phi: Array, w: Array, a: Array, j: Array, H: Array, G: Array, g: float, out: Array
 ) -> None:

@@ -122,10 +122,16 @@ def arm_digital_controller(
     Raises
     ------
     DesignError
-        If the design is refused (:attr:`ArmScenario.refusal`) or no discretisation
+        If the scenario takes Kalman derivatives (continuous time only), the design is
+        refused (:attr:`ArmScenario.refusal`) or no discretisation
         tried works at ``sample_time`` (the message gives the spectral radii), unless
         ``allow_unworkable``.
     """
+    if scenario.design.derivatives == "kalman":
+        raise DesignError(
+            f"{scenario.name}: the digital controller takes the tracker or the Kalman "
+            'estimator; derivatives = "kalman" runs in continuous time only'
+        )
     refusal = scenario.refusal
     if refusal is not None and not allow_unworkable:
         raise DesignError(f"refused: {refusal}")

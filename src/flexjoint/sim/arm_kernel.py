@@ -18,19 +18,22 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..control.arm_base import ACCELERATION, CHAIN_INPUTS, D1_RATE, GRAVITY, Q_DOT, THETA_DOT
+from ..control.arm_base import JERK as JERK_IN
 from ..model.arm_dynamics import (
     absolute_into,
     inverse_dynamics_into,
     jerk_terms_into,
     mass_matrix_into,
+    static_rate_into,
 )
 from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 
 _jit = numba.njit(cache=True, error_model="numpy")
 
-INPUTS = 9
-"""Per joint ``[q, θ, τ, r0..r4, g̃]``, as :data:`flexjoint.control.arm_base.CHAIN_INPUTS`."""
-FEATURE = 8
+INPUTS = CHAIN_INPUTS
+"""Per joint ``[q, θ, τ, r0..r4, g̃, a, j]``, as :data:`flexjoint.control.arm_base.CHAIN_INPUTS`."""
+FEATURE = GRAVITY
 
 # rows of the per-run work array (n columns each)
 PHI, W, ACC, JERK, XI, REST, TAU, BIAS, ZERO, RHS, QDD, SCRATCH = range(12)
@@ -94,8 +97,9 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
     """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
 
     ``ctrl = (A, B, C, D, chain_states, law, gravity_scale)``: law 0 is ``τ = v0 + ff``,
-    law 1 the converter (:mod:`flexjoint.control.arm_base`); ``g̃`` is filled when
-    ``gravity_scale`` is not all zero."""
+    law 1 the converter, law 2 the converter on Kalman derivatives
+    (:mod:`flexjoint.control.arm_base`); ``g̃`` is filled when ``gravity_scale`` is not
+    all zero, ``a`` and ``j`` under law 2."""
     C, D, cs, law, scale = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6]
     H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
@@ -111,6 +115,8 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
         for i in range(n):
             w[INPUTS * i + FEATURE] = work[SCRATCH, i] * scale[i]
+    if law == 2:
+        _link_features(xc, q, theta, cs, H, G, Ic, g, K, work, mats, w)
     affine(C, xc, D, w, v, 0)
     if law == 0:
         for i in range(n):
@@ -122,7 +128,10 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
     for i in range(n):
         work[SCRATCH, i] = v[4 * i + 1]
         work[REST, i] = v[4 * i + 2]
-        work[RHS, i] = xc[cs * i + 3]
+        if law == 2:
+            work[RHS, i] = w[INPUTS * i + JERK_IN] + xc[cs * i + D1_RATE] * Dd[i] / K[i]
+        else:
+            work[RHS, i] = xc[cs * i + 3]
     absolute_into(q, work[PHI])
     absolute_into(work[SCRATCH], work[W])
     absolute_into(work[REST], work[ACC])
@@ -140,6 +149,31 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         tau = min(max(tau, -limit), limit)
         work[TAU, i] = tau
         w[INPUTS * i + 2] = tau
+
+
+@_jit
+def _link_features(xc, q, theta, cs, H, G, Ic, g, K, work, mats, w):  # pragma: no cover
+    """``a = M⁻¹(K(θ − q) − g(q))`` and its rate ``j`` along the Kalman chains' velocity
+    estimates into the inputs ``w`` (:data:`flexjoint.control.arm_base.ARM_FEATURES`)."""
+    n = q.shape[0]
+    M = mats[0]
+    absolute_into(q, work[PHI])
+    mass_matrix_into(work[PHI], H, Ic, M)
+    inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
+    for i in range(n):
+        work[RHS, i] = K[i] * (theta[i] - q[i]) - work[SCRATCH, i]
+    cholesky_solve(M, work[RHS], mats[2], work[ACC])
+    for i in range(n):
+        w[INPUTS * i + ACCELERATION] = work[ACC, i]
+        work[SCRATCH, i] = xc[cs * i + Q_DOT]
+    absolute_into(work[SCRATCH], work[W])
+    absolute_into(work[ACC], work[JERK])
+    static_rate_into(work[PHI], work[W], work[JERK], H, G, g, work[REST])
+    for i in range(n):
+        work[RHS, i] = K[i] * (xc[cs * i + THETA_DOT] - xc[cs * i + Q_DOT]) - work[REST, i]
+    cholesky_solve(M, work[RHS], mats[2], work[QDD])
+    for i in range(n):
+        w[INPUTS * i + JERK_IN] = work[QDD, i]
 
 
 @_jit

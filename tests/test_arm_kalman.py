@@ -1,0 +1,137 @@
+"""The arm's EID on Kalman derivatives (``[controller] derivatives = "kalman"``)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint._io import parse_toml
+from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
+from flexjoint.control.arm_base import ArmLaw
+from flexjoint.control.arm_eid import arm_eid_controller
+from flexjoint.errors import DesignError, ScenarioError
+from flexjoint.model.arm_dynamics import link_accelerations
+from flexjoint.scenario_files import read_scenario_text
+from flexjoint.sim.arm import simulate_arm
+
+PRESET = "two-link-kalman"
+
+
+def _data() -> dict:
+    text, source = read_scenario_text(PRESET)
+    return copy.deepcopy(parse_toml(text, source))
+
+
+def test_link_jerk_is_the_rate_of_the_link_acceleration() -> None:
+    # reference: central differences (step 1e-6 s, error ~1e-9 on O(10-100) rates) of
+    # a(q, θ) = M⁻¹(K(θ − q) − g) along q + t q̇, θ + t θ̇, the velocities the Kalman
+    # filters report
+    scenario = flexjoint.load_arm_scenario(PRESET)
+    controller = arm_eid_controller(scenario.design)
+    assert controller.law is ArmLaw.KALMAN_CONVERTER
+    arm, n = scenario.nominal, scenario.n
+    H, G, Ic = arm.dynamics_coefficients()
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, theta, q1, theta1 = rng.uniform(-1.5, 1.5, size=(4, n))
+        x = np.zeros(controller.state_size)
+        X = x.reshape(n, controller.chain_states)
+        X[:, 2], X[:, 3] = q1, theta1  # q̇̂, θ̇̂
+
+        def a(t: float, q=q, theta=theta, q1=q1, theta1=theta1) -> np.ndarray:
+            qt, tht = q + t * q1, theta + t * theta1
+            return link_accelerations(qt, np.zeros(n), arm.stiffness * (tht - qt), H, G, Ic, arm.g)
+
+        acc, jerk = controller.link_features(q, theta, x)
+        np.testing.assert_allclose(acc, a(0.0), rtol=1e-14, atol=1e-12)
+        np.testing.assert_allclose(jerk, (a(1e-6) - a(-1e-6)) / 2e-6, rtol=1e-7, atol=1e-7)
+
+
+def test_kalman_derivatives_pass_the_coupled_loop_check() -> None:
+    # per-joint Kalman EID with its linear law fails this check at every point (+15 to +17
+    # 1/s, test_arm_control); with the derivatives feeding the converter the nominal loop
+    # is decoupled and every frozen point is stable
+    verdict = flexjoint.load_arm_scenario(PRESET).coupled_check
+    assert verdict.unstable_fraction == 0.0 and verdict.largest_real_part < 0.0
+
+
+def test_preset_tracks_and_the_estimate_cuts_the_error() -> None:
+    # the tracker's start transient (two-link-tracking: 90 N·m on joint 1) is gone: the
+    # Kalman filters start at the readings and differentiate nothing
+    scenario = flexjoint.load_arm_scenario(PRESET)
+    result = flexjoint.simulate_arm_scenario(scenario)
+    without = simulate_arm(
+        scenario.true_arm,
+        arm_eid_controller(scenario.design, False),
+        scenario.references,
+        scenario.disturbances,
+        scenario.initial_state,
+        scenario.duration,
+        scenario.output_step,
+    )
+    with_estimate = [m.max_error_after for m in result.metrics()]
+    no_estimate = [m.max_error_after for m in without.metrics()]
+    assert max(with_estimate) < 0.03
+    assert all(b >= 5.0 * a for a, b in zip(with_estimate, no_estimate, strict=True))
+    assert np.max(np.abs(result.tau)) < 30.0
+    tracker = flexjoint.simulate_arm_scenario(flexjoint.load_arm_scenario("two-link-tracking"))
+    assert np.max(np.abs(tracker.tau)) > 80.0
+
+
+def test_engine_matches_an_independent_stiff_solve() -> None:
+    # as for the tracker (test_arm_control): the loop in numpy, LSODA at rtol 1e-10; RK4 at
+    # the automatic step is within 1e-8 rad over the first second
+    from independent_arm import closed_loop_rhs
+    from scipy.integrate import solve_ivp
+
+    scenario = flexjoint.load_arm_scenario(PRESET)
+    controller = arm_eid_controller(scenario.design)
+    n = scenario.n
+    duration = 1.0
+    result = simulate_arm(
+        scenario.true_arm,
+        controller,
+        scenario.references,
+        scenario.disturbances,
+        scenario.initial_state,
+        duration,
+        scenario.output_step,
+    )
+    plant0 = np.array([s.as_array() for s in scenario.initial_state]).T.ravel()
+    x0 = np.concatenate([plant0, result.controller_states[0]])
+    sol = solve_ivp(
+        closed_loop_rhs(scenario, controller),
+        (0.0, duration),
+        x0,
+        method="LSODA",
+        rtol=1e-10,
+        atol=1e-10,
+        t_eval=result.t,
+    )
+    assert sol.success
+    assert np.max(np.abs(sol.y[:n].T - result.q)) < 1e-8
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda c: c.update(derivatives="spline"), "controller.derivatives' must be one of"),
+        (lambda c: c.pop("kalman"), "controller.kalman' is required"),
+        (lambda c: c.update(estimator="observer"), 'needs estimator = "tracker"'),
+        (lambda c: c["kalman"].update(sample_time=-1.0), "kalman.sample_time"),
+        (lambda c: c["kalman"].pop("sample_time"), "sample_time"),
+    ],
+)
+def test_bad_kalman_derivative_settings_name_the_key(edit, message: str) -> None:
+    data = _data()
+    edit(data["controller"])
+    with pytest.raises((ScenarioError, flexjoint.errors.ParameterError), match=message):
+        arm_scenario_from_mapping(data, "test").design  # noqa: B018 - designs on access
+
+
+def test_digital_controller_refuses_kalman_derivatives() -> None:
+    with pytest.raises(DesignError, match="continuous time only"):
+        flexjoint.digital_controller(flexjoint.load_arm_scenario(PRESET), 1e-3)
