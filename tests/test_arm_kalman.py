@@ -132,6 +132,34 @@ def test_bad_kalman_derivative_settings_name_the_key(edit, message: str) -> None
         arm_scenario_from_mapping(data, "test").design  # noqa: B018 - designs on access
 
 
-def test_digital_controller_refuses_kalman_derivatives() -> None:
-    with pytest.raises(DesignError, match="continuous time only"):
-        flexjoint.digital_controller(flexjoint.load_arm_scenario(PRESET), 1e-3)
+def test_digital_kalman_derivatives_follow_the_continuous_loop() -> None:
+    # the features a, j evaluated at each sample and held, like the torque: foh at 1 ms
+    # within 1e-3 rad of the continuous loop (measured 3.8e-4 rad; 8.4e-4 at 2 ms)
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled
+
+    scenario = flexjoint.load_arm_scenario(PRESET)
+    digital = flexjoint.digital_controller(scenario, 1e-3)
+    assert digital.discrete.method.value == "foh"
+    sampled = simulate_arm_sampled(
+        scenario.true_arm, digital, scenario.disturbances, scenario.initial_state, scenario.duration
+    )
+    continuous = flexjoint.simulate_arm_scenario(scenario)
+    assert sampled.ok
+    assert np.max(np.abs(sampled.q - continuous.q)) < 1e-3
+
+
+def test_sampled_check_refuses_where_the_forced_loop_diverges() -> None:
+    # at 16 ms foh and zoh are unstable at every frozen point (tustin does not apply: the
+    # Kalman filters read their own torque), and a forced foh run diverges before 6 s
+    from flexjoint.control.discretize import Discretization
+    from flexjoint.sim.arm_digital_build import arm_digital_controller
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled
+
+    scenario = flexjoint.load_arm_scenario(PRESET)
+    with pytest.raises(DesignError, match="cannot work"):
+        flexjoint.digital_controller(scenario, 16e-3)
+    forced = arm_digital_controller(scenario, 16e-3, Discretization.FOH, allow_unworkable=True)
+    run = simulate_arm_sampled(
+        scenario.true_arm, forced, scenario.disturbances, scenario.initial_state, scenario.duration
+    )
+    assert not run.ok

@@ -195,13 +195,19 @@ class ArmController:
     ) -> Array:
         """The stacked inputs ``w`` for readings, torques and references (n, 5); the
         Kalman-derivative law also needs the controller state ``x``."""
-        w = np.zeros((self.n, CHAIN_INPUTS))
-        w[:, 0], w[:, 1], w[:, 2], w[:, 3:8] = q, theta, tau, reference
-        w[:, GRAVITY] = self.gravity_feature(q)
+        w = self.measured_inputs(q, theta, tau, reference).reshape(self.n, CHAIN_INPUTS)
         if self.law is ArmLaw.KALMAN_CONVERTER:
             if x is None:
                 raise ValueError("the Kalman-derivative law's inputs need the controller state")
             w[:, ACCELERATION], w[:, JERK] = self.link_features(q, theta, x)
+        return w.ravel()
+
+    def measured_inputs(self, q: Array, theta: Array, tau: Array, reference: Array) -> Array:
+        """The stacked inputs without :data:`ARM_FEATURES` (zeros there): what the readings,
+        torques and references (n, 5) give alone."""
+        w = np.zeros((self.n, CHAIN_INPUTS))
+        w[:, 0], w[:, 1], w[:, 2], w[:, 3:8] = q, theta, tau, reference
+        w[:, GRAVITY] = self.gravity_feature(q)
         return w.ravel()
 
     def feedforward_table(self, reference: Array) -> Array:

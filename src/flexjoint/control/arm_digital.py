@@ -4,7 +4,10 @@ The stacked linear part of an :class:`~flexjoint.control.arm_base.ArmController`
 is discretised at Ts (:func:`~flexjoint.control.discretize.discretize`: the
 angles and the reference are sampled, the torque is held); its law (the
 arm's converter or the linear law with its feed-forward) is evaluated at the
-samples. The k-th call of :meth:`ArmDigitalController.step` after
+samples. The Kalman-derivative law's inputs ``a`` and ``j``
+(:data:`~flexjoint.control.arm_base.ARM_FEATURES`) depend on the controller's
+state: they are evaluated at each sample from the readings and the state and
+held until the next, like the torque. The k-th call of :meth:`ArmDigitalController.step` after
 :meth:`~ArmDigitalController.reset` is sample time ``k·Ts``.
 
 Per sample: readings that are not finite replace by the last good ones (and
@@ -25,9 +28,12 @@ from .._validation import positive
 from ..errors import ParameterError
 from ..reference import Reference
 from .arm_base import (
+    ACCELERATION,
     CHAIN_INPUTS,
     CHAIN_OUTPUTS,
+    D1_RATE,
     GRAVITY,
+    JERK,
     ArmController,
     ArmLaw,
     arm_converter,
@@ -84,12 +90,16 @@ class ArmDigitalController:
         )
         n = controller.n
         sampled = [CHAIN_INPUTS * i + c for i in range(n) for c in SAMPLED]
-        held = [CHAIN_INPUTS * i + HELD for i in range(n)]
+        torque = [CHAIN_INPUTS * i + HELD for i in range(n)]
+        self._features = controller.law is ArmLaw.KALMAN_CONVERTER
+        features = ([CHAIN_INPUTS * i + c for c in (ACCELERATION, JERK) for i in range(n)]
+                    if self._features else [])
         self.discrete: DiscreteLinearPart = discretize(
-            controller.A, controller.B[:, sampled], controller.B[:, held], controller.C,
-            controller.D[:, sampled], Ts, discretization,
+            controller.A, controller.B[:, sampled], controller.B[:, torque + features],
+            controller.C, controller.D[:, sampled], Ts, discretization,
         )  # fmt: skip
-        if np.any(controller.D[:, held] != 0.0):
+        self._D_features = controller.D[:, features]
+        if np.any(controller.D[:, torque] != 0.0):
             raise ParameterError(f"{controller.name} feeds its own torque through: not causal")
         self._xi = np.zeros(controller.state_size)
         self._last = np.zeros((2, n))
@@ -117,10 +127,27 @@ class ArmDigitalController:
     def sampled(self, q: Array, theta: Array, r: Array) -> Array:
         """The sampled inputs ``s`` (per joint q, θ, the reference, ``g̃(q)``) at one sample."""
         return np.asarray(
-            self.controller.inputs(q, theta, np.zeros(self.controller.n), r)
+            self.controller.measured_inputs(q, theta, np.zeros(self.controller.n), r)
             .reshape(self.controller.n, CHAIN_INPUTS)[:, list(SAMPLED)]
             .ravel()
         )
+
+    def evaluate(self, xi: Array, q: Array, theta: Array, r: Array) -> tuple[Array, Array, Array]:
+        """``(τ, s, f)`` at one sample from the discrete state ``xi``, the readings and the
+        references (n, 5): the limited torques, the sampled inputs and the held
+        features (``[a, j]`` per joint for the Kalman-derivative law, else empty)."""
+        c, d = self.controller, self.discrete
+        s = self.sampled(q, theta, r)
+        x = d.continuous_state(xi, s)
+        f = np.concatenate(c.link_features(q, theta, x)) if self._features else np.zeros(0)
+        v = (d.C_d @ xi + d.D_d @ s + self._D_features @ f).reshape(c.n, CHAIN_OUTPUTS)
+        tau = np.clip(self.law(v, x, q, theta, r, f), -self.torque_limit, self.torque_limit)
+        return tau, s, f
+
+    def advance(self, xi: Array, s: Array, acting: Array, f: Array) -> Array:
+        """``ξ`` at the next sample under the torques ``acting`` and the held features."""
+        d = self.discrete
+        return np.asarray(d.Phi @ xi + d.Gamma_s @ s + d.Gamma_h @ np.concatenate([acting, f]))
 
     def reset(self, q0: Sequence[float] | Array, theta0: Sequence[float] | Array) -> None:
         """Start at sample 0 from the first readings (rad, one per joint)."""
@@ -138,26 +165,31 @@ class ArmDigitalController:
         if self._k < 0:
             raise ParameterError("step before reset: call reset(q0, theta0) first")
         q_k, theta_k = self._readings(q, theta, initial=False)
-        r = self._reference(self._k)
-        s = self.sampled(q_k, theta_k, r)
-        d = self.discrete
-        v = (d.C_d @ self._xi + d.D_d @ s).reshape(self.controller.n, CHAIN_OUTPUTS)
-        tau = self.law(v, d.continuous_state(self._xi, s), q_k, theta_k, r)
-        tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        tau, s, f = self.evaluate(self._xi, q_k, theta_k, self._reference(self._k))
         acting = self._pending if self.computation_delay else tau
-        self._xi = d.Phi @ self._xi + d.Gamma_s @ s + d.Gamma_h @ acting
+        self._xi = self.advance(self._xi, s, acting, f)
         out = acting.copy()
         self._pending = tau
         self._k += 1
         return out
 
-    def law(self, v: Array, x: Array, q: Array, theta: Array, r: Array) -> Array:
+    def law(
+        self, v: Array, x: Array, q: Array, theta: Array, r: Array, f: Array | None = None
+    ) -> Array:
         """Torques before the limit, N·m, from the outputs ``v`` (n, 4), the continuous
-        state ``x``, the readings and the references (n, 5) at a sample."""
+        state ``x``, the readings, the references (n, 5) and the held features ``f`` at a
+        sample."""
         c = self.controller
         if c.law is ArmLaw.LINEAR:
             return np.asarray(v[:, 0] + c.feedforward_table(r[:, :, None])[:, 0])
-        z4 = x.reshape(c.n, c.chain_states)[:, 3]
+        X = x.reshape(c.n, c.chain_states)
+        if c.law is ArmLaw.KALMAN_CONVERTER:
+            if f is None:
+                raise ValueError("the Kalman-derivative law needs the held features")
+            K, D = c.converter_constants()[4], c.converter_constants()[6]
+            z4 = f[c.n :] + X[:, D1_RATE] * D / K
+        else:
+            z4 = X[:, 3]
         return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, r,
                              *c.converter_constants())
 

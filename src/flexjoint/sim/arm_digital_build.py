@@ -31,7 +31,7 @@ from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
 from ..control.arm_loop_check import central_jacobian, operating_point
 from ..control.discretize import Discretization
-from ..errors import DesignError
+from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
 from .arm_kernel import WORK_ROWS, plant_held
 from .arm_sampled import PLANT_RESOLUTION
@@ -90,13 +90,11 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
 
     def one_sample(X: Array) -> Array:
         x, xi = X[: 4 * n].copy(), X[4 * n : 4 * n + c.state_size]
-        s = digital.sampled(x[:n], x[n : 2 * n], r)
-        v = (d.C_d @ xi + d.D_d @ s).reshape(n, 4)
-        tau = digital.law(v, d.continuous_state(xi, s), x[:n], x[n : 2 * n], r)
+        tau, s, f = digital.evaluate(xi, x[:n], x[n : 2 * n], r)
         acting = X[4 * n + c.state_size :] if delay else tau
         plant_held(x, np.ascontiguousarray(acting), 0, m, Ts / m, plant, quiet, quiet, gains,
                    work, math.inf)
-        xi_next = d.Phi @ xi + d.Gamma_s @ s + d.Gamma_h @ acting
+        xi_next = digital.advance(xi, s, acting, f)
         return np.concatenate([x, xi_next, tau if delay else np.zeros(0)])
 
     J = central_jacobian(one_sample, X0)
@@ -122,16 +120,10 @@ def arm_digital_controller(
     Raises
     ------
     DesignError
-        If the scenario takes Kalman derivatives (continuous time only), the design is
-        refused (:attr:`ArmScenario.refusal`) or no discretisation
+        If the design is refused (:attr:`ArmScenario.refusal`) or no discretisation
         tried works at ``sample_time`` (the message gives the spectral radii), unless
         ``allow_unworkable``.
     """
-    if scenario.design.derivatives == "kalman":
-        raise DesignError(
-            f"{scenario.name}: the digital controller takes the tracker or the Kalman "
-            'estimator; derivatives = "kalman" runs in continuous time only'
-        )
     refusal = scenario.refusal
     if refusal is not None and not allow_unworkable:
         raise DesignError(f"refused: {refusal}")
@@ -139,8 +131,13 @@ def arm_digital_controller(
     methods = (discretization,) if discretization is not None else ORDER
     verdicts = []
     for method in methods:
-        digital = ArmDigitalController(controller, scenario.references, sample_time, method,
-                                       computation_delay, scenario.torque_limit)
+        try:
+            digital = ArmDigitalController(controller, scenario.references, sample_time,
+                                           method, computation_delay, scenario.torque_limit)
+        except ParameterError:
+            if discretization is not None:
+                raise
+            continue  # tustin, for a controller whose estimator reads its own torque
         verdict = check_arm_loop(digital, scenario.nominal, scenario.duration)
         if not verdict.unworkable or allow_unworkable:
             return digital
