@@ -163,3 +163,82 @@ def test_sampled_check_refuses_where_the_forced_loop_diverges() -> None:
         scenario.true_arm, forced, scenario.disturbances, scenario.initial_state, scenario.duration
     )
     assert not run.ok
+
+
+def _variant(preset: str, edit) -> flexjoint.ArmScenario:
+    text, source = read_scenario_text(preset)
+    data = parse_toml(text, source)
+    edit(data)
+    return arm_scenario_from_mapping(data, "test")
+
+
+def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters() -> None:
+    # two-link-4096: 1 kHz, one-sample delay, every angle quantised to 2π/4096. The
+    # torque's std after 5 s is 6.4 / 2.8 N·m with exact readings (the task itself);
+    # measured 9.2 / 3.7 N·m quantised, and 1010 / 316 N·m with the tracker (13)
+    from flexjoint.report.arm_run import arm_run
+
+    def tracker(data: dict) -> None:  # two-link-tracking's controller
+        for key in ("derivatives", "kalman"):
+            data["controller"].pop(key)
+        data["controller"]["filter"]["time_constant"] = 0.02
+
+    kalman = arm_run(flexjoint.load_arm_scenario("two-link-4096"))[2]
+    differentiated = arm_run(_variant("two-link-4096", tracker))[2]
+    assert kalman["counts_per_revolution"] == 4096 and kalman["computation_delay"] is True
+    for joint in kalman["joints"]:
+        assert joint["metrics"]["max_error_after"] < 0.03
+        assert joint["torque_std_after"] < 15.0
+    assert differentiated["joints"][0]["torque_std_after"] > 300.0
+
+
+def test_lost_and_corrupt_readings_are_replaced_and_counted() -> None:
+    # 2 % of the readings dropped (NaN) and 1 % corrupt (NaN, ±inf or 1e300): each is
+    # replaced by the last good one; the run still tracks
+    from flexjoint.report.arm_run import arm_run
+
+    def lossy(data: dict) -> None:
+        data["sensor"].update(dropout_probability=0.02, corrupt_probability=0.01, seed=3)
+
+    result, _, summary = arm_run(_variant("two-link-4096", lossy))
+    assert result.ok
+    samples = result.t.size * 2 * 2  # samples x joints x (q, θ)
+    assert 0.02 * samples < summary["replaced_readings"] < 0.04 * samples
+    assert max(j["metrics"]["max_error_after"] for j in summary["joints"]) < 0.05
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["controller"].update(sample_time=0.5), "controller.sample_time"),
+        (lambda d: d["controller"].update(computation_delay=1), "controller.computation_delay"),
+        (lambda d: d["sensor"].update(counts_per_revolution=2), "sensor.counts_per_revolution"),
+        (lambda d: d["sensor"].update(resolution=12), "sensor.resolution"),
+    ],
+)
+def test_bad_digital_loop_keys_name_the_key(edit, message: str) -> None:
+    with pytest.raises((ScenarioError, flexjoint.errors.ParameterError), match=message):
+        _variant("two-link-4096", edit)
+
+
+def test_encoders_need_a_digital_loop(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    import tomli_w
+
+    from flexjoint import cli
+
+    def continuous(data: dict) -> None:
+        data["controller"].pop("sample_time")
+
+    text, source = read_scenario_text("two-link-4096")
+    data = parse_toml(text, source)
+    continuous(data)
+    path = tmp_path / "encoders.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    assert cli.main(["simulate", str(path)]) == 2
+    assert "give [controller] sample_time or --sample-time" in capsys.readouterr().err
+    for command in (
+        ["compare", "two-link-4096"],
+        ["montecarlo", "two-link-4096", "--runs", "2", "--out", str(tmp_path / "mc")],
+    ):
+        assert cli.main(command) == 2
+        assert "continuous time, without encoder models" in capsys.readouterr().err

@@ -22,6 +22,7 @@ from .errors import ParameterError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
 from .model.plant import InitialState
+from .model.sensors import SensorModel
 from .reference import Reference
 from .specification import Specification
 
@@ -48,6 +49,13 @@ class ArmScenario:
     derivatives : KalmanWeights or None
         With tracker settings: Kalman filters of these weights give each chain's
         derivatives instead of the tracker (:mod:`flexjoint.control.arm_kalman`).
+    sample_time : float or None
+        Ts of the digital loop, s, when the scenario runs one (``None``: continuous).
+    computation_delay : bool
+        The digital loop's torque acts one sample late.
+    sensor : SensorModel
+        Every joint's two encoders (each joint's random parts seeded ``seed + i``);
+        applied by the digital loop only.
     duration, output_step : float
         s.
     step : float or None
@@ -71,6 +79,9 @@ class ArmScenario:
     controller: tuple[EIDSettings | ObserverEIDSettings, ...]
     perturbation: ArmPerturbation = field(default_factory=ArmPerturbation)
     derivatives: KalmanWeights | None = None
+    sample_time: float | None = None
+    computation_delay: bool = False
+    sensor: SensorModel = field(default_factory=SensorModel)
     disturbances: tuple[Disturbances, ...] = ()
     initial_state: tuple[InitialState, ...] = ()
     description: str = ""
@@ -100,6 +111,18 @@ class ArmScenario:
         if self.derivatives is not None and not isinstance(self.derivatives, KalmanWeights):
             raise ParameterError(
                 f"derivatives must be KalmanWeights or None, got {self.derivatives!r}"
+            )
+        if not isinstance(self.sensor, SensorModel):
+            raise ParameterError(f"sensor must be a SensorModel, got {self.sensor!r}")
+        if self.sample_time is not None:
+            Ts = positive("controller.sample_time", self.sample_time)
+            if Ts > 0.1:
+                raise ParameterError(f"controller.sample_time must lie in (0, 0.1] s, got {Ts!r}")
+            object.__setattr__(self, "sample_time", Ts)
+        if not isinstance(self.computation_delay, bool):
+            raise ParameterError(
+                "controller.computation_delay must be true or false, got "
+                f"{self.computation_delay!r}"
             )
         object.__setattr__(self, "duration", positive("duration", self.duration))
         object.__setattr__(self, "output_step", positive("output_step", self.output_step))

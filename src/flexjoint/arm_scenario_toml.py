@@ -20,6 +20,9 @@ Layout (see the shipped ``two-link-*`` presets)::
     [metrics]        after, settling_band
     [specification]  settling_time, max_error_after, peak_torque (every joint)
     [uncertainty]    ± relative fraction per arm parameter (Monte Carlo box)
+    [sensor]         as the single-link [sensor], every joint's two encoders; with
+                     [controller] sample_time (and computation_delay) the scenario
+                     runs its digital loop
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
 from .model.plant import InitialState
+from .model.sensors import SensorModel
 from .scenario_toml import (
     controller_settings,
     disturbances_from,
@@ -62,7 +66,10 @@ TOP = {
     "metrics": Key(Table),
     "specification": Key(Table),
     "uncertainty": Key(Table),
+    "sensor": Key(Table),
 }
+LOOP = {"sample_time": Key(float), "computation_delay": Key(bool)}
+"""The digital-loop keys of an arm's ``[controller]``."""
 
 
 def is_arm_mapping(data: Mapping[str, object]) -> bool:
@@ -101,7 +108,12 @@ def _build(root: Table, source: str) -> ArmScenario:
             joints=tuple({f: values[f][i] for f in JOINT_FIELDS if f in values}
                          for i in range(n)),
         )
-    settings, derivatives = _controller(top["controller"])
+    controller = top["controller"]
+    loop = Table({k: v for k, v in controller.data.items() if k in LOOP}, controller.path)
+    fields_loop = loop.read(LOOP)
+    settings, derivatives = _controller(
+        Table({k: v for k, v in controller.data.items() if k not in LOOP}, controller.path)
+    )
     if not isinstance(settings, EIDSettings | ObserverEIDSettings):
         raise ScenarioError(
             "scenario key 'controller' must be the EID controller (type = \"eid\") for an "
@@ -122,6 +134,9 @@ def _build(root: Table, source: str) -> ArmScenario:
     if "settling_band" in metrics:
         fields["settling_band"] = metrics["settling_band"]
     fields.update(actuator)
+    fields.update(fields_loop)
+    if "sensor" in top:
+        fields["sensor"] = read_dataclass(SensorModel, top["sensor"])
     if "uncertainty" in top:
         fields["uncertainty"] = top["uncertainty"].read({f: Key(float) for f in UNCERTAIN_FIELDS})
     return ArmScenario(

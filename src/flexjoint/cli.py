@@ -414,11 +414,18 @@ def _simulate_arm(
                 + (f" (without the EID estimate {_number(without)} rad)" if without else "")
                 + ", "
                 + f"peak |tau| {_number(m['peak_torque'])} N·m, "
-                f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
+                + (f"std tau after {scenario.metrics_after:g} s "
+                   f"{_number(joint['torque_std_after'])} N·m, "
+                   if "torque_std_after" in joint else "")
+                + f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
             )
         if "sample_time" in summary:
+            counts = summary["counts_per_revolution"]
             print(f"  sample_time {summary['sample_time']:g} s, discretization "
-                  f"{summary['discretization']}, replaced readings {summary['replaced_readings']}")
+                  f"{summary['discretization']}, computation delay "
+                  f"{'yes' if summary['computation_delay'] else 'no'}, encoders "
+                  f"{f'{counts} counts' if counts else 'exact'}, replaced readings "
+                  f"{summary['replaced_readings']}")
         if out is not None:
             print(f"wrote {out / 'timeseries.csv'}, metrics.json and response.png")
     if not result.ok:
@@ -467,6 +474,7 @@ def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path 
     text = ",".join(ARM_CONTROLLERS) if controllers == BUILT_IN_CONTROLLERS else controllers
     names = parse_arm_controllers(text)
     scenario = load_arm_scenario(scenario_name)
+    _continuous_arm(scenario, "compare")
     runs = compare_arm(scenario, names,
                        progress=lambda what: print(f"running {what}", file=sys.stderr))
     after = scenario.metrics_after
@@ -620,6 +628,17 @@ def _montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _continuous_arm(scenario: Any, command: str) -> None:
+    """Arm ``compare`` and ``montecarlo`` run the continuous loop: refuse a scenario that
+    runs a digital one or models its encoders."""
+    if scenario.sample_time is not None or not scenario.sensor.ideal:
+        raise ScenarioError(
+            f"{scenario.name}: flexjoint {command} runs arms in continuous time, without "
+            "encoder models; this scenario sets [controller] sample_time or [sensor] (run it "
+            "with flexjoint simulate)"
+        )
+
+
 def _montecarlo_arm(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -639,6 +658,7 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{args.scenario}: --design corners is not available for arms; "
                             "use lhs or uniform")
     scenario = load_arm_scenario(args.scenario)
+    _continuous_arm(scenario, "montecarlo")
     if scenario.refusal is not None:  # before anything is written, as for a single link
         print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)
         return EXIT_FAILED_RUN

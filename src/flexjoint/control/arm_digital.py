@@ -10,8 +10,9 @@ state: they are evaluated at each sample from the readings and the state and
 held until the next, like the torque. The k-th call of :meth:`ArmDigitalController.step` after
 :meth:`~ArmDigitalController.reset` is sample time ``k·Ts``.
 
-Per sample: readings that are not finite replace by the last good ones (and
-are counted); the law's torques are computed and limited to ``±torque_limit``;
+Per sample: readings that are not finite or beyond ±:data:`MEASUREMENT_BOUND`
+rad replace by the last good ones (and are counted); the law's torques are
+computed and limited to ``±torque_limit``;
 the state advances with the torque that acts until the next sample (this
 command, or the previous one under a one-sample computation delay).
 """
@@ -47,6 +48,8 @@ HELD = 2
 """The per-joint column held between samples: the torque."""
 BLOCK = 4096
 """Samples of reference tabulated at a time."""
+MEASUREMENT_BOUND = 1e3
+"""rad: a reading beyond it is corrupt (the single-link ``measurement_bound`` default)."""
 
 
 class ArmDigitalController:
@@ -214,7 +217,8 @@ class ArmDigitalController:
                 raise ParameterError("reset needs finite angles")
             return q_k, theta_k
         for row, array in enumerate((q_k, theta_k)):
-            bad = ~np.isfinite(array)
+            with np.errstate(invalid="ignore"):
+                bad = ~(np.abs(array) <= MEASUREMENT_BOUND)  # NaN, ±inf and huge values
             if bad.any():
                 self.replaced_readings += int(bad.sum())
                 array[bad] = self._last[row, bad]

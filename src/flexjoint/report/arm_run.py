@@ -8,7 +8,10 @@ import math
 import textwrap
 from pathlib import Path
 
+import numpy as np
+
 from ..arm_scenario import ArmScenario
+from ..errors import ParameterError
 from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import simulate_arm_scenario
 from ..sim.arm_result import ArmResult
@@ -58,16 +61,30 @@ def arm_summary(
 def sampled_arm_run(
     scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False
 ) -> tuple[ArmResult, dict[str, object]]:
-    """``scenario`` under its digital controller at ``sample_time`` (s), and its summary
-    (with ``sample_time``, ``discretization`` and ``replaced_readings``)."""
-    digital = arm_digital_controller(scenario, sample_time, allow_unworkable=allow_uncertified)
+    """``scenario`` under its digital controller at ``sample_time`` (s), reading its
+    ``[sensor]``, and its summary (with ``sample_time``, ``discretization``,
+    ``computation_delay``, ``counts_per_revolution``, ``replaced_readings`` and per joint
+    ``torque_std_after``, the torque's standard deviation after ``metrics.after``)."""
+    digital = arm_digital_controller(
+        scenario, sample_time, computation_delay=scenario.computation_delay,
+        allow_unworkable=allow_uncertified,
+    )  # fmt: skip
     result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
                                   scenario.initial_state, scenario.duration,
-                                  bound=scenario.state_bound, name=scenario.name)
+                                  bound=scenario.state_bound, name=scenario.name,
+                                  sensor=scenario.sensor)
     summary = arm_summary(scenario, result)
     summary.update(sample_time=digital.sample_time,
                    discretization=digital.discrete.method.value,
+                   computation_delay=digital.computation_delay,
+                   counts_per_revolution=scenario.sensor.counts_per_revolution,
                    replaced_readings=digital.replaced_readings)
+    after = result.t >= scenario.metrics_after
+    joints = summary["joints"]
+    assert isinstance(joints, list)
+    if result.ok and after.any():
+        for i, entry in enumerate(joints):
+            entry["torque_std_after"] = float(np.std(result.tau[after, i]))
     return result, summary
 
 
@@ -75,7 +92,21 @@ def arm_run(
     scenario: ArmScenario, sample_time: float | None = None, allow_uncertified: bool = False
 ) -> tuple[ArmResult, ArmResult | None, dict[str, object]]:
     """``(result, baseline, summary)``: continuous with and (tracker estimator) without
-    the EID estimate, or with ``sample_time`` its digital controller (no baseline)."""
+    the EID estimate, or with ``sample_time`` (or the scenario's) its digital controller
+    (no baseline).
+
+    Raises
+    ------
+    ParameterError
+        If the scenario models its encoders (``[sensor]``) but runs no digital loop.
+    """
+    if sample_time is None:
+        sample_time = scenario.sample_time
+    if sample_time is None and not scenario.sensor.ideal:
+        raise ParameterError(
+            f"{scenario.name}: [sensor] models the encoders a digital loop reads; give "
+            "[controller] sample_time or --sample-time"
+        )
     if sample_time is not None:
         result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified)
         return result, None, summary

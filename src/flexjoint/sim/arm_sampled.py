@@ -9,6 +9,7 @@ steps per radian of the arm's fastest joint mode.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -21,6 +22,7 @@ from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
+from ..model.sensors import SensorModel
 from .arm_kernel import WORK_ROWS, plant_held
 from .arm_result import ArmResult
 from .budget import check_memory
@@ -41,11 +43,14 @@ def simulate_arm_sampled(
     duration: float,
     bound: float = 1e6,
     name: str = "",
+    sensor: SensorModel | None = None,
 ) -> ArmResult:
     """Run ``digital`` on ``true_arm`` for ``duration`` s; outputs at the samples.
 
     ``tau`` is the torque that acts from each sample on; ``delta_tilde`` is NaN
-    (the digital controller's states are not recorded).
+    (the digital controller's states are not recorded). ``sensor`` models every
+    joint's two encoders (joint i's random parts seeded ``sensor.seed + i``); the
+    controller reads its readings, the result holds the true angles.
     """
     n = true_arm.n
     if digital.controller.n != n:
@@ -74,10 +79,11 @@ def simulate_arm_sampled(
                         [s.q_dot for s in initial], [s.theta_dot for s in initial]])
     states = np.zeros((samples + 1, 4 * n))
     torques = np.zeros((samples + 1, n))
-    digital.reset(x[:n], x[n : 2 * n])
+    readings = _Readings(sensor, n, samples + 1)
+    digital.reset(*readings.first(x[:n], x[n : 2 * n]))
     status, rows = STATUS_OK, samples + 1
     for k in range(samples + 1):
-        tau = digital.step(x[:n], x[n : 2 * n])
+        tau = digital.step(*readings.at(k, x[:n], x[n : 2 * n]))
         states[k], torques[k] = x, tau
         if k == samples:
             break
@@ -101,3 +107,31 @@ def simulate_arm_sampled(
         message="" if status == STATUS_OK else divergence_message(status, rows * Ts, bound),
         name=name,
     )
+
+
+class _Readings:
+    """What the controller reads at each sample: the true angles through ``sensor``."""
+
+    def __init__(self, sensor: SensorModel | None, n: int, samples: int) -> None:
+        self.sensor = None if sensor is None or sensor.ideal else sensor
+        if self.sensor is not None:
+            draws = [dataclasses.replace(self.sensor, seed=self.sensor.seed + i).draws(samples)
+                     for i in range(n)]
+            self.noise, self.kind, self.corrupt = (np.stack([d[j] for d in draws], axis=1)
+                                                   for j in range(3))  # (samples, n, 2)
+
+    def first(self, q: Array, theta: Array) -> tuple[Array, Array]:
+        """The readings ``reset`` starts from: bias and quantisation, never a lost one."""
+        if self.sensor is None:
+            return q, theta
+        ok = np.zeros(self.kind.shape[1:], dtype=np.int8)
+        out = self.sensor.apply(np.column_stack([q, theta]), self.noise[0], ok, self.corrupt[0])
+        return out[:, 0], out[:, 1]
+
+    def at(self, k: int, q: Array, theta: Array) -> tuple[Array, Array]:
+        """The readings at sample ``k``."""
+        if self.sensor is None:
+            return q, theta
+        out = self.sensor.apply(np.column_stack([q, theta]), self.noise[k], self.kind[k],
+                                self.corrupt[k])
+        return out[:, 0], out[:, 1]
