@@ -39,6 +39,7 @@ docs: $(STAMP)
 examples: $(STAMP)
 	$(BIN)/python examples/digital_study.py --out results/examples/digital
 	$(BIN)/python examples/estimation_study.py --out results/examples/estimation
+	$(BIN)/python examples/arm_encoders.py --out results/examples/arm-encoders
 	$(BIN)/python examples/tune_baselines.py
 
 bench: $(STAMP)

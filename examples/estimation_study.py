@@ -29,10 +29,9 @@ import numpy as np
 
 import flexjoint
 from flexjoint import DigitalSettings, Discretization, SensorModel
+from flexjoint.analysis.metrics import NOISE_WINDOW, torque_noise
 
 COUNTS = tuple(2**b for b in range(10, 21))
-NOISE_WINDOW = 0.05
-"""s: the torque's noise is what is left after a moving average of this length."""
 
 
 def paper_deployed(name: str) -> flexjoint.Scenario:
@@ -47,15 +46,6 @@ def paper_deployed(name: str) -> flexjoint.Scenario:
 
 def at_counts(scenario: flexjoint.Scenario, counts: int) -> flexjoint.Scenario:
     return dataclasses.replace(scenario, sensor=SensorModel(counts_per_revolution=counts))
-
-
-def torque_noise(run: flexjoint.SimulationResult, after: float) -> float:
-    """RMS of τ minus its moving average over :data:`NOISE_WINDOW`, after ``after`` s, N·m."""
-    dt = run.t[1] - run.t[0]
-    width = max(1, round(NOISE_WINDOW / dt))
-    smooth = np.convolve(run.tau, np.ones(width) / width, mode="same")
-    keep = (run.t >= after) & (run.t <= run.t[-1] - NOISE_WINDOW)
-    return float(np.sqrt(np.mean((run.tau - smooth)[keep] ** 2)))
 
 
 def sweep(designs: dict[str, flexjoint.Scenario], task: str) -> dict[str, dict[str, list[float]]]:
@@ -77,7 +67,7 @@ def sweep(designs: dict[str, flexjoint.Scenario], task: str) -> dict[str, dict[s
                 rows["main"].append(float(e[run.t >= 3.0].max()))
                 rows["after"].append(float(e[run.t >= 5.0].max()))
             rows["std"].append(float(run.tau[run.t >= 10.0].std()))
-            rows["noise"].append(torque_noise(run, 10.0))
+            rows["noise"].append(torque_noise(run.t, run.tau, 10.0))
         out[label] = rows
     return out
 

@@ -173,9 +173,9 @@ def _variant(preset: str, edit) -> flexjoint.ArmScenario:
 
 
 def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters() -> None:
-    # two-link-4096: 1 kHz, one-sample delay, every angle quantised to 2π/4096. The
-    # torque's std after 5 s is 6.4 / 2.8 N·m with exact readings (the task itself);
-    # measured 9.2 / 3.7 N·m quantised, and 1010 / 316 N·m with the tracker (13)
+    # two-link-4096: 1 kHz, one-sample delay, every angle quantised to 2π/4096. Torque
+    # noise (RMS about a 50 ms moving average) after 5 s: 0 with exact readings, measured
+    # 6.6 / 2.3 N·m quantised, and 1014 / 317 N·m with the tracker (13)
     from flexjoint.report.arm_run import arm_run
 
     def tracker(data: dict) -> None:  # two-link-tracking's controller
@@ -188,8 +188,8 @@ def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters
     assert kalman["counts_per_revolution"] == 4096 and kalman["computation_delay"] is True
     for joint in kalman["joints"]:
         assert joint["metrics"]["max_error_after"] < 0.03
-        assert joint["torque_std_after"] < 15.0
-    assert differentiated["joints"][0]["torque_std_after"] > 300.0
+        assert joint["torque_noise_after"] < 10.0
+    assert differentiated["joints"][0]["torque_noise_after"] > 300.0
 
 
 def test_lost_and_corrupt_readings_are_replaced_and_counted() -> None:

@@ -34,6 +34,8 @@ COMMANDS = (
      ["-m", "flexjoint.cli", "simulate", "two-link-tracking", "--out", "multilink/tracking"]),
     ("multilink compare",
      ["-m", "flexjoint.cli", "compare", "two-link-tracking", "--out", "multilink/compare"]),
+    ("multilink encoders",
+     [str(ROOT / "examples" / "arm_encoders.py"), "--out", "multilink/encoders"]),
     ("multilink montecarlo",
      ["-m", "flexjoint.cli", "montecarlo", "two-link-position", "--runs", "200", "--seed", "1",
       "--out", "multilink/montecarlo"]),

@@ -414,9 +414,9 @@ def _simulate_arm(
                 + (f" (without the EID estimate {_number(without)} rad)" if without else "")
                 + ", "
                 + f"peak |tau| {_number(m['peak_torque'])} N·m, "
-                + (f"std tau after {scenario.metrics_after:g} s "
-                   f"{_number(joint['torque_std_after'])} N·m, "
-                   if "torque_std_after" in joint else "")
+                + (f"torque noise after {scenario.metrics_after:g} s "
+                   f"{_number(joint['torque_noise_after'])} N·m, "
+                   if "torque_noise_after" in joint else "")
                 + f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
             )
         if "sample_time" in summary:

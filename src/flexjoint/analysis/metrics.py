@@ -115,6 +115,25 @@ class Metrics:
         return rows
 
 
+NOISE_WINDOW = 0.05
+"""s: :func:`torque_noise` is what is left of τ after a moving average of this length."""
+
+
+def torque_noise(
+    t: NDArray[np.float64], tau: NDArray[np.float64], after: float, window: float = NOISE_WINDOW
+) -> float:
+    """RMS of ``τ`` minus its moving average over ``window`` s, after ``after`` s, N·m.
+
+    What encoder quantisation and noise add to the torque, with the task's own slow
+    torque removed; ``t`` is the uniform time grid of the samples ``tau``.
+    """
+    dt = t[1] - t[0]
+    width = max(1, round(window / dt))
+    smooth = np.convolve(tau, np.ones(width) / width, mode="same")
+    keep = (t >= after) & (t <= t[-1] - window)
+    return float(np.sqrt(np.mean((tau - smooth)[keep] ** 2)))
+
+
 def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], band: float) -> float:
     """First time after which ``|error| ≤ band`` holds to the end, s (``inf`` if never)."""
     return float(_settling_rows(t, np.abs(error)[None, :], np.array([band]))[0])

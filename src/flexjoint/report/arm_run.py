@@ -8,8 +8,7 @@ import math
 import textwrap
 from pathlib import Path
 
-import numpy as np
-
+from ..analysis.metrics import NOISE_WINDOW, torque_noise
 from ..arm_scenario import ArmScenario
 from ..errors import ParameterError
 from ..sim.arm_digital_build import arm_digital_controller
@@ -64,7 +63,8 @@ def sampled_arm_run(
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
     ``[sensor]``, and its summary (with ``sample_time``, ``discretization``,
     ``computation_delay``, ``counts_per_revolution``, ``replaced_readings`` and per joint
-    ``torque_std_after``, the torque's standard deviation after ``metrics.after``)."""
+    ``torque_noise_after``, N·m: :func:`~flexjoint.analysis.metrics.torque_noise` after
+    ``metrics.after``)."""
     digital = arm_digital_controller(
         scenario, sample_time, computation_delay=scenario.computation_delay,
         allow_unworkable=allow_uncertified,
@@ -79,12 +79,12 @@ def sampled_arm_run(
                    computation_delay=digital.computation_delay,
                    counts_per_revolution=scenario.sensor.counts_per_revolution,
                    replaced_readings=digital.replaced_readings)
-    after = result.t >= scenario.metrics_after
     joints = summary["joints"]
     assert isinstance(joints, list)
-    if result.ok and after.any():
+    if result.ok and result.t[-1] > scenario.metrics_after + NOISE_WINDOW:
         for i, entry in enumerate(joints):
-            entry["torque_std_after"] = float(np.std(result.tau[after, i]))
+            entry["torque_noise_after"] = torque_noise(result.t, result.tau[:, i],
+                                                       scenario.metrics_after)
     return result, summary
 
 
