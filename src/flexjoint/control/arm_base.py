@@ -330,3 +330,11 @@ def stack_chains(
         estimate_output=estimate_output,
         gravity_scale=gravity_scale,
     )
+
+
+def drop_estimate(controller: ArmController, first: int) -> None:
+    """Leave δ̃ out of every chain's ``u_e = K_f ê − δ̃`` (output 0), in place: the filter
+    states from ``first`` to each chain's end stop reaching it."""
+    size = controller.chain_states
+    for i in range(controller.n):
+        controller.C[CHAIN_OUTPUTS * i, size * i + first : size * (i + 1)] = 0.0

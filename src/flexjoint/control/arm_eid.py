@@ -22,7 +22,7 @@ from ..design.arm_eid import ArmEIDDesign, chain_plant
 from ..design.eid import EIDDesign
 from ..design.observer_eid import CONTROLLER_OUTPUTS, ObserverEIDDesign
 from ..errors import ParameterError
-from .arm_base import ArmController, ArmLaw, stack_chains
+from .arm_base import ArmController, ArmLaw, drop_estimate, stack_chains
 from .arm_kalman import arm_kalman_controller
 from .eid import LINEAR_OUTPUTS, eid_controller
 from .eid_observer import observer_eid_controller
@@ -51,9 +51,7 @@ def arm_eid_controller(design: ArmEIDDesign, use_estimate: bool = True) -> ArmCo
         ArmLaw.CONVERTER, decoupling=design.decoupling, estimate_output=ESTIMATE,
     )  # fmt: skip
     if not use_estimate:
-        size = controller.chain_states
-        for i in range(controller.n):  # u_e = K_f ê − δ̃: keep K_f ê only
-            controller.C[4 * i, size * i + 8 : size * (i + 1)] = 0.0
+        drop_estimate(controller, 8)  # after the tracker and the observer
     return controller
 
 

@@ -29,7 +29,7 @@ from ..design.arm_eid import ArmEIDDesign, chain_plant
 from ..design.eid import EIDDesign, ObserverStart
 from ..design.kalman import OBSERVER_STATES, ObserverModel
 from ..model.params import PlantParameters
-from .arm_base import ARM_FEATURES, ArmController, ArmLaw, stack_chains
+from .arm_base import ARM_FEATURES, ArmController, ArmLaw, drop_estimate, stack_chains
 from .base import REFERENCE_INPUTS
 from .linear import LinearPart
 
@@ -128,8 +128,5 @@ def arm_kalman_controller(design: ArmEIDDesign, use_estimate: bool = True) -> Ar
         ArmLaw.KALMAN_CONVERTER, decoupling=design.decoupling, estimate_output=ESTIMATE,
     )  # fmt: skip
     if not use_estimate:
-        size = controller.chain_states
-        first = _KALMAN + 4
-        for i in range(controller.n):  # u_e = K_f ê − δ̃: keep K_f ê only
-            controller.C[4 * i, size * i + first : size * (i + 1)] = 0.0
+        drop_estimate(controller, _KALMAN + 4)
     return controller

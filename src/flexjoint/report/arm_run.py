@@ -22,7 +22,8 @@ def arm_summary(
 ) -> dict[str, object]:
     """The JSON object of ``flexjoint simulate`` on an arm scenario.
 
-    ``joints[i]`` holds joint i's metrics (units as :class:`Metrics`), whether it
+    ``estimator`` and ``derivatives`` name the design's structure (``"tracker"`` or
+    ``"observer"``; ``"tracker"`` or ``"kalman"``). ``joints[i]`` holds joint i's metrics (units as :class:`Metrics`), whether it
     meets the scenario's specification, and with ``baseline`` the max |e| after
     ``metrics.after`` of the run without the EID estimate and the ratio.
     """
@@ -49,6 +50,8 @@ def arm_summary(
     certificates = [c.as_dict() for c in scenario.design.certificates]
     return {
         "scenario": scenario.name,
+        "estimator": scenario.design.estimator,
+        "derivatives": scenario.design.derivatives,
         "status": result.status.value,
         "message": result.message,
         "joints": joints,
