@@ -23,8 +23,8 @@ def arm_summary(
     """The JSON object of ``flexjoint simulate`` on an arm scenario.
 
     ``estimator`` and ``derivatives`` name the design's structure (``"tracker"`` or
-    ``"observer"``; ``"tracker"`` or ``"kalman"``). ``joints[i]`` holds joint i's metrics (units as :class:`Metrics`), whether it
-    meets the scenario's specification, and with ``baseline`` the max |e| after
+    ``"observer"``; ``"tracker"`` or ``"kalman"``). ``joints[i]`` holds joint i's metrics
+    (units as :class:`Metrics`), whether it meets the scenario's specification, and with ``baseline`` the max |e| after
     ``metrics.after`` of the run without the EID estimate and the ratio.
     """
     joints = []
