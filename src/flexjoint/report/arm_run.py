@@ -24,8 +24,9 @@ def arm_summary(
 
     ``estimator`` and ``derivatives`` name the design's structure (``"tracker"`` or
     ``"observer"``; ``"tracker"`` or ``"kalman"``). ``joints[i]`` holds joint i's metrics
-    (units as :class:`Metrics`), whether it meets the scenario's specification, and with ``baseline`` the max |e| after
-    ``metrics.after`` of the run without the EID estimate and the ratio.
+    (units as :class:`Metrics`), whether it meets the scenario's specification, and with
+    ``baseline`` the max |e| after ``metrics.after`` of the run without the EID estimate
+    and the ratio.
     """
     joints = []
     metrics = result.metrics(scenario.metrics_after, scenario.settling_band) if result.ok else ()
