@@ -145,7 +145,7 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
     assert all(j["estimate_reduction"] > 5.0 for j in summary["joints"])
     for name in ("timeseries.csv", "metrics.json", "response.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert cli.main(["design", "two-link-position"]) == 2
+    assert cli.main(["analyze", "two-link-position", "--out", str(tmp_path / "a")]) == 2
     assert "arm scenario" in capsys.readouterr().err
 
 
@@ -425,6 +425,12 @@ def test_cli_refuses_an_unstable_coupled_arm(capsys: pytest.CaptureFixture[str],
     data["controller"] = copy.deepcopy(KALMAN)
     path = tmp_path / "kalman-arm.toml"
     path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    # design reports the verdict (exit 0): every chain certified, the coupled loop refused
+    assert cli.main(["design", str(path), "--json"]) == 0
+    design = json.loads(capsys.readouterr().out)
+    assert all(j["certified"] for j in design["joints"])
+    assert design["coupled_check"]["refused"] and not design["certified"]
+    assert "coupled loop is unstable" in design["refusal"]
     assert cli.main(["simulate", str(path)]) == 1
     assert "coupled loop is unstable" in capsys.readouterr().err
     assert cli.main(["montecarlo", str(path), "--runs", "4", "--out", str(tmp_path / "mc")]) == 1

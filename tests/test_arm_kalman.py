@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -242,3 +243,20 @@ def test_encoders_need_a_digital_loop(capsys: pytest.CaptureFixture[str], tmp_pa
     ):
         assert cli.main(command) == 2
         assert "continuous time, without encoder models" in capsys.readouterr().err
+
+
+def test_design_prints_the_chains_the_kalman_poles_and_the_coupled_check(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from flexjoint import cli
+
+    assert cli.main(["design", PRESET, "--json"]) == 0
+    design = json.loads(capsys.readouterr().out)
+    assert design["derivatives"] == "kalman" and design["certified"] is True
+    assert design["refusal"] is None and not design["coupled_check"]["refused"]
+    for joint in design["joints"]:
+        assert joint["certified"] and joint["gf_hinf"] < 1.0
+        assert len(joint["kalman_poles"]) == 7
+        assert max(p[0] for p in joint["kalman_poles"]) < 0.0
+    assert cli.main(["design", PRESET]) == 0
+    assert "Kalman poles" in capsys.readouterr().out

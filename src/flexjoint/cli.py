@@ -301,6 +301,10 @@ def _print_poles(summary: dict[str, object], key: str) -> None:
 
 
 def _design(scenario_name: str, as_json: bool) -> int:
+    from .scenario_files import is_arm_scenario
+
+    if is_arm_scenario(scenario_name):
+        return _design_arm(scenario_name, as_json)
     summary = design_summary(scenario_name)
     if as_json:
         print(json.dumps(summary))
@@ -331,6 +335,19 @@ def _design(scenario_name: str, as_json: bool) -> int:
         "disturbance bandwidth; (34) asks 5 to 10)"
     )
     print(f"verdict             {verdict} (conditions 1 and 2 after (46))")
+    return EXIT_OK
+
+
+def _design_arm(scenario_name: str, as_json: bool) -> int:
+    """Exit 0 whether or not the design is certified: the verdict is the output."""
+    from .report.arm_design import arm_design_lines, arm_design_summary
+    from .scenario_files import load_arm_scenario
+
+    summary = arm_design_summary(load_arm_scenario(scenario_name))
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        print("\n".join(arm_design_lines(summary)))
     return EXIT_OK
 
 
