@@ -260,3 +260,16 @@ def test_design_prints_the_chains_the_kalman_poles_and_the_coupled_check(
         assert max(p[0] for p in joint["kalman_poles"]) < 0.0
     assert cli.main(["design", PRESET]) == 0
     assert "Kalman poles" in capsys.readouterr().out
+
+
+def test_the_python_entry_runs_a_digital_scenario_as_the_command_does() -> None:
+    # simulate_arm_scenario on a scenario with [controller] sample_time runs its digital
+    # loop on its encoders, as flexjoint.simulate does for a single link
+    from flexjoint.report.arm_run import arm_run
+
+    scenario = flexjoint.load_arm_scenario("two-link-4096")
+    result = flexjoint.simulate_arm_scenario(scenario)
+    assert result.ok and np.allclose(np.diff(result.t), 1e-3)
+    np.testing.assert_array_equal(result.q, arm_run(scenario)[0].q)
+    with pytest.raises(flexjoint.errors.ParameterError, match="use_estimate=False"):
+        flexjoint.simulate_arm_scenario(scenario, use_estimate=False)

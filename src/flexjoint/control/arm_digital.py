@@ -7,8 +7,9 @@ arm's converter or the linear law with its feed-forward) is evaluated at the
 samples. The Kalman-derivative law's inputs ``a`` and ``j``
 (:data:`~flexjoint.control.arm_base.ARM_FEATURES`) depend on the controller's
 state: they are evaluated at each sample from the readings and the state and
-held until the next, like the torque. The k-th call of :meth:`ArmDigitalController.step` after
-:meth:`~ArmDigitalController.reset` is sample time ``k·Ts``.
+held until the next, like the torque. The k-th call of
+:meth:`ArmDigitalController.step` after :meth:`~ArmDigitalController.reset` is
+sample time ``k·Ts``.
 
 Per sample: readings that are not finite or beyond ±:data:`MEASUREMENT_BOUND`
 rad replace by the last good ones (and are counted); the law's torques are
@@ -186,15 +187,14 @@ class ArmDigitalController:
         if c.law is ArmLaw.LINEAR:
             return np.asarray(v[:, 0] + c.feedforward_table(r[:, :, None])[:, 0])
         X = x.reshape(c.n, c.chain_states)
+        constants = c.converter_constants()
         if c.law is ArmLaw.KALMAN_CONVERTER:
             if f is None:
                 raise ValueError("the Kalman-derivative law needs the held features")
-            K, D = c.converter_constants()[4], c.converter_constants()[6]
-            z4 = f[c.n :] + X[:, D1_RATE] * D / K
+            z4 = f[c.n :] + X[:, D1_RATE] * constants[6] / constants[4]  # j + ḋ̂1/J
         else:
             z4 = X[:, 3]
-        return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, r,
-                             *c.converter_constants())
+        return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, r, *constants)
 
     def _readings(
         self, q: Sequence[float] | Array, theta: Sequence[float] | Array, initial: bool

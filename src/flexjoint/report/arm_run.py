@@ -10,11 +10,8 @@ from pathlib import Path
 
 from ..analysis.metrics import NOISE_WINDOW, torque_noise
 from ..arm_scenario import ArmScenario
-from ..errors import ParameterError
-from ..sim.arm_digital_build import arm_digital_controller
-from ..sim.arm_dispatch import simulate_arm_scenario
+from ..sim.arm_dispatch import run_arm_digital, simulate_arm_scenario
 from ..sim.arm_result import ArmResult
-from ..sim.arm_sampled import simulate_arm_sampled
 
 
 def arm_summary(
@@ -69,14 +66,7 @@ def sampled_arm_run(
     ``computation_delay``, ``counts_per_revolution``, ``replaced_readings`` and per joint
     ``torque_noise_after``, N·m: :func:`~flexjoint.analysis.metrics.torque_noise` after
     ``metrics.after``)."""
-    digital = arm_digital_controller(
-        scenario, sample_time, computation_delay=scenario.computation_delay,
-        allow_unworkable=allow_uncertified,
-    )  # fmt: skip
-    result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
-                                  scenario.initial_state, scenario.duration,
-                                  bound=scenario.state_bound, name=scenario.name,
-                                  sensor=scenario.sensor)
+    result, digital = run_arm_digital(scenario, sample_time, allow_uncertified)
     summary = arm_summary(scenario, result)
     summary.update(sample_time=digital.sample_time,
                    discretization=digital.discrete.method.value,
@@ -102,15 +92,11 @@ def arm_run(
     Raises
     ------
     ParameterError
-        If the scenario models its encoders (``[sensor]``) but runs no digital loop.
+        If the scenario models its encoders (``[sensor]``) but runs no digital loop
+        (:func:`~flexjoint.sim.arm_dispatch.simulate_arm_scenario`).
     """
     if sample_time is None:
         sample_time = scenario.sample_time
-    if sample_time is None and not scenario.sensor.ideal:
-        raise ParameterError(
-            f"{scenario.name}: [sensor] models the encoders a digital loop reads; give "
-            "[controller] sample_time or --sample-time"
-        )
     if sample_time is not None:
         result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified)
         return result, None, summary

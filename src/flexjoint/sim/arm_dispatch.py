@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 from ..arm_scenario import ArmScenario
+from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
+from ..errors import ParameterError
 from .arm import simulate_arm
+from .arm_digital_build import arm_digital_controller
 from .arm_result import ArmResult
+from .arm_sampled import simulate_arm_sampled
 
 
 def simulate_arm_scenario(
@@ -17,7 +21,15 @@ def simulate_arm_scenario(
     (δ̃ left out of every ``u_e``), the comparison the estimate is judged by.
     A design whose chain fails its certificate or whose coupled loop is unstable
     (:attr:`ArmScenario.refusal`) is not run (status ``refused``) unless
-    ``allow_uncertified``.
+    ``allow_uncertified``. A scenario with ``[controller] sample_time`` runs its
+    digital controller on its encoders (:func:`run_arm_digital`), as a single-link
+    ``simulate`` does.
+
+    Raises
+    ------
+    ParameterError
+        For ``use_estimate=False`` on a digital scenario, or encoders (``[sensor]``)
+        without a digital loop.
 
     Examples
     --------
@@ -29,6 +41,18 @@ def simulate_arm_scenario(
     refusal = scenario.refusal
     if refusal is not None and not allow_uncertified:
         return ArmResult.refused(refusal, scenario.n, scenario.name)
+    if scenario.sample_time is not None:
+        if not use_estimate:
+            raise ParameterError(
+                f"{scenario.name}: use_estimate=False runs the continuous loop; this scenario "
+                "runs a digital one ([controller] sample_time)"
+            )
+        return run_arm_digital(scenario, scenario.sample_time, allow_uncertified)[0]
+    if not scenario.sensor.ideal:
+        raise ParameterError(
+            f"{scenario.name}: [sensor] models the encoders a digital loop reads; give "
+            "[controller] sample_time or --sample-time"
+        )
     return simulate_arm(
         scenario.true_arm,
         arm_eid_controller(scenario.design, use_estimate=use_estimate),
@@ -42,3 +66,27 @@ def simulate_arm_scenario(
         bound=scenario.state_bound,
         name=scenario.name,
     )
+
+
+def run_arm_digital(
+    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False
+) -> tuple[ArmResult, ArmDigitalController]:
+    """``scenario`` under its digital controller at ``sample_time`` (s), reading its
+    ``[sensor]``, with the scenario's computation delay; the controller too, for its
+    discretisation and replaced-reading count.
+
+    Raises
+    ------
+    DesignError
+        If the design is refused or the sampled loop cannot work at ``sample_time``
+        (unless ``allow_uncertified``).
+    """
+    digital = arm_digital_controller(
+        scenario, sample_time, computation_delay=scenario.computation_delay,
+        allow_unworkable=allow_uncertified,
+    )  # fmt: skip
+    result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
+                                  scenario.initial_state, scenario.duration,
+                                  bound=scenario.state_bound, name=scenario.name,
+                                  sensor=scenario.sensor)
+    return result, digital
