@@ -5,8 +5,10 @@ plain-numpy right-hand side of the same closed loop (the controller's
 matrices, ``ArmController.torque`` and the model's link accelerations), over
 the first second of ``two-link-position``; the two agree to about 4e-10 rad,
 the RK4 engine's own error at its automatic step. Also the batch engine's
-throughput on the preset (10 s runs), and its ratio to one-by-one runs.
-Medians of repeated runs.
+throughput on the preset (10 s runs), and its ratio to one-by-one runs. Last,
+one 20 s run of ``two-link-kalman`` (Kalman derivatives: two more small solves
+per evaluation) against ``two-link-tracking`` (the tracker), interleaved in the
+same process. Medians of repeated runs.
 
 Run: ``.venv/bin/python benchmarks/bench_arm.py``.
 """
@@ -64,6 +66,21 @@ def main() -> None:
     print(f"10 s runs: one run {t_one * 1e3:.0f} ms ({1 / t_one:.1f} runs/s), batch of "
           f"{len(arms)}: {len(arms) / t_batch:.1f} runs/s ({t_one * len(arms) / t_batch:.2f}x "
           "one by one)")
+
+    times: dict[str, list[float]] = {"two-link-tracking": [], "two-link-kalman": []}
+    runs = {}
+    for name in times:
+        preset = flexjoint.load_arm_scenario(name)
+        runs[name] = (preset.true_arm, arm_eid_controller(preset.design), preset.references,
+                      preset.disturbances, preset.initial_state, preset.duration,
+                      preset.output_step)
+        simulate_arm(*runs[name])  # compile or load
+    for _ in range(3):  # interleaved: the machine's load drifts
+        for name in times:
+            times[name].append(median_time(lambda name=name: simulate_arm(*runs[name]), 3))
+    tracker, kalman = (float(np.median(times[k])) for k in times)
+    print(f"20 s run: two-link-tracking {tracker * 1e3:.0f} ms, two-link-kalman "
+          f"{kalman * 1e3:.0f} ms ({kalman / tracker:.2f}x)")
 
 
 if __name__ == "__main__":
