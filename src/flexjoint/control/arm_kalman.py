@@ -37,8 +37,10 @@ Array = NDArray[np.float64]
 INPUTS = ("q", "theta", "tau", *REFERENCE_INPUTS, *ARM_FEATURES)
 OUTPUTS = ("u_e", "z2", "z3", "delta_tilde")
 ESTIMATE = OUTPUTS.index("delta_tilde")
-_Q, _THETA, _TAU, _R0, _R1, _R2, _R3 = 0, 1, 2, 3, 4, 5, 6
-_A, _J = INPUTS.index(ARM_FEATURES[0]), INPUTS.index(ARM_FEATURES[1])
+_Q, _THETA, _TAU, _R0, _R1, _R2, _R3, _A, _J = (
+    INPUTS.index(label)
+    for label in ("q", "theta", "tau", *REFERENCE_INPUTS[:4], *ARM_FEATURES)
+)
 _KALMAN = len(OBSERVER_STATES)
 
 

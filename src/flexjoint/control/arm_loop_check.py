@@ -38,19 +38,41 @@ CHECK_POINTS = 11
 """Frozen points along the references."""
 
 
-@dataclass(frozen=True)
-class CoupledLoopVerdict:
-    """The largest real part of the linearised loop's eigenvalues (1/s), when, and the
-    share of points where it is not negative."""
+class FrozenPointVerdict:
+    """What a check at frozen points of the references found: refused when unstable at
+    more than half of them (``unstable_fraction``)."""
 
-    largest_real_part: float
-    time: float
     unstable_fraction: float
 
     @property
     def unworkable(self) -> bool:
         """Unstable at more than half of the points."""
         return self.unstable_fraction > 0.5
+
+
+def scan_frozen_points(
+    margin: Callable[[float], float], duration: float, bound: float
+) -> tuple[float, float, float]:
+    """``(worst margin, its time, share of points with margin not below bound)`` over
+    :data:`CHECK_POINTS` times from 0 to ``duration``; a NaN margin counts as unstable."""
+    worst, when, unstable = -np.inf, 0.0, 0
+    times = np.linspace(0.0, duration, CHECK_POINTS)
+    for t in times:
+        value = margin(float(t))
+        unstable += not value < bound
+        if not value < worst:
+            worst, when = value, float(t)
+    return float(worst), when, unstable / len(times)
+
+
+@dataclass(frozen=True)
+class CoupledLoopVerdict(FrozenPointVerdict):
+    """The largest real part of the linearised loop's eigenvalues (1/s), when, and the
+    share of points where it is not negative."""
+
+    largest_real_part: float
+    time: float
+    unstable_fraction: float
 
 
 def check_coupled_loop(
@@ -60,14 +82,10 @@ def check_coupled_loop(
     duration: float,
 ) -> CoupledLoopVerdict:
     """The verdict of the module docstring."""
-    worst, when, unstable = -np.inf, 0.0, 0
-    times = np.linspace(0.0, duration, CHECK_POINTS)
-    for t in times:
-        real = _largest_real_part(controller, nominal, references, float(t))
-        unstable += not real < 0.0
-        if not real < worst:
-            worst, when = real, float(t)
-    return CoupledLoopVerdict(float(worst), when, unstable / len(times))
+    worst, when, fraction = scan_frozen_points(
+        lambda t: _largest_real_part(controller, nominal, references, t), duration, 0.0
+    )
+    return CoupledLoopVerdict(largest_real_part=worst, time=when, unstable_fraction=fraction)
 
 
 OPERATING_STATES = {

@@ -29,7 +29,12 @@ from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
-from ..control.arm_loop_check import central_jacobian, operating_point
+from ..control.arm_loop_check import (
+    FrozenPointVerdict,
+    central_jacobian,
+    operating_point,
+    scan_frozen_points,
+)
 from ..control.discretize import Discretization
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
@@ -37,38 +42,27 @@ from .arm_kernel import WORK_ROWS, plant_held
 from .arm_sampled import PLANT_RESOLUTION
 
 Array = NDArray[np.float64]
-CHECK_POINTS = 11
-"""Frozen points along the references at which the sampled loop is checked."""
 ORDER = (Discretization.FOH, Discretization.TUSTIN, Discretization.ZOH)
 """Discretisations tried, in order, when the caller names none."""
 
 
 @dataclass(frozen=True)
-class ArmLoopVerdict:
+class ArmLoopVerdict(FrozenPointVerdict):
     """The largest spectral radius found, when, and the share of unstable points."""
 
     spectral_radius: float
     time: float
     unstable_fraction: float
 
-    @property
-    def unworkable(self) -> bool:
-        """Unstable at more than half of the points."""
-        return self.unstable_fraction > 0.5
-
 
 def check_arm_loop(
     digital: ArmDigitalController, nominal: ArmParameters, duration: float
 ) -> ArmLoopVerdict:
     """The verdict of the module docstring for ``digital`` on ``nominal``."""
-    worst, when, unstable = 0.0, 0.0, 0
-    times = np.linspace(0.0, duration, CHECK_POINTS)
-    for t in times:
-        rho = _spectral_radius(digital, nominal, t)
-        unstable += rho >= 1.0
-        if not rho < worst:
-            worst, when = rho, float(t)
-    return ArmLoopVerdict(worst, when, unstable / len(times))
+    worst, when, fraction = scan_frozen_points(
+        lambda t: _spectral_radius(digital, nominal, t), duration, 1.0
+    )
+    return ArmLoopVerdict(spectral_radius=worst, time=when, unstable_fraction=fraction)
 
 
 def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float) -> float:

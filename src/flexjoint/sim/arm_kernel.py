@@ -137,7 +137,8 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
     absolute_into(work[REST], work[ACC])
     absolute_into(work[RHS], work[JERK])
     M = mats[0]
-    mass_matrix_into(work[PHI], H, Ic, M)
+    if law != 2:  # law 2: _link_features left M(q) there
+        mass_matrix_into(work[PHI], H, Ic, M)
     jerk_terms_into(work[PHI], work[W], work[ACC], work[JERK], H, G, g, work[XI])
     for i in range(n):
         work[REST, i] = v[4 * i + 2] - ref[i, 2, col]  # ë estimate
