@@ -173,6 +173,17 @@ def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
+# The stages of a step (Hochbruck–Ostermann, five stages; the fifth is the new
+# node): each starts from e^{hL}x (full step) or e^{hL/2}x (half step) and adds
+# the terms MR[t]ᵀ W[_TERM_ROW[t]], t in _TERMS_FROM[e]:_TERMS_FROM[e + 1]; its
+# weights go to W row _STAGE_ROW[e]. Tables, not branches with constant indices:
+# each constant index compiled its own product.
+_FULL_STEP = (0, 0, 1, 0, 1)
+_STAGE_ROW = (1, 2, 3, 4, 0)
+_TERMS_FROM = (0, 1, 3, 5, 8, 11)
+_TERM_ROW = (0, 0, 1, 0, 5, 0, 5, 3, 0, 3, 4)
+
+
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``; outputs on
@@ -208,7 +219,8 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
     acc = np.empty(blockT.shape[1])
     rates = np.empty(PLANT_STATES)
     x = x0.copy()
-    _weights(x, 0, W, 0, work, acc, rates, tables, law, ctrl, split)
+    node = np.int64(0)  # not the literal 0: that would compile a second torque
+    _weights(x, node, W, node, work, acc, rates, tables, law, ctrl, split)
     status = STATUS_OK
     done = 0
     for step in range(n_steps):
@@ -221,14 +233,12 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
         # the stages and then the new node, through one inlined weights evaluation
         # (five inlined copies made the compile three times longer)
         for e in range(5):
-            row, half_steps = e + 1, 1
+            start = ehx if _FULL_STEP[e] else e2x
+            for r in range(n):
+                u[r] = start[r]
+            for t in range(_TERMS_FROM[e], _TERMS_FROM[e + 1]):
+                _add_stacked(MR, t, W, _TERM_ROW[t], active, u, n)
             if e == 4:  # the new node: check it, keep the step's output data
-                row, half_steps = 0, 2
-                for r in range(n):
-                    u[r] = ehx[r]
-                _add_stacked(MR, 8, W, 0, active, u, n)
-                _add_stacked(MR, 9, W, 3, active, u, n)
-                _add_stacked(MR, 10, W, 4, active, u, n)
                 status = state_status(u, bound)
                 if status != STATUS_OK:
                     break
@@ -240,28 +250,8 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
                     Z[step, n + m + c] = W[3, c]
                     Z[step, n + 2 * m + c] = W[4, c]
                 done = step + 1
-            elif e == 0:
-                for r in range(n):
-                    u[r] = e2x[r]
-                _add_stacked(MR, 0, W, 0, active, u, n)
-            elif e == 1:
-                for r in range(n):
-                    u[r] = e2x[r]
-                _add_stacked(MR, 1, W, 0, active, u, n)
-                _add_stacked(MR, 2, W, 1, active, u, n)
-            elif e == 2:
-                half_steps = 2
-                for r in range(n):
-                    u[r] = ehx[r]
-                _add_stacked(MR, 3, W, 0, active, u, n)
-                _add_stacked(MR, 4, W, 5, active, u, n)
-            else:
-                for r in range(n):
-                    u[r] = e2x[r]
-                _add_stacked(MR, 5, W, 0, active, u, n)
-                _add_stacked(MR, 6, W, 5, active, u, n)
-                _add_stacked(MR, 7, W, 3, active, u, n)
-            _weights(u, j + half_steps, W, row, work, acc, rates, tables, law, ctrl, split)
+            row = _STAGE_ROW[e]
+            _weights(u, j + 1 + _FULL_STEP[e], W, row, work, acc, rates, tables, law, ctrl, split)
             if e == 1:
                 for c in range(m):
                     W[5, c] = W[1, c] + W[2, c]
