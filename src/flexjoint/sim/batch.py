@@ -90,7 +90,7 @@ def run_batch(
         np.array([p.I for p in plants]),
         grid.step,
     )
-    X0 = np.ascontiguousarray(np.broadcast_to(x0, (len(plants), x0.size)))
+    X0 = np.repeat(x0[np.newaxis, :], len(plants), axis=0)  # writeable: one signature
     bound = options.solver.state_bound
     with kernel_threads(threads):
         announce(BATCH_KERNELS[controller.law], "batch")

@@ -18,7 +18,16 @@ import numpy as np
 
 from ..control.law_kernel import torque_law
 from ..model.plant import plant_accelerations
-from .integrator import STATUS_OK, saturate, series_sum, state_status
+from .integrator import (
+    STAGE_FULL_STEP,
+    STAGE_ROW,
+    STAGE_TERM_ROW,
+    STAGE_TERMS_FROM,
+    STATUS_OK,
+    saturate,
+    series_sum,
+    state_status,
+)
 
 LANES = 8
 """Runs side by side in a block (:func:`_product` is written for eight)."""
@@ -164,7 +173,8 @@ def _block(  # pragma: no cover - compiled
     n = X0.shape[1]
     m = split.m
     nn = n * n
-    e_h, e_2, mr = 0, nn, 2 * nn  # offsets of e^{hL}ᵀ, e^{hL/2}ᵀ and the 11 (h·a·R)ᵀ
+    node = np.int64(0)  # not a literal 0: each literal argument compiles its own callee
+    e_h, e_2, mr = node, nn, 2 * nn  # offsets of e^{hL}ᵀ, e^{hL/2}ᵀ and the 11 (h·a·R)ᵀ
     mrs = m * n
     C = np.empty((split.cheb.shape[1], LANES))
     states = np.arange(n)
@@ -188,7 +198,7 @@ def _block(  # pragma: no cover - compiled
             x[i, k] = X0[runs[k], i]
     for k in range(lanes):
         status[first + k] = STATUS_OK
-    _weights(law, x, 0, W, 0, work, acc, tau, runs, C, tables, ctrl, split)
+    _weights(law, x, node, W, node, work, acc, tau, runs, C, tables, ctrl, split)
     for k in range(lanes):
         Q[first + k, 0] = x[0, k]
         TH[first + k, 0] = x[1, k]
@@ -201,47 +211,28 @@ def _block(  # pragma: no cover - compiled
                 ehx[r, k] = 0.0
                 e2x[r, k] = 0.0
                 X[0, r, k] = x[r, k]
-        _product(C, e_h, X, 0, states, ehx, n)
-        _product(C, e_2, X, 0, states, e2x, n)
+        _product(C, e_h, X, node, states, ehx, n)
+        _product(C, e_2, X, node, states, e2x, n)
         # the stages and then the new node, through one inlined weights evaluation
         # (as in the single-run kernel: five copies made the compile far longer)
         for e in range(5):
-            row, half_steps = e + 1, 1
+            _copy(ehx if STAGE_FULL_STEP[e] else e2x, u, n)
+            for t in range(STAGE_TERMS_FROM[e], STAGE_TERMS_FROM[e + 1]):
+                _product(C, mr + t * mrs, W, STAGE_TERM_ROW[t], active, u, n)
             if e == 4:  # the new node
-                row, half_steps = 0, 2
-                _copy(ehx, x, n)
-                _product(C, mr + 8 * mrs, W, 0, active, x, n)
-                _product(C, mr + 9 * mrs, W, 3, active, x, n)
-                _product(C, mr + 10 * mrs, W, 4, active, x, n)
                 for k in range(LANES):
                     if not alive[k]:
                         continue
-                    code = state_status(x[:, k], bound)
+                    code = state_status(u[:, k], bound)
                     if code != STATUS_OK:
                         alive[k] = False
                         if k < lanes:
                             status[first + k] = code
                             valid[first + k] = record
                         for i in range(n):  # frozen at rest: no inf/NaN in the other lanes
-                            x[i, k] = 0.0
-                _copy(x, u, n)
-            elif e == 0:
-                _copy(e2x, u, n)
-                _product(C, mr, W, 0, active, u, n)
-            elif e == 1:
-                _copy(e2x, u, n)
-                _product(C, mr + mrs, W, 0, active, u, n)
-                _product(C, mr + 2 * mrs, W, 1, active, u, n)
-            elif e == 2:
-                half_steps = 2
-                _copy(ehx, u, n)
-                _product(C, mr + 3 * mrs, W, 0, active, u, n)
-                _product(C, mr + 4 * mrs, W, 5, active, u, n)
-            else:
-                _copy(e2x, u, n)
-                _product(C, mr + 5 * mrs, W, 0, active, u, n)
-                _product(C, mr + 6 * mrs, W, 5, active, u, n)
-                _product(C, mr + 7 * mrs, W, 3, active, u, n)
+                            u[i, k] = 0.0
+                _copy(u, x, n)
+            row, half_steps = STAGE_ROW[e], 1 + STAGE_FULL_STEP[e]
             _weights(law, u, j + half_steps, W, row, work, acc, tau, runs, C, tables, ctrl, split)
             if e == 1:
                 for c in range(m):

@@ -17,6 +17,18 @@ STATUS_BOUND = 2
 PLANT_STATES = 4
 """q, θ, q̇, θ̇: the states the divergence bound applies to."""
 
+# The stages of an exponential RK step (Hochbruck–Ostermann, five stages; the
+# fifth is the new node), as both kernels step it: stage e starts from e^{hL}x
+# (STAGE_FULL_STEP[e] = 1, at c = 1) or e^{hL/2}x (at c = ½), adds the terms
+# (h·a_t·R)ᵀ W[STAGE_TERM_ROW[t]] for t in STAGE_TERMS_FROM[e]:STAGE_TERMS_FROM[e + 1],
+# and its weights go to W row STAGE_ROW[e]. W rows: w1 (the node), w2, w3, w4, w5,
+# w2 + w3. Tables, not branches with constant indices: numba compiles a callee
+# once per constant argument (eleven products instead of one).
+STAGE_FULL_STEP = (0, 0, 1, 0, 1)
+STAGE_ROW = (1, 2, 3, 4, 0)
+STAGE_TERMS_FROM = (0, 1, 3, 5, 8, 11)
+STAGE_TERM_ROW = (0, 0, 1, 0, 5, 0, 5, 3, 0, 3, 4)
+
 _inline = numba.njit(cache=True, error_model="numpy")
 # compiled as functions that LLVM inlines: numba's own inlining (inline="always")
 # made the kernels slower to run and to compile (measured)

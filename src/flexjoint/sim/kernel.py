@@ -18,6 +18,10 @@ from ..control.law_kernel import torque_law
 from ..model.plant import plant_accelerations
 from .integrator import (
     PLANT_STATES,
+    STAGE_FULL_STEP,
+    STAGE_ROW,
+    STAGE_TERM_ROW,
+    STAGE_TERMS_FROM,
     STATUS_BOUND,
     STATUS_NONFINITE,
     STATUS_OK,
@@ -173,17 +177,6 @@ def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma
         V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
 
 
-# The stages of a step (Hochbruck–Ostermann, five stages; the fifth is the new
-# node): each starts from e^{hL}x (full step) or e^{hL/2}x (half step) and adds
-# the terms MR[t]ᵀ W[_TERM_ROW[t]], t in _TERMS_FROM[e]:_TERMS_FROM[e + 1]; its
-# weights go to W row _STAGE_ROW[e]. Tables, not branches with constant indices:
-# each constant index compiled its own product.
-_FULL_STEP = (0, 0, 1, 0, 1)
-_STAGE_ROW = (1, 2, 3, 4, 0)
-_TERMS_FROM = (0, 1, 3, 5, 8, 11)
-_TERM_ROW = (0, 0, 1, 0, 5, 0, 5, 3, 0, 3, 4)
-
-
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``; outputs on
@@ -233,11 +226,11 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
         # the stages and then the new node, through one inlined weights evaluation
         # (five inlined copies made the compile three times longer)
         for e in range(5):
-            start = ehx if _FULL_STEP[e] else e2x
+            start = ehx if STAGE_FULL_STEP[e] else e2x
             for r in range(n):
                 u[r] = start[r]
-            for t in range(_TERMS_FROM[e], _TERMS_FROM[e + 1]):
-                _add_stacked(MR, t, W, _TERM_ROW[t], active, u, n)
+            for t in range(STAGE_TERMS_FROM[e], STAGE_TERMS_FROM[e + 1]):
+                _add_stacked(MR, t, W, STAGE_TERM_ROW[t], active, u, n)
             if e == 4:  # the new node: check it, keep the step's output data
                 status = state_status(u, bound)
                 if status != STATUS_OK:
@@ -250,8 +243,8 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
                     Z[step, n + m + c] = W[3, c]
                     Z[step, n + 2 * m + c] = W[4, c]
                 done = step + 1
-            row = _STAGE_ROW[e]
-            _weights(u, j + 1 + _FULL_STEP[e], W, row, work, acc, rates, tables, law, ctrl, split)
+            row, half_steps = STAGE_ROW[e], 1 + STAGE_FULL_STEP[e]
+            _weights(u, j + half_steps, W, row, work, acc, rates, tables, law, ctrl, split)
             if e == 1:
                 for c in range(m):
                     W[5, c] = W[1, c] + W[2, c]
