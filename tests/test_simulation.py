@@ -127,6 +127,28 @@ def test_same_scenario_same_result_bit_for_bit(position: flexjoint.Scenario) -> 
     assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
 
 
+def test_an_output_grid_off_the_sub_steps_samples_the_same_continuous_output(
+    position: flexjoint.Scenario, position_run: flexjoint.SimulationResult
+) -> None:
+    """3 ms outputs on the preset's 40 ms step (40/3 a step: every third point of the
+    1 ms grid) take the strided path; the same steps give the same samples, to the
+    rounding of the product with the output coefficients (1e-12 of the values)."""
+    coarse = flexjoint.simulate(dataclasses.replace(position, output_step=3e-3))
+    fine = position_run
+    k = fine.t[::3].size  # the coarse grid runs on to 20.001 s
+    assert coarse.t.size == k + 1
+    np.testing.assert_allclose(coarse.t[:k], fine.t[::3], rtol=0, atol=1e-12)
+    for field in ("q", "theta", "tau", "delta_tilde"):
+        a, b = getattr(coarse, field)[:k], getattr(fine, field)[::3]
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.max(np.abs(b)))
+    np.testing.assert_allclose(
+        coarse.controller_states[:k],
+        fine.controller_states[::3],
+        rtol=0,
+        atol=1e-12 * np.max(np.abs(fine.controller_states)),
+    )
+
+
 def test_output_grid_is_1_ms_and_labelled(position_run: flexjoint.SimulationResult) -> None:
     assert np.allclose(np.diff(position_run.t), 1e-3)
     assert position_run.t[-1] == pytest.approx(20.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..model.disturbance import Disturbances
@@ -23,9 +24,32 @@ from .common import (
     warn_unresolved,
 )
 from .compilation import announce
-from .exponential import kernel_split
+from .exponential import KernelSplit, kernel_split
 from .parts import RunOptions
 from .result import SimulationResult, Status
+
+Array = NDArray[np.float64]
+
+
+def continuous_outputs(
+    steps_data: Array, x0: Array, split: KernelSplit, up: int, down: int, emitted: int
+) -> Array:
+    """The output samples ``[x, v_lin]`` (``emitted`` rows, every ``down/up`` of a step)
+    from the kernel's step data, by one matrix product with the continuous output's
+    coefficients (:func:`~flexjoint.sim.exponential.output_coefficients`); row 0 is
+    the start."""
+    n = x0.size
+    width = split.dense.shape[1] // up
+    out = np.empty((emitted, width))
+    out[0, :n] = x0
+    out[0, n:] = split.output_map @ x0
+    done = steps_data.shape[0]
+    if down == 1 and emitted - 1 == done * up:  # every sub-step point: straight into out
+        np.dot(steps_data, split.dense, out=out[1:].reshape(done, up * width))
+    else:
+        every_point = np.dot(steps_data, split.dense).reshape(done * up, width)
+        out[1:] = every_point[down - 1 :: down][: emitted - 1]
+    return out
 
 
 def run_continuous(
@@ -72,11 +96,13 @@ def run_continuous(
     frequency = signal_frequency(plant, disturbances, reference)
     grid = options.solver.grid(options.output_step, frequency, options.duration)
     warn_unresolved(disturbances, reference, grid.step)
-    outputs = max(len(controller.linear.outputs), 4)
+    n_outputs = max(len(controller.linear.outputs), 4)
+    width = 4 + controller.state_size + n_outputs  # an output sample: [x, v]
     check_memory(
-        (2 * grid.n_steps + 1) * (7 + outputs)
-        + grid.n_steps * (4 + controller.state_size + 27)
-        + (grid.n_out + 1) * (2 * (4 + controller.state_size) + 6 + 2 * outputs),
+        (2 * grid.n_steps + 1) * (7 + n_outputs)  # the half-step tables
+        + grid.n_steps * (4 + controller.state_size + 27)  # the steps' data
+        + (grid.n_out + 1) * (width + 6 + n_outputs)  # the samples, τ, the output tables
+        + (grid.n_steps * grid.up * width if grid.down > 1 else 0),  # every sub-step point
         f"a {options.duration:g} s run on a {grid.step:.3g} s step with outputs every "
         f"{options.output_step:.3g} s",
         "duration, output_step or [solver] step",
@@ -111,9 +137,15 @@ def run_continuous(
         grid.up,
     )
     announce(kernel.KERNELS[controller.law], "single-run")
-    states, tau, outputs, status, emitted = kernel.KERNELS[controller.law](
-        x0, steps, tables, parts, split
+    steps_data, status, done = kernel.KERNELS[controller.law](x0, steps, tables, parts, split)
+    emitted = min(grid.n_out + 1, (done * grid.up) // grid.down + 1)
+    samples = continuous_outputs(steps_data[:done], x0, split, grid.up, grid.down, emitted)
+    tau = np.empty(emitted)
+    n = x0.size
+    kernel.output_torques(
+        int(controller.law), samples, n, split.feature, reference_out, drive_out, parts, tau
     )
+    states, outputs = samples[:, :n], samples[:, n:]
     message, failure_time = "", None
     if status != kernel.STATUS_OK:
         failure_time = float(emitted * options.output_step)

@@ -254,6 +254,34 @@ def dense_coefficients(split: Split, inertia: float, h: float, up: int) -> Array
     return dense
 
 
+def linear_output_map(controller: Controller) -> tuple[Array, Array]:
+    """``(G, g)``: the controller's linear outputs ``v = G x + g sin q + drive(t)``
+    with ``x`` the closed-loop state (plant, then controller); ``G`` (p, n), ``g``
+    (p,), p the kernels' padded output count."""
+    blockT = controller.block_transposed
+    n_ctrl, n_meas, n_feat = controller.state_size, controller.n_meas, controller.n_features
+    rows = blockT[:, n_ctrl:].T  # (p, n_ctrl + n_meas + n_feat)
+    G = np.zeros((rows.shape[0], 4 + n_ctrl))
+    G[:, 4:] = rows[:, :n_ctrl]
+    G[:, :n_meas] = rows[:, n_ctrl : n_ctrl + n_meas]
+    feature = rows[:, n_ctrl + n_meas] if n_feat > 0 else np.zeros(rows.shape[0])
+    return G, np.ascontiguousarray(feature)
+
+
+def output_coefficients(stacked: Array, active: NDArray[np.int64], output_map: Array) -> Array:
+    """:func:`dense_coefficients` ``stacked`` (up, n + 3m, n) as the single-run kernel
+    applies it: its rows for ``[x_k]`` and the active weights only, and with the
+    linear outputs ``output_map @ x`` beside the state, side by side over ``θ``:
+    (n + 3·len(active), up·(n + p)). One product of a run's step data with it gives
+    every output sample's state and linear outputs."""
+    _, rows, n = stacked.shape
+    m = (rows - n) // 3
+    keep = np.concatenate([np.arange(n), n + active, n + m + active, n + 2 * m + active])
+    block = stacked[:, keep, :]
+    full = np.concatenate([block, block @ output_map.T], axis=2)
+    return np.ascontiguousarray(full.transpose(1, 0, 2).reshape(keep.size, -1))
+
+
 def _law_gradient(controller: Controller, v: Array, plant: Array, reference: Array) -> Array:
     """``∂law/∂(v0..v3, q, θ, q̇, θ̇)`` of the unlimited torque law, central differences
     (relative step 1e-6: about 1e-10 relative error, and ``L`` need only be near
@@ -286,8 +314,14 @@ class KernelSplit(NamedTuple):
     active: NDArray[np.int64]
     """The columns of ``R`` that are not zero (the products skip the others)."""
     dense: Array
-    """Continuous output at ``θ = i/up`` (:func:`dense_coefficients`) side by side,
-    (n + 3m, up·n)."""
+    """The map from a step's ``[x_k, w1, w4, w5]`` (weights at ``active``) to the
+    continuous output ``[x, v_lin]`` at ``θ = i/up``, ``i = 1 … up``, side by side:
+    (n + 3·len(active), up·(n + p)) (:func:`output_coefficients`)."""
+    output_map: Array
+    """(p, n): ``v_lin = output_map @ x``, the linear outputs' part that is linear in
+    the state."""
+    feature: Array
+    """(p,): the linear outputs' column of the feature ``sin q`` (zeros without)."""
 
 
 class Family(NamedTuple):
@@ -472,7 +506,9 @@ def kernel_split(
         n, m = split.R.shape
         vector = evaluate_family(family, s)
         nn = n * n
-        stacked = dense_coefficients(split, inertia, h, up)
+        active = active_columns(split)
+        output_map, feature = linear_output_map(controller)
+        dense = output_coefficients(dense_coefficients(split, inertia, h, up), active, output_map)
         return KernelSplit(
             np.ascontiguousarray(vector[:nn].reshape(n, n)),
             np.ascontiguousarray(vector[nn : 2 * nn].reshape(n, n)),
@@ -481,8 +517,10 @@ def kernel_split(
             np.ascontiguousarray(vector[2 * nn + 11 * m * n :]),
             np.ascontiguousarray(split.torque_gradient),
             split.cos_q0,
-            active_columns(split),
-            np.ascontiguousarray(stacked.transpose(1, 0, 2).reshape(stacked.shape[1], -1)),
+            active,
+            dense,
+            output_map,
+            feature,
         )
 
     key = ("single", id(family), s, float(h), int(up))

@@ -33,7 +33,14 @@ _FAST = {"contract", "arcp", "nsz"}
 """Fused multiply-adds; no 'nnan'/'ninf': the divergence check reads NaN."""
 _plant = numba.njit(cache=True, inline="always", error_model="numpy")(plant_accelerations)
 
-__all__ = ["KERNELS", "PLANT_STATES", "STATUS_BOUND", "STATUS_NONFINITE", "STATUS_OK"]
+__all__ = [
+    "KERNELS",
+    "PLANT_STATES",
+    "STATUS_BOUND",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "output_torques",
+]
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -162,25 +169,8 @@ def _weights(x, j, W, row, work, acc, rates, tables, law, ctrl, split):  # pragm
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl):  # pragma: no cover
-    """Complete output sample ``o`` from its state ``Y[o]``: torque and linear outputs."""
-    blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
-    for i in range(n_ctrl):  # indexed, not sliced (a slice costs a reference count)
-        work[i] = Y[o, PLANT_STATES + i]
-    for i in range(n_meas):
-        work[n_ctrl + i] = Y[o, i]
-    if n_feat > 0:
-        work[n_ctrl + n_meas] = np.sin(Y[o, 0])
-    _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
-    TAU[o] = _torque(Y[o, 0], Y[o, 1], Y[o, 2], Y[o, 3], acc, out_drive_out, ref_out, o, law, ctrl)
-    for r in range(V.shape[1]):
-        V[o, r] = acc[n_ctrl + r] + out_drive_out[o, r]
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
 def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compiled
-    """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``; outputs on
-    the grid ``o · h · down / up`` from the method's continuous extension.
+    """Exponential RK (Hochbruck–Ostermann, stiff order 4) with step ``h``.
 
     ``grid``, ``tables``, ``ctrl`` and ``split`` are the named tuples
     :class:`~flexjoint.sim.common.ContinuousGrid`,
@@ -189,20 +179,20 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
     :class:`~flexjoint.sim.common.KernelSplit`. Tables at the half steps
     ``j·h/2`` (row j): ``dist`` (2, ·) the time part of ε1, ε2; ``ref`` the
     reference and its 4 derivatives; ``out_drive`` the reference's part of the
-    controller outputs. ``ref_out`` and ``out_drive_out`` hold the same at the
-    output samples, where torque and outputs are re-evaluated from the state.
+    controller outputs.
 
-    Returns ``(Y, TAU, V, status, n_emitted)``: states, torque and linear
-    outputs at the output samples, the status code, and how many are valid.
+    Returns ``(Z, status, done)``: per step ``[x_k, w1, w4, w5]`` (the weights at
+    the columns ``split.active``), the data of the step's continuous output
+    (:func:`flexjoint.sim.exponential.dense_coefficients`); the status code; how
+    many steps are valid.
     """
-    n_steps, up, down, n_out, bound = grid.n_steps, grid.up, grid.down, grid.n_out, grid.bound
-    ref_out, out_drive_out = tables.ref_out, tables.out_drive_out
+    n_steps, bound = grid.n_steps, grid.bound
     blockT, n_ctrl, n_meas, n_feat = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas, ctrl.n_feat
     Eh, E2, MR, active = split.Eh, split.E2, split.MR, split.active
     n = x0.shape[0]
     m = MR.shape[1]
-    p = blockT.shape[1] - n_ctrl
-    Z = np.empty((n_steps, n + 3 * m))  # per step [x_k, w1, w4, w5]: its continuous output
+    na = active.shape[0]
+    Z = np.empty((n_steps, n + 3 * na))
     # W rows: w1 (the node), w2, w3, w4, w5 (the stages at c = ½, ½, 1, ½), w2 + w3
     W = np.empty((6, m))
     ehx = np.empty(n)
@@ -238,10 +228,10 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
                 for r in range(n):
                     Z[step, r] = x[r]
                     x[r] = u[r]
-                for c in range(m):
-                    Z[step, n + c] = W[0, c]
-                    Z[step, n + m + c] = W[3, c]
-                    Z[step, n + 2 * m + c] = W[4, c]
+                for i in range(na):
+                    Z[step, n + i] = W[0, active[i]]
+                    Z[step, n + na + i] = W[3, active[i]]
+                    Z[step, n + 2 * na + i] = W[4, active[i]]
                 done = step + 1
             row, half_steps = STAGE_ROW[e], 1 + STAGE_FULL_STEP[e]
             _weights(u, j + half_steps, W, row, work, acc, rates, tables, law, ctrl, split)
@@ -250,29 +240,39 @@ def _integrate(law, x0, grid, tables, ctrl, split):  # pragma: no cover - compil
                     W[5, c] = W[1, c] + W[2, c]
         if status != STATUS_OK:
             break
-    # outputs o·down/up steps in: step (o·down − 1)//up at θ = i/up, one product (BLAS)
-    emitted = min(n_out + 1, (done * up) // down + 1)
-    inside = np.dot(Z[:done], split.dense)
-    Y = np.empty((emitted, n))
-    TAU = np.empty(emitted)
-    V = np.empty((emitted, p))
-    for r in range(n):
-        Y[0, r] = x0[r]
-    for o in range(1, emitted):
-        k = (o * down - 1) // up
-        i = o * down - k * up
-        if i < up:
-            for r in range(n):
-                Y[o, r] = inside[k, (i - 1) * n + r]
-        elif k + 1 < done:  # a node: the propagated state itself
-            for r in range(n):
-                Y[o, r] = Z[k + 1, r]
-        else:
-            for r in range(n):
-                Y[o, r] = x[r]
-    for o in range(emitted):
-        _emit(o, Y, TAU, V, work, acc, ref_out, out_drive_out, law, ctrl)
-    return Y, TAU, V, status, emitted
+    return Z, status, done
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def output_torques(law, out, n, feature, ref_out, out_drive_out, ctrl, tau):  # pragma: no cover
+    """Complete the output samples ``out`` (rows ``[x, v_lin]``, from the continuous
+    output): add the features' and the reference's part to the linear outputs
+    ``v`` and put the limited torque of law ``law`` in ``tau``. One compiled loop for
+    every law (``law`` a run-time value): it is cheap next to the steps."""
+    p = out.shape[1] - n
+    for o in range(out.shape[0]):
+        q = out[o, 0]
+        s = np.sin(q) if ctrl.n_feat > 0 else 0.0
+        for r in range(p):
+            out[o, n + r] += feature[r] * s + out_drive_out[o, r]
+        value = torque_law(
+            law,
+            out[o, n],
+            out[o, n + 1],
+            out[o, n + 2],
+            out[o, n + 3],
+            q,
+            out[o, 1],
+            out[o, 2],
+            out[o, 3],
+            ref_out[o, 0],
+            ref_out[o, 1],
+            ref_out[o, 2],
+            ref_out[o, 3],
+            ref_out[o, 4],
+            ctrl.law_params,
+        )
+        tau[o] = saturate(value, ctrl.tau_limit)
 
 
 # One compiled kernel per torque law: ``law`` is a constant inside each, so the
