@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.optimize
+from threadpoolctl import threadpool_limits
 
 from ..control.registry import build_controller
 from ..design.eid import EIDDesign, EIDSettings
@@ -248,18 +249,21 @@ def tune(
 
     bounds = [(math.log10(lo), math.log10(hi)) for lo, hi in bounds_for(base).values()]
     per_generation = POPULATION * len(bounds)
-    scipy.optimize.differential_evolution(
-        cost,
-        bounds,
-        maxiter=max(0, options.budget // per_generation - 1),
-        popsize=POPULATION,
-        rng=np.random.default_rng(options.seed),
-        polish=False,
-        init="latinhypercube",
-        updating="immediate",
-        tol=0.0,
-        x0=np.array([math.log10(v) for v in _current(base)]),
-    )
+    # one BLAS thread: the designs' matrices are small, and BLAS threads left spinning
+    # after them take the second core from the batch kernel (measured 2x slower)
+    with threadpool_limits(limits=1, user_api="blas"):
+        scipy.optimize.differential_evolution(
+            cost,
+            bounds,
+            maxiter=max(0, options.budget // per_generation - 1),
+            popsize=POPULATION,
+            rng=np.random.default_rng(options.seed),
+            polish=False,
+            init="latinhypercube",
+            updating="immediate",
+            tol=0.0,
+            x0=np.array([math.log10(v) for v in _current(base)]),
+        )
     return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history))
 
 
