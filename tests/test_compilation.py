@@ -66,3 +66,59 @@ def test_commands_that_compute_no_run_load_no_compiled_kernels(argv: list[str]) 
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)
     assert done.stdout.strip().splitlines()[-1] == "False False"
+
+
+def _eight_lane_product(C, V, out):  # type: ignore[no-untyped-def]
+    """The batch kernel's pattern: eight lanes in eight named accumulators."""
+    for r in range(C.shape[0]):
+        a0, a1, a2, a3 = out[r, 0], out[r, 1], out[r, 2], out[r, 3]
+        a4, a5, a6, a7 = out[r, 4], out[r, 5], out[r, 6], out[r, 7]
+        for c in range(C.shape[1]):
+            a0 += C[r, c, 0] * V[c, 0]
+            a1 += C[r, c, 1] * V[c, 1]
+            a2 += C[r, c, 2] * V[c, 2]
+            a3 += C[r, c, 3] * V[c, 3]
+            a4 += C[r, c, 4] * V[c, 4]
+            a5 += C[r, c, 5] * V[c, 5]
+            a6 += C[r, c, 6] * V[c, 6]
+            a7 += C[r, c, 7] * V[c, 7]
+        out[r, 0], out[r, 1], out[r, 2], out[r, 3] = a0, a1, a2, a3
+        out[r, 4], out[r, 5], out[r, 6], out[r, 7] = a4, a5, a6, a7
+
+
+def _packed_operations(vectorised: bool) -> int:
+    """Packed (``pd``) arithmetic instructions in a fresh compile of the pattern."""
+    import re
+
+    import numpy as np
+
+    from flexjoint.sim.compilation import superword_vectorisation
+
+    fn = numba.njit(cache=False, fastmath={"contract"})(_eight_lane_product)
+    args = (np.ones((3, 4, 8)), np.ones((4, 8)), np.zeros((3, 8)))
+    if vectorised:
+        with superword_vectorisation():
+            fn(*args)
+    else:
+        fn(*args)
+    np.testing.assert_array_equal(args[2], 4.0)  # the same numbers either way
+    asm = fn.inspect_asm(fn.signatures[0])
+    return len(re.findall(r"\bv(?:fmadd\w*|mul|add)pd\b", asm))
+
+
+def test_the_superword_vectoriser_is_on_inside_the_block_only() -> None:
+    """numba reads the setting when it optimises; the block restores it, also on error.
+    The batch kernel's lane pattern is packed into vector instructions inside it and
+    left scalar outside (what the 1.5x of bench_montecarlo.py rests on)."""
+    from numba.core import config
+
+    from flexjoint.sim.compilation import superword_vectorisation
+
+    before = config.SLP_VECTORIZE
+    with pytest.raises(RuntimeError), superword_vectorisation():
+        assert config.SLP_VECTORIZE == 1
+        raise RuntimeError
+    assert before == config.SLP_VECTORIZE
+    assert _packed_operations(vectorised=True) > 0
+    if before == 0:  # numba's default (NUMBA_SLP_VECTORIZE unset)
+        assert _packed_operations(vectorised=False) == 0

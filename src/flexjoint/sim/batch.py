@@ -10,6 +10,7 @@ study's engine, through :func:`~flexjoint.sim.dispatch.simulate_batch`.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -31,7 +32,7 @@ from .common import (
     reference_table,
     signal_frequency,
 )
-from .compilation import announce
+from .compilation import announce, superword_vectorisation
 from .exponential import batch_split
 from .parts import RunOptions
 from .result import BatchResult
@@ -92,8 +93,9 @@ def run_batch(
     )
     X0 = np.repeat(x0[np.newaxis, :], len(plants), axis=0)  # writeable: one signature
     bound = options.solver.state_bound
-    with kernel_threads(threads):
-        announce(BATCH_KERNELS[controller.law], "batch")
+    compiling = announce(BATCH_KERNELS[controller.law], "batch")
+    vectorised = superword_vectorisation() if compiling else contextlib.nullcontext()
+    with kernel_threads(threads), vectorised:
         records = BATCH_KERNELS[controller.law](
             X0, BatchGrid(grid.step, grid.n_steps, every, bound), tables, parts, split
         )

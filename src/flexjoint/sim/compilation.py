@@ -10,14 +10,18 @@ and how long it usually takes.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+from collections.abc import Iterator
 from typing import Any
+
+from numba.core import config as numba_config
 
 LOG = logging.getLogger("flexjoint")
 
-TYPICAL_SECONDS = {"single-run": 10, "batch": 15, "sampled-data": 5, "sampled-data batch": 5}
-"""First-call times with an empty cache on the 2-core development machine, s: 9.6,
-14.8, 2.7 and 3.5 measured (the sampled-data kernels after the others, whose
+TYPICAL_SECONDS = {"single-run": 5, "batch": 12, "sampled-data": 5, "sampled-data batch": 5}
+"""First-call times with an empty cache on the 2-core development machine, s: 3.7,
+10.0, 2.7 and 3.5 measured (the sampled-data kernels after the others, whose
 helpers they share), rounded up."""
 
 
@@ -48,3 +52,23 @@ def announce(dispatcher: Any, kernel: str) -> bool:
         TYPICAL_SECONDS.get(kernel, 20),
     )
     return True
+
+
+@contextlib.contextmanager
+def superword_vectorisation() -> Iterator[None]:
+    """Compile with LLVM's superword-level (SLP) vectoriser on, then restore numba's
+    setting.
+
+    numba leaves it off by default (numba#8852, after miscompilations reported in
+    other code). The batch kernel's products keep eight lanes in eight named
+    accumulators; SLP turns them into two vector registers, 1.5 times the runs/s
+    (``benchmarks/bench_montecarlo.py``). Its results are tested against single
+    runs and an independent solver. Only the compile inside this block is
+    affected; the cached kernel keeps the vector code.
+    """
+    previous = numba_config.SLP_VECTORIZE  # type: ignore[attr-defined]
+    numba_config.SLP_VECTORIZE = 1  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        numba_config.SLP_VECTORIZE = previous  # type: ignore[attr-defined]
