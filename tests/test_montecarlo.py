@@ -182,21 +182,32 @@ def _cli(*args: str) -> subprocess.Popen:
     )
 
 
+INTERRUPTED_STUDY = [
+    "paper-position",
+    "--runs",
+    "3000",
+    "--seed",
+    "4",
+    "--chunk-size",
+    "25",
+    "--workers",
+    "1",
+]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_study(tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
+    """The study of the interruption tests run whole, once for both signals."""
+    whole = tmp_path_factory.mktemp("whole")
+    assert _cli(*INTERRUPTED_STUDY, "--out", str(whole)).wait(timeout=600) == 0
+    return pd.read_parquet(whole / "results.parquet")
+
+
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
-def test_interrupted_study_resumes_bit_identical(tmp_path: Path, sig: signal.Signals) -> None:
-    args = [
-        "paper-position",
-        "--runs",
-        "3000",
-        "--seed",
-        "4",
-        "--chunk-size",
-        "25",
-        "--workers",
-        "1",
-    ]
-    whole = tmp_path / "whole"
-    assert _cli(*args, "--out", str(whole)).wait(timeout=600) == 0
+def test_interrupted_study_resumes_bit_identical(
+    tmp_path: Path, sig: signal.Signals, uninterrupted_study: pd.DataFrame
+) -> None:
+    args = INTERRUPTED_STUDY
     cut = tmp_path / "cut"
     proc = _cli(*args, "--out", str(cut))
 
@@ -214,9 +225,8 @@ def test_interrupted_study_resumes_bit_identical(tmp_path: Path, sig: signal.Sig
     assert not (cut / "results.parquet").exists()
     resumed = _cli(*args, "--out", str(cut), "--resume")
     assert resumed.wait(timeout=600) == 0, resumed.stderr.read() if resumed.stderr else ""  # type: ignore[union-attr]
-    a = pd.read_parquet(whole / "results.parquet")
     b = pd.read_parquet(cut / "results.parquet")
-    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    pd.testing.assert_frame_equal(uninterrupted_study, b, check_exact=True)
 
 
 def test_foreign_or_other_directories_are_refused_untouched(
