@@ -95,3 +95,16 @@ def test_metrics_of_rows_equal_the_one_run_definition() -> None:
         for field in dataclasses.fields(want):
             value = getattr(want, field.name)
             np.testing.assert_allclose(getattr(got, field.name), value, rtol=1e-12, atol=1e-15)
+
+
+def test_trapezoid_weights_integrate_as_scipy_does_on_an_uneven_grid() -> None:
+    """The metrics' integrals are one product with trapezoid weights; the reference is
+    scipy.integrate.trapezoid on rows over an uneven, increasing grid (to rounding)."""
+    from scipy.integrate import trapezoid
+
+    from flexjoint.analysis.metrics import _trapezoid_weights
+
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(1e-3, 5e-2, 400))
+    y = rng.normal(size=(7, t.size))
+    np.testing.assert_allclose(y @ _trapezoid_weights(t), trapezoid(y, t, axis=1), rtol=1e-12)

@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import trapezoid
 
 from .._validation import in_range, non_negative
 
@@ -139,6 +138,16 @@ def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], band: floa
     return float(_settling_rows(t, np.abs(error)[None, :], np.array([band]))[0])
 
 
+def _trapezoid_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``w`` with ``y @ w`` the trapezoidal integral of ``y`` over ``t`` (what
+    ``scipy.integrate.trapezoid`` sums, as one product along every row at once)."""
+    step = np.diff(t)
+    weights = np.zeros(t.size)
+    weights[:-1] += 0.5 * step
+    weights[1:] += 0.5 * step
+    return weights
+
+
 def _settling_rows(
     t: NDArray[np.float64], abs_error: NDArray[np.float64], band: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -236,25 +245,27 @@ def _metrics_rows(
         moving = move != 0.0
         peak = np.max(np.sign(move)[:, None] * e, axis=1) / scale
         overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
-    final = t >= t[-1] - min(1.0, 0.1 * (t[-1] - t[0]))
-    window = t >= after
+    # t is increasing: the windows are suffixes, taken as views rather than copies
+    final = int(np.searchsorted(t, t[-1] - min(1.0, 0.1 * (t[-1] - t[0])), side="left"))
+    window = int(np.searchsorted(t, after, side="left"))
     abs_e = np.abs(e)
     settling = np.full(q.shape[0], math.nan)
-    if np.ptp(q_ref[final]) == 0.0:  # at rest at the end
+    if np.ptp(q_ref[final:]) == 0.0:  # at rest at the end
         settling = _settling_rows(t, abs_e, band * scale)
-    if window.any():
-        max_after = np.max(abs_e[:, window], axis=1)
-        rms_error = np.sqrt(np.mean(e[:, window] ** 2, axis=1))
+    if window < t.size:
+        max_after = np.max(abs_e[:, window:], axis=1)
+        rms_error = np.sqrt(np.mean(e[:, window:] ** 2, axis=1))
     else:
         max_after = rms_error = np.full(q.shape[0], math.nan)
+    weights = _trapezoid_weights(t)
     columns = {
         "settling_time": settling,
         "overshoot": overshoot,
-        "steady_state_error": np.abs(np.mean(e[:, final], axis=1)),
+        "steady_state_error": np.abs(np.mean(e[:, final:], axis=1)),
         "max_error_after": max_after,
-        "iae": trapezoid(abs_e, t, axis=1),
-        "ise": trapezoid(e**2, t, axis=1),
-        "itae": trapezoid(t * abs_e, t, axis=1),
+        "iae": abs_e @ weights,
+        "ise": (e * e) @ weights,
+        "itae": abs_e @ (t * weights),
         "rms_error": rms_error,
         "peak_torque": np.max(np.abs(tau), axis=1),
         "rms_torque": np.sqrt(np.mean(tau**2, axis=1)),
