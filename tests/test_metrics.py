@@ -108,3 +108,12 @@ def test_trapezoid_weights_integrate_as_scipy_does_on_an_uneven_grid() -> None:
     t = np.cumsum(rng.uniform(1e-3, 5e-2, 400))
     y = rng.normal(size=(7, t.size))
     np.testing.assert_allclose(y @ _trapezoid_weights(t), trapezoid(y, t, axis=1), rtol=1e-12)
+
+
+def test_times_that_do_not_increase_are_refused_by_name() -> None:
+    from flexjoint.analysis.metrics import metrics_from_series
+    from flexjoint.errors import ParameterError
+
+    t = np.array([0.0, 1.0, 1.0, 2.0])
+    with pytest.raises(ParameterError, match="t must be a 1-D array of increasing times"):
+        metrics_from_series(t, t, t, t, t)

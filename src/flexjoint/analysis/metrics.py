@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validation import in_range, non_negative
+from ..errors import ParameterError
 
 if TYPE_CHECKING:  # a leaf: results call metrics, never the other way
     from ..sim.result import SimulationResult
@@ -148,6 +149,14 @@ def _trapezoid_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
     return weights
 
 
+def _increasing(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``t``, checked to be increasing (the windows and the settling time read it so)."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or (t.size > 1 and not np.all(np.diff(t) > 0.0)):
+        raise ParameterError("t must be a 1-D array of increasing times, s")
+    return t
+
+
 def _settling_rows(
     t: NDArray[np.float64], abs_error: NDArray[np.float64], band: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -189,6 +198,7 @@ def metrics_from_series(
     """:func:`compute_metrics` on bare series (times s, angles rad, torque N·m)."""
     after = non_negative("after", after)
     band = in_range("band", band, 1e-9, 1.0)
+    t = _increasing(t)
     if t.size < 2:
         nan = math.nan
         return Metrics(nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, after)
@@ -211,6 +221,7 @@ def metrics_of_rows(
     shorter row (a diverged run) alone."""
     after = non_negative("after", after)
     band = in_range("band", band, 1e-9, 1.0)
+    t = _increasing(t)
     full = np.flatnonzero(n_valid == t.size)
     out: list[Metrics | None] = [None] * Q.shape[0]
     for i in np.flatnonzero(n_valid != t.size):
