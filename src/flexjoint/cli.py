@@ -559,7 +559,7 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
 
         result = tune(scenario, options, progress)
     print(
-        "flexjoint: checking both designs on 1000 plants from the box (about a minute)",
+        "flexjoint: checking both designs on 1000 plants from the box (a few seconds)",
         file=sys.stderr,
     )
     data = write_tuning(scenario, text, result, options, out)
