@@ -46,22 +46,17 @@ class KernelController(NamedTuple):
 
 
 class ContinuousGrid(NamedTuple):
-    """The continuous kernel's grid: its step, outputs every ``step·down/up``."""
+    """The continuous kernel's grid: how many steps (their coefficients are in the
+    split, the output samples are built after it, :mod:`flexjoint.sim.continuous`)."""
 
-    step: float
-    """Integration step, s."""
     n_steps: int
-    up: int
-    down: int
-    n_out: int
-    """Output samples after the first."""
     bound: float
     """Divergence bound on |q|, |θ|, |q̇|, |θ̇|."""
 
 
 class ContinuousTables(NamedTuple):
     """The continuous kernel's tables: plant and disturbance, and the reference's part,
-    at the half steps (rows ``j``) and at the output samples."""
+    at the half steps (rows ``j``)."""
 
     plant: Array
     """``[mgL, I, J, K]`` of the true plant."""
@@ -73,8 +68,6 @@ class ContinuousTables(NamedTuple):
     """Reference and its four derivatives, (·, 5)."""
     out_drive: Array
     """The reference's part of the controller outputs."""
-    ref_out: Array
-    out_drive_out: Array
 
 
 class BatchGrid(NamedTuple):

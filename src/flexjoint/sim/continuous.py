@@ -118,12 +118,10 @@ def run_continuous(
         np.ascontiguousarray(disturbances.time_signals(half_times)),
         reference_half,
         drive_half,
-        reference_out,
-        drive_out,
     )
     parts = kernel_controller(controller, options.torque_limit)
     bound = options.solver.state_bound
-    steps = ContinuousGrid(grid.step, grid.n_steps, grid.up, grid.down, grid.n_out, bound)
+    steps = ContinuousGrid(grid.n_steps, bound)
     x0 = closed_loop_start(initial_state, reference, controller)
     model = plant if options.model is None else options.model
     split = kernel_split(
