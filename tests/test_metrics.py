@@ -97,6 +97,68 @@ def test_metrics_of_rows_equal_the_one_run_definition() -> None:
             np.testing.assert_allclose(getattr(got, field.name), value, rtol=1e-12, atol=1e-15)
 
 
+def test_metric_columns_hold_each_runs_metrics_and_nan_for_a_run_too_short() -> None:
+    """The columns a study reads are the per-run Metrics, field by field and in run
+    order, whether every run completed (the rows are read in place) or some did not;
+    a run with fewer than two valid samples has NaN everywhere, as
+    metrics_from_series gives it."""
+    from flexjoint.analysis.metrics import (
+        METRIC_FIELDS,
+        metric_columns_of_rows,
+        metrics_from_series,
+    )
+
+    t = np.linspace(0.0, 6.0, 601)
+    target = np.full(t.size, 1.0)
+    rng = np.random.default_rng(11)
+    Q = np.stack([1.0 - np.exp(-t * rate) for rate in (0.7, 1.5, 3.0, 6.0)])
+    TH = Q + 0.01 * rng.standard_normal(Q.shape)
+    TAU = rng.standard_normal(Q.shape)
+    for valid in (np.full(4, t.size), np.array([t.size, 1, 250, t.size])):
+        columns = metric_columns_of_rows(t, Q, TH, TAU, target, valid, after=2.0, band=0.02)
+        assert list(columns) == list(METRIC_FIELDS)
+        for i in range(4):
+            n = int(valid[i])
+            want = metrics_from_series(t[:n], Q[i, :n], TH[i, :n], TAU[i, :n], target[:n], 2.0)
+            for name in METRIC_FIELDS:
+                got, value = columns[name][i], getattr(want, name)
+                if n < 2:
+                    assert math.isnan(got)
+                else:
+                    np.testing.assert_allclose(got, value, rtol=1e-12, atol=1e-15)
+    assert columns["max_error_after"] is not columns["rms_error"]
+
+
+def test_specification_met_by_applies_the_documented_rule_elementwise() -> None:
+    """The vectorised check a study uses (and ``met``, built on it) against the rule as
+    documented, written out here: every given limit holds, a value meets a limit when
+    it is finite and at most the limit. Every combination of within, beyond, exactly
+    at, NaN and infinite values, with and without limits."""
+    import itertools
+
+    from flexjoint.specification import Specification
+
+    values = (0.5, 1.0, 1.5, math.nan, math.inf)
+    triples = list(itertools.product(values, repeat=3))
+    columns = [np.array(c) for c in zip(*triples, strict=True)]
+    for spec in (
+        Specification(1.0, 1.0, 1.0),
+        Specification(settling_time=1.0),
+        Specification(max_error_after=1.0, peak_torque=1.0),
+        Specification(),
+    ):
+        limits = (spec.settling_time, spec.max_error_after, spec.peak_torque)
+        rule = [
+            all(
+                lim is None or (math.isfinite(v) and v <= lim)
+                for lim, v in zip(limits, triple, strict=True)
+            )
+            for triple in triples
+        ]
+        assert spec.met_by(*columns).tolist() == rule
+        assert [spec.met(*triple) for triple in triples] == rule
+
+
 def test_trapezoid_weights_integrate_as_scipy_does_on_an_uneven_grid() -> None:
     """The metrics' integrals are one product with trapezoid weights; the reference is
     scipy.integrate.trapezoid on rows over an uneven, increasing grid (to rounding)."""

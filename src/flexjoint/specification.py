@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import positive
 
@@ -34,9 +36,21 @@ class Specification:
 
     def met(self, settling_time: float, max_error_after: float, peak_torque: float) -> bool:
         """True if every given limit holds (NaN never meets a limit)."""
+        return bool(self.met_by(settling_time, max_error_after, peak_torque))
+
+    def met_by(
+        self, settling_time: ArrayLike, max_error_after: ArrayLike, peak_torque: ArrayLike
+    ) -> NDArray[np.bool_]:
+        """:meth:`met`, elementwise over arrays of runs' metrics (s, rad, N·m)."""
         pairs = (
             (self.settling_time, settling_time),
             (self.max_error_after, max_error_after),
             (self.peak_torque, peak_torque),
         )
-        return all(limit is None or (math.isfinite(v) and v <= limit) for limit, v in pairs)
+        shape = np.broadcast_shapes(*(np.shape(v) for _, v in pairs))
+        meets = np.ones(shape, dtype=bool)
+        for limit, values in pairs:
+            if limit is not None:
+                v = np.asarray(values, dtype=float)
+                meets &= np.isfinite(v) & (v <= limit)
+        return meets

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -115,6 +115,9 @@ class Metrics:
         return rows
 
 
+METRIC_FIELDS = tuple(f.name for f in fields(Metrics) if f.name != "after")
+"""The measured :class:`Metrics` fields, in order (all but the window start)."""
+
 NOISE_WINDOW = 0.05
 """s: :func:`torque_noise` is what is left of τ after a moving average of this length."""
 
@@ -164,9 +167,7 @@ def _settling_rows(
     outside = abs_error > band[:, None]
     last = t.size - 1 - np.argmax(outside[:, ::-1], axis=1)
     after_last = t[np.minimum(last + 1, t.size - 1)]
-    return np.where(
-        ~outside.any(axis=1), t[0], np.where(last == t.size - 1, math.inf, after_last)
-    )
+    return np.where(~outside.any(axis=1), t[0], np.where(last == t.size - 1, math.inf, after_last))
 
 
 def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 0.02) -> Metrics:
@@ -202,7 +203,48 @@ def metrics_from_series(
     if t.size < 2:
         nan = math.nan
         return Metrics(nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, after)
-    return _metrics_rows(t, q[None, :], theta[None, :], tau[None, :], q_ref, after, band)[0]
+    columns = _metric_columns(t, q[None, :], theta[None, :], tau[None, :], q_ref, after, band)
+    return Metrics(**{name: float(v[0]) for name, v in columns.items()}, after=after)
+
+
+def metric_columns_of_rows(
+    t: NDArray[np.float64],
+    Q: NDArray[np.float64],
+    TH: NDArray[np.float64],
+    TAU: NDArray[np.float64],
+    q_ref: NDArray[np.float64],
+    n_valid: NDArray[np.int64],
+    after: float = 5.0,
+    band: float = 0.02,
+) -> dict[str, NDArray[np.float64]]:
+    """:func:`metrics_from_series` of every row of a batch, as one array per
+    :class:`Metrics` field (``after`` excepted), in row order.
+
+    One set of definitions (:func:`_metric_columns`), applied to the rows that ran
+    to the end together and to a shorter row (a diverged run) alone over its valid
+    samples ``n_valid[i]``. A study reads the columns as they are: building one
+    :class:`Metrics` per run took half of a 500-run chunk's metrics time.
+    """
+    after = non_negative("after", after)
+    band = in_range("band", band, 1e-9, 1.0)
+    t = _increasing(t)
+    columns = {name: np.full(Q.shape[0], math.nan) for name in METRIC_FIELDS}
+    full = np.flatnonzero(n_valid == t.size)
+    if full.size == Q.shape[0] and t.size >= 2:  # every run completed: no row copies
+        columns = _metric_columns(t, Q, TH, TAU, q_ref, after, band)
+    elif full.size and t.size >= 2:
+        rows = _metric_columns(t, Q[full], TH[full], TAU[full], q_ref, after, band)
+        for name, values in rows.items():
+            columns[name][full] = values
+    for i in np.flatnonzero(n_valid != t.size):
+        n = int(n_valid[i])
+        if n >= 2:
+            one = _metric_columns(
+                t[:n], Q[i, None, :n], TH[i, None, :n], TAU[i, None, :n], q_ref[:n], after, band
+            )
+            for name, values in one.items():
+                columns[name][i] = values[0]
+    return columns
 
 
 def metrics_of_rows(
@@ -215,29 +257,17 @@ def metrics_of_rows(
     after: float = 5.0,
     band: float = 0.02,
 ) -> list[Metrics]:
-    """:func:`metrics_from_series` of every row of a batch: one set of definitions
-    (:func:`_metrics_rows`), applied to the rows that ran to the end together (a
-    study's chunk of 1000 runs measured 7 times faster than one by one) and to a
-    shorter row (a diverged run) alone."""
-    after = non_negative("after", after)
-    band = in_range("band", band, 1e-9, 1.0)
-    t = _increasing(t)
-    full = np.flatnonzero(n_valid == t.size)
-    out: list[Metrics | None] = [None] * Q.shape[0]
-    for i in np.flatnonzero(n_valid != t.size):
-        n = int(n_valid[i])
-        out[i] = metrics_from_series(t[:n], Q[i, :n], TH[i, :n], TAU[i, :n], q_ref[:n], after, band)
-    if full.size and t.size < 2:
-        for i in full:
-            out[i] = metrics_from_series(t, Q[i], TH[i], TAU[i], q_ref, after, band)
-    elif full.size:
-        rows = _metrics_rows(t, Q[full], TH[full], TAU[full], q_ref, after, band)
-        for i, metrics in zip(full, rows, strict=True):
-            out[i] = metrics
-    return [m for m in out if m is not None]
+    """:func:`metrics_from_series` of every row of a batch, one :class:`Metrics` per
+    row, from :func:`metric_columns_of_rows` (a study's chunk of 1000 runs measured
+    7 times faster than one by one)."""
+    columns = metric_columns_of_rows(t, Q, TH, TAU, q_ref, n_valid, after, band)
+    values = zip(*(columns[name].tolist() for name in METRIC_FIELDS), strict=True)
+    return [
+        Metrics(**dict(zip(METRIC_FIELDS, row, strict=True)), after=float(after)) for row in values
+    ]
 
 
-def _metrics_rows(
+def _metric_columns(
     t: NDArray[np.float64],
     q: NDArray[np.float64],
     theta: NDArray[np.float64],
@@ -245,44 +275,44 @@ def _metrics_rows(
     q_ref: NDArray[np.float64],
     after: float,
     band: float,
-) -> list[Metrics]:
+) -> dict[str, NDArray[np.float64]]:
     """The definitions of :class:`Metrics`, along the rows of ``q``, ``theta``, ``tau``
     (at least two samples, one shared ``t`` and ``q_ref``)."""
+    # few whole-array temporaries (e, |e|, e², q − θ): a chunk's arrays are megabytes
     e = q - q_ref
     move = q_ref[0] - q[:, 0]
     scale = np.where(move != 0.0, np.abs(move), 1.0)
     overshoot = np.full(q.shape[0], math.nan)
     if np.ptp(q_ref) == 0.0:
         moving = move != 0.0
-        peak = np.max(np.sign(move)[:, None] * e, axis=1) / scale
+        peak = np.where(move > 0.0, e.max(axis=1), -e.min(axis=1)) / scale
         overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
     # t is increasing: the windows are suffixes, taken as views rather than copies
     final = int(np.searchsorted(t, t[-1] - min(1.0, 0.1 * (t[-1] - t[0])), side="left"))
     window = int(np.searchsorted(t, after, side="left"))
     abs_e = np.abs(e)
+    squared_e = np.square(e)
     settling = np.full(q.shape[0], math.nan)
     if np.ptp(q_ref[final:]) == 0.0:  # at rest at the end
         settling = _settling_rows(t, abs_e, band * scale)
     if window < t.size:
         max_after = np.max(abs_e[:, window:], axis=1)
-        rms_error = np.sqrt(np.mean(e[:, window:] ** 2, axis=1))
+        rms_error = np.sqrt(np.mean(squared_e[:, window:], axis=1))
     else:
-        max_after = rms_error = np.full(q.shape[0], math.nan)
+        max_after, rms_error = np.full(q.shape[0], math.nan), np.full(q.shape[0], math.nan)
     weights = _trapezoid_weights(t)
-    columns = {
+    deflection = np.subtract(q, theta)
+    np.abs(deflection, out=deflection)
+    return {
         "settling_time": settling,
         "overshoot": overshoot,
         "steady_state_error": np.abs(np.mean(e[:, final:], axis=1)),
         "max_error_after": max_after,
         "iae": abs_e @ weights,
-        "ise": (e * e) @ weights,
+        "ise": squared_e @ weights,
         "itae": abs_e @ (t * weights),
         "rms_error": rms_error,
-        "peak_torque": np.max(np.abs(tau), axis=1),
-        "rms_torque": np.sqrt(np.mean(tau**2, axis=1)),
-        "peak_deflection": np.max(np.abs(q - theta), axis=1),
+        "peak_torque": np.maximum(tau.max(axis=1), -tau.min(axis=1)),
+        "rms_torque": np.sqrt(np.einsum("ij,ij->i", tau, tau) / tau.shape[1]),
+        "peak_deflection": deflection.max(axis=1),
     }
-    return [
-        Metrics(**{name: float(v[k]) for name, v in columns.items()}, after=after)
-        for k in range(q.shape[0])
-    ]

@@ -150,16 +150,17 @@ def _table(
         data[f"drawn_{name}"] = values[:, k]
     for name in PLANT_KEYS:
         data[name] = np.array([getattr(p, name) for p in plants])
-    metrics = batch.all_metrics(after=scenario.metrics_after, band=scenario.settling_band)
+    metrics = batch.metric_columns(after=scenario.metrics_after, band=scenario.settling_band)
     for name in METRIC_COLUMNS:
-        data[name] = np.array([getattr(m, name) for m in metrics])
+        data[name] = metrics[name]
     ok = batch.ok
     tail = batch.t >= batch.t[-1] - 1.0
     final_error = np.max(np.abs(batch.q[:, tail] - batch.q_ref[tail]), axis=1)
-    data["stable"] = ok & (final_error <= STABLE_BAND)
+    stable = ok & (final_error <= STABLE_BAND)
+    data["stable"] = stable
     spec = scenario.specification
-    data["meets_spec"] = data["stable"] & np.array(
-        [spec.met(m.settling_time, m.max_error_after, m.peak_torque) for m in metrics]
+    data["meets_spec"] = stable & spec.met_by(
+        metrics["settling_time"], metrics["max_error_after"], metrics["peak_torque"]
     )
     data["status"] = np.where(ok, "ok", "diverged")
     data["message"] = list(batch.messages)

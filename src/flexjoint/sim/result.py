@@ -215,6 +215,16 @@ class BatchResult:
             after=after, band=band,
         )  # fmt: skip
 
+    def metric_columns(
+        self, after: float = 5.0, band: float = 0.02
+    ) -> dict[str, NDArray[np.float64]]:
+        """:meth:`all_metrics` as one array per :class:`Metrics` field, in run order."""
+        from ..analysis.metrics import metric_columns_of_rows
+
+        return metric_columns_of_rows(
+            self.t, self.q, self.theta, self.tau, self.q_ref, self.n_valid, after, band
+        )
+
     def all_metrics(self, after: float = 5.0, band: float = 0.02) -> list[Metrics]:
         """:meth:`metrics` of every run, computed along the runs at once."""
         from ..analysis.metrics import metrics_of_rows
