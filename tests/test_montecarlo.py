@@ -135,6 +135,29 @@ def test_lhs_fills_every_stratum_once(position: flexjoint.Scenario) -> None:
         assert sorted(np.floor(column * n).astype(int)) == list(range(n))
 
 
+def test_lhs_chunks_are_slices_of_one_design_drawn_once(position: flexjoint.Scenario) -> None:
+    """A chunk's LHS draw is its slice of the whole design, which is drawn once per study
+    (not once per chunk); the reference is scipy's LatinHypercube called directly."""
+    import scipy.stats.qmc
+
+    from flexjoint.model import uncertainty
+
+    box = position.uncertainty
+    assert box is not None
+    d, n, seed = len(box.dimensions), 40, 9
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    unit = scipy.stats.qmc.LatinHypercube(d=d, rng=rng).random(n)
+    uncertainty._latin_hypercube.cache_clear()
+    parts = [box.draw(SamplingDesign.LHS, n, seed, a, b) for a, b in ((0, 15), (15, 30), (30, 40))]
+    assert uncertainty._latin_hypercube.cache_info().misses == 1
+    low = np.array([box.m[0], box.L[0], box.I[0], box.J[0], box.K[0]])  # type: ignore[index]
+    high = np.array([box.m[1], box.L[1], box.I[1], box.J[1], box.K[1]])  # type: ignore[index]
+    want = low + unit * (high - low)
+    np.testing.assert_allclose(np.vstack(parts), want, rtol=1e-15)
+    parts[0][:] = 0.0  # a caller's draw is its own: the kept design is untouched
+    np.testing.assert_allclose(box.draw(SamplingDesign.LHS, n, seed, 0, 15), want[:15], rtol=1e-15)
+
+
 def test_corners_are_the_box_vertices(position: flexjoint.Scenario) -> None:
     box = UncertaintySet(m=(1.0, 3.0), K=(9.0, 11.0))
     corners = box.draw(SamplingDesign.CORNERS, 4, 0, 0, 4)

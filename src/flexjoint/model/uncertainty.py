@@ -17,6 +17,7 @@ through :class:`numpy.random.SeedSequence`:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from dataclasses import dataclass
 from enum import Enum
@@ -68,9 +69,18 @@ def unit_cube(
              for i in range(first, last)]
         ).reshape(last - first, d)  # fmt: skip
     if design is SamplingDesign.LHS:
-        rng = np.random.default_rng(np.random.SeedSequence(seed))
-        return np.asarray(scipy.stats.qmc.LatinHypercube(d=d, rng=rng).random(runs)[first:last])
+        return np.array(_latin_hypercube(d, runs, seed)[first:last])
     return np.array(list(itertools.product((0.0, 1.0), repeat=d)))[first:last]
+
+
+@functools.lru_cache(maxsize=2)
+def _latin_hypercube(d: int, runs: int, seed: int) -> Array:
+    """The whole ``runs``-point design, read-only: a study draws it once, not once per
+    chunk (each chunk's slice of a fresh design made a study quadratic in its runs)."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    points = np.asarray(scipy.stats.qmc.LatinHypercube(d=d, rng=rng).random(runs))
+    points.flags.writeable = False
+    return points
 
 
 @dataclass(frozen=True)
