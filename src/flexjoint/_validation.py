@@ -21,9 +21,11 @@ def finite(name: str, value: object) -> float:
 
 
 def _real(value: object) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, Real):
+    kind = type(value)
+    common = kind is float or kind is int  # these skip the (slow) ABC check
+    if not common and (isinstance(value, bool) or not isinstance(value, Real)):
         return None
-    number = float(value)
+    number = float(value)  # type: ignore[arg-type]
     return number if math.isfinite(number) else None
 
 

@@ -131,10 +131,11 @@ def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.
     runs = study.chunk_runs(index)
     box, scenario = study.box, study.scenario
     values = box.draw(study.design, study.runs, study.seed, runs.start, runs.stop)
-    rows = [dict(zip(box.dimensions, map(float, v), strict=True)) for v in values]
+    dimensions = box.dimensions
+    rows = [dict(zip(dimensions, v, strict=True)) for v in values.tolist()]
     plants = [box.plant(scenario.nominal, row) for row in rows]
     disturbances = None
-    if any(k.startswith("disturbance_") for k in box.dimensions):
+    if any(k.startswith("disturbance_") for k in dimensions):
         disturbances = [box.disturbances(scenario.disturbances, row) for row in rows]
     batch = simulate_batch(scenario, plants, disturbances, threads=threads)
     table = _table(study, runs, values, plants, batch)

@@ -199,13 +199,15 @@ def plant_tables(
 ) -> tuple[Array, Array, Array]:
     """Per-run plant rows ``[mgL, I, J, K]`` and viscous matrices, and the disturbances'
     time tables at ``times`` (one shared row when all runs have the same)."""
-    each: list[Disturbances] = (
-        [disturbances] if isinstance(disturbances, Disturbances) else list(disturbances)
-    )
-    per_run = each * len(plants) if isinstance(disturbances, Disturbances) else each
+    if isinstance(disturbances, Disturbances):  # one viscous matrix, repeated per run
+        each = [disturbances]
+        viscous = np.repeat(disturbances.velocity_matrix()[np.newaxis], len(plants), axis=0)
+    else:
+        each = list(disturbances)
+        viscous = np.array([d.velocity_matrix() for d in each])
     return (
         np.array([[p.mgL, p.I, p.J, p.K] for p in plants]),
-        np.array([d.velocity_matrix() for d in per_run]),
+        viscous,
         np.ascontiguousarray(np.stack([d.time_signals(times) for d in each])),
     )
 
