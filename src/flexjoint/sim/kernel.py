@@ -248,20 +248,32 @@ def output_torques(law, out, n, feature, ref_out, out_drive_out, ctrl, tau):  # 
     """Complete the output samples ``out`` (rows ``[x, v_lin]``, from the continuous
     output): add the features' and the reference's part to the linear outputs
     ``v`` and put the limited torque of law ``law`` in ``tau``. One compiled loop for
-    every law (``law`` a run-time value): it is cheap next to the steps."""
+    every law (``law`` a run-time value): it is cheap next to the steps.
+
+    The four outputs the laws read are spelled out (controllers pad to four) and
+    the features added in their own pass: a loop of unknown length over the outputs
+    in every row measured 1.5 times slower."""
     p = out.shape[1] - n
+    if ctrl.n_feat > 0:
+        for o in range(out.shape[0]):
+            s = np.sin(out[o, 0])
+            for r in range(p):
+                out[o, n + r] += feature[r] * s
     for o in range(out.shape[0]):
-        q = out[o, 0]
-        s = np.sin(q) if ctrl.n_feat > 0 else 0.0
-        for r in range(p):
-            out[o, n + r] += feature[r] * s + out_drive_out[o, r]
+        v0 = out[o, n] + out_drive_out[o, 0]
+        v1 = out[o, n + 1] + out_drive_out[o, 1]
+        v2 = out[o, n + 2] + out_drive_out[o, 2]
+        v3 = out[o, n + 3] + out_drive_out[o, 3]
+        out[o, n], out[o, n + 1], out[o, n + 2], out[o, n + 3] = v0, v1, v2, v3
+        for r in range(4, p):
+            out[o, n + r] += out_drive_out[o, r]
         value = torque_law(
             law,
-            out[o, n],
-            out[o, n + 1],
-            out[o, n + 2],
-            out[o, n + 3],
-            q,
+            v0,
+            v1,
+            v2,
+            v3,
+            out[o, 0],
             out[o, 1],
             out[o, 2],
             out[o, 3],
