@@ -241,3 +241,21 @@ def test_sensor_without_sample_time_is_refused_at_simulate(tmp_path: Path) -> No
     )
     with pytest.raises(ScenarioError, match="sample_time"):
         flexjoint.simulate(scenario)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("counts_per_revolution", 4096),
+        ("noise_std", 1e-9),
+        ("bias_q", -1e-9),
+        ("bias_theta", 1e-9),
+        ("dropout_probability", 1e-9),
+        ("corrupt_probability", 1e-9),
+    ],
+)
+def test_a_sensor_is_ideal_only_with_every_imperfection_off(field: str, value: float) -> None:
+    """Exact readings whatever the seed (it draws nothing then); any one imperfection,
+    however small, makes the encoders a model the digital loop must run."""
+    assert SensorModel().ideal and SensorModel(seed=7).ideal
+    assert not SensorModel(**{field: value}).ideal

@@ -165,10 +165,24 @@ class Disturbances:
         """``V`` such that the velocity parts are ``V @ [q̇, θ̇]``, N·m·s/rad."""
         return np.array([self.link.velocity_gains(), self.motor.velocity_gains()])
 
+    @property
+    def built_in(self) -> bool:
+        """True if every term is one of this module's frozen value types, so that equal
+        disturbances have equal time tables (the engines then reuse them)."""
+        terms = (*_flat(self.link), *_flat(self.motor))
+        return all(type(term) in (Constant, Sinusoid, Viscous) for term in terms)
+
     def max_frequency(self) -> float:
         """Highest angular frequency of a sinusoid term, rad/s (0 without one)."""
         terms = [*_terms(self.link), *_terms(self.motor)]
         return max((t.frequency for t in terms if isinstance(t, Sinusoid)), default=0.0)
+
+
+def _flat(term: Term) -> tuple[Term, ...]:
+    """The leaves of ``term`` (a Sum of Sums included); a Sum subclass is a leaf."""
+    if type(term) is Sum:
+        return tuple(leaf for t in term.terms for leaf in _flat(t))
+    return (term,)
 
 
 def _raise_value(name: str, value: object, allowed: str) -> NoReturn:

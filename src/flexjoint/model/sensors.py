@@ -74,7 +74,14 @@ class SensorModel:
     @property
     def ideal(self) -> bool:
         """True if readings are the exact angles."""
-        return self == SensorModel(seed=self.seed)
+        return (
+            self.counts_per_revolution is None
+            and self.noise_std == 0.0
+            and self.bias_q == 0.0
+            and self.bias_theta == 0.0
+            and self.dropout_probability == 0.0
+            and self.corrupt_probability == 0.0
+        )
 
     @property
     def quantum(self) -> float:

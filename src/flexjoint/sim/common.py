@@ -5,9 +5,11 @@ batch result. No engine and no scenario is imported here."""
 from __future__ import annotations
 
 import contextlib
+import threading
 import warnings
 import weakref
-from collections.abc import Iterator, Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Sequence
 from typing import NamedTuple
 
 import numba
@@ -89,6 +91,51 @@ class BatchTables(NamedTuple):
     dist: Array
     ref: Array
     out_drive: Array
+
+
+TABLE_CACHE_BYTES = 64 * 2**20
+"""Most memory the grid and disturbance tables kept between runs may take, bytes."""
+_TABLES: OrderedDict[tuple[object, ...], Array] = OrderedDict()
+_TABLES_LOCK = threading.Lock()
+
+
+def cached_table(key: tuple[object, ...], make: Callable[[], Array]) -> Array:
+    """``make()`` as a read-only array, kept for later runs under ``key``.
+
+    The time grids and the disturbances' time tables depend on what ``key`` names
+    only (the grid, the disturbances); a user's loop over plants and every run
+    after the first read them from here. Least recently used tables go first
+    beyond :data:`TABLE_CACHE_BYTES`; a key that cannot be hashed is tabulated
+    each time.
+    """
+    try:
+        with _TABLES_LOCK:
+            found = _TABLES.get(key)
+            if found is not None:
+                _TABLES.move_to_end(key)
+                return found
+    except TypeError:
+        return make()
+    value = np.ascontiguousarray(make())
+    value.setflags(write=False)
+    if value.nbytes <= TABLE_CACHE_BYTES:
+        with _TABLES_LOCK:
+            _TABLES[key] = value
+            total = sum(array.nbytes for array in _TABLES.values())
+            while total > TABLE_CACHE_BYTES:
+                total -= _TABLES.popitem(last=False)[1].nbytes
+    return value
+
+
+def disturbance_table(disturbances: Disturbances, key: tuple[object, ...], times: Array) -> Array:
+    """The time parts of ``disturbances`` at ``times`` (``key`` names the grid), shape
+    ``(2, len(times))``; read from :func:`cached_table` when they are made of the
+    package's own terms (a user-defined term may change between runs)."""
+    if not disturbances.built_in:
+        return np.ascontiguousarray(disturbances.time_signals(times))
+    return cached_table(
+        ("disturbances", disturbances, *key), lambda: disturbances.time_signals(times)
+    )
 
 
 _REFERENCE_TABLES: weakref.WeakKeyDictionary[
@@ -184,12 +231,11 @@ def divergence_message(status: int, failure_time: float, bound: float) -> str:
 
 
 def estimate_series(controller: Controller, outputs: Array) -> Array:
-    """The disturbance-estimate output (δ̃ for EID), NaN if the controller has none."""
+    """The disturbance-estimate output (δ̃ for EID), NaN if the controller has none: a
+    view of ``outputs``, as the result's other series are of theirs."""
     if controller.estimate_output is None:
         return np.full(outputs.shape[0], np.nan)
-    return np.ascontiguousarray(
-        outputs[:, controller.linear.outputs.index(controller.estimate_output)]
-    )
+    return outputs[:, controller.linear.outputs.index(controller.estimate_output)]
 
 
 def plant_tables(

@@ -28,7 +28,7 @@ helpers they share), rounded up."""
 def needs_compiling(dispatcher: Any) -> bool:
     """True if ``dispatcher`` has no compiled version in memory nor in its disk cache
     (False for anything that is not a numba dispatcher)."""
-    if getattr(dispatcher, "signatures", True):
+    if getattr(dispatcher, "overloads", True):  # compiled or loaded in this process
         return False
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     if cache_file is None:  # not cached on disk: it compiles on its first call

@@ -15,7 +15,9 @@ from .budget import check_memory
 from .common import (
     ContinuousGrid,
     ContinuousTables,
+    cached_table,
     closed_loop_start,
+    disturbance_table,
     divergence_message,
     estimate_series,
     kernel_controller,
@@ -107,15 +109,16 @@ def run_continuous(
         f"{options.output_step:.3g} s",
         "duration, output_step or [solver] step",
     )
-    half_times, out_times = grid.half_step_times(), grid.output_times()
     half_key = ("half", grid.step, grid.n_steps)
-    reference_half, drive_half = reference_table(controller, reference, half_key, half_times)
+    half_times = cached_table(half_key, grid.half_step_times)
     out_key = ("out", grid.output_step, grid.n_out)
+    out_times = cached_table(out_key, grid.output_times)
+    reference_half, drive_half = reference_table(controller, reference, half_key, half_times)
     reference_out, drive_out = reference_table(controller, reference, out_key, out_times)
     tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
-        np.ascontiguousarray(disturbances.time_signals(half_times)),
+        disturbance_table(disturbances, half_key, half_times),
         reference_half,
         drive_half,
     )

@@ -1,0 +1,73 @@
+"""The tables the engines keep between runs: what they are keyed on, that they are
+read-only, and that they never outgrow their budget."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint.model.disturbance import Disturbances, Sinusoid, Sum, Term
+from flexjoint.sim import common
+
+
+def test_runs_differing_only_in_disturbances_equal_runs_with_an_empty_cache(
+    position: flexjoint.Scenario,
+) -> None:
+    """A second scenario with other disturbances on the same grid must not read the
+    first one's table: each run equals the same run with the cache emptied first."""
+    short = dataclasses.replace(position, duration=2.0)
+    other = dataclasses.replace(
+        short, disturbances=Disturbances(link=Sum((Sinusoid(2.0, 3.0),)), motor=Sum())
+    )
+    cached = [flexjoint.simulate(s).q for s in (short, other, short)]
+    fresh = []
+    for s in (short, other):
+        common._TABLES.clear()
+        fresh.append(flexjoint.simulate(s).q)
+    np.testing.assert_array_equal(cached[0], fresh[0])
+    np.testing.assert_array_equal(cached[1], fresh[1])
+    np.testing.assert_array_equal(cached[2], fresh[0])
+    assert np.max(np.abs(fresh[0] - fresh[1])) > 1e-3  # the disturbances do matter
+
+
+class _Ramp(Term):
+    """A user-defined term whose slope may change between runs."""
+
+    def __init__(self, slope: float) -> None:
+        self.slope = slope
+
+    def time_signal(self, t: np.ndarray) -> np.ndarray:
+        return self.slope * t
+
+
+def test_a_user_defined_term_is_tabulated_every_run() -> None:
+    ramp = _Ramp(1.0)
+    disturbances = Disturbances(link=Sum((ramp,)), motor=Sum())
+    assert not disturbances.built_in
+    times = np.linspace(0.0, 1.0, 5)
+    first = common.disturbance_table(disturbances, ("test", 5), times)
+    ramp.slope = 2.0
+    second = common.disturbance_table(disturbances, ("test", 5), times)
+    np.testing.assert_array_equal(second[0], 2.0 * times)
+    assert not np.array_equal(first, second)
+
+
+def test_cached_tables_are_read_only_and_within_their_budget(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(common, "TABLE_CACHE_BYTES", 3 * 800)
+    monkeypatch.setattr(common, "_TABLES", common.OrderedDict())
+    tables = [
+        common.cached_table(("test", k), lambda k=k: np.full(100, float(k))) for k in range(5)
+    ]
+    assert all(not table.flags.writeable for table in tables)
+    assert sum(table.nbytes for table in common._TABLES.values()) <= 3 * 800
+    assert list(common._TABLES) == [("test", 2), ("test", 3), ("test", 4)]  # the newest kept
+    made = []
+    again = common.cached_table(("test", 4), lambda: made.append(1) or np.zeros(100))
+    assert again is tables[4] and not made
+    with pytest.raises(ValueError):
+        tables[4][0] = 1.0
