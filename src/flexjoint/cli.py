@@ -621,10 +621,14 @@ def _montecarlo(args: argparse.Namespace) -> int:
         return EXIT_FAILED_RUN
     bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
-        if batch_needs_compiling(scenario):  # a phase of its own, before the first run
-            bar.set_description(f"{scenario.name}: compiling the batch kernel (once)")
-            prepare_batch(scenario)
-            bar.set_description(scenario.name)
+        # compiling (or loading) the kernel is a phase of its own, before the first run;
+        # the bar then restarts, so its time and rate are the runs'
+        compiling = batch_needs_compiling(scenario)
+        phase = "compiling the batch kernel (once)" if compiling else "loading the batch kernel"
+        bar.set_description(f"{scenario.name}: {phase}")
+        prepare_batch(scenario)
+        bar.set_description(scenario.name)
+        bar.reset()
 
         def notice(line: str) -> None:
             bar.write(f"flexjoint: {line}", file=sys.stderr)
