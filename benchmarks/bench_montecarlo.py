@@ -94,14 +94,15 @@ def main() -> None:
     # first, so the peak RSS is the chunked study's own; a tenth, then all: bounded
     # memory shows as the same peak
     for n in (args.scale_runs // 10, args.scale_runs):
-        study = Study(scenario, n, seed=1, chunk_size=1000)
+        study = Study(scenario, n, seed=1)  # the command line's chunks (its default size)
         start = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             execute(study, Path(tmp) / "mc")
         elapsed = time.perf_counter() - start
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(
-            f"{n:7d} runs in chunks of 1000: {elapsed:6.1f} s ({n / elapsed:.0f} runs/s "
+            f"{n:7d} runs in chunks of {study.chunk_size}: {elapsed:6.1f} s "
+            f"({n / elapsed:.0f} runs/s "
             f"with metrics and storage), peak RSS so far {peak:.0f} MB"
         )
 
