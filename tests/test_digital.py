@@ -148,11 +148,21 @@ def test_position_meets_spec_with_a_16_bit_encoder_delay_and_50_nm(
 
 def _allocates(compiled: object) -> bool:
     """Whether any compiled signature of ``compiled`` calls NRT's allocator in its body
-    (``np.empty`` and friends); argument adaptors of the Python wrapper are not counted."""
-    return any(
-        "NRT_MemInfo_alloc" in compiled.inspect_llvm(sig)  # type: ignore[attr-defined]
-        for sig in compiled.signatures  # type: ignore[attr-defined]
-    )
+    (``np.empty`` and friends); argument adaptors of the Python wrapper are not counted.
+
+    A dispatcher loaded from numba's disk cache has no IR to show (numba returns a
+    placeholder), so it is compiled afresh, uncached, for the same signatures."""
+    import numba
+
+    fresh = numba.njit(error_model="numpy")(compiled.py_func)  # type: ignore[attr-defined]
+    for sig in compiled.signatures:  # type: ignore[attr-defined]
+        fresh.compile(sig)
+    found = False
+    for sig in fresh.signatures:
+        ir = fresh.inspect_llvm(sig)
+        assert "define" in ir, "no LLVM IR to inspect"  # the check must be able to fail
+        found = found or "NRT_MemInfo_alloc" in ir
+    return found
 
 
 def test_step_allocates_nothing_per_call(position: flexjoint.Scenario) -> None:
