@@ -66,14 +66,18 @@ def _weights(law, x, j, W, row, work, acc, tau, runs, C, tables, ctrl, split):  
             a = blockT[c, r]
             for k in range(lanes):
                 acc[r, k] += a * work[c, k]
+    l3 = split.l3_row
+    # one pass per lane: the law, the plant and sin q read the same q, so the
+    # compiler evaluates sin q and cos q once per lane rather than once per use
     for k in range(lanes):
+        q = x[0, k]
         t = torque_law(
             law,
             acc[n_ctrl, k] + out_drive[j, 0],
             acc[n_ctrl + 1, k] + out_drive[j, 1],
             acc[n_ctrl + 2, k] + out_drive[j, 2],
             acc[n_ctrl + 3, k] + out_drive[j, 3],
-            x[0, k],
+            q,
             x[1, k],
             x[2, k],
             x[3, k],
@@ -84,19 +88,18 @@ def _weights(law, x, j, W, row, work, acc, tau, runs, C, tables, ctrl, split):  
             ref[j, 4],
             law_params,
         )
-        tau[k] = saturate(t, tau_limit)
-    l3 = split.l3_row
-    for k in range(lanes):
+        t = saturate(t, tau_limit)
+        tau[k] = t
         run = runs[k]
         d = run if dist.shape[0] > 1 else 0
         eps_link = dist[d, 0, j] + visc[run, 0, 0] * x[2, k] + visc[run, 0, 1] * x[3, k]
         eps_motor = dist[d, 1, j] + visc[run, 1, 0] * x[2, k] + visc[run, 1, 1] * x[3, k]
         p = plants[run]
-        q_ddot, theta_ddot = _plant(
-            x[0, k], x[1, k], tau[k], eps_link, eps_motor, p[0], p[1], p[2], p[3]
-        )
+        q_ddot, theta_ddot = _plant(q, x[1, k], t, eps_link, eps_motor, p[0], p[1], p[2], p[3])
         W[row, 0, k] = q_ddot
         W[row, 1, k] = theta_ddot
+        W[row, 7, k] = t
+        W[row, 8, k] = np.sin(q) - split.cos_q0 * q
     for c in range(n):
         a2 = split.L2[c]
         for k in range(lanes):
@@ -106,9 +109,6 @@ def _weights(law, x, j, W, row, work, acc, tau, runs, C, tables, ctrl, split):  
         value = ref[j, i]
         for k in range(lanes):
             W[row, 2 + i, k] = value
-    for k in range(lanes):
-        W[row, 7, k] = tau[k]
-        W[row, 8, k] = np.sin(x[0, k]) - split.cos_q0 * x[0, k]
     for c in range(n):
         g = split.gradient[c]
         for k in range(lanes):
