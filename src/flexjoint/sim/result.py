@@ -67,6 +67,12 @@ class SimulationResult:
         used and its torque command).
     events : dict
         Event counts (a sampled-data run: held readings, limited commands, faults).
+
+    Notes
+    -----
+    The series are views of the engine's arrays. A continuous run's ``t`` and
+    ``reference`` are shared with every run on the same grid and reference, and
+    read-only: copy them (``np.array(result.t)``) to change them.
     """
 
     t: NDArray[np.float64]
