@@ -49,3 +49,27 @@ def test_site_link_checker_finds_broken_images_and_links(tmp_path: Path) -> None
     )
     found = {(tag, target) for _, tag, target in broken_references(tmp_path)}
     assert found == {("img", "gone.png"), ("a", "lost/"), ("link", "/assets/none.css")}
+
+
+def _misindented_list_items(text: str) -> list[str]:
+    """List items outside code blocks whose indent is not a multiple of four spaces."""
+    found, fenced = [], False
+    for line in text.splitlines():
+        if line.lstrip().startswith("```"):
+            fenced = not fenced
+        elif not fenced and re.match(r" +[-*] ", line) and (len(line) - len(line.lstrip())) % 4:
+            found.append(line)
+    return found
+
+
+def test_nested_list_items_are_indented_by_four_spaces() -> None:
+    """The site is built by Python-Markdown, which renders a list nested by two spaces
+    as a flat one (and runs the next items into a nested paragraph)."""
+    assert _misindented_list_items("- a\n  - b\n```\n  - code\n```\n") == ["  - b"]
+    assert _misindented_list_items("- a\n    - b\n        - c\n") == []
+    bad = {
+        page.name: _misindented_list_items(page.read_text(encoding="utf-8"))
+        for page in PAGES
+        if "figures" not in page.parts
+    }
+    assert not {name: lines for name, lines in bad.items() if lines}
