@@ -322,6 +322,18 @@ def test_ill_conditioned_plant_names_the_keys(capsys, tmp_path: Path) -> None:  
     assert "plant.K" in err and "condition number" in err
 
 
+@pytest.mark.parametrize("digital", [False, True])
+def test_overflowing_loop_names_its_plant(capsys, tmp_path: Path, digital: bool) -> None:  # type: ignore[no-untyped-def]
+    """Each parameter finite (I = 1e308), but the controller's gains built from them are
+    not: the continuous and the sampled-data loop both refuse with the plant's numbers
+    (found by the fuzzer: matrix_balance and eigvals raised from inside scipy/numpy)."""
+    text = PRESET.replace("I = 0.5 ", "I = 1e308 ", 1)
+    if digital:
+        text = text.replace("[controller]", "[controller]\nsample_time = 0.001", 1)
+    err = _one_line_error(capsys, ["simulate", str(_file(tmp_path, text)), "--json"])
+    assert "overflows" in err and "I = 1e+308" in err
+
+
 # -- generated hostile input ----------------------------------------------------------------
 def test_generated_scenario_documents_and_command_lines() -> None:
     """A short seeded fuzz run (the long one: ``python tests/hostile_inputs.py``): every

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ..design.observer_eid import linearized_plant
 from ..design.sampled_loop import close_loop, zoh
+from ..errors import ParameterError
 from ..model.params import PlantParameters
 from .base import Controller, motor_reference
 from .digital import DigitalController
@@ -74,7 +75,14 @@ def check_loop(ctrl: DigitalController, nominal: PlantParameters, duration: floa
     if key not in _VERDICTS:
         if len(_VERDICTS) >= CACHE_SIZE:
             _VERDICTS.pop(next(iter(_VERDICTS)))
-        _VERDICTS[key] = _check(ctrl, nominal, duration)
+        try:
+            _VERDICTS[key] = _check(ctrl, nominal, duration)
+        except ParameterError as exc:  # name the numbers the loop was built from
+            p = nominal
+            raise ParameterError(
+                f"{exc}; the nominal plant here: m = {p.m:g}, L = {p.L:g}, I = {p.I:g}, "
+                f"J = {p.J:g}, K = {p.K:g}"
+            ) from None
     return _VERDICTS[key]
 
 

@@ -18,6 +18,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from ..errors import ParameterError
+
 Array = NDArray[np.float64]
 
 
@@ -50,6 +52,14 @@ class SampledLoop:
     B: Array
     c: Array
     d: Array
+
+    def __post_init__(self) -> None:
+        if not all(np.all(np.isfinite(part)) for part in (self.A, self.B, self.c, self.d)):
+            raise ParameterError(
+                "the linearised sampled loop overflows (inf or NaN): the plant's parameters "
+                "and the controller's gains must keep the loop's coefficients within "
+                "floating point (magnitudes below about 1e308)"
+            )
 
     @property
     def spectral_radius(self) -> float:

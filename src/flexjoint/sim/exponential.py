@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..control.law_kernel import torque_law
+from ..errors import ParameterError
 from ..model.params import PlantParameters
 from .integrator import series_sum
 
@@ -156,6 +157,13 @@ def closed_loop_split(
         columns[4:, 7] = b_tau
         if n_feat:
             columns[4:, 8] = controller.B_meas[:, n_meas]
+    if not (np.all(np.isfinite(L0)) and np.all(np.isfinite(ell)) and np.all(np.isfinite(columns))):
+        raise ParameterError(
+            "the closed loop's linear part at t = 0 overflows (inf or NaN): the plant "
+            f"(m = {model.m:g}, L = {model.L:g}, I = {model.I:g}, J = {model.J:g}, "
+            f"K = {model.K:g}) and the controller's gains must keep the loop's coefficients "
+            "within floating point (magnitudes below about 1e308)"
+        )
     return Split(L0, ell, np.ascontiguousarray(columns), gradient, math.cos(q0))
 
 
