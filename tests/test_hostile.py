@@ -322,16 +322,38 @@ def test_ill_conditioned_plant_names_the_keys(capsys, tmp_path: Path) -> None:  
     assert "plant.K" in err and "condition number" in err
 
 
+@pytest.mark.parametrize(
+    "old, new, name",
+    [("I = 0.5 ", "I = 1e308 ", "I·J/K = inf"), ("K = 10.0  ", "K = 1e-320  ", "I·J/K = inf")],
+)
 @pytest.mark.parametrize("digital", [False, True])
-def test_overflowing_loop_names_its_plant(capsys, tmp_path: Path, digital: bool) -> None:  # type: ignore[no-untyped-def]
-    """Each parameter finite (I = 1e308), but the controller's gains built from them are
-    not: the continuous and the sampled-data loop both refuse with the plant's numbers
-    (found by the fuzzer: matrix_balance and eigvals raised from inside scipy/numpy)."""
-    text = PRESET.replace("I = 0.5 ", "I = 1e308 ", 1)
+def test_a_plant_that_leaves_floating_point_is_refused(capsys, tmp_path: Path, old: str, new: str, name: str, digital: bool) -> None:  # type: ignore[no-untyped-def]  # noqa: E501
+    """Each parameter finite, but I·J/K of the converter (15) not (found by the fuzzer:
+    matrix_balance, eigvals and a linear solve raised from inside scipy and numpy)."""
+    text = PRESET.replace(old, new, 1)
     if digital:
         text = text.replace("[controller]", "[controller]\nsample_time = 0.001", 1)
     err = _one_line_error(capsys, ["simulate", str(_file(tmp_path, text)), "--json"])
-    assert "overflows" in err and "I = 1e+308" in err
+    assert name in err and "[1e-300, 1e308]" in err
+
+
+def test_loops_whose_coefficients_overflow_are_refused(position: flexjoint.Scenario) -> None:
+    """The engines' own guard, for a controller built by hand: gains that overflow stop
+    the continuous split and the sampled loop with a ParameterError, not deep inside
+    scipy or numpy."""
+    from flexjoint.design.sampled_loop import SampledLoop
+    from flexjoint.sim.assembly import cached_eid_controller
+    from flexjoint.sim.common import closed_loop_start
+    from flexjoint.sim.exponential import closed_loop_split
+
+    controller = cached_eid_controller(position.design)
+    broken = dataclasses.replace(controller, law_params=np.full_like(controller.law_params, 1e308))
+    x0 = closed_loop_start(position.initial_state, position.reference, broken)
+    with pytest.raises(ParameterError, match="overflows"):
+        closed_loop_split(broken, position.plant, x0, position.reference.evaluate(0.0)[:, 0])
+    inf = np.array([[math.inf]])
+    with pytest.raises(ParameterError, match="overflows"):
+        SampledLoop(inf, np.zeros((1, 1)), np.zeros(1), np.zeros(1))
 
 
 # -- generated hostile input ----------------------------------------------------------------

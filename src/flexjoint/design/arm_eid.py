@@ -65,14 +65,19 @@ def chain_plant(arm: ArmParameters, joint: int) -> PlantParameters:
     mass = sum(link.mass for link in arm.links[joint:])
     moment = float(G[joint:].sum())
     j = arm.joints[joint]
-    return PlantParameters(
-        m=mass,
-        L=moment / mass if moment > 0.0 else arm.links[joint].length,
-        I=j.rotor_inertia,
-        J=float(M0[joint, joint]),
-        K=j.stiffness,
-        g=arm.g,
-    )
+    try:
+        return PlantParameters(
+            m=mass,
+            L=moment / mass if moment > 0.0 else arm.links[joint].length,
+            I=j.rotor_inertia,
+            J=float(M0[joint, joint]),
+            K=j.stiffness,
+            g=arm.g,
+        )
+    except ParameterError as exc:  # say which joint, in the arm's own words
+        raise ParameterError(
+            f"joint {joint + 1} (rotor_inertia I, stiffness K; J = M_ii(0)): {exc}"
+        ) from None
 
 
 def gravity_stiffness(arm: ArmParameters, joint: int, q: NDArray[np.float64]) -> float:

@@ -46,6 +46,21 @@ class PlantParameters:
         for name in ("m", "L", "I", "J", "K"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
         object.__setattr__(self, "g", non_negative("g", self.g))
+        # the plant divides by I and J, the converter (15) multiplies by I·J/K: each
+        # finite parameter can still overflow or vanish in them
+        derived = {
+            "I·J/K": self.I * self.J / self.K,
+            "K/I": self.K / self.I,
+            "K/J": self.K / self.J,
+            "m·L/J": self.m * self.L / self.J,
+        }
+        for name, value in derived.items():
+            if not (math.isfinite(value) and value >= 1e-300):
+                raise ParameterError(
+                    f"plant: {name} = {value:g} leaves floating point (m = {self.m:g}, "
+                    f"L = {self.L:g}, I = {self.I:g}, J = {self.J:g}, K = {self.K:g}); "
+                    "I·J/K, K/I, K/J and m·L/J must each lie in [1e-300, 1e308]"
+                )
 
     @property
     def mgL(self) -> float:
