@@ -33,6 +33,13 @@ class PlantParameters:
     g : float
         Gravitational acceleration, m/s² (>= 0). The paper does not state it;
         the presets use 9.8.
+
+    Raises
+    ------
+    ParameterError
+        For a parameter that is not a finite number > 0 (g: >= 0), or for
+        ``I·J/K``, ``K/I``, ``K/J`` or ``m·L/J`` outside [1e-300, 1e308]: the
+        plant divides by I and J and the converter (15) multiplies by I·J/K.
     """
 
     m: float
