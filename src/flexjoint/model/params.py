@@ -64,7 +64,7 @@ class PlantParameters:
         for name, value in derived.items():
             if not (math.isfinite(value) and value >= 1e-300):
                 raise ParameterError(
-                    f"plant: {name} = {value:g} leaves floating point (m = {self.m:g}, "
+                    f"{name} = {value:g} leaves floating point (m = {self.m:g}, "
                     f"L = {self.L:g}, I = {self.I:g}, J = {self.J:g}, K = {self.K:g}); "
                     "I·J/K, K/I, K/J and m·L/J must each lie in [1e-300, 1e308]"
                 )
