@@ -196,15 +196,11 @@ def metrics_from_series(
     after: float = 5.0,
     band: float = 0.02,
 ) -> Metrics:
-    """:func:`compute_metrics` on bare series (times s, angles rad, torque N·m)."""
-    after = non_negative("after", after)
-    band = in_range("band", band, 1e-9, 1.0)
-    t = _increasing(t)
-    if t.size < 2:
-        nan = math.nan
-        return Metrics(nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, after)
-    columns = _metric_columns(t, q[None, :], theta[None, :], tau[None, :], q_ref, after, band)
-    return Metrics(**{name: float(v[0]) for name, v in columns.items()}, after=after)
+    """:func:`compute_metrics` on bare series (times s, angles rad, torque N·m): the
+    one row of :func:`metrics_of_rows` (NaN everywhere with fewer than two samples)."""
+    q, theta, tau = (np.asarray(v, dtype=float)[None, :] for v in (q, theta, tau))
+    valid = np.array([q.shape[1]])
+    return metrics_of_rows(t, q, theta, tau, np.asarray(q_ref, dtype=float), valid, after, band)[0]
 
 
 def metric_columns_of_rows(

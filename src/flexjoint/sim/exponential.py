@@ -117,13 +117,10 @@ def closed_loop_split(
     n_c, n_meas, n_feat = controller.state_size, controller.n_meas, controller.n_features
     n = 4 + n_c
     q0 = float(x0[0])
-    blockT = controller.block_transposed
-    outputs = blockT[:, n_c : n_c + 4].T  # rows of v acting on [x_c; y; features]
-    dv = np.zeros((4, n))  # ∂v/∂x
-    dv[:, 4:] = outputs[:, :n_c]
-    dv[:, :n_meas] = outputs[:, n_c : n_c + n_meas]
+    output_map, feature = linear_output_map(controller)
+    dv = output_map[:4].copy()  # ∂v/∂x
     if n_feat:
-        dv[:, 0] += outputs[:, n_c + n_meas] * math.cos(q0)
+        dv[:, 0] += feature[:4] * math.cos(q0)
     v0 = controller.outputs(x0[4:], x0[:4], reference0)
     v = np.zeros(4)
     v[: min(4, v0.size)] = v0[:4]
