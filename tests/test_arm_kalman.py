@@ -273,3 +273,40 @@ def test_the_python_entry_runs_a_digital_scenario_as_the_command_does() -> None:
     np.testing.assert_array_equal(result.q, arm_run(scenario)[0].q)
     with pytest.raises(flexjoint.errors.ParameterError, match="use_estimate=False"):
         flexjoint.simulate_arm_scenario(scenario, use_estimate=False)
+
+
+def test_a_digital_run_reports_its_progress_and_is_unchanged_by_it() -> None:
+    # 3 s at 1 kHz: 3000 samples, reported at 0, 1000, 2000 and the end
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled
+
+    scenario = flexjoint.load_arm_scenario(PRESET)
+    digital = flexjoint.digital_controller(scenario, 1e-3)
+    args = (scenario.true_arm, digital, scenario.disturbances, scenario.initial_state, 3.0)
+    calls: list[tuple[int, int]] = []
+    reported = simulate_arm_sampled(*args, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(0, 3000), (1000, 3000), (2000, 3000), (3000, 3000)]
+    np.testing.assert_array_equal(reported.q, simulate_arm_sampled(*args).q)
+
+
+def test_a_long_digital_run_shows_a_bar(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path
+) -> None:
+    import tomli_w
+
+    from flexjoint import cli
+
+    def short(data: dict) -> None:
+        data["duration"] = 1.0
+
+    text, source = read_scenario_text("two-link-4096")
+    data = parse_toml(text, source)
+    short(data)
+    path = tmp_path / "short.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    assert cli.main(["simulate", str(path)]) == 0
+    assert "digital loop" not in capsys.readouterr().err  # 1000 samples: no bar
+    monkeypatch.setattr(cli, "ARM_BAR_SAMPLES", 500)
+    assert cli.main(["simulate", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert "digital loop (the controller in Python)" in err
+    assert "1000/1000" in err

@@ -14,7 +14,7 @@ import logging
 import math
 import sys
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -398,6 +398,31 @@ def _simulate(
     return EXIT_OK
 
 
+ARM_BAR_SAMPLES = 50_000
+"""Digital arm runs this long (about 5 s of the Python controller) show a progress bar."""
+
+
+@contextlib.contextmanager
+def _arm_sample_bar(
+    name: str, duration: float, sample_time: float | None
+) -> Iterator[Callable[[int, int], None] | None]:
+    """A progress bar on stderr for a long digital arm run (its controller runs in
+    Python, sample by sample), or None for a short or continuous one."""
+    samples = duration / sample_time if sample_time else 0.0
+    if not math.isfinite(samples) or samples < ARM_BAR_SAMPLES:
+        yield None
+        return
+    from tqdm import tqdm
+
+    desc = f"{name}: digital loop (the controller in Python)"
+    with tqdm(total=round(samples), unit="sample", desc=desc, file=sys.stderr) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.update(done - bar.n)
+
+        yield progress
+
+
 def _simulate_arm(
     scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None,
     allow: bool,
@@ -413,10 +438,12 @@ def _simulate_arm(
         if as_json:
             print(json.dumps({"status": "refused", "message": refusal}))
         return EXIT_FAILED_RUN
-    if out is not None:
-        result, summary = write_arm_run(scenario, out, sample_time, allow)
-    else:
-        result, _, summary = arm_run(scenario, sample_time, allow)
+    with _arm_sample_bar(scenario.name, scenario.duration,
+                         scenario.sample_time if sample_time is None else sample_time) as progress:
+        if out is not None:
+            result, summary = write_arm_run(scenario, out, sample_time, allow, progress)
+        else:
+            result, _, summary = arm_run(scenario, sample_time, allow, progress)
     if as_json:
         print(json.dumps(summary))
     else:
@@ -426,13 +453,13 @@ def _simulate_arm(
             m = joint["metrics"]
             without = joint.get("max_error_after_without_estimate")
             print(
-                f"  joint {i + 1}: settling {_number(m['settling_time'])} s, max |e| after "
-                f"{scenario.metrics_after:g} s {_number(m['max_error_after'])} rad"
-                + (f" (without the EID estimate {_number(without)} rad)" if without else "")
+                f"  joint {i + 1}: settling {_number(m['settling_time'], 's')}, max |e| after "
+                f"{scenario.metrics_after:g} s {_number(m['max_error_after'], 'rad')}"
+                + (f" (without the EID estimate {_number(without, 'rad')})" if without else "")
                 + ", "
-                + f"peak |tau| {_number(m['peak_torque'])} N·m, "
+                + f"peak |tau| {_number(m['peak_torque'], 'N·m')}, "
                 + (f"torque noise after {scenario.metrics_after:g} s "
-                   f"{_number(joint['torque_noise_after'])} N·m, "
+                   f"{_number(joint['torque_noise_after'], 'N·m')}, "
                    if "torque_noise_after" in joint else "")
                 + f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
             )
@@ -451,8 +478,9 @@ def _simulate_arm(
     return EXIT_OK
 
 
-def _number(value: object) -> str:
-    return f"{value:.4g}" if isinstance(value, float) else "n/a"
+def _number(value: object, unit: str) -> str:
+    """``value`` with its unit, or "n/a" (no unit) where the JSON holds none."""
+    return f"{value:.4g} {unit}" if isinstance(value, float) else "n/a"
 
 
 def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:

@@ -12,6 +12,7 @@ from ..analysis.metrics import NOISE_WINDOW, torque_noise
 from ..arm_scenario import ArmScenario
 from ..sim.arm_dispatch import run_arm_digital, simulate_arm_scenario
 from ..sim.arm_result import ArmResult
+from ..sim.arm_sampled import Progress
 
 
 def arm_summary(
@@ -59,14 +60,15 @@ def arm_summary(
 
 
 def sampled_arm_run(
-    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False
+    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
+    progress: Progress | None = None,
 ) -> tuple[ArmResult, dict[str, object]]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
     ``[sensor]``, and its summary (with ``sample_time``, ``discretization``,
     ``computation_delay``, ``counts_per_revolution``, ``replaced_readings`` and per joint
     ``torque_noise_after``, N·m: :func:`~flexjoint.analysis.metrics.torque_noise` after
-    ``metrics.after``)."""
-    result, digital = run_arm_digital(scenario, sample_time, allow_uncertified)
+    ``metrics.after``). ``progress(done, total)`` follows the samples."""
+    result, digital = run_arm_digital(scenario, sample_time, allow_uncertified, progress)
     summary = arm_summary(scenario, result)
     summary.update(sample_time=digital.sample_time,
                    discretization=digital.discrete.method.value,
@@ -83,11 +85,12 @@ def sampled_arm_run(
 
 
 def arm_run(
-    scenario: ArmScenario, sample_time: float | None = None, allow_uncertified: bool = False
+    scenario: ArmScenario, sample_time: float | None = None, allow_uncertified: bool = False,
+    progress: Progress | None = None,
 ) -> tuple[ArmResult, ArmResult | None, dict[str, object]]:
     """``(result, baseline, summary)``: continuous with and (tracker estimator) without
     the EID estimate, or with ``sample_time`` (or the scenario's) its digital controller
-    (no baseline).
+    (no baseline); ``progress(done, total)`` follows a digital run's samples.
 
     Raises
     ------
@@ -98,7 +101,7 @@ def arm_run(
     if sample_time is None:
         sample_time = scenario.sample_time
     if sample_time is not None:
-        result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified)
+        result, summary = sampled_arm_run(scenario, sample_time, allow_uncertified, progress)
         return result, None, summary
     result = simulate_arm_scenario(scenario, allow_uncertified=allow_uncertified)
     baseline = (
@@ -111,11 +114,11 @@ def arm_run(
 
 def write_arm_run(
     scenario: ArmScenario, out: Path, sample_time: float | None = None,
-    allow_uncertified: bool = False,
+    allow_uncertified: bool = False, progress: Progress | None = None,
 ) -> tuple[ArmResult, dict[str, object]]:
     """:func:`arm_run`, writing ``timeseries.csv``, ``metrics.json`` and ``response.png``
     into ``out``."""
-    result, baseline, summary = arm_run(scenario, sample_time, allow_uncertified)
+    result, baseline, summary = arm_run(scenario, sample_time, allow_uncertified, progress)
     out.mkdir(parents=True, exist_ok=True)
     result.to_pandas().to_csv(out / "timeseries.csv")
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

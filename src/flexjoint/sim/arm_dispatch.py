@@ -9,7 +9,7 @@ from ..errors import ParameterError
 from .arm import simulate_arm
 from .arm_digital_build import arm_digital_controller
 from .arm_result import ArmResult
-from .arm_sampled import simulate_arm_sampled
+from .arm_sampled import Progress, simulate_arm_sampled
 
 
 def simulate_arm_scenario(
@@ -69,11 +69,13 @@ def simulate_arm_scenario(
 
 
 def run_arm_digital(
-    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False
+    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
+    progress: Progress | None = None,
 ) -> tuple[ArmResult, ArmDigitalController]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
     ``[sensor]``, with the scenario's computation delay; the controller too, for its
-    discretisation and replaced-reading count.
+    discretisation and replaced-reading count. ``progress(done, total)`` follows the
+    samples (:func:`~flexjoint.sim.arm_sampled.simulate_arm_sampled`).
 
     Raises
     ------
@@ -88,5 +90,5 @@ def run_arm_digital(
     result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
                                   scenario.initial_state, scenario.duration,
                                   bound=scenario.state_bound, name=scenario.name,
-                                  sensor=scenario.sensor)
+                                  sensor=scenario.sensor, progress=progress)
     return result, digital

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +33,10 @@ from .result import Status
 Array = NDArray[np.float64]
 PLANT_RESOLUTION = 0.05
 """Plant sub-step ``h ≤ 0.05/ω`` with ω the fastest joint mode (RK4 error ~ (hω)⁵)."""
+PROGRESS_EVERY = 1000
+"""Samples between two calls of a run's ``progress`` (about 0.1 s of Python)."""
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: samples run so far and in all."""
 
 
 def simulate_arm_sampled(
@@ -44,13 +48,16 @@ def simulate_arm_sampled(
     bound: float = 1e6,
     name: str = "",
     sensor: SensorModel | None = None,
+    progress: Progress | None = None,
 ) -> ArmResult:
     """Run ``digital`` on ``true_arm`` for ``duration`` s; outputs at the samples.
 
     ``tau`` is the torque that acts from each sample on; ``delta_tilde`` is NaN
     (the digital controller's states are not recorded). ``sensor`` models every
     joint's two encoders (joint i's random parts seeded ``sensor.seed + i``); the
-    controller reads its readings, the result holds the true angles.
+    controller reads its readings, the result holds the true angles. ``progress``,
+    if given, is called every :data:`PROGRESS_EVERY` samples and once at the end:
+    the controller runs in Python, about 0.1 ms a sample.
     """
     n = true_arm.n
     if digital.controller.n != n:
@@ -85,12 +92,16 @@ def simulate_arm_sampled(
     for k in range(samples + 1):
         tau = digital.step(*readings.at(k, x[:n], x[n : 2 * n]))
         states[k], torques[k] = x, tau
+        if progress is not None and k % PROGRESS_EVERY == 0 and k < samples:
+            progress(k, samples)
         if k == samples:
             break
         status = plant_held(x, tau, 2 * m * k, m, h, plant, eps1, eps2, gains, work, bound)
         if status != STATUS_OK:
             rows = k + 1
             break
+    if progress is not None:
+        progress(rows - 1 if status != STATUS_OK else samples, samples)
     times = np.arange(rows, dtype=np.float64) * Ts
     reference = np.stack([r.evaluate(times) for r in digital.references])
     return ArmResult(
