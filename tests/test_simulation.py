@@ -221,3 +221,49 @@ def test_preset_step_resolves_torque_and_velocities(
     assert np.max(np.abs(run.tau - fine.tau)) < tau_tol
     assert np.max(np.abs(run.theta_dot - fine.theta_dot)) < theta_dot_tol
     assert np.max(np.abs(run.q - fine.q)) < 3e-7
+
+
+def test_a_set_points_zero_derivatives_are_the_weights_skipped() -> None:
+    from flexjoint.sim.exponential import WEIGHTS, silent_reference_weights
+
+    t = np.linspace(0.0, 20.0, 1001)
+    step = flexjoint.load_scenario("paper-position").reference.evaluate(t).T
+    moving = flexjoint.load_scenario("paper-tracking").reference.evaluate(t).T
+    assert [WEIGHTS[i] for i in silent_reference_weights(step)] == [
+        "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4"
+    ]  # fmt: skip
+    assert silent_reference_weights(moving) == ()
+
+
+@pytest.mark.parametrize("preset", ["paper-position", "paper-tracking"])
+def test_skipping_zero_weights_changes_no_sample(
+    preset: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the skipped products are exact zeros: the kernel's sums are the same (measured bit
+    # for bit); the output product's blocking may reorder its sums, rounding at most
+    import flexjoint.sim.batch as batch
+    import flexjoint.sim.continuous as continuous
+    from flexjoint.sim.dispatch import simulate_batch
+
+    actives: list[int] = []
+    split_of = continuous.kernel_split
+
+    def recording(*args, **kwargs):  # type: ignore[no-untyped-def]
+        split = split_of(*args, **kwargs)
+        actives.append(split.active.size)
+        return split
+
+    monkeypatch.setattr(continuous, "kernel_split", recording)
+    scenario = flexjoint.load_scenario(preset)
+    skipped = flexjoint.simulate(scenario)
+    batch_skipped = simulate_batch(scenario, [scenario.nominal])
+    monkeypatch.setattr(continuous, "silent_reference_weights", lambda table: ())
+    monkeypatch.setattr(batch, "silent_reference_weights", lambda table: ())
+    full = flexjoint.simulate(scenario)
+    batch_full = simulate_batch(scenario, [scenario.nominal])
+    # the set point's run skips its three derivative columns of R that are not zero
+    assert actives == ([3, 6] if preset == "paper-position" else [6, 6])
+    for name in ("q", "theta", "q_dot", "theta_dot", "tau", "controller_states"):
+        np.testing.assert_allclose(getattr(skipped, name), getattr(full, name), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(batch_skipped.q, batch_full.q)
+    np.testing.assert_array_equal(batch_skipped.tau, batch_full.tau)

@@ -33,7 +33,7 @@ from .common import (
     signal_frequency,
 )
 from .compilation import announce, superword_vectorisation
-from .exponential import batch_split
+from .exponential import batch_split, silent_reference_weights
 from .parts import RunOptions
 from .result import BatchResult
 
@@ -90,6 +90,7 @@ def run_batch(
         samples[0],
         np.array([p.I for p in plants]),
         grid.step,
+        silent_reference_weights(samples),
     )
     X0 = np.repeat(x0[np.newaxis, :], len(plants), axis=0)  # writeable: one signature
     bound = options.solver.state_bound

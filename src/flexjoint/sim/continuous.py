@@ -26,7 +26,7 @@ from .common import (
     warn_unresolved,
 )
 from .compilation import announce
-from .exponential import KernelSplit, kernel_split
+from .exponential import KernelSplit, kernel_split, silent_reference_weights
 from .parts import RunOptions
 from .result import SimulationResult, Status
 
@@ -136,6 +136,7 @@ def run_continuous(
         reference_half[0],
         grid.step,
         grid.up,
+        silent_reference_weights(reference_half),
     )
     announce(kernel.KERNELS[controller.law], "single-run")
     steps_data, status, done = kernel.KERNELS[controller.law](x0, steps, tables, parts, split)

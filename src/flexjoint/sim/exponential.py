@@ -164,6 +164,13 @@ def closed_loop_split(
     return Split(L0, ell, np.ascontiguousarray(columns), gradient, math.cos(q0))
 
 
+def silent_reference_weights(reference_table: Array) -> tuple[int, ...]:
+    """The weight columns (:data:`WEIGHTS`) of the reference signals that are zero at
+    every row of ``reference_table`` (rows × [q_d and its 4 derivatives])."""
+    first = WEIGHTS.index("q_ref")
+    return tuple(first + int(i) for i in np.flatnonzero(~np.any(reference_table, axis=0)))
+
+
 def active_columns(split: Split) -> NDArray[np.int64]:
     """Indices of the columns of ``R`` that are not zero."""
     return np.flatnonzero(np.any(split.R != 0.0, axis=0)).astype(np.int64)
@@ -498,12 +505,18 @@ def kernel_split(
     reference0: Array,
     h: float,
     up: int,
+    zero_weights: tuple[int, ...] = (),
 ) -> KernelSplit:
     """The single-run kernel's split, cached per controller object: it depends on the
     design, the model, the true motor inertia, the viscous gains, the start, the
     step ``h`` and ``up`` (outputs at ``i/up`` of a step), not on the rest of the
     true plant or the disturbances' time part. The step coefficients come from the
-    same series as a batch row's (:func:`fit_family`)."""
+    same series as a batch row's (:func:`fit_family`).
+
+    ``zero_weights`` are weight columns (:data:`WEIGHTS`) that are zero all run
+    long, such as a set point's derivatives (:func:`silent_reference_weights`):
+    the kernel and the output product skip them, which changes nothing but the
+    time (their products are exactly zero)."""
     s = 1.0 / float(inertia)
     split, family = _family(controller, model, viscous, x0, reference0, np.array([s]), h)
 
@@ -511,7 +524,7 @@ def kernel_split(
         n, m = split.R.shape
         vector = evaluate_family(family, s)
         nn = n * n
-        active = active_columns(split)
+        active = np.setdiff1d(active_columns(split), zero_weights).astype(np.int64)
         output_map, feature = linear_output_map(controller)
         dense = output_coefficients(dense_coefficients(split, inertia, h, up), active, output_map)
         return KernelSplit(
@@ -528,7 +541,7 @@ def kernel_split(
             feature,
         )
 
-    key = ("single", id(family), s, float(h), int(up))
+    key = ("single", id(family), s, float(h), int(up), zero_weights)
     return _cached(controller, key, make)
 
 
@@ -540,8 +553,10 @@ def batch_split(
     reference0: Array,
     inertias: Array,
     h: float,
+    zero_weights: tuple[int, ...] = (),
 ) -> BatchSplit:
-    """The batch kernel's split: the runs' ``s = 1/I`` and the shared series."""
+    """The batch kernel's split: the runs' ``s = 1/I`` and the shared series;
+    ``zero_weights`` as :func:`kernel_split`'s."""
     s = 1.0 / np.asarray(inertias, dtype=float)
     split, family = _family(controller, model, viscous, x0, reference0, s, h)
     n, m = split.R.shape
@@ -556,5 +571,5 @@ def batch_split(
         2 * n * n + 11 * m * n,
         np.ascontiguousarray(split.torque_gradient),
         split.cos_q0,
-        active_columns(split),
+        np.setdiff1d(active_columns(split), zero_weights).astype(np.int64),
     )
