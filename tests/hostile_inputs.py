@@ -4,6 +4,9 @@ Run as a script for the long fuzz run (the test suite runs a short one):
 
     .venv/bin/python tests/hostile_inputs.py --documents 10000 --invocations 2000 --seed 1
 
+``--numbers`` well-formed documents with numbers rescaled over 16 decades reach
+the design and the engines (the hostile documents mostly stop at validation).
+
 Every case must end with exit code 0, 1 or 2; a failure must print exactly
 one line of printable text on stderr; nothing may raise out of the command
 (a traceback), and nothing may be written outside the command's ``--out``.
@@ -184,6 +187,28 @@ def document_bytes(rng: np.random.Generator, bases: list[dict[str, Any]]) -> byt
     return data
 
 
+def rescale(rng: np.random.Generator, data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with one to three of its numbers scaled by ``±10^u``, ``u`` uniform on
+    [−8, 8]: well-formed documents whose values reach the design and the engines
+    (extreme gains, stiffnesses, noise, limits) rather than the parser."""
+    import copy
+
+    doc = copy.deepcopy(data)
+    numbers = [
+        path
+        for path in _paths(doc)
+        if isinstance(value := _parent(doc, path)[path[-1]], (int, float))
+        and not isinstance(value, bool)
+    ]
+    for _ in range(int(rng.integers(1, 4))):
+        path = numbers[int(rng.integers(len(numbers)))]
+        parent = _parent(doc, path)
+        sign = -1.0 if rng.random() < 0.15 else 1.0
+        scaled = float(parent[path[-1]] or 1.0) * sign * 10 ** rng.uniform(-8.0, 8.0)
+        parent[path[-1]] = int(scaled) if isinstance(parent[path[-1]], int) else scaled
+    return doc
+
+
 def run_cli(argv: list[str], workdir: Path) -> tuple[int, str, str | None]:
     """``flexjoint argv`` in-process, in ``workdir``; (exit code, stderr, problem or None)."""
     from flexjoint.cli import main
@@ -237,6 +262,24 @@ def fuzz_documents(count: int, seed: int) -> Outcome:
         path = work / "scenario.toml"
         for _ in range(count):
             path.write_bytes(document_bytes(rng, bases))
+            start = time.perf_counter()
+            code, _, problem = run_cli(["simulate", str(path), "--json"], work)
+            outcome.add(code, problem, time.perf_counter() - start)
+    return outcome
+
+
+def fuzz_numbers(count: int, seed: int) -> Outcome:
+    """``count`` well-formed scenario files with rescaled numbers (:func:`rescale`)
+    through ``flexjoint simulate``."""
+    rng = np.random.default_rng(seed)
+    bases = base_documents()
+    outcome = Outcome()
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        path = work / "scenario.toml"
+        for _ in range(count):
+            doc = rescale(rng, bases[int(rng.integers(len(bases)))])
+            path.write_text(tomli_w.dumps(doc), encoding="utf-8")
             start = time.perf_counter()
             code, _, problem = run_cli(["simulate", str(path), "--json"], work)
             outcome.add(code, problem, time.perf_counter() - start)
@@ -310,12 +353,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--documents", type=int, default=10_000)
     parser.add_argument("--invocations", type=int, default=2_000)
+    parser.add_argument("--numbers", type=int, default=2_000)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     sys.setrecursionlimit(1000)
     for name, run, count in (
         ("scenario documents", fuzz_documents, args.documents),
         ("command lines", fuzz_invocations, args.invocations),
+        ("rescaled numbers", fuzz_numbers, args.numbers),
     ):
         start = time.perf_counter()
         outcome = run(count, args.seed)
