@@ -224,15 +224,23 @@ def test_preset_step_resolves_torque_and_velocities(
 
 
 def test_a_set_points_zero_derivatives_are_the_weights_skipped() -> None:
-    from flexjoint.sim.exponential import WEIGHTS, silent_reference_weights
+    from flexjoint.sim.assembly import scenario_controller
+    from flexjoint.sim.common import reference_table
+    from flexjoint.sim.exponential import WEIGHTS, reference_weights
 
     t = np.linspace(0.0, 20.0, 1001)
-    step = flexjoint.load_scenario("paper-position").reference.evaluate(t).T
-    moving = flexjoint.load_scenario("paper-tracking").reference.evaluate(t).T
-    assert [WEIGHTS[i] for i in silent_reference_weights(step)] == [
+    zero = {}
+    for preset in ("paper-position", "paper-tracking"):
+        scenario = flexjoint.load_scenario(preset)
+        controller, _ = scenario_controller(scenario)
+        assert controller is not None
+        table = reference_table(controller, scenario.reference, ("test", preset), t)
+        np.testing.assert_array_equal(table.samples, scenario.reference.evaluate(t).T)
+        zero[preset] = table.zero_signals
+    assert [WEIGHTS[i] for i in reference_weights(zero["paper-position"])] == [
         "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4"
     ]  # fmt: skip
-    assert silent_reference_weights(moving) == ()
+    assert zero["paper-tracking"] == ()
 
 
 @pytest.mark.parametrize("preset", ["paper-position", "paper-tracking"])
@@ -257,8 +265,8 @@ def test_skipping_zero_weights_changes_no_sample(
     scenario = flexjoint.load_scenario(preset)
     skipped = flexjoint.simulate(scenario)
     batch_skipped = simulate_batch(scenario, [scenario.nominal])
-    monkeypatch.setattr(continuous, "silent_reference_weights", lambda table: ())
-    monkeypatch.setattr(batch, "silent_reference_weights", lambda table: ())
+    monkeypatch.setattr(continuous, "reference_weights", lambda signals: ())
+    monkeypatch.setattr(batch, "reference_weights", lambda signals: ())
     full = flexjoint.simulate(scenario)
     batch_full = simulate_batch(scenario, [scenario.nominal])
     # the set point's run skips its three derivative columns of R that are not zero

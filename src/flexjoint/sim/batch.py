@@ -33,7 +33,7 @@ from .common import (
     signal_frequency,
 )
 from .compilation import announce, superword_vectorisation
-from .exponential import batch_split, silent_reference_weights
+from .exponential import batch_split, reference_weights
 from .parts import RunOptions
 from .result import BatchResult
 
@@ -74,7 +74,7 @@ def run_batch(
     frequency = signal_frequency(stiffest, shared, reference)
     grid = options.solver.grid(options.output_step, frequency, options.duration)
     half_times = grid.half_step_times()
-    samples, drive = reference_table(
+    samples, drive, zero_signals = reference_table(
         controller, reference, ("half", grid.step, grid.n_steps), half_times
     )
     tables = BatchTables(*plant_tables(plants, disturbances, half_times), samples, drive)
@@ -90,7 +90,7 @@ def run_batch(
         samples[0],
         np.array([p.I for p in plants]),
         grid.step,
-        silent_reference_weights(samples),
+        reference_weights(zero_signals),
     )
     X0 = np.repeat(x0[np.newaxis, :], len(plants), axis=0)  # writeable: one signature
     bound = options.solver.state_bound

@@ -138,23 +138,35 @@ def disturbance_table(disturbances: Disturbances, key: tuple[object, ...], times
     )
 
 
+class ReferenceTable(NamedTuple):
+    """The reference on a grid, as the kernels read it (:func:`reference_table`)."""
+
+    samples: Array
+    """q_d and its four derivatives, (rows, 5)."""
+    drive: Array
+    """The reference's part of the controller's outputs, (rows, p)."""
+    zero_signals: tuple[int, ...]
+    """The columns of ``samples`` that are zero at every row (a set point's
+    derivatives): the kernels skip their weights."""
+
+
 _REFERENCE_TABLES: weakref.WeakKeyDictionary[
-    Controller, dict[tuple[object, ...], tuple[Array, Array]]
+    Controller, dict[tuple[object, ...], ReferenceTable]
 ] = weakref.WeakKeyDictionary()
 
 
 def reference_table(
     controller: Controller, reference: Reference, key: tuple[object, ...], times: Array
-) -> tuple[Array, Array]:
-    """The reference at ``times`` (rows: samples, 5 columns) and its part of
-    ``controller``'s outputs there.
+) -> ReferenceTable:
+    """The reference at ``times`` (rows: samples, 5 columns), its part of
+    ``controller``'s outputs there and which of its signals are zero throughout.
 
     They depend on the design, the reference and the grid only (``key`` names
     the grid), so repeated runs (a user's loop over plants, a study's chunks)
     read them from a cache: read-only arrays; a reference that cannot be hashed
     is tabulated each time.
     """
-    entries: dict[tuple[object, ...], tuple[Array, Array]] | None
+    entries: dict[tuple[object, ...], ReferenceTable] | None
     try:
         entries = _REFERENCE_TABLES.setdefault(controller, {})
         if (reference, *key) in entries:
@@ -162,9 +174,12 @@ def reference_table(
     except TypeError:
         entries = None
     samples = reference.evaluate(times)
-    value = (np.ascontiguousarray(samples.T), controller.output_drive(samples))
-    for array in value:
-        array.setflags(write=False)
+    zero = tuple(int(i) for i in np.flatnonzero(~np.any(samples, axis=1)))
+    value = ReferenceTable(
+        np.ascontiguousarray(samples.T), controller.output_drive(samples), zero
+    )
+    value.samples.setflags(write=False)
+    value.drive.setflags(write=False)
     if entries is not None:
         if len(entries) >= 8:
             entries.pop(next(iter(entries)))

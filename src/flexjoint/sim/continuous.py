@@ -26,7 +26,7 @@ from .common import (
     warn_unresolved,
 )
 from .compilation import announce
-from .exponential import KernelSplit, kernel_split, silent_reference_weights
+from .exponential import KernelSplit, kernel_split, reference_weights
 from .parts import RunOptions
 from .result import SimulationResult, Status
 
@@ -113,8 +113,10 @@ def run_continuous(
     half_times = cached_table(half_key, grid.half_step_times)
     out_key = ("out", grid.output_step, grid.n_out)
     out_times = cached_table(out_key, grid.output_times)
-    reference_half, drive_half = reference_table(controller, reference, half_key, half_times)
-    reference_out, drive_out = reference_table(controller, reference, out_key, out_times)
+    reference_half, drive_half, zero_signals = reference_table(
+        controller, reference, half_key, half_times
+    )
+    reference_out, drive_out, _ = reference_table(controller, reference, out_key, out_times)
     tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
@@ -136,7 +138,7 @@ def run_continuous(
         reference_half[0],
         grid.step,
         grid.up,
-        silent_reference_weights(reference_half),
+        reference_weights(zero_signals),
     )
     announce(kernel.KERNELS[controller.law], "single-run")
     steps_data, status, done = kernel.KERNELS[controller.law](x0, steps, tables, parts, split)

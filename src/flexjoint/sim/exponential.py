@@ -164,11 +164,11 @@ def closed_loop_split(
     return Split(L0, ell, np.ascontiguousarray(columns), gradient, math.cos(q0))
 
 
-def silent_reference_weights(reference_table: Array) -> tuple[int, ...]:
-    """The weight columns (:data:`WEIGHTS`) of the reference signals that are zero at
-    every row of ``reference_table`` (rows × [q_d and its 4 derivatives])."""
+def reference_weights(signals: tuple[int, ...]) -> tuple[int, ...]:
+    """The weight columns (:data:`WEIGHTS`) of reference signals ``signals`` (0: q_d,
+    1-4: its derivatives)."""
     first = WEIGHTS.index("q_ref")
-    return tuple(first + int(i) for i in np.flatnonzero(~np.any(reference_table, axis=0)))
+    return tuple(first + i for i in signals)
 
 
 def active_columns(split: Split) -> NDArray[np.int64]:
@@ -514,7 +514,7 @@ def kernel_split(
     same series as a batch row's (:func:`fit_family`).
 
     ``zero_weights`` are weight columns (:data:`WEIGHTS`) that are zero all run
-    long, such as a set point's derivatives (:func:`silent_reference_weights`):
+    long, such as a set point's derivatives (:func:`reference_weights`):
     the kernel and the output product skip them, which changes nothing but the
     time (their products are exactly zero)."""
     s = 1.0 / float(inertia)
