@@ -310,3 +310,15 @@ def test_a_long_digital_run_shows_a_bar(
     err = capsys.readouterr().err
     assert "digital loop (the controller in Python)" in err
     assert "1000/1000" in err
+
+
+def test_a_digital_run_beyond_the_sample_budget_is_refused(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # 20 s at 4 µs: 5e6 samples of the Python controller, about 8 min
+    from flexjoint import cli
+
+    assert cli.main(["simulate", "two-link-4096", "--sample-time", "4e-6"]) == 2
+    err = capsys.readouterr().err
+    assert "5e+06 samples" in err and "more than 2e+06" in err
+    assert "digital loop (the controller" not in err  # refused before any bar

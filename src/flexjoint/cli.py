@@ -407,20 +407,27 @@ def _arm_sample_bar(
     name: str, duration: float, sample_time: float | None
 ) -> Iterator[Callable[[int, int], None] | None]:
     """A progress bar on stderr for a long digital arm run (its controller runs in
-    Python, sample by sample), or None for a short or continuous one."""
+    Python, sample by sample), or None for a short or continuous one. The bar
+    appears at the first sample, so a refused run shows none."""
     samples = duration / sample_time if sample_time else 0.0
     if not math.isfinite(samples) or samples < ARM_BAR_SAMPLES:
         yield None
         return
     from tqdm import tqdm
 
-    desc = f"{name}: digital loop (the controller in Python)"
-    with tqdm(total=round(samples), unit="sample", desc=desc, file=sys.stderr) as bar:
+    bars: list[tqdm[Any]] = []
 
-        def progress(done: int, total: int) -> None:
-            bar.update(done - bar.n)
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            desc = f"{name}: digital loop (the controller in Python)"
+            bars.append(tqdm(total=total, unit="sample", desc=desc, file=sys.stderr))
+        bars[0].update(done - bars[0].n)
 
+    try:
         yield progress
+    finally:
+        for bar in bars:
+            bar.close()
 
 
 def _simulate_arm(

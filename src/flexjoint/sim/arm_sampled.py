@@ -35,6 +35,9 @@ PLANT_RESOLUTION = 0.05
 """Plant sub-step ``h ≤ 0.05/ω`` with ω the fastest joint mode (RK4 error ~ (hω)⁵)."""
 PROGRESS_EVERY = 1000
 """Samples between two calls of a run's ``progress`` (about 0.1 s of Python)."""
+MAX_SAMPLES = 2_000_000
+"""Most samples of one run: the controller runs in Python, about 0.1 ms a sample on
+two joints, so this is about 4 minutes."""
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: samples run so far and in all."""
 
@@ -73,6 +76,13 @@ def simulate_arm_sampled(
     check_memory(duration / Ts * (2 * m * 2 * n + 5 * n + 6 * n), "the sampled arm run's tables",
                  "duration or the sample time")
     samples = round(duration / Ts)
+    if samples > MAX_SAMPLES:
+        raise ParameterError(
+            f"the arm's digital loop runs its controller in Python, about 0.1 ms a sample: "
+            f"duration {duration:g} s at sample_time {Ts:.3g} s is {samples:.3g} samples "
+            f"(about {samples * 1e-4 / 60:.3g} min), more than {MAX_SAMPLES:.0e}; raise "
+            "[controller] sample_time or lower duration"
+        )
     h = Ts / m
     half = 0.5 * h * np.arange(2 * m * samples + 1, dtype=np.float64)
     eps = [d.time_signals(half) for d in disturbances]
