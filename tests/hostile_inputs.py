@@ -74,6 +74,7 @@ class Outcome:
     codes: dict[int, int] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     slowest: float = 0.0
+    slowest_case: str = ""
 
     def add(self, code: int, problem: str | None, seconds: float) -> None:
         self.cases += 1
@@ -187,10 +188,13 @@ def document_bytes(rng: np.random.Generator, bases: list[dict[str, Any]]) -> byt
     return data
 
 
-def rescale(rng: np.random.Generator, data: dict[str, Any]) -> dict[str, Any]:
+def rescale(
+    rng: np.random.Generator, data: dict[str, Any]
+) -> tuple[dict[str, Any], list[str]]:
     """``data`` with one to three of its numbers scaled by ``±10^u``, ``u`` uniform on
     [−8, 8]: well-formed documents whose values reach the design and the engines
-    (extreme gains, stiffnesses, noise, limits) rather than the parser."""
+    (extreme gains, stiffnesses, noise, limits) rather than the parser; and the
+    edits, ``path = value``, to name a failing case."""
     import copy
 
     doc = copy.deepcopy(data)
@@ -200,13 +204,15 @@ def rescale(rng: np.random.Generator, data: dict[str, Any]) -> dict[str, Any]:
         if isinstance(value := _parent(doc, path)[path[-1]], (int, float))
         and not isinstance(value, bool)
     ]
+    edits = []
     for _ in range(int(rng.integers(1, 4))):
         path = numbers[int(rng.integers(len(numbers)))]
         parent = _parent(doc, path)
         sign = -1.0 if rng.random() < 0.15 else 1.0
         scaled = float(parent[path[-1]] or 1.0) * sign * 10 ** rng.uniform(-8.0, 8.0)
         parent[path[-1]] = int(scaled) if isinstance(parent[path[-1]], int) else scaled
-    return doc
+        edits.append(f"{'.'.join(map(str, path))} = {parent[path[-1]]!r}")
+    return doc, edits
 
 
 def run_cli(argv: list[str], workdir: Path) -> tuple[int, str, str | None]:
@@ -278,11 +284,17 @@ def fuzz_numbers(count: int, seed: int) -> Outcome:
         work = Path(tmp)
         path = work / "scenario.toml"
         for _ in range(count):
-            doc = rescale(rng, bases[int(rng.integers(len(bases)))])
+            base = bases[int(rng.integers(len(bases)))]
+            doc, edits = rescale(rng, base)
             path.write_text(tomli_w.dumps(doc), encoding="utf-8")
             start = time.perf_counter()
             code, _, problem = run_cli(["simulate", str(path), "--json"], work)
-            outcome.add(code, problem, time.perf_counter() - start)
+            seconds = time.perf_counter() - start
+            if problem is not None:
+                problem = f"{base['name']} with {'; '.join(edits)}: {problem}"
+            if seconds > outcome.slowest:
+                outcome.slowest_case = f"{base['name']} with {'; '.join(edits)}"
+            outcome.add(code, problem, seconds)
     return outcome
 
 
@@ -369,6 +381,8 @@ def main() -> None:
             f"{dict(sorted(outcome.codes.items()))}, slowest {outcome.slowest:.2f} s, "
             f"problems {len(outcome.problems)}"
         )
+        if outcome.slowest_case:
+            print(f"   slowest: {outcome.slowest_case}")
         for problem in outcome.problems:
             print("  ", problem)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20

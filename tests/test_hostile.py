@@ -24,9 +24,8 @@ import flexjoint
 from flexjoint.cli import main
 from flexjoint.errors import ParameterError, ScenarioError
 
-PRESET = (
-    Path(__file__).resolve().parents[1] / "src" / "flexjoint" / "scenarios" / "paper-position.toml"
-).read_text(encoding="utf-8")
+PRESETS = Path(__file__).resolve().parents[1] / "src" / "flexjoint" / "scenarios"
+PRESET = (PRESETS / "paper-position.toml").read_text(encoding="utf-8")
 
 
 def _file(tmp_path: Path, data: bytes | str, name: str = "s.toml") -> Path:
@@ -335,6 +334,24 @@ def test_a_plant_that_leaves_floating_point_is_refused(capsys, tmp_path: Path, o
         text = text.replace("[controller]", "[controller]\nsample_time = 0.001", 1)
     err = _one_line_error(capsys, ["simulate", str(_file(tmp_path, text)), "--json"])
     assert name in err and "[1e-300, 1e308]" in err
+
+
+@pytest.mark.parametrize("preset", ["paper-tracking", "two-link-kalman"])
+def test_a_reference_that_grows_past_the_state_bound_is_refused(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, preset: str
+) -> None:
+    """Found by the rescaling fuzzer: a0 = -4.8e5 makes the filter's mode grow as e^{690 t};
+    the arm's loop check raised numpy's LinAlgError, the single link blamed the plant.
+    A mildly unstable filter (a0 = -0.5: q_d about 300 rad at 20 s) still runs."""
+    text = (PRESETS / f"{preset}.toml").read_text(encoding="utf-8")
+    assert text.count("a0 = 0.5") >= 1
+    key = "reference[0]" if preset.startswith("two-link") else "reference"
+    err = _one_line_error(
+        capsys, ["design", str(_file(tmp_path, text.replace("a0 = 0.5", "a0 = -4.8e5", 1)))]
+    )
+    assert f"{key}: q_d leaves solver.state_bound" in err and "growing mode" in err
+    mild = text.replace("a0 = 0.5", "a0 = -0.5", 1)
+    assert main(["design", str(_file(tmp_path, mild))]) == 0
 
 
 def test_loops_whose_coefficients_overflow_are_refused(position: flexjoint.Scenario) -> None:

@@ -23,7 +23,7 @@ from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
 from .model.plant import InitialState
 from .model.sensors import SensorModel
-from .reference import Reference
+from .reference import Reference, first_time_beyond, reference_beyond_message
 from .specification import Specification
 
 UNCERTAIN_FIELDS = LINK_FIELDS + JOINT_FIELDS
@@ -150,6 +150,12 @@ class ArmScenario:
                                 0.0, 0.9)
         object.__setattr__(self, "uncertainty", box)
         self.true_arm  # noqa: B018 - a perturbation that makes a parameter <= 0 fails here
+        for i, reference in enumerate(self.references):
+            beyond = first_time_beyond(reference, self.duration, self.state_bound)
+            if beyond is not None:
+                raise ParameterError(
+                    reference_beyond_message(f"reference[{i}]", reference, beyond, self.state_bound)
+                )
 
     @property
     def n(self) -> int:

@@ -37,6 +37,34 @@ class Reference:
         return 0.0
 
 
+BOUND_CHECK_POINTS = 201
+"""Times in ``[0, duration]`` at which :func:`first_time_beyond` evaluates a reference
+(an unstable filter grows monotonically, so its end is where it is largest)."""
+
+
+def first_time_beyond(reference: Reference, duration: float, bound: float) -> float | None:
+    """The first of :data:`BOUND_CHECK_POINTS` times in ``[0, duration]`` (s) at which
+    ``|q_d| > bound`` (rad) or a signal is not finite, or None."""
+    times = np.linspace(0.0, duration, BOUND_CHECK_POINTS)
+    with np.errstate(all="ignore"):
+        signals = reference.evaluate(times)
+        bad = ~np.all(np.isfinite(signals), axis=0) | (np.abs(signals[0]) > bound)
+    return float(times[np.argmax(bad)]) if bad.any() else None
+
+
+def reference_beyond_message(key: str, reference: Reference, time: float, bound: float) -> str:
+    """Why a scenario whose reference ``key`` leaves ``bound`` at ``time`` is refused."""
+    hint = (
+        ": its filter has a growing mode (a0 < 0 or a1 < 0)"
+        if isinstance(reference, FilteredSinusoid)
+        else ""
+    )
+    return (
+        f"{key}: q_d leaves solver.state_bound ({bound:g} rad) or stops being finite by "
+        f"t = {time:.3g} s, where the run would stop{hint}"
+    )
+
+
 @dataclass(frozen=True)
 class SetPoint(Reference):
     """Constant desired angle ``value`` (rad), Remark 1."""

@@ -34,7 +34,7 @@ from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .model.sensors import SensorModel
 from .model.uncertainty import UncertaintySet
-from .reference import Reference
+from .reference import Reference, first_time_beyond, reference_beyond_message
 from .solver import SolverOptions
 from .specification import Specification
 
@@ -147,6 +147,11 @@ class Scenario:
                     f"initial_state.{key} = {value:g} lies beyond solver.state_bound "
                     f"({bound:g}): the run would stop at once"
                 )
+        beyond = first_time_beyond(self.reference, self.duration, bound)
+        if beyond is not None:
+            raise ScenarioError(
+                reference_beyond_message("reference", self.reference, beyond, bound)
+            )
 
     def _check_types(self) -> None:
         """Each part of its type, as the scenario-file reader checks (the field named)."""
