@@ -437,14 +437,21 @@ def test_cli_refuses_an_unstable_coupled_arm(capsys: pytest.CaptureFixture[str],
     assert not (tmp_path / "mc").exists()
 
 
-def test_arm_runs_beyond_the_memory_budget_are_refused_before_allocating() -> None:
+def test_arm_runs_beyond_the_memory_budget_are_refused_before_allocating(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # 1000 s at 1 ms: 1e6 steps, within the step budget; their tables take 0.2 GiB
     from flexjoint.errors import ParameterError
 
     data = copy.deepcopy(_preset_data("two-link-position"))
-    data["duration"] = 1e7
+    data["duration"] = 1000.0
     scenario = arm_scenario_from_mapping(data, "test")
+    monkeypatch.setenv("FLEXJOINT_MAX_MEMORY_GB", "0.1")
     with pytest.raises(ParameterError, match="GiB limit"):
         flexjoint.simulate_arm_scenario(scenario)
+    data["duration"] = 1e7  # 1e10 steps: the step budget speaks first
+    with pytest.raises(ParameterError, match="1e\\+10 steps"):
+        flexjoint.simulate_arm_scenario(arm_scenario_from_mapping(data, "test"))
 
 
 def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
@@ -458,3 +465,25 @@ def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
     assert not eid.table["max_error_after_1"].equals(pd.table["max_error_after_1"])
     with pytest.raises(ScenarioError, match="unknown arm controller"):
         run_arm_study(scenario, 2, controller="smc")
+
+
+def test_a_design_too_fast_for_the_arm_engine_is_refused_before_it_runs(
+    capsys: pytest.CaptureFixture[str], tmp_path
+) -> None:
+    # found by the rescaling fuzzer: observer q1 = 1e-3 and feedback r2 = 4.5e3 give a
+    # mode of 1.6e6 rad/s, so RK4's stable step is 0.64 µs: 3.1e7 steps, minutes per run
+    import tomli_w
+
+    from flexjoint import cli
+    from flexjoint._io import parse_toml
+    from flexjoint.scenario_files import read_scenario_text
+
+    data = parse_toml(*read_scenario_text("two-link-position"))
+    data["links"][0]["mass"] = 4.169
+    data["controller"]["feedback"]["r2"] = 4511.4
+    data["controller"]["observer"]["q1"] = 1.0173e-3
+    path = tmp_path / "fast.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    assert cli.main(["simulate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "fastest mode (1.57e+06 rad/s)" in err and "more than 4e+06" in err

@@ -34,6 +34,9 @@ STABILITY_MARGIN = 1.0
 stable to 2.8). Measured on the two-link presets (1 ms): q within 4e-10 rad of
 a 0.1 ms step; the torque within 0.008 N·m (position) and 0.23 N·m (tracking,
 in the first 50 ms, where the tracker peaks)."""
+MAX_STEPS = 4_000_000
+"""Most RK4 steps of one arm run, about 35 s on two joints (9 µs a step): a design
+with a mode of 1e6 rad/s would otherwise take minutes per simulated second."""
 
 
 def simulate_arm(
@@ -211,10 +214,24 @@ def _loop(
     every = _substeps(controller, output_step, step)
     h = output_step / every
     outputs = duration / output_step
+    steps = round(outputs) * every
+    if steps > MAX_STEPS:
+        cause, fix = (
+            ("[solver] step", "raise [solver] step or shorten duration")
+            if step is not None
+            else (
+                f"the controller's fastest mode ({controller.fastest_mode:.3g} rad/s)",
+                "shorten duration or choose a slower design",
+            )
+        )
+        raise ParameterError(
+            f"{cause} sets the arm engine's RK4 step to {h:.3g} s: {steps:.3g} steps for "
+            f"{duration:g} s (about {steps * 9e-6:.3g} s of computing), more than "
+            f"{MAX_STEPS:.0e}; {fix}"
+        )
     # tables at half steps: the references (5 per joint), two disturbances; and the outputs
     check_memory(2.0 * outputs * every * 7 * n + outputs * (5 * n + controller.state_size),
                  "the arm run's tables", "duration, output_step or [solver] step")
-    steps = round(outputs) * every
     half_times: Array = 0.5 * h * np.arange(2 * steps + 1, dtype=np.float64)
     ref = np.ascontiguousarray(np.stack([r.evaluate(half_times) for r in references]))
     eps = [d.time_signals(half_times) for d in disturbances]
