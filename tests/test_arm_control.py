@@ -486,4 +486,4 @@ def test_a_design_too_fast_for_the_arm_engine_is_refused_before_it_runs(
     path.write_text(tomli_w.dumps(data), encoding="utf-8")
     assert cli.main(["simulate", str(path)]) == 2
     err = capsys.readouterr().err
-    assert "fastest mode (1.57e+06 rad/s)" in err and "more than 4e+06" in err
+    assert "fastest mode (1.57e+06 rad/s)" in err and "more than 2e+06" in err

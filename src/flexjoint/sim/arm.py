@@ -34,9 +34,10 @@ STABILITY_MARGIN = 1.0
 stable to 2.8). Measured on the two-link presets (1 ms): q within 4e-10 rad of
 a 0.1 ms step; the torque within 0.008 N·m (position) and 0.23 N·m (tracking,
 in the first 50 ms, where the tracker peaks)."""
-MAX_STEPS = 4_000_000
-"""Most RK4 steps of one arm run, about 35 s on two joints (9 µs a step): a design
-with a mode of 1e6 rad/s would otherwise take minutes per simulated second."""
+MAX_STEPS = 2_000_000
+"""Most RK4 steps of one arm run: 20 s or more on two joints (measured 7-10 µs a step
+on the presets' loops, 22 µs at 3e6 steps, whose tables leave the caches). A design
+with a mode of 1e6 rad/s would otherwise take a minute per simulated second."""
 
 
 def simulate_arm(
@@ -226,7 +227,7 @@ def _loop(
         )
         raise ParameterError(
             f"{cause} sets the arm engine's RK4 step to {h:.3g} s: {steps:.3g} steps for "
-            f"{duration:g} s (about {steps * 9e-6:.3g} s of computing), more than "
+            f"{duration:g} s (at least {steps * 1e-5:.3g} s of computing), more than "
             f"{MAX_STEPS:.0e}; {fix}"
         )
     # tables at half steps: the references (5 per joint), two disturbances; and the outputs
