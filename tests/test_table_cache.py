@@ -10,6 +10,7 @@ import pytest
 
 import flexjoint
 from flexjoint.model.disturbance import Disturbances, Sinusoid, Sum, Term
+from flexjoint.reference import Reference
 from flexjoint.sim import common
 
 
@@ -71,3 +72,27 @@ def test_cached_tables_are_read_only_and_within_their_budget(
     assert again is tables[4] and not made
     with pytest.raises(ValueError):
         tables[4][0] = 1.0
+
+
+class _Shifted(Reference):
+    """A user-defined reference whose offset may change between runs."""
+
+    def __init__(self, offset: float) -> None:
+        self.offset = offset
+
+    def evaluate(self, t):  # type: ignore[no-untyped-def]
+        out = np.zeros((5, np.size(t)))
+        out[0] = self.offset
+        return out
+
+
+def test_the_start_of_a_frozen_reference_is_kept_and_any_other_is_evaluated() -> None:
+    reference = flexjoint.load_scenario("paper-tracking").reference
+    start = common.reference_start(reference)
+    np.testing.assert_array_equal(start, reference.evaluate(0.0)[:, 0])
+    assert common.reference_start(dataclasses.replace(reference)) is start  # equal values
+    assert not start.flags.writeable
+    own = _Shifted(0.5)
+    assert common.reference_start(own)[0] == 0.5
+    own.offset = 1.5
+    assert common.reference_start(own)[0] == 1.5

@@ -5,6 +5,7 @@ batch result. No engine and no scenario is imported here."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import threading
 import warnings
 import weakref
@@ -205,8 +206,28 @@ def closed_loop_start(
 ) -> NDArray[np.float64]:
     """Plant state at t = 0 followed by the controller's initial state."""
     plant0 = initial.as_array()
-    reference0 = reference.evaluate(0.0)[:, 0]
+    reference0 = reference_start(reference)
     return np.concatenate([plant0, controller.initial_state(plant0[0], plant0[1], reference0)])
+
+
+def reference_start(reference: Reference) -> NDArray[np.float64]:
+    """q_d and its four derivatives at t = 0, kept for a frozen dataclass (equal values
+    give equal signals; a filtered sinusoid's one-time evaluation costs 0.2 ms), and
+    evaluated each time for any other reference, which may change between runs."""
+    params = getattr(type(reference), "__dataclass_params__", None)
+    if params is not None and params.frozen:
+        try:
+            return _frozen_start(reference)
+        except TypeError:  # a field that cannot be hashed
+            pass
+    return reference.evaluate(0.0)[:, 0]
+
+
+@functools.lru_cache(maxsize=64)
+def _frozen_start(reference: Reference) -> NDArray[np.float64]:
+    start = reference.evaluate(0.0)[:, 0].copy()
+    start.setflags(write=False)
+    return start
 
 
 def signal_frequency(
