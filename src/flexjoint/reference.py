@@ -8,6 +8,7 @@ closed form, never by finite differences.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -122,9 +123,10 @@ class FilteredSinusoid(Reference):
             # beyond this the closed form's products overflow a double
             in_range(f"reference.{name}", getattr(self, name), -LARGEST, LARGEST)
 
-    @property
+    @cached_property
     def rate(self) -> float:
-        """The larger of the forcing's frequency and the filter's root moduli, rad/s."""
+        """The larger of the forcing's frequency and the filter's root moduli, rad/s
+        (kept: ``np.roots`` costs 30 µs, and every run reads it)."""
         roots = np.roots([1.0, self.a1, self.a0]) if self.a0 or self.a1 else np.zeros(1)
         return float(max(self.frequency, np.max(np.abs(roots))))
 
