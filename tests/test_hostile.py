@@ -16,7 +16,7 @@ from pathlib import Path
 import hostile_inputs
 import numpy as np
 import pytest
-from hostile_inputs import fuzz_documents, fuzz_invocations
+from hostile_inputs import fuzz_documents, fuzz_invocations, fuzz_numbers
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -384,6 +384,14 @@ def test_generated_scenario_documents_and_command_lines() -> None:
     assert documents.cases == 300 and invocations.cases == 40
     assert set(documents.codes) <= {0, 1, 2} and set(invocations.codes) <= {0, 1, 2}
     assert np.isfinite(documents.slowest)
+
+
+def test_generated_documents_with_rescaled_numbers() -> None:
+    """Well-formed documents whose numbers span 16 decades reach the design and the
+    engines: the same rules as above, and at least one case of each outcome."""
+    numbers = fuzz_numbers(40, seed=11)
+    assert numbers.problems == [] and numbers.cases == 40
+    assert set(numbers.codes) == {0, 1, 2}  # runs, diverged or refused runs, bad input
 
 
 # -- property tests --------------------------------------------------------------------
