@@ -96,3 +96,36 @@ def test_the_start_of_a_frozen_reference_is_kept_and_any_other_is_evaluated() ->
     assert common.reference_start(own)[0] == 0.5
     own.offset = 1.5
     assert common.reference_start(own)[0] == 1.5
+
+
+def test_a_user_defined_reference_changed_between_runs_is_followed(
+    position: flexjoint.Scenario,
+) -> None:
+    """Its table was kept by identity, so a second run read the old set point (its final q
+    0.945 rad where the new set point 0.5 rad gives 0.473)."""
+    own = _Shifted(1.0)
+    scenario = dataclasses.replace(position, reference=own, duration=5.0)
+    first = flexjoint.simulate(scenario).q
+    own.offset = 0.5
+    second = flexjoint.simulate(scenario).q
+    fresh = flexjoint.simulate(dataclasses.replace(scenario, reference=_Shifted(0.5))).q
+    np.testing.assert_array_equal(second, fresh)
+    assert abs(first[-1] - second[-1]) > 0.4
+
+
+def test_reference_tables_share_the_tables_budget(
+    position: flexjoint.Scenario, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The reference's and its drive's tables are kept within TABLE_CACHE_BYTES with the
+    grids' (a fine output grid had kept hundreds of MB per controller), and a run that
+    read them equals one that tabulated them afresh."""
+    short = dataclasses.replace(position, duration=2.0)
+    monkeypatch.setattr(common, "_TABLES", common.OrderedDict())
+    cold = flexjoint.simulate(short).q
+    kinds = {key[0] for key in common._TABLES}
+    assert {"reference", "zero signals", "drive"} <= kinds
+    np.testing.assert_array_equal(flexjoint.simulate(short).q, cold)
+    monkeypatch.setattr(common, "TABLE_CACHE_BYTES", 50_000)  # the 2001-row tables: no
+    monkeypatch.setattr(common, "_TABLES", common.OrderedDict())
+    np.testing.assert_array_equal(flexjoint.simulate(short).q, cold)
+    assert sum(table.nbytes for table in common._TABLES.values()) <= 50_000

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import itertools
 import threading
 import warnings
 import weakref
@@ -151,9 +152,28 @@ class ReferenceTable(NamedTuple):
     derivatives): the kernels skip their weights."""
 
 
-_REFERENCE_TABLES: weakref.WeakKeyDictionary[
-    Controller, dict[tuple[object, ...], ReferenceTable]
-] = weakref.WeakKeyDictionary()
+_SERIALS: weakref.WeakKeyDictionary[Controller, int] = weakref.WeakKeyDictionary()
+_NEXT_SERIAL = itertools.count()
+
+
+def _serial(controller: Controller) -> int | None:
+    """A number never given to another controller object (so a table cached for a
+    controller that is gone is never read for a new one at its address), or None
+    if ``controller`` cannot be a weak key."""
+    try:
+        with _TABLES_LOCK:
+            if controller not in _SERIALS:
+                _SERIALS[controller] = next(_NEXT_SERIAL)
+            return _SERIALS[controller]
+    except TypeError:
+        return None
+
+
+def frozen_value(value: object) -> bool:
+    """Whether ``value`` is a frozen dataclass: equal values then give equal signals,
+    so what is computed from it may be kept between runs."""
+    params = getattr(type(value), "__dataclass_params__", None)
+    return params is not None and bool(params.frozen)
 
 
 def reference_table(
@@ -164,28 +184,29 @@ def reference_table(
 
     They depend on the design, the reference and the grid only (``key`` names
     the grid), so repeated runs (a user's loop over plants, a study's chunks)
-    read them from a cache: read-only arrays; a reference that cannot be hashed
-    is tabulated each time.
+    read them from :func:`cached_table` (read-only, within its budget) when the
+    reference is a frozen dataclass, as the package's are; any other reference may
+    change between runs and is tabulated each time.
     """
-    entries: dict[tuple[object, ...], ReferenceTable] | None
-    try:
-        entries = _REFERENCE_TABLES.setdefault(controller, {})
-        if (reference, *key) in entries:
-            return entries[(reference, *key)]
-    except TypeError:
-        entries = None
-    samples = reference.evaluate(times)
-    zero = tuple(int(i) for i in np.flatnonzero(~np.any(samples, axis=1)))
-    value = ReferenceTable(
-        np.ascontiguousarray(samples.T), controller.output_drive(samples), zero
+    if not frozen_value(reference):
+        signals = reference.evaluate(times)
+        samples = np.ascontiguousarray(signals.T)
+        silent = np.flatnonzero(~np.any(signals, axis=1))
+        return ReferenceTable(samples, controller.output_drive(signals), tuple(map(int, silent)))
+    signals_key = (reference, *key)
+    samples = cached_table(("reference", *signals_key), lambda: reference.evaluate(times).T)
+    zero = cached_table(  # kept as floats, like every cached table
+        ("zero signals", *signals_key),
+        lambda: np.flatnonzero(~np.any(samples, axis=0)).astype(np.float64),
     )
-    value.samples.setflags(write=False)
-    value.drive.setflags(write=False)
-    if entries is not None:
-        if len(entries) >= 8:
-            entries.pop(next(iter(entries)))
-        entries[(reference, *key)] = value
-    return value
+    serial = _serial(controller)
+    if serial is None:
+        drive = controller.output_drive(samples.T)
+    else:
+        drive = cached_table(
+            ("drive", serial, *signals_key), lambda: controller.output_drive(samples.T)
+        )
+    return ReferenceTable(samples, drive, tuple(map(int, zero)))
 
 
 def kernel_controller(controller: Controller, torque_limit: float) -> KernelController:
@@ -214,8 +235,7 @@ def reference_start(reference: Reference) -> NDArray[np.float64]:
     """q_d and its four derivatives at t = 0, kept for a frozen dataclass (equal values
     give equal signals; a filtered sinusoid's one-time evaluation costs 0.2 ms), and
     evaluated each time for any other reference, which may change between runs."""
-    params = getattr(type(reference), "__dataclass_params__", None)
-    if params is not None and params.frozen:
+    if frozen_value(reference):
         try:
             return _frozen_start(reference)
         except TypeError:  # a field that cannot be hashed
