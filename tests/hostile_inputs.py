@@ -24,6 +24,7 @@ import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -260,23 +261,28 @@ def _out_of(argv: list[str]) -> str | None:
 
 def fuzz_documents(count: int, seed: int) -> Outcome:
     """``count`` hostile scenario files through ``flexjoint simulate``."""
-    rng = np.random.default_rng(seed)
-    bases = base_documents()
-    outcome = Outcome()
-    with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp)
-        path = work / "scenario.toml"
-        for _ in range(count):
-            path.write_bytes(document_bytes(rng, bases))
-            start = time.perf_counter()
-            code, _, problem = run_cli(["simulate", str(path), "--json"], work)
-            outcome.add(code, problem, time.perf_counter() - start)
-    return outcome
+    return _simulate_files(count, seed, lambda rng, bases: (document_bytes(rng, bases), ""))
 
 
 def fuzz_numbers(count: int, seed: int) -> Outcome:
     """``count`` well-formed scenario files with rescaled numbers (:func:`rescale`)
     through ``flexjoint simulate``."""
+
+    def make(rng: np.random.Generator, bases: list[dict[str, Any]]) -> tuple[bytes, str]:
+        base = bases[int(rng.integers(len(bases)))]
+        doc, edits = rescale(rng, base)
+        return tomli_w.dumps(doc).encode("utf-8"), f"{base['name']} with {'; '.join(edits)}"
+
+    return _simulate_files(count, seed, make)
+
+
+def _simulate_files(
+    count: int,
+    seed: int,
+    make: Callable[[np.random.Generator, list[dict[str, Any]]], tuple[bytes, str]],
+) -> Outcome:
+    """``count`` files from ``make(rng, presets)`` (their bytes and what names a case)
+    through ``flexjoint simulate --json``."""
     rng = np.random.default_rng(seed)
     bases = base_documents()
     outcome = Outcome()
@@ -284,16 +290,15 @@ def fuzz_numbers(count: int, seed: int) -> Outcome:
         work = Path(tmp)
         path = work / "scenario.toml"
         for _ in range(count):
-            base = bases[int(rng.integers(len(bases)))]
-            doc, edits = rescale(rng, base)
-            path.write_text(tomli_w.dumps(doc), encoding="utf-8")
+            data, label = make(rng, bases)
+            path.write_bytes(data)
             start = time.perf_counter()
             code, _, problem = run_cli(["simulate", str(path), "--json"], work)
             seconds = time.perf_counter() - start
-            if problem is not None:
-                problem = f"{base['name']} with {'; '.join(edits)}: {problem}"
+            if problem is not None and label:
+                problem = f"{label}: {problem}"
             if seconds > outcome.slowest:
-                outcome.slowest_case = f"{base['name']} with {'; '.join(edits)}"
+                outcome.slowest_case = label
             outcome.add(code, problem, seconds)
     return outcome
 

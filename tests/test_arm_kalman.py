@@ -173,6 +173,17 @@ def _variant(preset: str, edit) -> flexjoint.ArmScenario:
     return arm_scenario_from_mapping(data, "test")
 
 
+def _variant_file(tmp_path, preset: str, edit):  # type: ignore[no-untyped-def]
+    """``preset`` edited by ``edit`` and written as a scenario file; its path."""
+    import tomli_w
+
+    data = parse_toml(*read_scenario_text(preset))
+    edit(data)
+    path = tmp_path / f"{preset}-variant.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    return path
+
+
 def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters() -> None:
     # two-link-4096: 1 kHz, one-sample delay, every angle quantised to 2π/4096. Torque
     # noise (RMS about a 50 ms moving average) after 5 s: 0 with exact readings, measured
@@ -223,18 +234,12 @@ def test_bad_digital_loop_keys_name_the_key(edit, message: str) -> None:
 
 
 def test_encoders_need_a_digital_loop(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
-    import tomli_w
-
     from flexjoint import cli
 
     def continuous(data: dict) -> None:
         data["controller"].pop("sample_time")
 
-    text, source = read_scenario_text("two-link-4096")
-    data = parse_toml(text, source)
-    continuous(data)
-    path = tmp_path / "encoders.toml"
-    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    path = _variant_file(tmp_path, "two-link-4096", continuous)
     assert cli.main(["simulate", str(path)]) == 2
     assert "give [controller] sample_time or --sample-time" in capsys.readouterr().err
     for command in (
@@ -291,18 +296,12 @@ def test_a_digital_run_reports_its_progress_and_is_unchanged_by_it() -> None:
 def test_a_long_digital_run_shows_a_bar(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path
 ) -> None:
-    import tomli_w
-
     from flexjoint import cli
 
     def short(data: dict) -> None:
         data["duration"] = 1.0
 
-    text, source = read_scenario_text("two-link-4096")
-    data = parse_toml(text, source)
-    short(data)
-    path = tmp_path / "short.toml"
-    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    path = _variant_file(tmp_path, "two-link-4096", short)
     assert cli.main(["simulate", str(path)]) == 0
     assert "digital loop" not in capsys.readouterr().err  # 1000 samples: no bar
     monkeypatch.setattr(cli, "ARM_BAR_SAMPLES", 500)
