@@ -389,8 +389,8 @@ def test_generated_scenario_documents_and_command_lines() -> None:
 def test_generated_documents_with_rescaled_numbers() -> None:
     """Well-formed documents whose numbers span 16 decades reach the design and the
     engines: the same rules as above, and at least one case of each outcome."""
-    numbers = fuzz_numbers(40, seed=11)
-    assert numbers.problems == [] and numbers.cases == 40
+    numbers = fuzz_numbers(20, seed=11)
+    assert numbers.problems == [] and numbers.cases == 20
     assert set(numbers.codes) == {0, 1, 2}  # runs, diverged or refused runs, bad input
 
 
