@@ -129,3 +129,24 @@ def test_reference_tables_share_the_tables_budget(
     monkeypatch.setattr(common, "_TABLES", common.OrderedDict())
     np.testing.assert_array_equal(flexjoint.simulate(short).q, cold)
     assert sum(table.nbytes for table in common._TABLES.values()) <= 50_000
+
+
+def test_user_defined_signals_compile_no_second_kernel(position: flexjoint.Scenario) -> None:
+    """Their tables are tabulated each run, and read-only like the kept ones: writeable,
+    they had compiled the kernel and its output loop again (about 10 s, once each)."""
+    from flexjoint.sim import kernel
+    from flexjoint.sim.assembly import scenario_controller
+
+    short = dataclasses.replace(position, duration=2.0)
+    flexjoint.simulate(short)
+    controller, _ = scenario_controller(short)
+    assert controller is not None
+    law = int(controller.law)
+    compiled = (len(kernel.KERNELS[law].signatures), len(kernel.output_torques.signatures))
+    own_disturbances = Disturbances(link=Sum((_Ramp(0.01),)), motor=Sum())
+    for variant in (
+        dataclasses.replace(short, reference=_Shifted(1.0)),
+        dataclasses.replace(short, disturbances=own_disturbances),
+    ):
+        assert flexjoint.simulate(variant).ok
+    assert (len(kernel.KERNELS[law].signatures), len(kernel.output_torques.signatures)) == compiled

@@ -118,8 +118,7 @@ def cached_table(key: tuple[object, ...], make: Callable[[], Array]) -> Array:
                 return found
     except TypeError:
         return make()
-    value = np.ascontiguousarray(make())
-    value.setflags(write=False)
+    value = _read_only(make())
     if value.nbytes <= TABLE_CACHE_BYTES:
         with _TABLES_LOCK:
             _TABLES[key] = value
@@ -129,12 +128,20 @@ def cached_table(key: tuple[object, ...], make: Callable[[], Array]) -> Array:
     return value
 
 
+def _read_only(table: Array) -> Array:
+    """``table`` contiguous and read-only, as every kept table is: the kernels are
+    compiled for read-only tables, and a writeable one would compile them again."""
+    out = np.ascontiguousarray(table)
+    out.setflags(write=False)
+    return out
+
+
 def disturbance_table(disturbances: Disturbances, key: tuple[object, ...], times: Array) -> Array:
     """The time parts of ``disturbances`` at ``times`` (``key`` names the grid), shape
     ``(2, len(times))``; read from :func:`cached_table` when they are made of the
     package's own terms (a user-defined term may change between runs)."""
     if not disturbances.built_in:
-        return np.ascontiguousarray(disturbances.time_signals(times))
+        return _read_only(disturbances.time_signals(times))
     return cached_table(
         ("disturbances", disturbances, *key), lambda: disturbances.time_signals(times)
     )
@@ -190,9 +197,10 @@ def reference_table(
     """
     if not frozen_value(reference):
         signals = reference.evaluate(times)
-        samples = np.ascontiguousarray(signals.T)
-        silent = np.flatnonzero(~np.any(signals, axis=1))
-        return ReferenceTable(samples, controller.output_drive(signals), tuple(map(int, silent)))
+        silent = tuple(map(int, np.flatnonzero(~np.any(signals, axis=1))))
+        return ReferenceTable(
+            _read_only(signals.T), _read_only(controller.output_drive(signals)), silent
+        )
     signals_key = (reference, *key)
     samples = cached_table(("reference", *signals_key), lambda: reference.evaluate(times).T)
     zero = cached_table(  # kept as floats, like every cached table
