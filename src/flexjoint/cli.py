@@ -403,21 +403,17 @@ ARM_BAR_SAMPLES = 50_000
 
 
 @contextlib.contextmanager
-def _arm_sample_bar(
-    name: str, duration: float, sample_time: float | None
-) -> Iterator[Callable[[int, int], None] | None]:
-    """A progress bar on stderr for a long digital arm run (its controller runs in
-    Python, sample by sample), or None for a short or continuous one. The bar
-    appears at the first sample, so a refused run shows none."""
-    samples = duration / sample_time if sample_time else 0.0
-    if not math.isfinite(samples) or samples < ARM_BAR_SAMPLES:
-        yield None
-        return
+def _arm_sample_bar(name: str) -> Iterator[Callable[[int, int], None]]:
+    """``progress(done, total)`` for a digital arm run (its controller runs in Python,
+    sample by sample): a bar on stderr from the first call when the run has
+    :data:`ARM_BAR_SAMPLES` or more, so a refused, short or continuous run shows none."""
     from tqdm import tqdm
 
     bars: list[tqdm[Any]] = []
 
     def progress(done: int, total: int) -> None:
+        if total < ARM_BAR_SAMPLES:
+            return
         if not bars:
             desc = f"{name}: digital loop (the controller in Python)"
             bars.append(tqdm(total=total, unit="sample", desc=desc, file=sys.stderr))
@@ -445,8 +441,7 @@ def _simulate_arm(
         if as_json:
             print(json.dumps({"status": "refused", "message": refusal}))
         return EXIT_FAILED_RUN
-    with _arm_sample_bar(scenario.name, scenario.duration,
-                         scenario.sample_time if sample_time is None else sample_time) as progress:
+    with _arm_sample_bar(scenario.name) as progress:
         if out is not None:
             result, summary = write_arm_run(scenario, out, sample_time, allow, progress)
         else:

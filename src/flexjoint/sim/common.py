@@ -197,7 +197,7 @@ def reference_table(
     """
     if not frozen_value(reference):
         signals = reference.evaluate(times)
-        silent = tuple(map(int, np.flatnonzero(~np.any(signals, axis=1))))
+        silent = tuple(map(int, _zero_columns(signals.T)))
         return ReferenceTable(
             _read_only(signals.T), _read_only(controller.output_drive(signals)), silent
         )
@@ -205,7 +205,7 @@ def reference_table(
     samples = cached_table(("reference", *signals_key), lambda: reference.evaluate(times).T)
     zero = cached_table(  # kept as floats, like every cached table
         ("zero signals", *signals_key),
-        lambda: np.flatnonzero(~np.any(samples, axis=0)).astype(np.float64),
+        lambda: _zero_columns(samples).astype(np.float64),
     )
     serial = _serial(controller)
     if serial is None:
@@ -215,6 +215,11 @@ def reference_table(
             ("drive", serial, *signals_key), lambda: controller.output_drive(samples.T)
         )
     return ReferenceTable(samples, drive, tuple(map(int, zero)))
+
+
+def _zero_columns(samples: Array) -> NDArray[np.intp]:
+    """The columns of ``samples`` (rows × signals) that are zero at every row."""
+    return np.flatnonzero(~np.any(samples, axis=0))
 
 
 def kernel_controller(controller: Controller, torque_limit: float) -> KernelController:
