@@ -14,6 +14,9 @@ from flexjoint import SolverOptions
 from flexjoint.design import TrackerStart
 from flexjoint.model.disturbance import Disturbances, Velocity, Viscous
 
+UNIT_ROUNDOFF = np.finfo(float).eps / 2
+"""u: the largest relative rounding error of one float64 operation."""
+
 
 def test_position_matches_an_independent_tight_solve(
     position_run: flexjoint.SimulationResult, position_reference: tuple
@@ -109,16 +112,21 @@ def test_step_size_convergence(
 ) -> None:
     """Order 4 in the plant's time scale, far beyond the controller's fast modes
     (h·γ up to 20): each halving cuts the motor angle's error against the
-    independent DOP853 solve by at least 8 (2⁴ = 16 ideal; measured 11-33), until
-    the 3e-8 rad floor where the tracker's γ³ terms round."""
+    independent DOP853 solve by at least 8 (2⁴ = 16 ideal; measured 11-16), until
+    the rounding floor. The tracker's z4 carries rounding of order u·γ³ (u the unit
+    roundoff; γ⁴ multiplies z1 − q in (13)), which reaches θ through the torque:
+    on paper-tracking (γ = 1000) the error stops at 1.04e-7 rad = 0.94 u·γ³ at both
+    5 and 2.5 ms, where the reference itself is good to 1.4e-12 rad (DOP853 at rtol
+    1e-10 against 1e-11). The floor allowed is 4 u·γ³ (1.2e-8 rad at γ = 300)."""
     _, y = request.getfixturevalue(name.split("-")[1] + "_reference")
     scenario = dataclasses.replace(flexjoint.load_scenario(name), duration=duration)
+    floor = 4 * UNIT_ROUNDOFF * scenario.controller.gamma**3
     errors = []
     for h in steps:
         run = flexjoint.simulate(dataclasses.replace(scenario, solver=SolverOptions(step=h)))
         errors.append(float(np.max(np.abs(run.theta - y[1, : run.t.size]))))
     for coarse, finer in itertools.pairwise(errors):
-        assert finer < coarse / 8 or finer < 3e-8, errors
+        assert finer < coarse / 8 or finer < floor, errors
 
 
 def test_same_scenario_same_result_bit_for_bit(position: flexjoint.Scenario) -> None:
@@ -127,26 +135,92 @@ def test_same_scenario_same_result_bit_for_bit(position: flexjoint.Scenario) -> 
     assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
 
 
+def _recorded_outputs(scenario: flexjoint.Scenario) -> dict:
+    """Run ``scenario`` and keep what the output product and the torque loop were given:
+    the steps' data, coefficients and active weights, and the torque loop's inputs.
+    The two functions are wrapped for this run only (restored as they were found)."""
+    from flexjoint.sim import continuous, kernel
+
+    seen: dict = {}
+    product, torques = continuous.continuous_outputs, kernel.output_torques
+
+    def record_product(steps_data, x0, split, up, down, emitted):  # type: ignore[no-untyped-def]
+        seen.update(steps=steps_data.copy(), dense=split.dense.copy(), up=up, down=down,
+                    active=split.active.copy(), n=x0.size)  # fmt: skip
+        return product(steps_data, x0, split, up, down, emitted)
+
+    def record_torques(law, out, n, feature, ref_out, drive_out, parts, tau):  # type: ignore[no-untyped-def]
+        seen.update(samples=out.copy(), torque_args=(law, n, feature, ref_out, drive_out, parts))
+        torques(law, out, n, feature, ref_out, drive_out, parts, tau)
+
+    continuous.continuous_outputs, kernel.output_torques = record_product, record_torques
+    try:
+        seen["run"] = flexjoint.simulate(scenario)
+    finally:
+        continuous.continuous_outputs, kernel.output_torques = product, torques
+    return seen
+
+
+def _product_bound(seen: dict) -> np.ndarray:
+    """Higham's bound on the rounding of each emitted sample of the output product,
+    γ_k · (|steps| @ |coefficients|) with k the inner dimension (row 0 is copied)."""
+    k = seen["steps"].shape[1]
+    gamma_k = k * UNIT_ROUNDOFF / (1 - k * UNIT_ROUNDOFF)
+    every = (np.abs(seen["steps"]) @ np.abs(seen["dense"])).reshape(-1, seen["samples"].shape[1])
+    rows = every[seen["down"] - 1 :: seen["down"]][: seen["samples"].shape[0] - 1]
+    return np.vstack([np.zeros(rows.shape[1]), gamma_k * rows])
+
+
+def _torques(seen: dict, samples: np.ndarray) -> np.ndarray:
+    from flexjoint.sim import kernel
+
+    law, n, feature, ref_out, drive_out, parts = seen["torque_args"]
+    tau = np.empty(samples.shape[0])
+    kernel.output_torques(law, samples.copy(), n, feature, ref_out, drive_out, parts, tau)
+    return tau
+
+
+def _assert_same_output_within_rounding(a: dict, b: dict, k: int, b_rows: slice) -> None:
+    """The first ``k`` samples of recording ``a`` equal rows ``b_rows`` of ``b`` to the
+    rounding of their output products (:func:`_product_bound`, each), and so do their
+    torques: the law's sensitivity to each sample column (central differences) times
+    that bound, plus the law's own rounding, first order in u over about 40 operations."""
+    sa, sb = a["samples"][:k], b["samples"][b_rows][:k]
+    bound = _product_bound(a)[:k] + _product_bound(b)[b_rows][:k]
+    assert np.all(np.abs(sa - sb) <= bound)
+    h = 1e-6 * np.maximum(np.abs(sa), 1e-3)
+    sensitivity = np.zeros_like(sa)
+    for j in range(sa.shape[1]):
+        up, down = sa.copy(), sa.copy()
+        up[:, j] += h[:, j]
+        down[:, j] -= h[:, j]
+        sensitivity[:, j] = (_torques(a, up) - _torques(a, down)) / (2 * h[:, j])
+    propagated = (np.abs(sensitivity) * bound).sum(axis=1)
+    own_rounding = 40 * UNIT_ROUNDOFF * (np.abs(sensitivity) * np.abs(sa)).sum(axis=1)
+    tau_a, tau_b = a["run"].tau[:k], b["run"].tau[b_rows][:k]
+    assert np.all(np.abs(tau_a - tau_b) <= 1.01 * propagated + 2 * own_rounding)
+
+
 def test_an_output_grid_off_the_sub_steps_samples_the_same_continuous_output(
-    position: flexjoint.Scenario, position_run: flexjoint.SimulationResult
+    position: flexjoint.Scenario,
 ) -> None:
     """3 ms outputs on the preset's 40 ms step (40/3 a step: every third point of the
-    1 ms grid) take the strided path; the same steps give the same samples, to the
-    rounding of the product with the output coefficients (1e-12 of the values)."""
-    coarse = flexjoint.simulate(dataclasses.replace(position, output_step=3e-3))
-    fine = position_run
-    k = fine.t[::3].size  # the coarse grid runs on to 20.001 s
-    assert coarse.t.size == k + 1
-    np.testing.assert_allclose(coarse.t[:k], fine.t[::3], rtol=0, atol=1e-12)
-    for field in ("q", "theta", "tau", "delta_tilde"):
-        a, b = getattr(coarse, field)[:k], getattr(fine, field)[::3]
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.max(np.abs(b)))
-    np.testing.assert_allclose(
-        coarse.controller_states[:k],
-        fine.controller_states[::3],
-        rtol=0,
-        atol=1e-12 * np.max(np.abs(fine.controller_states)),
-    )
+    1 ms grid) take the strided path. The steps are the same (the same compiled kernel
+    on the same inputs: bit for bit); the samples then differ only by the rounding of
+    the output product, whose shapes differ (the 3 ms grid runs on to 20.001 s, one
+    step more), so BLAS may sum in another order: each is within Higham's bound
+    γ_k·(|S|·|D|) of the exact product, and the torques follow."""
+    fine = _recorded_outputs(position)
+    coarse = _recorded_outputs(dataclasses.replace(position, output_step=3e-3))
+    n_fine = fine["steps"].shape[0]
+    np.testing.assert_array_equal(coarse["steps"][:n_fine], fine["steps"])
+    k = fine["run"].t[::3].size  # the coarse grid runs on to 20.001 s
+    assert coarse["run"].t.size == k + 1
+    np.testing.assert_allclose(coarse["run"].t[:k], fine["run"].t[::3], rtol=0, atol=1e-12)
+    _assert_same_output_within_rounding(coarse, fine, k, slice(None, None, 3))
+    # the result's series are those samples' columns
+    np.testing.assert_array_equal(coarse["run"].q, coarse["samples"][:, 0])
+    np.testing.assert_array_equal(fine["run"].theta, fine["samples"][:, 1])
 
 
 def test_output_grid_is_1_ms_and_labelled(position_run: flexjoint.SimulationResult) -> None:
@@ -247,8 +321,9 @@ def test_a_set_points_zero_derivatives_are_the_weights_skipped() -> None:
 def test_skipping_zero_weights_changes_no_sample(
     preset: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    # the skipped products are exact zeros: the kernel's sums are the same (measured bit
-    # for bit); the output product's blocking may reorder its sums, rounding at most
+    """The skipped products are exact zeros (x + 0·w = x): the kernels' sums are the same
+    bit for bit. The output product has fewer columns without them, so BLAS may sum in
+    another order: the samples agree to its rounding (Higham's bound)."""
     import flexjoint.sim.batch as batch
     import flexjoint.sim.continuous as continuous
     from flexjoint.sim.dispatch import simulate_batch
@@ -263,15 +338,21 @@ def test_skipping_zero_weights_changes_no_sample(
 
     monkeypatch.setattr(continuous, "kernel_split", recording)
     scenario = flexjoint.load_scenario(preset)
-    skipped = flexjoint.simulate(scenario)
+    skipped = _recorded_outputs(scenario)
     batch_skipped = simulate_batch(scenario, [scenario.nominal])
     monkeypatch.setattr(continuous, "reference_weights", lambda signals: ())
     monkeypatch.setattr(batch, "reference_weights", lambda signals: ())
-    full = flexjoint.simulate(scenario)
+    full = _recorded_outputs(scenario)
     batch_full = simulate_batch(scenario, [scenario.nominal])
     # the set point's run skips its three derivative columns of R that are not zero
     assert actives == ([3, 6] if preset == "paper-position" else [6, 6])
-    for name in ("q", "theta", "q_dot", "theta_dot", "tau", "controller_states"):
-        np.testing.assert_allclose(getattr(skipped, name), getattr(full, name), rtol=0, atol=1e-12)
+    # the step data [x, w1, w4, w5] at the active weights: the skipped ones are zeros
+    n, m = full["n"], full["active"].size
+    at = np.searchsorted(full["active"], skipped["active"])
+    kept = np.concatenate([np.arange(n), *(n + block * m + at for block in range(3))])
+    np.testing.assert_array_equal(skipped["steps"], full["steps"][:, kept])
+    assert not np.any(np.delete(full["steps"], kept, axis=1))
+    _assert_same_output_within_rounding(skipped, full, full["run"].t.size, slice(None))
     np.testing.assert_array_equal(batch_skipped.q, batch_full.q)
     np.testing.assert_array_equal(batch_skipped.tau, batch_full.tau)
+
