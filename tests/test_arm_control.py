@@ -313,10 +313,11 @@ def test_arm_loop_check_agrees_with_the_sampled_run() -> None:
 
 
 def test_one_link_digital_arm_equals_the_single_link_digital_controller() -> None:
-    # the same linear part discretised the same way and the same law: equal commands
-    # for the same readings, to rounding: the two discretise differently laid-out input
-    # matrices, and the tracker's γ⁴ entries amplify 1e-16 to about 1e-9 relative
-    # (measured 1.1e-9 at most over 3 s)
+    """The same linear part discretised the same way and the same law: equal commands
+    for the same readings, to rounding. The two discretise differently laid-out
+    matrices, and the matrix exponential's forward error is of order u·‖Ts·A‖₁ (u the
+    unit roundoff; the tracker's γ⁴ entry makes ‖Ts·A‖₁ about 8e6 at 1 ms): the bound
+    is 16 u·‖Ts·A‖₁ = 1.4e-8 of the largest command (measured 1.2e-10 of it over 3 s)."""
     import dataclasses
 
     from flexjoint.control.arm_digital import ArmDigitalController
@@ -333,9 +334,11 @@ def test_one_link_digital_arm_equals_the_single_link_digital_controller() -> Non
     run = flexjoint.simulate(scenario)
     single.reset(run.q[0], run.theta[0])
     arm.reset([run.q[0]], [run.theta[0]])
-    for k in range(0, 3000):
-        np.testing.assert_allclose(arm.step([run.q[k]], [run.theta[k]]),
-                                   [single.step(run.q[k], run.theta[k])], rtol=1e-8, atol=1e-8)
+    ours = np.array([arm.step([run.q[k]], [run.theta[k]])[0] for k in range(3000)])
+    theirs = np.array([single.step(run.q[k], run.theta[k]) for k in range(3000)])
+    u = np.finfo(float).eps / 2
+    scale = np.linalg.norm(1e-3 * single.controller.linear.A, 1)
+    assert np.max(np.abs(ours - theirs)) <= 16 * u * scale * np.max(np.abs(theirs))
 
 
 def test_digital_arm_validates_its_readings() -> None:

@@ -87,7 +87,9 @@ def _eight_lane_product(C, V, out):  # type: ignore[no-untyped-def]
 
 
 def _packed_operations(vectorised: bool) -> int:
-    """Packed (``pd``) arithmetic instructions in a fresh compile of the pattern."""
+    """Vector arithmetic on doubles in the optimised LLVM IR of a fresh compile of the
+    pattern (``fmul``/``fadd`` on ``<N x double>``, or a vector ``fma``/``fmuladd``): the
+    IR names no instruction set, so this holds on x86-64 (AVX or SSE2) and AArch64 alike."""
     import re
 
     import numpy as np
@@ -102,8 +104,10 @@ def _packed_operations(vectorised: bool) -> int:
     else:
         fn(*args)
     np.testing.assert_array_equal(args[2], 4.0)  # the same numbers either way
-    asm = fn.inspect_asm(fn.signatures[0])
-    return len(re.findall(r"\bv(?:fmadd\w*|mul|add)pd\b", asm))
+    ir = fn.inspect_llvm(fn.signatures[0])
+    arithmetic = re.findall(r"= (?:fmul|fadd)(?: \w+)* <\d+ x double>", ir)
+    fused = re.findall(r"@llvm\.(?:fma|fmuladd)\.v\d+f64\(", ir)
+    return len(arithmetic) + len(fused)
 
 
 def test_the_superword_vectoriser_is_on_inside_the_block_only() -> None:

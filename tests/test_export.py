@@ -20,7 +20,10 @@ from flexjoint.control.registry import settings_for
 from flexjoint.export import export_c
 
 CC = shutil.which("cc")
-FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
+# -ffp-contract=off: the C is then the same IEEE operations in the same order as the
+# compiled Python step (numba does not contract either), so their torques can be equal
+# bit for bit; clang contracts a*b+c into one rounding by default, and GCC outside ISO C
+FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-ffp-contract=off"]
 needs_cc = pytest.mark.skipif(CC is None, reason="no system C compiler (cc)")
 
 HARNESS = """#include "flexjoint_controller.h"
