@@ -132,8 +132,16 @@ def test_noise_gain_matches_simulated_linear_loop(position4096: flexjoint.Scenar
         z = loop.A @ z + loop.B @ n[k]
     measured = float(np.sqrt(np.mean(taus[20_000:] ** 2)))
     assert measured == pytest.approx(loop.torque_rms(1.0), rel=0.10)
+    # the certificate's gain against scipy's discrete Lyapunov solver: each reading
+    # error uniform over one LSB (variance 1/12 LSB²), P = A P Aᵀ + B Bᵀ
+    import scipy.linalg
+
+    P = scipy.linalg.solve_discrete_lyapunov(loop.A, loop.B @ loop.B.T)
+    variance = (loop.c @ P @ loop.c + loop.d @ loop.d) / 12.0
+    # two solvers of one equation whose condition is about 1/(1 − ρ²) = 140 (ρ = 0.9965):
+    # rounding of order 1e-14; bound 1e-9
     cert = position4096.certificate
-    assert cert.noise_gain == pytest.approx(loop.torque_rms(1 / math.sqrt(12)), rel=1e-12)
+    assert cert.noise_gain == pytest.approx(math.sqrt(variance), rel=1e-9)
 
 
 def test_continuous_engine_matches_independent_closed_loop(

@@ -10,7 +10,6 @@ import math
 import os
 import re
 import tempfile
-import time
 from pathlib import Path
 
 import hostile_inputs
@@ -64,9 +63,17 @@ def test_files_that_are_not_text_are_refused(tmp_path: Path, data: bytes, needle
     assert needle in str(info.value) and "\n" not in str(info.value)
 
 
-def test_files_that_are_not_regular_are_refused_without_reading(tmp_path: Path) -> None:
+def test_files_that_are_not_regular_are_refused_without_reading(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """/dev/zero would be read until memory runs out and a FIFO would block forever:
-    both are refused from their stat before they are opened (measured well under 1 s)."""
+    both are refused from their stat, and so is a file over the limit: none is opened."""
+    import flexjoint._io as io_module
+
+    def no_open(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"opened {args[0]!r}")
+
+    monkeypatch.setattr(io_module, "open", no_open, raising=False)
     fifo = tmp_path / "pipe.toml"
     os.mkfifo(fifo)
     big = _file(tmp_path, b"#" * (2 << 20), "big.toml")
@@ -76,10 +83,8 @@ def test_files_that_are_not_regular_are_refused_without_reading(tmp_path: Path) 
         (tmp_path, "is not a regular file"),
         (big, "more than the 1048576"),
     ):
-        start = time.perf_counter()
         with pytest.raises(ScenarioError, match=needle):
             flexjoint.load_scenario(path)
-        assert time.perf_counter() - start < 5.0
 
 
 # -- types the schema does not expect where it branches -----------------------------
@@ -139,7 +144,7 @@ def test_monte_carlo_sizes_are_refused_up_front(capsys, tmp_path: Path) -> None:
     assert "raise --chunk-size" in err and not out.exists()
 
 
-def test_chunk_listing_is_linear(tmp_path: Path) -> None:
+def test_chunk_listing_is_linear(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``done`` lists the chunk folder once: 10 000 stored chunks are found in one pass,
     and stray names (other studies' indices, temporaries, odd stems) are not counted."""
     from flexjoint.analysis.montecarlo import Study, StudyDirectory
@@ -154,10 +159,18 @@ def test_chunk_listing_is_linear(tmp_path: Path) -> None:
             (chunks / f"chunk-{i:05d}{ext}").touch()
     (chunks / "chunk-10000.parquet").touch()  # its .npz is missing: not done
     (chunks / "chunk-abc.parquet").touch()
-    start = time.perf_counter()
+    listings = []
+    scandir = os.scandir
+
+    def counted(path):  # type: ignore[no-untyped-def]
+        listings.append(path)
+        return scandir(path)
+
+    monkeypatch.setattr(os, "scandir", counted)  # one listing, then set look-ups: linear
     done = directory.done()
+    monkeypatch.undo()
     assert done == set(range(10_000))
-    assert time.perf_counter() - start < 2.0  # measured ~30 ms; quadratic would take minutes
+    assert len(listings) == 1
 
 
 # -- messages that are one clean line -----------------------------------------------

@@ -177,7 +177,8 @@ def test_tied_J_follows_m_and_L() -> None:
 def test_same_seed_same_table_for_1_and_2_workers_and_dask(
     short: flexjoint.Scenario, tmp_path: Path
 ) -> None:
-    from dask.distributed import Client, LocalCluster
+    distributed = pytest.importorskip("dask.distributed", reason="Dask is an optional extra")
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
 
     study = Study(short, 60, seed=11, chunk_size=16)
     one = execute(study, tmp_path / "one", workers=1).table()
