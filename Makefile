@@ -6,13 +6,15 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# the tested versions; `make test CONSTRAINTS=` in a new .venv takes the newest pip resolves
+CONSTRAINTS ?= constraints.txt
 
 .PHONY: reproduce test lint typecheck unit bench docs examples clean clean-cache
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(CONSTRAINTS)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet $(if $(CONSTRAINTS),-c $(CONSTRAINTS)) -e '.[dev]'
 	touch $(STAMP)
 
 reproduce: $(STAMP)
@@ -29,9 +31,9 @@ unit: $(STAMP)
 
 test: lint typecheck unit
 
-# the site in build/site: README, guides, API reference; figures generated afresh
+# the site in build/site: README, guides, API reference; a figure is made again when
+# the code or data that made it changed (tools/docs_hooks.py)
 docs: $(STAMP)
-	rm -rf docs/figures
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 	$(BIN)/python tools/check_site_links.py build/site
 
