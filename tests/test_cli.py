@@ -123,3 +123,27 @@ def test_listing_and_help_load_no_compiled_kernels() -> None:
     from flexjoint.control.registry import CONTROLLER_NAMES
 
     assert ",".join(CONTROLLER_NAMES) == BUILT_IN_CONTROLLERS
+
+
+def test_simulate_after_moves_the_metrics_window(capsys) -> None:  # type: ignore[no-untyped-def]
+    """``--after 6`` is the window of ``Metrics`` (max |e| and RMS e from 6 s on): the
+    JSON says so and holds the Python API's numbers of the same run; the run itself,
+    and so every other metric, is the scenario's own."""
+    import flexjoint
+
+    assert main(["simulate", "paper-position", "--after", "6", "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)["metrics"]
+    run = flexjoint.simulate(flexjoint.load_scenario("paper-position"))
+    m = run.metrics(after=6.0)
+    assert shown["after"] == 6.0
+    after = run.t >= 6.0
+    assert shown["max_error_after"] == float(np.max(np.abs(run.q - run.q_ref)[after]))
+    assert shown["max_error_after"] == m.max_error_after
+    assert shown["settling_time"] == m.settling_time
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "inf"])
+def test_simulate_after_refuses_a_time_that_is_not_one(value: str, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["simulate", "paper-position", "--after", value]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--after must be a finite time >= 0 s" in err

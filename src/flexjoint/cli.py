@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -91,6 +92,12 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         metavar="TS",
         help="run the controller as a digital loop at TS seconds (e.g. 1e-3)",
+    )
+    sim.add_argument(
+        "--after",
+        type=float,
+        metavar="T",
+        help="start of the metrics window, s (default: the scenario's [metrics] after)",
     )
     sim.add_argument(
         "--allow-uncertified",
@@ -228,7 +235,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _design(args.scenario, args.json)
     if args.command == "simulate":
         return _simulate(
-            args.scenario, args.json, args.out, args.allow_uncertified, args.sample_time
+            args.scenario, args.json, args.out, args.allow_uncertified, args.sample_time,
+            args.after,
         )
     if args.command == "compare":
         return _compare(args.scenario, args.controllers, args.json, args.out)
@@ -351,21 +359,32 @@ def _design_arm(scenario_name: str, as_json: bool) -> int:
     return EXIT_OK
 
 
+def _metrics_window(after: float | None) -> float | None:
+    """``--after``, checked: a finite time of at least 0 s, or None (the scenario's)."""
+    if after is not None and not (math.isfinite(after) and after >= 0.0):
+        raise FlexjointError(f"--after must be a finite time >= 0 s, got {after!r}")
+    return after
+
+
 def _simulate(
     scenario_name: str,
     as_json: bool,
     out: Path | None,
     allow: bool,
     sample_time: float | None = None,
+    after: float | None = None,
 ) -> int:
     from .report.paper import run_summary, scenario_metrics, write_run
     from .scenario_files import is_arm_scenario
     from .sim.dispatch import simulate, simulate_sampled
     from .sim.result import Status
 
+    after = _metrics_window(after)
     if is_arm_scenario(scenario_name):
-        return _simulate_arm(scenario_name, as_json, out, sample_time, allow)
+        return _simulate_arm(scenario_name, as_json, out, sample_time, allow, after)
     scenario = load_scenario(scenario_name)
+    if after is not None:  # the window is read by the metrics only: the run is the same
+        scenario = dataclasses.replace(scenario, metrics_after=after)
     override = True if allow else None
     if sample_time is not None:
         result = simulate_sampled(scenario, sample_time, allow_uncertified=override)
@@ -428,12 +447,14 @@ def _arm_sample_bar(name: str) -> Iterator[Callable[[int, int], None]]:
 
 def _simulate_arm(
     scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None,
-    allow: bool,
+    allow: bool, after: float | None = None,
 ) -> int:
     from .report.arm_run import arm_run, write_arm_run
     from .scenario_files import load_arm_scenario
 
     scenario = load_arm_scenario(scenario_name)
+    if after is not None:
+        scenario = dataclasses.replace(scenario, metrics_after=after)
     refusal = scenario.refusal
     if refusal is not None and not allow:
         print(f"flexjoint: refused: {printable(refusal)} (--allow-uncertified runs it)",
