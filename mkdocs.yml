@@ -13,6 +13,9 @@ theme:
 nav:
   - Home: index.md
   - Guides:
+      - The method and the model: method.md
+      - The command line: cli.md
+      - The Python API: python.md
       - Controllers compared: comparison.md
       - Monte Carlo studies: montecarlo.md
       - Analysis and tuning: tuning.md
@@ -21,7 +24,9 @@ nav:
       - Deploying to a C rig: deploy.md
       - The integrator: integrator.md
       - Multi-link arms: multilink.md
+      - Performance: performance.md
       - Architecture: architecture.md
+      - Development: development.md
   - API reference:
       - api/index.md
       - Scenarios: api/scenario.md
