@@ -509,7 +509,7 @@ def _number(value: object, unit: str) -> str:
 def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:
     """Exit 0 even if a controller diverges: that is a finding, shown in its status."""
     from .analysis.compare import compare, parse_controllers
-    from .report.compare import markdown_table, summary, write_comparison
+    from .report.compare import markdown_table, refusals, summary, write_comparison
     from .scenario_files import is_arm_scenario
 
     if is_arm_scenario(scenario_name):
@@ -525,6 +525,8 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
         print(json.dumps(data))
     else:
         print(markdown_table(runs, scenario.metrics_after), end="")
+        for line in refusals(runs):
+            print(printable(line))
         if out is not None:
             print(f"wrote {out / 'comparison.md'}, .csv, .json, comparison.png and report.html")
     return EXIT_OK

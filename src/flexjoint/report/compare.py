@@ -11,7 +11,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..analysis.compare import PLANTS, ComparisonRun
-from ..analysis.metrics import METRIC_UNITS
+from ..analysis.metrics import METRIC_UNITS, NOISE_WINDOW, torque_noise
+from ..sim.result import Status
 from .html import write_html
 
 TABLE_METRICS = (
@@ -75,6 +76,16 @@ def markdown_table(runs: list[ComparisonRun], after: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+def refusals(runs: list[ComparisonRun]) -> list[str]:
+    """One line per refused controller: its name and the reason (of its perturbed run,
+    or of the nominal one where only that was refused)."""
+    reasons: dict[str, str] = {}
+    for run in runs:
+        if run.result.status is Status.REFUSED:
+            reasons.setdefault(run.controller, run.result.message or "no reason given")
+    return [f"{name} refused: {reason}" for name, reason in reasons.items()]
+
+
 def write_csv(runs: list[ComparisonRun], path: Path) -> None:
     """The table as CSV (empty cells for undefined metrics, ``inf`` for never)."""
     with path.open("w", newline="", encoding="utf-8") as handle:
@@ -88,45 +99,67 @@ def write_csv(runs: list[ComparisonRun], path: Path) -> None:
             )
 
 
+def _moving_average(t: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` averaged over :data:`~flexjoint.analysis.metrics.NOISE_WINDOW` s: what
+    the plant feels of a torque that chatters at the sample rate."""
+    if t.size < 2:
+        return values
+    width = max(1, round(NOISE_WINDOW / (t[1] - t[0])))
+    return np.convolve(values, np.ones(width) / width, mode="same")
+
+
 def comparison_figure(runs: list[ComparisonRun], title: str) -> Figure:
-    """Angle, error and torque of every controller, perturbed plant left, nominal right."""
+    """Angle, error and torque of every controller that ran, perturbed plant left,
+    nominal right. The torque is drawn as its 50 ms moving average, so one
+    controller's chatter hides no other trace; the legend gives each one's torque
+    noise (RMS of what the average removes) and names the refused controllers."""
     fig = Figure(figsize=(12.0, 8.5), layout="constrained")
     axes = fig.subplots(3, 2, sharex=True, sharey="row")
     rows = (
         ("q", r"angle $q$ (rad)"),
         ("error", r"error $q - q_d$ (rad)"),
-        ("tau", r"torque $\tau$ (N·m)"),
+        ("tau", rf"torque $\tau$, {NOISE_WINDOW * 1e3:g} ms average (N·m)"),
     )
+    ran = [r for r in runs if r.result.t.size >= 2]
     for col, plant in enumerate(PLANTS):
-        chosen = [r for r in runs if r.plant == plant]
+        chosen = [r for r in ran if r.plant == plant]
         for row, (signal, label) in enumerate(rows):
             ax = axes[row, col]
-            if signal == "q" and chosen and chosen[0].result.t.size:
+            if signal == "q" and chosen:
                 ax.plot(chosen[0].result.t, chosen[0].result.q_ref, "k--", lw=1.0, label="$q_d$")
-            for run in chosen:
-                values = getattr(run.result, signal)
-                ax.plot(run.result.t, values, lw=1.2, label=run.controller)
+            for i, run in enumerate(chosen):  # the first controller (EID) drawn on top
+                t, values = run.result.t, getattr(run.result, signal)
+                if signal == "tau":
+                    values = _moving_average(t, values)
+                noise = torque_noise(t, run.result.tau, 0.0) if t[-1] > NOISE_WINDOW else 0.0
+                ax.plot(t, values, lw=1.2, color=f"C{i}", zorder=2 + len(chosen) - i,
+                        label=f"{run.controller} (τ noise {noise:.2g} N·m)")  # fmt: skip
             ax.grid(True, alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
             if row == 0:
                 ax.set_title(f"{plant} plant", fontsize=11)
         axes[2, col].set_xlabel("time (s)")
-    _limit_torque_axis(axes[2, 0], runs)
-    axes[0, 1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)  # off the curves
+    _limit_torque_axis(axes[2, 0], ran)
+    legend = axes[0, 1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    refused = sorted({r.controller for r in runs if r.result.status is Status.REFUSED})
+    if refused:
+        legend.set_title(f"refused: {', '.join(refused)}\n(reasons in comparison.md)",
+                         prop={"size": 8})  # fmt: skip
     fig.suptitle(title)
     return fig
 
 
 def _limit_torque_axis(ax: object, runs: list[ComparisonRun]) -> None:
-    """The torque axis spans the data, clipped at 3× the median peak so that one
-    start transient hides nothing, with a 5 % margin."""
+    """The torque axis spans the drawn (averaged) torques, clipped at 3× the median
+    peak so that one start transient hides nothing, with a 5 % margin."""
     peaks = sorted(r.metrics.peak_torque for r in runs if math.isfinite(r.metrics.peak_torque))
     if not peaks:
         return
     bound = 3.0 * peaks[len(peaks) // 2]
-    lows = [float(np.min(r.result.tau)) for r in runs if r.result.tau.size]
-    highs = [float(np.max(r.result.tau)) for r in runs if r.result.tau.size]
+    shown = [_moving_average(r.result.t, r.result.tau) for r in runs if r.result.tau.size]
+    lows = [float(np.min(tau)) for tau in shown]
+    highs = [float(np.max(tau)) for tau in shown]
     low, high = max(min(lows), -bound), min(max(highs), bound)
     pad = 0.05 * max(high - low, 1e-9)
     ax.set_ylim(low - pad, high + pad)  # type: ignore[attr-defined]
@@ -139,11 +172,12 @@ def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: flo
     (out / "comparison.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     write_csv(runs, out / "comparison.csv")
     table = markdown_table(runs, after)
+    refused = "".join(f"- {line}\n" for line in refusals(runs))
     text = (
         f"# {name}: controllers compared\n\n"
         "Perturbed: the scenario's true plant and disturbances. Nominal: the design model\n"
         "(no perturbation, no disturbance). Metrics as in `flexjoint simulate`.\n\n"
-        f"{table}\n![comparison](comparison.png)\n"
+        f"{table}\n" + (f"{refused}\n" if refused else "") + "![comparison](comparison.png)\n"
     )
     comparison_figure(runs, f"{name}: controllers compared").savefig(
         out / "comparison.png", dpi=120
