@@ -25,6 +25,7 @@ from flexjoint.analysis.tuning import (
     tuned_scenario,
     tuning_plants,
 )
+from flexjoint.cli import main
 from flexjoint.report.tuning import tuned_toml, write_tuning
 from flexjoint.scenario_files import read_scenario_text
 
@@ -176,3 +177,62 @@ def test_equal_weights_cap_the_feedback_bandwidth(position: flexjoint.Scenario) 
         np.testing.assert_allclose(slow, (omega or 1.0) * limit, rtol=0.02)
     same = feedback_gain(system, FeedbackWeights(q2=150.0, bandwidth=1.0))
     np.testing.assert_allclose(same, feedback_gain(system, FeedbackWeights(q2=150.0)), rtol=1e-12)
+
+
+def test_tune_command_runs_to_a_tuned_scenario(
+    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``flexjoint tune`` to success on the tracking preset over 4 s (one generation):
+    the printed line states what the cost measures, in rad, with tune.json's numbers;
+    tuned.toml is a scenario holding the tuned design; its cost, recomputed from that
+    file with the single-run engine on the tuning plants, is the one printed (the
+    search ran the batch engine: both are accurate to 1e-6 rad, against a cost of
+    order 1e-2 rad); and the robustness check is what `flexjoint montecarlo` finds
+    on tuned.toml with the same seed, draws and runs."""
+    import flexjoint.report.tuning as report
+    from flexjoint.sim.dispatch import simulate_plant
+
+    monkeypatch.setattr(report, "CHECK_RUNS", 40)
+    text, _ = read_scenario_text("paper-tracking")
+    assert "\nduration = 20.0\n" in text
+    source = tmp_path / "short.toml"
+    source.write_text(text.replace("\nduration = 20.0\n", "\nduration = 4.0\n"), encoding="utf-8")
+    out = tmp_path / "tuned"
+    argv = ["tune", str(source), "--budget", "1", "--seed", "0", "--out", str(out)]
+    assert main(argv) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    data = json.loads((out / "tune.json").read_text(encoding="utf-8"))
+    paper, tuned = data["designs"]["paper"], data["designs"]["tuned"]
+    assert (
+        f"cost (mean max |e| after 3 s over 14 plants) {paper['cost']:.4g} rad (scenario's "
+        f"design) -> {tuned['cost']:.4g} rad (tuned)"
+    ) in line
+    assert tuned["cost"] <= paper["cost"]
+    scenario = flexjoint.load_scenario(out / "tuned.toml")
+    c = scenario.controller
+    assert (c.observer.rho, c.feedback.q2, c.gamma, c.lowpass.time_constant) == (  # type: ignore[union-attr]
+        tuned["rho"], tuned["q2"], tuned["gamma"], tuned["time_constant"],
+    )  # fmt: skip
+    plants = tuning_plants(flexjoint.load_scenario(source), TuneOptions().plants, 0)
+    errors = [simulate_plant(scenario, p).metrics(after=3.0).max_error_after for p in plants]
+    assert float(np.mean(errors)) == pytest.approx(tuned["cost"], rel=1e-4)
+    study = tmp_path / "mc"
+    mc = ["montecarlo", str(out / "tuned.toml"), "--runs", "40", "--seed", "0", "--design",
+          "lhs", "--chunk-size", "250", "--out", str(study)]  # fmt: skip
+    assert main(mc) == 0
+    summary = json.loads((study / "summary.json").read_text(encoding="utf-8"))
+    assert summary["fraction_stable"] == tuned["box"]["fraction_stable"]
+    assert summary["fraction_meeting_spec"] == tuned["box"]["fraction_meeting_spec"]
+
+
+def test_tune_refuses_a_scenario_it_cannot_search_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """A PD scenario: the refusal is the only line (no note on the budget's rounding)."""
+    text, _ = read_scenario_text("paper-position")
+    head, _, _ = text.partition("[controller]")
+    source = tmp_path / "pd.toml"
+    source.write_text(head + '[controller]\ntype = "pd"\n', encoding="utf-8")
+    assert main(["tune", str(source), "--budget", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "tuning needs an EID controller" in err

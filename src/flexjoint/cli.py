@@ -305,7 +305,7 @@ def design_summary(scenario_name: str) -> dict[str, object]:
 def _print_poles(summary: dict[str, object], key: str) -> None:
     poles = summary[key]
     assert isinstance(poles, list)
-    print(f"{key:19s} " + ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in poles))
+    print(f"{key:19s} " + ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in poles) + " rad/s")
 
 
 def _design(scenario_name: str, as_json: bool) -> int:
@@ -581,17 +581,25 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     from tqdm import tqdm
 
     from ._validation import positive_int
-    from .analysis.tuning import Evaluation, TuneOptions, search_evaluations, tune
+    from .analysis.tuning import (
+        Evaluation,
+        TuneOptions,
+        check_tunable,
+        cost_meaning,
+        search_evaluations,
+        tune,
+    )
     from .report.tuning import write_tuning
     from .scenario_files import read_scenario_text
 
     positive_int("--budget", budget)
     if seed < 0:
         raise FlexjointError(f"--seed must be >= 0, got {seed}")
-    text, _ = read_scenario_text(scenario_name)
-    scenario = load_scenario(scenario_name)
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
+    text, _ = read_scenario_text(scenario_name)
+    scenario = load_scenario(scenario_name)
+    check_tunable(scenario)  # a refusal is the only line: before the budget's note
     options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance)
     evaluations = search_evaluations(scenario.controller, budget)
     if evaluations != budget:
@@ -621,9 +629,10 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     tuned, paper = designs["tuned"], designs["paper"]
     gf = tuned.get("gf_hinf")
     margin = f"||GF||inf {gf:.3f}, " if gf is not None and math.isfinite(gf) else ""
+    meaning, unit = cost_meaning(scenario, options)
     print(
-        f"{scenario.name}: cost {result.paper.cost:.4g} (scenario's design) -> "
-        f"{result.best.cost:.4g} (tuned), {margin}stable on "
+        f"{scenario.name}: cost ({meaning}) {result.paper.cost:.4g} {unit} (scenario's "
+        f"design) -> {result.best.cost:.4g} {unit} (tuned), {margin}stable on "
         f"{tuned['box']['fraction_stable']:.1%} of 1000 plants from the box"
     )
     if tuned["box"]["fraction_stable"] < paper["box"]["fraction_stable"]:

@@ -51,6 +51,7 @@ from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
 from ..errors import DesignError, ScenarioError
 from ..model.uncertainty import SamplingDesign
+from ..reference import SetPoint
 from ..sim.dispatch import simulate_batch
 from .compare import comparison_solver
 
@@ -223,15 +224,42 @@ def evaluate(
     return Evaluation(settings, cost, gf, error, settling, overshoot, peak)
 
 
+def check_tunable(scenario: Scenario) -> None:
+    """Refuse, naming the key, a scenario :func:`tune` cannot search: its controller is
+    not EID, or it has no ``[uncertainty]`` box to draw the scoring plants from."""
+    if not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
+        raise ScenarioError(
+            f"{scenario.name}: tuning needs an EID controller ([controller] type = \"eid\"), "
+            f"the scenario has {scenario.controller.type!r}"
+        )
+    box = scenario.uncertainty
+    if box is None or box.is_empty:
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning plants from"
+        )
+
+
+def cost_meaning(scenario: Scenario, options: TuneOptions) -> tuple[str, str]:
+    """What :func:`tune`'s cost measures on ``scenario``, in words, and its unit."""
+    plants = f"{options.plants + 2} plants"
+    if isinstance(scenario.reference, SetPoint):  # its overshoot is defined (Metrics)
+        return (
+            f"mean {scenario.settling_band * 100:g} % settling time over {plants}, plus 1 s per % "
+            f"of overshoot beyond {options.overshoot_limit:g} %",
+            "s",
+        )
+    return f"mean max |e| after {options.after:g} s over {plants}", "rad"
+
+
 def tune(
     scenario: Scenario,
     options: TuneOptions = TuneOptions(),
     progress: Callable[[Evaluation], None] | None = None,
 ) -> TuneResult:
     """Search the EID design of ``scenario`` (module docstring); deterministic in the seed."""
+    check_tunable(scenario)
     base = scenario.controller
-    if not isinstance(base, (EIDSettings, ObserverEIDSettings)):
-        raise ScenarioError(f"tuning needs an EID controller, scenario has {base.type!r}")
+    assert isinstance(base, (EIDSettings, ObserverEIDSettings))  # check_tunable's
     plants = tuning_plants(scenario, options.plants, options.seed)
     peaks = _peaks(scenario, base, plants, options)
     paper = evaluate(scenario, base, plants, options, peaks)
