@@ -356,3 +356,47 @@ def test_batch_result_shares_status_and_draws_its_runs(short: flexjoint.Scenario
         "(a) Link angles", "(b) Angular error", "(c) Control torque"
     ]
     assert len(fig.axes[0].lines) == 3  # the reference and the two runs
+
+
+@pytest.mark.parametrize("preset", ["paper-position", "position-4096"])
+def test_a_study_row_is_the_single_run_of_its_drawn_plant(preset: str, tmp_path: Path) -> None:
+    """Each row's metrics are those of the single-run engine on the plant the row
+    records (m, L, I, J, K), measured on the study's recorded nodes (every step of
+    the preset's 40 ms, or every 5 ms of a digital loop). The batch row and the single
+    run agree to 1e-9 rad and 1e-6 N·m (test_batch_rows_equal_single_runs; bit for bit
+    on a digital loop), so the angle metrics agree to 1e-9 rad (the integrals to
+    1e-9 rad times the duration, and t times that), the overshoot to 1e-9 rad of the
+    move, the torque metrics to 1e-6 N·m, and the settling time is the same node."""
+    from flexjoint.analysis.metrics import metrics_from_series
+
+    scenario = flexjoint.load_scenario(preset)
+    table = execute(Study(scenario, 4, seed=3), tmp_path / "mc", workers=1).table()
+    T, move = scenario.duration, abs(scenario.reference.evaluate(0.0)[0])
+    tolerance = {"steady_state_error": 1e-9, "max_error_after": 1e-9, "peak_deflection": 2e-9,
+                 "iae": 1e-9 * T, "overshoot": 100 * 1e-9 / move, "peak_torque": 1e-6,
+                 "rms_torque": 1e-6, "settling_time": 0.0}  # fmt: skip
+    for _, row in table.iterrows():
+        plant = dataclasses.replace(scenario.nominal, **{k: float(row[k]) for k in "mLIJK"})
+        nodes = simulate_batch(scenario, [plant]).t
+        single = simulate_plant(scenario, plant)
+        i = np.round(nodes / scenario.output_step).astype(int)
+        series = (single.q[i], single.theta[i], single.tau[i], single.q_ref[i])
+        m = metrics_from_series(nodes, *series, scenario.metrics_after, scenario.settling_band)
+        for key, atol in tolerance.items():
+            assert abs(getattr(m, key) - row[key]) <= atol, (preset, key)
+
+
+def test_torque_limited_study_shows_rms_torque_not_one_bar(tmp_path: Path) -> None:
+    """position-4096 holds |τ| at its 50 N·m limit in every run: a histogram of the peak
+    would be one bar, so the panel shows the RMS torque and counts those runs."""
+    from flexjoint.report.montecarlo import histograms_figure
+
+    scenario = flexjoint.load_scenario("position-4096")
+    study = Study(scenario, 6, seed=1)
+    table = execute(study, tmp_path / "mc", workers=1).table()
+    at_limit = int((table["peak_torque"] == scenario.torque_limit).sum())
+    assert at_limit == 6
+    titles = [ax.get_title() for ax in histograms_figure(table, study).axes]
+    assert titles[-1] == "RMS τ, N·m\n(peak |τ| at the 50 N·m limit in 6 of 6 runs)"
+    fig = histograms_figure(table, Study(flexjoint.load_scenario("paper-position"), 6, seed=1))
+    assert fig.axes[-1].get_title() == "peak |τ|, N·m"  # no limit: the peak itself

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ..analysis.metrics import METRIC_LABELS, METRIC_UNITS
 from ..analysis.montecarlo import METRIC_COLUMNS, STABLE_BAND, Study, StudyDirectory, summary
@@ -126,8 +127,13 @@ def _labels(study: Study) -> dict[str, str]:
 
 
 def _histograms(table: pd.DataFrame, study: Study, path: Path) -> None:
+    histograms_figure(table, study).savefig(path, dpi=120)
+
+
+def histograms_figure(table: pd.DataFrame, study: Study) -> Figure:
     """Histograms of the three specified metrics that apply to the task, with the
-    specification's limit."""
+    specification's limit; where most runs' peak |τ| is the torque limit (one bar),
+    the RMS τ instead, its title counting those runs."""
     spec = study.scenario.specification
     labels = {
         name: label
@@ -139,18 +145,34 @@ def _histograms(table: pd.DataFrame, study: Study, path: Path) -> None:
     for ax, name in zip(axes, labels, strict=True):
         values = table[name].to_numpy(dtype=float)
         finite = values[np.isfinite(values)]
+        title = labels[name]
+        at_limit = _runs_at_the_torque_limit(finite, study) if name == "peak_torque" else 0
+        if at_limit * 2 > finite.size:  # one bar at the limit says nothing: show RMS τ
+            title = f"RMS τ, N·m\n(peak |τ| at the {study.scenario.torque_limit:g} N·m limit " \
+                f"in {at_limit} of {finite.size} runs)"  # fmt: skip
+            values = table["rms_torque"].to_numpy(dtype=float)
+            finite = values[np.isfinite(values)]
+            name = "rms_torque"
         if finite.size:
             ax.hist(finite, bins=40)
-        limit = getattr(spec, name)
+        limit = getattr(spec, name, None)
         if limit is not None:
             ax.axvline(limit, color="C3", ls="--", lw=1.2, label=f"specification {limit:g}")
             ax.legend(fontsize=8)
         never = values.size - finite.size
-        ax.set_title(labels[name] + (f" ({never} never/undefined)" if never else ""), fontsize=10)
-        ax.set_xlabel(labels[name])
+        ax.set_title(title + (f" ({never} never/undefined)" if never else ""), fontsize=10)
+        ax.set_xlabel(title.split("\n")[0])
+        ax.xaxis.set_major_locator(MaxNLocator(5))  # long tick labels must not overlap
     axes[0].set_ylabel("runs")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    return fig
+
+
+def _runs_at_the_torque_limit(peaks: np.ndarray, study: Study) -> int:
+    """Runs whose peak |τ| is the scenario's torque limit (the limiter's output: equal to
+    it but for the last bit); none without a limit (``inf``)."""
+    limit = study.scenario.torque_limit
+    return int(np.count_nonzero(peaks >= limit * (1 - 4 * np.finfo(float).eps)))
 
 
 def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
