@@ -147,3 +147,17 @@ def test_simulate_after_refuses_a_time_that_is_not_one(value: str, capsys) -> No
     assert main(["simulate", "paper-position", "--after", value]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--after must be a finite time >= 0 s" in err
+
+
+@pytest.mark.parametrize(
+    ("name", "keys"),
+    [
+        ("paper-position", ("observer_poles", "feedback_poles")),
+        ("position-4096", ("estimator_poles", "feedback_poles")),
+    ],
+)
+def test_design_prints_poles_with_their_unit(name: str, keys: tuple, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["design", name]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
+    for key in keys:
+        assert lines[key].endswith("j rad/s")
