@@ -262,3 +262,22 @@ def test_baselines_run_as_digital_loops(position: flexjoint.Scenario, name: str)
     run = flexjoint.simulate(scenario)
     assert run.ok
     assert abs(run.error[-1]) < 0.02 * np.pi / 2
+
+
+def test_reference_input_refuses_what_it_cannot_use() -> None:
+    """``step_reference`` takes q_d and four derivatives; ``set_target`` needs a reset
+    first and a finite angle; both name what is wrong."""
+    from flexjoint.errors import ParameterError
+
+    ctrl = flexjoint.digital_controller(flexjoint.load_scenario("position-4096"))
+    with pytest.raises(ParameterError, match="set_target before reset"):
+        ctrl.set_target(1.0)
+    ctrl.reset(0.0, 0.0)
+    with pytest.raises(ParameterError, match=r"5 numbers\), got shape \(2,\)"):
+        ctrl.step_reference(0.0, 0.0, [1.0, 0.0])
+    with pytest.raises(ParameterError, match="real q_target"):
+        ctrl.set_target("1.0")  # type: ignore[arg-type]
+    ctrl.set_target(1.0)
+    ctrl.step(0.0, 0.0)
+    ctrl.reset(0.0, 0.0)  # the scenario's own reference again
+    assert ctrl.tables[2][0, 0] == ctrl.reference.evaluate(0.0)[0, 0] == np.pi / 2

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import math
 import shutil
 import subprocess
 from pathlib import Path
@@ -17,6 +18,7 @@ import flexjoint
 from flexjoint import AntiWindup, DigitalSettings, Discretization
 from flexjoint.cli import main
 from flexjoint.control.registry import settings_for
+from flexjoint.errors import ParameterError
 from flexjoint.export import export_c
 
 CC = shutil.which("cc")
@@ -34,6 +36,26 @@ void harness_run(double q0, double theta0, const double *q, const double *theta,
     long i;
     fj_reset(&c, q0, theta0);
     for (i = 0; i < n; ++i) tau[i] = fj_step(&c, q[i], theta[i]);
+}
+
+/* target[i] finite: fj_set_target before sample i; planner[i]: fj_step_reference with
+ * r[5 i .. 5 i + 4] at sample i, else fj_step. Returns the count of refused targets. */
+long harness_reference(double q0, double theta0, const double *q, const double *theta,
+                       long n, const double *target, const int *planner, const double *r,
+                       double *tau, double *faults)
+{
+    fj_controller c;
+    long i, refused = 0;
+    fj_reset(&c, q0, theta0);
+    for (i = 0; i < n; ++i) {
+        if (target[i] - target[i] == 0.0 && fj_set_target(&c, target[i]) != 0) ++refused;
+        tau[i] = planner[i] ? fj_step_reference(&c, q[i], theta[i], r + 5 * i)
+                            : fj_step(&c, q[i], theta[i]);
+    }
+    if (fj_set_target(&c, 0.0 / 0.0 * 0.0) != 0) ++refused; /* NaN: refused */
+    if (fj_set_target(&c, 1e300) != 0) ++refused;          /* beyond the bound */
+    *faults = c.faults;
+    return refused;
 }
 """
 
@@ -91,6 +113,9 @@ def _compile(directory: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(library))
     P = ctypes.POINTER(ctypes.c_double)
     lib.harness_run.argtypes = [ctypes.c_double, ctypes.c_double, P, P, ctypes.c_long, P]
+    lib.harness_reference.argtypes = [ctypes.c_double, ctypes.c_double, P, P, ctypes.c_long,
+                                      P, ctypes.POINTER(ctypes.c_int), P, P, P]  # fmt: skip
+    lib.harness_reference.restype = ctypes.c_long
     return lib
 
 
@@ -228,3 +253,53 @@ def test_digital_statespace_is_the_zoh_of_the_continuous_one(
     for mine, theirs in ((digital.A, reference.A), (digital.B[:, :n_s], reference.B)):
         row_scale = np.abs(theirs).max(axis=1, keepdims=True)
         assert np.all(np.abs(mine - theirs) <= 1e-9 * row_scale)
+
+
+@needs_cc
+@pytest.mark.parametrize("label", ["position-4096", "paper-position zoh"])
+def test_exported_reference_input_equals_the_python_controller(tmp_path: Path, label: str) -> None:
+    """``fj_set_target`` and ``fj_step_reference`` against ``set_target`` and
+    ``step_reference`` of the digital controller, over 20 s of the scenario's own
+    readings: three set-point changes (1.0, -0.5 and 0.8 rad at 2, 6 and 10 s), then
+    the paper's trajectory (52) from a planner from 14 s on, one sample of it NaN.
+    Set-points: bit for bit (the reference's parts are one product each, exact in any
+    order). The planner's samples: numpy's five-term products and C's loops may round
+    differently, and the loop carries that on; bound 1e-11 of the largest |τ|, as for
+    the exported moving references. A NaN reference is not used and counts a fault;
+    a target that is NaN or beyond the measurement bound is refused (C returns -1)."""
+    scenario = CASES[label]
+    export_c(scenario, tmp_path / "c")
+    lib = _compile(tmp_path / "c")
+    run = flexjoint.simulate(scenario, allow_uncertified=True)
+    q = np.ascontiguousarray(run.extra["q_measured"][:20000])
+    theta = np.ascontiguousarray(run.extra["theta_measured"][:20000])
+    n, ts = q.size, scenario.digital.sample_time  # type: ignore[union-attr]
+    target = np.full(n, np.nan)
+    target[[2000, 6000, 10000]] = (1.0, -0.5, 0.8)
+    planner = np.zeros(n, dtype=np.intc)
+    planner[14000:] = 1
+    r = np.zeros((n, 5))
+    r[14000:] = flexjoint.reference.paper_trajectory().evaluate(np.arange(14000, n) * ts).T
+    r[17000, 2] = np.nan
+    P = ctypes.POINTER(ctypes.c_double)
+    exported, faults = np.zeros(n), np.zeros(1)
+    refused = lib.harness_reference(
+        q[0], theta[0], q.ctypes.data_as(P), theta.ctypes.data_as(P), n,
+        target.ctypes.data_as(P), planner.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+        r.ctypes.data_as(P), exported.ctypes.data_as(P), faults.ctypes.data_as(P),
+    )  # fmt: skip
+    ctrl = flexjoint.digital_controller(scenario, allow_uncertified=True)
+    ctrl.reset(q[0], theta[0])
+    python = np.empty(n)
+    for i in range(n):
+        if np.isfinite(target[i]):
+            ctrl.set_target(float(target[i]))
+        python[i] = ctrl.step_reference(q[i], theta[i], r[i]) if planner[i] else ctrl.step(
+            q[i], theta[i]
+        )
+    np.testing.assert_array_equal(exported[:14000], python[:14000])
+    assert np.max(np.abs(exported - python)) <= 1e-11 * np.max(np.abs(python))
+    assert refused == 2 and faults[0] == ctrl.events["faults"] == 1
+    for bad in (math.nan, 1e300):
+        with pytest.raises(ParameterError, match="set_target needs a finite q_target"):
+            ctrl.set_target(bad)

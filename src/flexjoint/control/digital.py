@@ -24,11 +24,11 @@ from enum import Enum
 
 import control
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import positive
 from ..errors import ParameterError
-from ..reference import Reference
+from ..reference import Reference, SetPoint
 from . import digital_layout as core
 from .base import Controller
 from .discretize import DiscreteLinearPart, Discretization, discretize
@@ -134,6 +134,7 @@ class DigitalController:
             raise ParameterError("actuator.torque_limit and actuator.rate_limit must be > 0")
         self.controller = controller
         self.reference = reference
+        self._planned = reference  # what reset() restores after set_target
         self.settings = settings
         n, m = controller.state_size, controller.n_inputs
         windup = (
@@ -192,6 +193,7 @@ class DigitalController:
         theta0 = float(theta0)
         if not (math.isfinite(q0) and math.isfinite(theta0)):
             raise ParameterError(f"reset needs finite angles, got q0={q0!r}, theta0={theta0!r}")
+        self.reference = self._planned
         r0 = self.reference.evaluate(0.0)[:, 0]
         x0 = self.controller.initial_state(q0, theta0, r0)
         self._xi[:] = self.discrete.discrete_state(x0, self._sampled_inputs(q0, theta0, r0))
@@ -213,10 +215,16 @@ class DigitalController:
             if not self._ready:
                 raise ParameterError("step before reset: call reset(q0, theta0) first")
             self.fill_tables(k, TABLE_BLOCK)
+        return self._advance(q, theta, k - self._table_start, self._tables)
+
+    def _advance(
+        self, q: float, theta: float, row: int, tables: tuple[Array, Array, Array]
+    ) -> float:
+        """One sample of the compiled update on row ``row`` of ``tables``."""
         try:
             tau: float = self._compiled_step()(
-                q, theta, k - self._table_start, self._block, self._xi, self._scratch,
-                self._tables, self._law, self.controller.law_params, self._limits, self._memory,
+                q, theta, row, self._block, self._xi, self._scratch, tables, self._law,
+                self.controller.law_params, self._limits, self._memory,
             )  # fmt: skip
         except Exception:  # the compiled step's own typing error: name the argument instead
             for name, value in (("q", q), ("theta", theta)):
@@ -226,8 +234,51 @@ class DigitalController:
                         f"{type(value).__name__}"
                     ) from None
             raise
-        self._k = k + 1
+        self._k += 1
         return tau
+
+    def set_target(self, q_target: float) -> None:
+        """A new set-point ``q_target`` (rad) from the next sample on.
+
+        The controller then reads the reference ``[q_target, 0, 0, 0, 0]`` at every
+        sample, as a :class:`~flexjoint.reference.SetPoint` scenario does; its state
+        carries on, so the move starts from where the loop is. :meth:`reset`
+        restores the scenario's reference. The exported C's ``fj_set_target``.
+        """
+        if isinstance(q_target, bool) or not isinstance(q_target, int | float):
+            raise ParameterError(f"set_target needs a real q_target (rad), got {q_target!r}")
+        bound = self.settings.measurement_bound
+        if not (math.isfinite(q_target) and abs(q_target) <= bound):
+            raise ParameterError(
+                f"set_target needs a finite q_target within ±{bound:g} rad (the measurement "
+                f"bound), got {q_target!r}"
+            )
+        if not self._ready:
+            raise ParameterError("set_target before reset: call reset(q0, theta0) first")
+        self.reference = SetPoint(float(q_target))
+        self.fill_tables(self._k, TABLE_BLOCK)
+
+    def step_reference(self, q: float, theta: float, r: ArrayLike) -> float:
+        """Torque command for readings ``q``, ``theta`` (rad) with the caller's reference.
+
+        ``r`` holds q_d and its first four derivatives at this sample (rad, rad/s,
+        ..., rad/s⁴), from the caller's own motion planner, in place of the
+        scenario's reference. A reference with an entry that is not finite is not
+        used: the sample reads the scenario's (or :meth:`set_target`'s) reference
+        and counts a fault in :attr:`events`. The exported C's ``fj_step_reference``.
+        """
+        row = np.asarray(r, dtype=float)
+        if row.shape != (5,):
+            raise ParameterError(
+                "step_reference needs r = [q_d and its four derivatives] (5 numbers), "
+                f"got shape {row.shape}"
+            )
+        if not np.all(np.isfinite(row)):
+            self._memory[core.FAULTS] += 1.0
+            return self.step(q, theta)
+        if not self._ready:
+            raise ParameterError("step before reset: call reset(q0, theta0) first")
+        return self._advance(q, theta, 0, self._reference_tables(row[:, None]))
 
     @staticmethod
     def _compiled_step():  # type: ignore[no-untyped-def]
@@ -301,18 +352,22 @@ class DigitalController:
     # -- for the sampled-data engine -----------------------------------------------
     def fill_tables(self, first: int, count: int) -> None:
         """Tabulate the reference's parts for samples ``first .. first+count−1``."""
+        r = self.reference.evaluate(np.arange(first, first + count) * self.sample_time)
+        self._tables = self._reference_tables(r)
+        self._table_start = first
+        self._table_end = first + count
+
+    def _reference_tables(self, r: Array) -> tuple[Array, Array, Array]:
+        """``(Γ_r r, reference part of v, r)`` of the reference samples ``r`` (5, count)."""
         d, ctrl = self.discrete, self.controller
         m = ctrl.n_inputs
-        r = self.reference.evaluate(np.arange(first, first + count) * self.sample_time)
         drive = np.ascontiguousarray((d.Gamma_s[:, m:] @ r).T)
         out = ctrl.output_drive(r)[:, :4].copy()
         # the reference's feed-through added by the discretisation (C S_r; zero for zoh)
         shift = d.D_d[:, m:] - ctrl.linear.D[:, m + 1 :]
         p = min(shift.shape[0], 4)
         out[:, :p] += (shift[:p] @ r).T
-        self._tables = (drive, np.ascontiguousarray(out), np.ascontiguousarray(r.T))
-        self._table_start = first
-        self._table_end = first + count
+        return drive, np.ascontiguousarray(out), np.ascontiguousarray(r.T)
 
     @property
     def tables(self) -> tuple[Array, Array, Array]:

@@ -145,6 +145,8 @@ def provenance(scenario: Scenario, model: object, prefix: str) -> str:
         f"{prefix}_controller c;                       /* fixed size, no heap */",
         f"{prefix}_reset(&c, q0, theta0);              /* first encoder readings, rad */",
         f"double tau = {prefix}_step(&c, q, theta);    /* k-th call at k*Ts, returns N m */",
+        f"{prefix}_set_target(&c, q_target);           /* a new set-point from the next sample */",
+        f"tau = {prefix}_step_reference(&c, q, theta, r); /* r: q_d and 4 derivatives */",
         "```",
         "",
         "| | |",

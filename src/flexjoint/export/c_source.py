@@ -56,7 +56,8 @@ def _matrix(
 
 
 def header(model: ControllerModel, prefix: str, guard: str) -> str:
-    """The header: the state struct and the two entry points."""
+    """The header: the state struct and the entry points (reset, step, set_target and
+    step_reference)."""
     n = max(model.n, 1)
     return f"""/* Exported by flexjoint: controller {model.name!r}, Ts = {model.sample_time!r} s.
  * See README.md beside this file for the design it came from. */
@@ -83,13 +84,29 @@ typedef struct {{
     double limited;          /* samples whose command was limited */
     double faults;           /* samples whose demand was not finite */
     long k;                  /* index of the next sample: its time is k * Ts */
+    double target;           /* set-point of {prefix}_set_target, rad */
+    int has_target;          /* 1 once {prefix}_set_target replaced the built-in reference */
 }} {prefix}_controller;
 
-/* Start at sample 0 from the first encoder readings q0, theta0 (rad). */
+/* Start at sample 0 from the first encoder readings q0, theta0 (rad), with the
+ * built-in reference of the scenario. */
 void {prefix}_reset({prefix}_controller *c, double q0, double theta0);
 
-/* Torque command of the next sample from the readings q, theta (rad), N m. */
+/* Torque command of the next sample from the readings q, theta (rad), N m: the
+ * built-in reference at k * Ts, or the set-point of {prefix}_set_target. */
 double {prefix}_step({prefix}_controller *c, double q, double theta);
+
+/* A new set-point q_target (rad) from the next sample on: {prefix}_step then reads
+ * the reference [q_target, 0, 0, 0, 0]. Returns 0, or -1 (nothing changed) for a
+ * target that is not finite or lies beyond the measurement bound. */
+int {prefix}_set_target({prefix}_controller *c, double q_target);
+
+/* Torque command of the next sample with the caller's reference r = [q_d, q_d',
+ * q_d'', q_d''', q_d''''] (rad, rad/s, ..., rad/s^4), e.g. from a motion planner.
+ * An r with an entry that is not finite is not used: the sample reads the reference
+ * of {prefix}_step and counts a fault. */
+double {prefix}_step_reference({prefix}_controller *c, double q, double theta,
+                               const double r[5]);
 
 #ifdef __cplusplus
 }}
@@ -342,14 +359,58 @@ void {prefix}_reset({prefix}_controller *c, double q0, double theta0)
     for (i = 0; i < 4; ++i) c->outputs[i] = 0.0;
     c->bad_q = c->bad_theta = c->limited = c->faults = 0.0;
     c->k = 0;
+    c->target = 0.0;
+    c->has_target = 0;
 }}
+
+/* the reference of sample k: the set-point of set_target, or the built-in one */
+static void current_reference(const {prefix}_controller *c, double r[5])
+{{
+    int j;
+    if (c->has_target) {{
+        r[0] = c->target;
+        for (j = 1; j < 5; ++j) r[j] = 0.0;
+    }} else {{
+        reference((double)c->k * SAMPLE_TIME, r);
+    }}
+}}
+
+static double advance({prefix}_controller *c, double q, double theta, const double r[5]);
 
 double {prefix}_step({prefix}_controller *c, double q, double theta)
 {{
-    double r[5], out[4], drive[N_STATES + 1], y[3];
+    double r[5];
+    current_reference(c, r);
+    return advance(c, q, theta, r);
+}}
+
+int {prefix}_set_target({prefix}_controller *c, double q_target)
+{{
+    if (!is_finite(q_target) || magnitude(q_target) > MEASUREMENT_BOUND) return -1;
+    c->target = q_target;
+    c->has_target = 1;
+    return 0;
+}}
+
+double {prefix}_step_reference({prefix}_controller *c, double q, double theta,
+                               const double r[5])
+{{
+    int j;
+    for (j = 0; j < 5; ++j) {{
+        if (!is_finite(r[j])) {{
+            c->faults += 1.0;
+            return {prefix}_step(c, q, theta);
+        }}
+    }}
+    return advance(c, q, theta, r);
+}}
+
+/* one sample: reading guard, outputs, law, limiter, state update */
+static double advance({prefix}_controller *c, double q, double theta, const double r[5])
+{{
+    double out[4], drive[N_STATES + 1], y[3];
     double demanded, previous, command, deficit, held_tau, held_deficit;
     int i, j;
-    reference((double)c->k * SAMPLE_TIME, r);
     reference_parts(r, out, drive);
     if (magnitude(q) <= MEASUREMENT_BOUND) c->held_q = q; else c->bad_q += 1.0;
     if (magnitude(theta) <= MEASUREMENT_BOUND) c->held_theta = theta; else c->bad_theta += 1.0;
