@@ -11,7 +11,7 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS = (
-    ("ground", ("_io", "_validation", "_schema", "errors", "_version")),
+    ("ground", ("_io", "_validation", "_schema", "errors", "_version", "_html")),
     ("parts", ("model", "reference", "specification", "solver")),
     ("design", ("design",)),
     ("control", ("control",)),

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from .._html import html_table
 from .._validation import in_range, non_negative
 from ..errors import ParameterError
 
@@ -113,6 +114,12 @@ class Metrics:
             label = label.replace("|", "\\|")
             rows.append((key, label, METRIC_UNITS[key], text))
         return rows
+
+    def _repr_html_(self) -> str:
+        """The metrics that apply, with units, as a table (for notebooks)."""
+        rows = [(label.replace("\\|", "|"), value, unit)
+                for _, label, unit, value in self.table_rows()]  # fmt: skip
+        return html_table("metrics", rows, ("", "value", "unit"))
 
 
 METRIC_FIELDS = tuple(f.name for f in fields(Metrics) if f.name != "after")

@@ -9,6 +9,7 @@ import numpy as np
 import slycot
 from numpy.typing import NDArray
 
+from .._html import html_table, poles_text, verdict
 from ..errors import DesignError
 from .error_system import ErrorSystem
 from .filters import LowPassFilter
@@ -76,6 +77,20 @@ class StabilityCertificate:
         if not self.small_gain:
             out.append(f"condition 2: ||GF||inf = {self.gf_hinf:.4f} is not < 1")
         return out
+
+    def _repr_html_(self) -> str:
+        """The certificate as a table, for notebooks."""
+        rows = [
+            ("observer poles eig(A − K_l C)", poles_text(self.observer_poles)),
+            ("feedback poles eig(A + B K_f)", poles_text(self.feedback_poles)),
+            ("condition 1: both Hurwitz", "yes" if self.observer_stable and self.feedback_stable
+             else "no"),
+            ("‖GF‖∞ (condition 2: < 1)",
+             f"{self.gf_hinf:.5f} at {self.gf_peak_frequency:.4g} rad/s"),
+            ("filter ω_F/ω_r ((34) asks 5 to 10)", f"{self.filter_bandwidth_ratio:.3g}"),
+            ("verdict", verdict(self.certified)),
+        ]  # fmt: skip
+        return html_table("EID stability certificate, (45)-(47)", rows)
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready mapping; poles as ``[re, im]`` pairs sorted by real part."""

@@ -11,6 +11,7 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from .._html import html_table
 from .._validation import positive
 from ..errors import ParameterError
 from ..model.params import PlantParameters
@@ -141,6 +142,19 @@ class EIDDesign:
         """``G(s)F(s)`` of (45)-(46), whose H∞ norm is condition 2) (python-control)."""
         A, B, C, D = gf_system(self.system, self.Kl, self.settings.lowpass)
         return control.ss(A, B, C, D, inputs=["delta_hat"], outputs=["delta_tilde"], name="GF")
+
+    def _repr_html_(self) -> str:
+        """Settings, gains and certificate as tables, for notebooks."""
+        s = self.settings
+        rows = [
+            ("tracker γ of (13)", f"{s.gamma:g}"),
+            ("observer ρ of (21)", f"{s.observer.rho:g}"),
+            ("feedback q2 of (42)", f"{s.feedback.q2:g}"),
+            ("filter T of (40)", f"{s.lowpass.time_constant:g} s"),
+            ("K_f of (41)", ", ".join(f"{k:.5g}" for k in np.ravel(self.Kf))),
+            ("K_l of (20), column 1", ", ".join(f"{k:.5g}" for k in self.Kl[:, 0])),
+        ]
+        return html_table("EID design", rows) + self.certificate._repr_html_()
 
     @cached_property
     def certificate(self) -> StabilityCertificate:

@@ -37,6 +37,7 @@ import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
+from .._html import html_table, poles_text, verdict
 from .._validation import finite
 from ..errors import DesignError, ParameterError
 from ..model.params import PlantParameters
@@ -156,6 +157,21 @@ class ObserverEIDDesign:
     L: Array = field(repr=False)
     Kf: Array = field(repr=False)
     k_state: Array = field(repr=False)
+
+    def _repr_html_(self) -> str:
+        """Settings and gains as a table, for notebooks (the certificate is the
+        scenario's: it checks the loop at the scenario's sample time)."""
+        s = self.settings
+        omega = s.feedback.bandwidth
+        bandwidth = "none (Q2 = q2·I)" if omega is None else f"{omega:g} rad/s"
+        rows = [
+            ("feedback q2 of (42)", f"{s.feedback.q2:g}"),
+            ("feedback bandwidth ω", bandwidth),
+            ("filter T of (40)", f"{s.lowpass.time_constant:g} s"),
+            ("K_f of (41)", ", ".join(f"{k:.5g}" for k in np.ravel(self.Kf))),
+            ("Kalman gain L", f"{self.L.shape[0]} × {self.L.shape[1]}"),
+        ]
+        return html_table("Kalman-estimator EID design", rows)
 
     @classmethod
     def from_settings(
@@ -334,6 +350,19 @@ class ObserverCertificate:
             "noise_gain": self.noise_gain,
             "certified": self.certified,
         }
+
+    def _repr_html_(self) -> str:
+        """The certificate as a table, for notebooks."""
+        what = "spectral radius" if self.sampled else "largest real part, 1/s"
+        rows = [
+            ("estimator poles", poles_text(self.estimator_poles)),
+            ("feedback poles", poles_text(self.feedback_poles)),
+            (f"linearised loop: {what}",
+             f"{self.loop_margin:.6f} (worst at q = {self.worst_angle:.4f} rad)"),
+            ("noise gain", f"{self.noise_gain:.4g} N·m RMS per rad of encoder LSB"),
+            ("verdict", verdict(self.certified)),
+        ]  # fmt: skip
+        return html_table("Kalman-estimator EID certificate", rows)
 
     def failures(self) -> list[str]:
         """Human-readable reasons the certificate fails (empty if certified)."""

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from .._html import html_table
 from .result import Status
 
 if TYPE_CHECKING:
@@ -77,6 +78,20 @@ class ArmResult:
     def error(self) -> Array:
         """Tracking errors ``q − q_d``, rad, shape (N, n)."""
         return np.asarray(self.q - self.reference[:, 0, :].T)
+
+    def _repr_html_(self) -> str:
+        """Status and the per-joint metrics (window from 5 s, 2 % band), for notebooks."""
+        head = html_table(f"arm simulation {self.name}".strip(),
+                          [("status", self.status.value), ("joints", str(self.n))])  # fmt: skip
+        if not self.t.size:
+            return head
+        per_joint = [m.table_rows() for m in self.metrics()]
+        rows = [
+            (label.replace("\\|", "|"), *(joint[i][3] for joint in per_joint), unit)
+            for i, (_, label, unit, _) in enumerate(per_joint[0])
+        ]
+        names = [f"joint {i + 1}" for i in range(self.n)]
+        return head + html_table("metrics per joint", rows, ("", *names, "unit"))
 
     def metrics(self, after: float = 5.0, band: float = 0.02) -> tuple[Metrics, ...]:
         """Per-joint :class:`~flexjoint.analysis.metrics.Metrics` (settling, errors, torque)."""

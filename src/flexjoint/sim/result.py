@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from .._html import html_table
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -164,6 +166,19 @@ class SimulationResult:
         data = np.column_stack(list(signals.values())) if self.t.size else np.zeros((0, 0))
         np.savetxt(path, data, delimiter=",", header=",".join(signals), comments="", fmt="%.10g")
         return path
+
+    def _repr_html_(self) -> str:
+        """Status, samples and the metrics (window from 5 s, 2 % band), for notebooks."""
+        span = "none"
+        if self.t.size:
+            span = f"{self.t[0]:g} to {self.t[-1]:g} s, {self.t.size} samples"
+        rows = [("status", self.status.value), ("samples", span)]
+        if self.message:
+            rows.append(("message", self.message))
+        if self.sample_times is not None:
+            rows.append(("events", ", ".join(f"{k} {v}" for k, v in self.events.items())))
+        table = html_table(f"simulation {self.name}".strip(), rows)
+        return table + (self.metrics()._repr_html_() if self.t.size >= 2 else "")
 
     def metrics(self, after: float = 5.0, band: float = 0.02) -> Metrics:
         """Performance metrics; see :func:`flexjoint.analysis.compute_metrics`."""
