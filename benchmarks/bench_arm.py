@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from independent_arm import closed_loop_rhs
+from arm_loop_numpy import closed_loop_rhs
 from timing import median_time
 
 import flexjoint

@@ -199,27 +199,35 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
                      "--out", str(tmp_path / "x")]) == 2
 
 
-def test_engine_matches_an_independent_stiff_solve() -> None:
-    # the closed loop written again in numpy (tests/independent_arm.py) and solved by
-    # scipy's LSODA at rtol 1e-10 (DOP853 and Radau agree with it to 1e-15 here, but take
-    # 8x and 30x longer); RK4 at the automatic 1 ms step is within 4e-10 rad of a 0.1 ms
-    # step, measured 3.9e-10 here
-    from independent_arm import closed_loop_rhs
+def test_engine_matches_an_independent_arm_and_controller() -> None:
+    """The two-link arm and its per-joint EID written from the equations alone
+    (tests/independent_arm.py: sympy's Euler–Lagrange model, the converter of
+    docs/multilink.md, the paper's chains and gains; nothing of flexjoint) and solved
+    by LSODA at rtol = atol = 1e-10, against the RK4 engine at its automatic step over
+    the fast start and half the move (1 s). Bound: twice the engine's own error,
+    estimated from a run at half its step (order 4: e_h ≈ 16/15 |x_h − x_h/2|), plus
+    1e-9 rad for the reference solve (measured 3.9e-10 rad in q, 8.5e-9 in θ)."""
+    from independent_arm import closed_loop
     from scipy.integrate import solve_ivp
+
+    from flexjoint.sim.arm import _substeps
 
     scenario = flexjoint.load_arm_scenario("two-link-position")
     controller = arm_eid_controller(scenario.design)
-    arm, n = scenario.true_arm, scenario.n
-    rhs = closed_loop_rhs(scenario, controller)
-
-    duration = 1.0  # the fast start and half the move
-    result = simulate_arm(arm, controller, scenario.references, scenario.disturbances,
-                          scenario.initial_state, duration, scenario.output_step)
-    x0 = np.concatenate([np.zeros(4 * n), result.controller_states[0]])
+    duration = 1.0
+    h = scenario.output_step / _substeps(controller, scenario.output_step, None)  # automatic
+    result, finer = (
+        simulate_arm(scenario.true_arm, controller, scenario.references, scenario.disturbances,
+                     scenario.initial_state, duration, scenario.output_step, step=step)
+        for step in (h, h / 2)
+    )  # fmt: skip
+    rhs, x0, n = closed_loop("two-link-position")
     sol = solve_ivp(rhs, (0.0, duration), x0, method="LSODA", rtol=1e-10, atol=1e-10,
-                    t_eval=result.t)
+                    t_eval=result.t)  # fmt: skip
     assert sol.success
-    assert np.max(np.abs(sol.y[:n].T - result.q)) < 2e-9
+    for k, engine, half in ((0, result.q, finer.q), (1, result.theta, finer.theta)):
+        estimate = 16 / 15 * np.max(np.abs(engine - half))
+        assert np.max(np.abs(sol.y[k * n : (k + 1) * n].T - engine)) <= 2 * estimate + 1e-9
 
 
 @pytest.mark.parametrize("baseline", ["pd", "fl"])

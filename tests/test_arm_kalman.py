@@ -85,7 +85,7 @@ def test_preset_tracks_and_the_estimate_cuts_the_error() -> None:
 def test_engine_matches_an_independent_stiff_solve() -> None:
     # as for the tracker (test_arm_control): the loop in numpy, LSODA at rtol 1e-10; RK4 at
     # the automatic step is within 1e-8 rad over the first second
-    from independent_arm import closed_loop_rhs
+    from arm_loop_numpy import closed_loop_rhs
     from scipy.integrate import solve_ivp
 
     scenario = flexjoint.load_arm_scenario(PRESET)
