@@ -193,6 +193,24 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
 
     table = pd.read_parquet(tmp_path / "results.parquet")
     assert list(table["run"]) == list(range(12))
+    assert summary["fraction_stable"] == pytest.approx((table["status"] == "ok").mean())
+    assert summary["fraction_meeting_spec"] == pytest.approx(table["meets_specification"].mean())
+    # a row is the single run of its drawn arm (the batch kernel is the single-run
+    # kernel on each lane: equal to rounding, 1e-9 of the values)
+    from flexjoint.analysis.arm_montecarlo import drawn_arm
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    row = table.iloc[5]
+    fractions = {(k, i): float(row[f"{k}_{i + 1}"]) for k in ("mass", "length", "com",
+                 "inertia", "stiffness", "rotor_inertia") for i in range(2)}  # fmt: skip
+    controller = arm_eid_controller(scenario.design)
+    single = simulate_arm(drawn_arm(scenario, fractions), controller, scenario.references,
+                          scenario.disturbances, scenario.initial_state, scenario.duration,
+                          scenario.output_step)  # fmt: skip
+    for j, m in enumerate(single.metrics(scenario.metrics_after, scenario.settling_band)):
+        assert row[f"max_error_after_{j + 1}"] == pytest.approx(m.max_error_after, rel=1e-9)
+        assert row[f"peak_torque_{j + 1}"] == pytest.approx(m.peak_torque, rel=1e-9)
+        assert row[f"settling_time_{j + 1}"] == m.settling_time
     assert (tmp_path / "envelope.png").stat().st_size > 0
     assert "runs/s" in capsys.readouterr().out
     assert cli.main(["montecarlo", "two-link-position", "--runs", "2", "--resume",
@@ -279,6 +297,12 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     assert set(data) == {"eid", "pd"}
     assert len(data["eid"]["joints"]) == 2 and data["eid"]["status"] == "ok"
     assert data["eid"]["nominal"]["status"] == "ok"
+    # EID's perturbed row is the scenario's own run (the same engine, step and
+    # controller): per joint, the metrics of simulate_arm_scenario, to the last bit
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    own = flexjoint.simulate_arm_scenario(scenario).metrics(scenario.metrics_after)
+    for joint, m in zip(data["eid"]["joints"], own, strict=True):
+        assert joint == m.as_dict()
     assert cli.main(["compare", "two-link-position", "--controllers", "eid,smc"]) == 2
 
 

@@ -18,13 +18,31 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+PRINTED = {
+    # eig(A − K_l C) and eig(A + B K_f) as the paper prints them, (51) and (56), and its
+    # ‖GF‖∞ (0.7708, 0.8729; ours 0.77098, 0.87301 by SLICOT: DESIGN notes)
+    "paper-position": ([(-9.1849, 2.8473), (-9.1324, 0.4278)],
+                       [(-11.7790, 0.0), (-1.0688, 0.0), (-0.7171, 0.6772)], 0.7708),
+    "paper-tracking": ([(-6.5322, 2.8335), (-6.4602, 0.4277)],
+                       [(-16.9964, 0.0), (-1.0321, 0.0), (-0.7126, 0.6926)], 0.8729),
+}  # fmt: skip
+
+
 @pytest.mark.parametrize("name", ["paper-position", "paper-tracking"])
 def test_design_json_contract(name: str, capsys) -> None:
+    """The keys, and the paper's printed numbers: poles to its four decimals (half a
+    unit of the last printed digit, 5e-5), ‖GF‖∞ to 3e-4 (the paper's 0.7708 is below
+    the certified norm by 2e-4, DESIGN notes)."""
     assert main(["design", name, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("observer_poles", "feedback_poles"):
-        assert len(out[key]) == 4 and all(len(p) == 2 for p in out[key])
-    assert isinstance(out["gf_hinf"], float) and isinstance(out["gf_peak_frequency"], float)
+    observer, feedback, gf = PRINTED[name]
+    for key, printed in (("observer_poles", observer), ("feedback_poles", feedback)):
+        poles = [complex(re, abs(im)) for re, im in out[key]]
+        expected = [complex(re, im) for re, im in printed]
+        assert len(out[key]) == 4
+        assert all(min(abs(p - e) for p in poles) <= 5e-5 * 2**0.5 for e in expected)
+    assert out["gf_hinf"] == pytest.approx(gf, abs=3e-4)
+    assert isinstance(out["gf_peak_frequency"], float) and out["gf_peak_frequency"] > 0
     assert out["certified"] is True
 
 
