@@ -281,3 +281,40 @@ def test_reference_input_refuses_what_it_cannot_use() -> None:
     ctrl.step(0.0, 0.0)
     ctrl.reset(0.0, 0.0)  # the scenario's own reference again
     assert ctrl.tables[2][0, 0] == ctrl.reference.evaluate(0.0)[0, 0] == np.pi / 2
+
+
+def test_sampled_engine_equals_the_digital_controller_driven_by_hand() -> None:
+    """``simulate --sample-time 1e-3`` on paper-position against a loop written here:
+    ``digital_controller`` stepped by hand on exact readings, its torque held over
+    each sample on the paper's perturbed plant (4)-(5), (48) (+10 % on m, L, I, K,
+    J = m L²), which DOP853 integrates at rtol 1e-12 from sample to sample. The engine
+    steps the plant by RK4 at h ≤ 0.05/ω between samples, a relative error of order
+    (hω)⁴ = 6e-6 per unit of the motion over a sample, which the loop damps; bound
+    1e-9 rad on q over 3 s (measured 6.7e-12) and 1e-7 of the largest command."""
+    from independent_solver import NOMINAL
+    from scipy.integrate import solve_ivp as ivp
+
+    from flexjoint.sim.dispatch import simulate_sampled
+
+    scenario = dataclasses.replace(flexjoint.load_scenario("paper-position"), duration=3.0)
+    run = simulate_sampled(scenario, 1e-3)
+    m, L, I, K = (1.1 * NOMINAL[k] for k in ("m", "L", "I", "K"))  # noqa: E741
+    g, J = NOMINAL["g"], m * L**2
+    ctrl = flexjoint.digital_controller(scenario, 1e-3)
+    ctrl.reset(0.0, 0.0)
+    x, q, taus = np.zeros(4), [], []
+    for k in range(3000):
+        q.append(x[0])
+        tau = ctrl.step(x[0], x[1])
+        taus.append(tau)
+
+        def plant(t: float, s: np.ndarray, tau: float = tau) -> list[float]:
+            spring = K * (s[0] - s[1])
+            return [s[2], s[3], (0.2 * np.sin(t) - spring - m * g * L * np.sin(s[0])) / J,
+                    (spring + tau + 0.1 * np.sin(2 * t)) / I]  # fmt: skip
+
+        x = ivp(plant, (k * 1e-3, (k + 1) * 1e-3), x, method="DOP853", rtol=1e-12,
+                atol=1e-12).y[:, -1]  # fmt: skip
+    assert np.max(np.abs(np.array(q) - run.q[:3000])) <= 1e-9
+    commands = run.extra["tau_command"][:3000]
+    assert np.max(np.abs(np.array(taus) - commands)) <= 1e-7 * np.max(np.abs(commands))
