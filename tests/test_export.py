@@ -303,3 +303,27 @@ def test_exported_reference_input_equals_the_python_controller(tmp_path: Path, l
     for bad in (math.nan, 1e300):
         with pytest.raises(ParameterError, match="set_target needs a finite q_target"):
             ctrl.set_target(bad)
+
+
+@needs_cc
+def test_export_without_a_discretization_takes_digital_controllers(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """paper-tracking sets no [controller] discretization: at 1 ms zoh's loop is unstable
+    (spectral radius 1.0062), so ``digital_controller(scenario, 1e-3)`` takes foh; the
+    export takes the same, says so, and computes its torques: to 1e-11 of the largest
+    |τ| on this moving reference, as every exported moving reference."""
+    out = tmp_path / "c"
+    assert main(["export", "paper-tracking", "--sample-time", "1e-3", "--out", str(out)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("discretization foh at Ts = 0.001 s (the first of zoh, foh and")
+    scenario = flexjoint.load_scenario("paper-tracking")
+    ctrl = flexjoint.digital_controller(scenario, 1e-3)
+    assert ctrl.settings.discretization is Discretization.FOH
+    lib = _compile(out)
+    run = flexjoint.simulate(dataclasses.replace(scenario, digital=ctrl.settings, duration=5.0))
+    q, theta = run.extra["q_measured"].copy(), run.extra["theta_measured"].copy()
+    ctrl.reset(q[0], theta[0])
+    python = np.array([ctrl.step(a, b) for a, b in zip(q, theta, strict=True)])
+    exported = _c_torques(lib, q, theta)
+    assert np.max(np.abs(exported - python)) <= 1e-11 * np.max(np.abs(python))

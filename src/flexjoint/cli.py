@@ -647,13 +647,21 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
 
 
 def _export(scenario_name: str, sample_time: float | None, out: Path, name: str) -> int:
-    from .export.c_export import check_out, check_prefix, export_c
+    from .export.c_export import check_out, check_prefix, export_digital_controller
 
     check_prefix(name)  # before any work: a bad argument is refused at once
     check_out(out)
     if sample_time is not None and not (math.isfinite(sample_time) and 0.0 < sample_time <= 0.1):
         raise FlexjointError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
-    paths = export_c(load_scenario(scenario_name), out, sample_time, name)
+    scenario = load_scenario(scenario_name)
+    paths, ctrl = export_digital_controller(scenario, out, sample_time, name)
+    settings = ctrl.settings
+    how = "the scenario's" if scenario.digital is not None else (
+        "the first of zoh, foh and tustin whose sampled loop works at this Ts: the scenario "
+        "sets no [controller] discretization"
+    )  # fmt: skip
+    print(f"discretization {settings.discretization.value} at Ts = {settings.sample_time:g} s "
+          f"({how})")  # fmt: skip
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return EXIT_OK
 

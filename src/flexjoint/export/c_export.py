@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._version import __version__
-from ..control.digital import DigitalSettings
+from ..control.digital import DigitalController
 from ..errors import ParameterError
 from ..sim.digital_build import digital_controller
 from .c_source import header, source
@@ -100,20 +100,41 @@ def export_c(
         For a bad ``--sample-time``, ``--name`` or ``--out``, a controller that
         reads velocities, or a reference without a closed form.
     """
+    return export_digital_controller(scenario, out, sample_time, prefix)[0]
+
+
+def export_digital_controller(
+    scenario: Scenario,
+    out: Path,
+    sample_time: float | None = None,
+    prefix: str = "fj",
+) -> tuple[list[Path], DigitalController]:
+    """:func:`export_c`, also returning the digital controller it wrote out.
+
+    A scenario with a ``[controller] sample_time`` exports its own digital loop
+    (``sample_time`` overriding Ts). One without gets what
+    :func:`~flexjoint.digital_controller` gives at ``sample_time``: the first of
+    zoh, foh and tustin whose sampled loop works (``ctrl.settings.discretization``
+    says which).
+    """
     check_prefix(prefix)
     check_out(out)
-    if sample_time is not None:
-        if not (isinstance(sample_time, float | int) and 0.0 < sample_time <= 0.1):
-            raise ParameterError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
-        sampling = scenario.digital or DigitalSettings(float(sample_time))
-        scenario = dataclasses.replace(
-            scenario, digital=dataclasses.replace(sampling, sample_time=float(sample_time))
-        )
-    elif scenario.digital is None:
+    if sample_time is not None and not (
+        isinstance(sample_time, float | int) and 0.0 < sample_time <= 0.1
+    ):
+        raise ParameterError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
+    if scenario.digital is not None:
+        if sample_time is not None:
+            digital = dataclasses.replace(scenario.digital, sample_time=float(sample_time))
+            scenario = dataclasses.replace(scenario, digital=digital)
+        ctrl = digital_controller(scenario)
+    elif sample_time is None:
         raise ParameterError(
             f"scenario {scenario.name!r} has no [controller] sample_time: pass --sample-time"
         )
-    ctrl = digital_controller(scenario)
+    else:
+        ctrl = digital_controller(scenario, float(sample_time))
+        scenario = dataclasses.replace(scenario, digital=ctrl.settings)
     model = controller_model(ctrl)
     out.mkdir(parents=True, exist_ok=True)
     guard = f"{prefix.upper()}_FLEXJOINT_CONTROLLER_H"
@@ -127,7 +148,7 @@ def export_c(
         path = out / name
         path.write_text(text, encoding="utf-8")
         paths.append(path)
-    return paths
+    return paths, ctrl
 
 
 def provenance(scenario: Scenario, model: object, prefix: str) -> str:
