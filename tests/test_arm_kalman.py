@@ -321,3 +321,25 @@ def test_a_digital_run_beyond_the_sample_budget_is_refused(
     err = capsys.readouterr().err
     assert "5e+06 samples" in err and "more than 2e+06" in err
     assert "digital loop (the controller" not in err  # refused before any bar
+
+
+def test_digital_controller_of_an_arm_honours_its_scenario() -> None:
+    """two-link-4096 sets a 1 ms sample time and a one-sample delay: the controller that
+    digital_controller builds has both, and equals, sample for sample, the one its own
+    runs use (arm_digital_controller with the scenario's delay); without a sample time
+    in the call it takes the scenario's."""
+    from flexjoint.sim.arm_digital_build import arm_digital_controller
+
+    scenario = flexjoint.load_arm_scenario("two-link-4096")
+    assert scenario.computation_delay and scenario.sample_time == 1e-3
+    built = flexjoint.digital_controller(scenario)
+    assert built.computation_delay and built.sample_time == 1e-3
+    own = arm_digital_controller(scenario, 1e-3, computation_delay=True)
+    undelayed = arm_digital_controller(scenario, 1e-3, computation_delay=False)
+    rng = np.random.default_rng(3)
+    readings = 0.01 * rng.standard_normal((200, 2, 2))
+    for ctrl in (built, own, undelayed):
+        ctrl.reset([0.0, 0.0], [0.0, 0.0])
+    steps = [[c.step(q, th) for q, th in readings] for c in (built, own, undelayed)]
+    np.testing.assert_array_equal(steps[0], steps[1])
+    assert not np.array_equal(steps[0], steps[2])

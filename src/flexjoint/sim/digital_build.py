@@ -72,16 +72,20 @@ def digital_controller(
         sampled loop is unstable (the message names those that work).
 
     An :class:`~flexjoint.arm_scenario.ArmScenario` gives its arm controller
-    (:func:`~flexjoint.sim.arm_digital_build.arm_digital_controller`; ``sample_time``
-    required): ``reset`` and ``step`` then take one angle per joint.
+    (:func:`~flexjoint.sim.arm_digital_build.arm_digital_controller`), with the
+    scenario's sample time (unless ``sample_time``) and computation delay, as its
+    own runs use: ``reset`` and ``step`` then take one angle per joint.
     """
     if isinstance(scenario, ArmScenario):
-        if sample_time is None:
-            raise ParameterError("digital_controller of an arm scenario needs a sample_time (s)")
+        Ts = scenario.sample_time if sample_time is None else sample_time
+        if Ts is None:
+            raise ParameterError(
+                f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
+            )
         if allow_uncertified is None and not scenario.design.certified:
             raise DesignError(f"{scenario.name}: a chain's design fails its certificate")
-        return arm_digital_controller(scenario, sample_time,
-                                      allow_unworkable=bool(allow_uncertified))
+        return arm_digital_controller(scenario, Ts, computation_delay=scenario.computation_delay,
+                                      allow_unworkable=bool(allow_uncertified))  # fmt: skip
     require_scenario(scenario, "digital_controller")
     settings = digital_settings(scenario, sample_time)
     controller, refusal = scenario_controller(scenario, allow_uncertified)
