@@ -565,15 +565,26 @@ def _analyze(scenario_name: str, out: Path) -> int:
     from .report.design import write_analysis
 
     data = write_analysis(load_scenario(scenario_name), out)
-    slowest = max(p[0] for p in data["closed_loop_poles"])  # type: ignore[attr-defined]
-    print(
-        f"{data['scenario']}: ||GF||inf {data['gf_hinf']:.4f} at {data['gf_peak_frequency']:.3g} "
-        f"rad/s, slowest closed-loop pole {slowest:.3f} rad/s"
-    )
-    print(
-        f"wrote {out}/gf.png, poles.png, disturbance.png, sensitivity.png, analysis.json, "
-        "analysis.md, report.html"
-    )
+    margins = data["input_margins"]
+    assert isinstance(margins, dict)
+    if data.get("estimator") == "observer":
+        what = "spectral radius" if data["loop_sampled"] else "largest real part (1/s)"
+        print(f"{data['scenario']}: linearised loop {what} {data['loop_margin']:.6f}, noise gain "
+              f"{data['noise_gain']:.4g} N·m RMS per rad of encoder LSB")  # fmt: skip
+        figures = "poles.png, margins.png"
+    else:
+        slowest = max(p[0] for p in data["closed_loop_poles"])  # type: ignore[attr-defined]
+        print(
+            f"{data['scenario']}: ||GF||inf {data['gf_hinf']:.4f} at "
+            f"{data['gf_peak_frequency']:.3g} rad/s, slowest closed-loop pole {slowest:.3f} rad/s"
+        )
+        figures = "gf.png, poles.png, disturbance.png, sensitivity.png, margins.png"
+    gm = margins["gain_margin"]
+    gain = "none" if gm is None else f"{20 * math.log10(gm):.1f} dB"
+    print(f"  at the plant input (q = {margins['angle']:.4g} rad): phase margin "
+          f"{margins['phase_margin']:.1f} deg at {margins['gain_crossover']:.4g} rad/s, delay "
+          f"margin {margins['delay_margin'] * 1e3:.1f} ms, gain margin {gain}")  # fmt: skip
+    print(f"wrote {out}/{figures}, analysis.json, analysis.md, report.html")
     return EXIT_OK
 
 

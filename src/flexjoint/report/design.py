@@ -18,8 +18,10 @@ from ..analysis.design_analysis import (
 )
 from ..design.certificate import sort_poles
 from ..design.eid import EIDDesign
+from ..design.observer_eid import ObserverEIDDesign
 from ..errors import ScenarioError
 from .html import write_html
+from .loop_analysis import MARGIN_UNITS, margin_rows, write_margins, write_observer_analysis
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -33,15 +35,19 @@ def _real(p: complex) -> float:
 
 
 def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
-    """Write ``gf.png``, ``poles.png``, ``disturbance.png``, ``sensitivity.png`` and
-    ``analysis.json`` for the EID design of ``scenario``; return the JSON data."""
+    """Write ``gf.png``, ``poles.png``, ``disturbance.png``, ``sensitivity.png``,
+    ``margins.png`` and ``analysis.json`` for the EID design of ``scenario``; return the
+    JSON data. A Kalman-estimator design gets :func:`write_observer_analysis`."""
     design = scenario.design
+    if isinstance(design, ObserverEIDDesign):
+        return write_observer_analysis(scenario, out)
     if not isinstance(design, EIDDesign):
         raise ScenarioError(
-            f"scenario {scenario.name!r}: flexjoint analyze shows the tracker design's GF and "
-            "observer; for estimator 'observer' use flexjoint design"
+            f"scenario {scenario.name!r}: flexjoint analyze shows an EID design; its controller "
+            f"is {scenario.controller.type!r}"
         )
     out.mkdir(parents=True, exist_ok=True)
+    margins = write_margins(scenario, out)
     cert = design.certificate
     settings = design.settings
 
@@ -129,8 +135,10 @@ def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
             "disturbance_gain_at_1_rad_s": "rad per rad/s^4",
             "sensitivity.rho.values": "1", "sensitivity.time_constant.values": "s",
             "sensitivity.*.slowest_pole": "rad/s",
+            **{f"input_margins.{k}": v for k, v in MARGIN_UNITS.items()},
         },
         **cert.as_dict(),
+        "input_margins": margins.as_dict(),
         "closed_loop_poles": [[float(p.real), float(p.imag)] for p in sorted(loop, key=_real)],
         "disturbance_gain_at_1_rad_s": {
             "with_eid": float(np.interp(1.0, FREQUENCIES, with_eid)),
@@ -144,7 +152,8 @@ def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
         },
     }  # fmt: skip
     (out / "analysis.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    (out / "analysis.md").write_text(_markdown(scenario.name, design, loop, data), encoding="utf-8")
+    text = _markdown(scenario.name, design, loop, data, margin_rows(margins))
+    (out / "analysis.md").write_text(text, encoding="utf-8")
     write_html(out / "analysis.md")
     return data
 
@@ -155,8 +164,14 @@ def _poles(poles: np.ndarray) -> str:
     )
 
 
-def _markdown(name: str, design: EIDDesign, loop: np.ndarray, data: dict[str, object]) -> str:
-    """``analysis.md``: the design's numbers with units, and the four figures."""
+def _markdown(
+    name: str,
+    design: EIDDesign,
+    loop: np.ndarray,
+    data: dict[str, object],
+    margins: list[tuple[str, str, str]],
+) -> str:
+    """``analysis.md``: the design's numbers with units, and the five figures."""
     cert, settings = design.certificate, design.settings
     gains = data["disturbance_gain_at_1_rad_s"]
     assert isinstance(gains, dict)
@@ -172,6 +187,7 @@ def _markdown(name: str, design: EIDDesign, loop: np.ndarray, data: dict[str, ob
         ("|e1/δ| at 1 rad/s with the EID estimate", "rad per rad/s⁴", f"{gains['with_eid']:.3g}"),
         ("|e1/δ| at 1 rad/s, observer + feedback only", "rad per rad/s⁴",
          f"{gains['without']:.3g}"),
+        *margins,
         ("certified", "—", "yes" if cert.certified else "no"),
     ]  # fmt: skip
     lines = [
@@ -191,6 +207,8 @@ def _markdown(name: str, design: EIDDesign, loop: np.ndarray, data: dict[str, ob
         "![disturbance to tracking error, with and without the EID estimate](disturbance.png)",
         "",
         "![sensitivity of ‖GF‖∞ and of the slowest loop pole to ρ and T](sensitivity.png)",
+        "",
+        "![Bode figure of the loop broken at the plant input](margins.png)",
         "",
     ]
     return "\n".join(lines)

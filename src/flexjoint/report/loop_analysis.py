@@ -1,0 +1,147 @@
+"""``flexjoint analyze`` of the loop at the plant input: its Bode figure and margins, and
+the whole analysis of a Kalman-estimator design (poles, sampled loop, noise, margins)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import control
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..analysis.margins import InputMargins, margins_of, scenario_loop
+from ..design.observer_eid import ObserverCertificate
+from .html import write_html
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+BODE_FREQUENCIES = np.logspace(-2, 3, 600)
+"""rad/s: the Bode figure's grid (the margins come from python-control, not from it)."""
+
+MARGIN_UNITS = {
+    "gain_margin": "1", "phase_margin": "deg", "delay_margin": "s",
+    "gain_crossover": "rad/s", "phase_crossover": "rad/s", "angle": "rad",
+}  # fmt: skip
+
+
+def write_margins(scenario: Scenario, out: Path) -> InputMargins:
+    """``margins.png``: the Bode figure of ``L(s)`` at the plant input with its margins."""
+    loop, angle = scenario_loop(scenario)
+    margins = margins_of(loop, angle)
+    response = control.frequency_response(loop, BODE_FREQUENCIES)
+    magnitude = np.abs(np.squeeze(response.complex))
+    phase = np.degrees(np.unwrap(np.angle(np.squeeze(response.complex))))
+    phase -= 360.0 * np.ceil(phase[0] / 360.0)  # start in (−360°, 0°]
+    fig = Figure(figsize=(8, 6))
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.loglog(BODE_FREQUENCIES, magnitude)
+    top.axhline(1.0, color="k", lw=0.6, ls="--")
+    top.set_ylabel("|L(jω)|")
+    top.set_title(
+        f"{scenario.name}: loop broken at τ, at q = {margins.angle:.4g} rad\n"
+        f"phase margin {margins.phase_margin:.1f}° at {margins.gain_crossover:.3g} rad/s, "
+        f"delay margin {margins.delay_margin * 1e3:.3g} ms, "
+        f"gain margin {20 * math.log10(margins.gain_margin):.1f} dB"
+    )
+    bottom.semilogx(BODE_FREQUENCIES, phase)
+    for level in range(-180 - 360 * 4, 180 + 360 * 4, 360):  # −180° (mod 360) in view
+        if phase.min() - 10 <= level <= phase.max() + 10:
+            bottom.axhline(level, color="k", lw=0.6, ls="--")
+    for ax in (top, bottom):
+        ax.axvline(margins.gain_crossover, color="C3", lw=0.8, ls=":")
+        ax.grid(True, which="both", alpha=0.3)
+    bottom.set_ylabel("phase, deg")
+    bottom.set_xlabel("ω, rad/s")
+    fig.tight_layout()
+    fig.savefig(out / "margins.png", dpi=120)
+    return margins
+
+
+def margin_rows(margins: InputMargins) -> list[tuple[str, str, str]]:
+    """``(quantity, unit, value)`` rows of the margins for a report."""
+    gm = margins.gain_margin
+    limit = "a lower limit: the plant is not open-loop stable" if gm < 1 else "an upper limit"
+    return [
+        ("phase margin at the plant input", "deg", f"{margins.phase_margin:.4g}"),
+        ("gain crossover", "rad/s", f"{margins.gain_crossover:.4g}"),
+        ("delay margin (phase margin / crossover)", "s", f"{margins.delay_margin:.4g}"),
+        (f"gain margin ({limit})", "dB", f"{20 * math.log10(gm):.4g}" if gm > 0 else "—"),
+    ]
+
+
+def write_observer_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
+    """``analysis.json``, ``analysis.md``, ``report.html``, ``poles.png`` and
+    ``margins.png`` of a Kalman-estimator design: its estimator and feedback poles,
+    the linearised sampled loop's spectral radius along the reference, the torque
+    noise per encoder LSB and the margins at the plant input."""
+    out.mkdir(parents=True, exist_ok=True)
+    cert = scenario.certificate
+    assert isinstance(cert, ObserverCertificate)  # the caller's dispatch
+    margins = write_margins(scenario, out)
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2)
+    for ax, poles, title in (
+        (axes[0], cert.estimator_poles, "Kalman estimator"),
+        (axes[1], cert.feedback_poles, "A_ζ + B_ζ K_f (feedback)"),
+    ):
+        ax.plot(poles.real, poles.imag, "x", ms=9, mew=2)
+        ax.axvline(0.0, color="k", lw=0.5)
+        ax.set_xlabel("Re, rad/s")
+        ax.set_ylabel("Im, rad/s")
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out / "poles.png", dpi=120)
+    counts = scenario.sensor.counts_per_revolution
+    noise = None if counts is None else cert.noise_gain * 2 * math.pi / counts
+    data: dict[str, object] = {
+        "scenario": scenario.name,
+        "estimator": "observer",
+        **cert.as_dict(),
+        "noise_rms_torque": noise,
+        "input_margins": margins.as_dict(),
+        "units": {
+            "estimator_poles": "rad/s", "feedback_poles": "rad/s", "loop_margin": "1",
+            "noise_gain": "N·m per rad of encoder LSB", "noise_rms_torque": "N·m",
+            **{f"input_margins.{k}": v for k, v in MARGIN_UNITS.items()},
+        },
+    }  # fmt: skip
+    (out / "analysis.json").write_text(json.dumps(data, indent=2, default=_json) + "\n",
+                                       encoding="utf-8")  # fmt: skip
+    what = "spectral radius" if cert.sampled else "largest real part, 1/s"
+    rows = [
+        (f"linearised loop along the reference: {what}", "1", f"{cert.loop_margin:.6f}"),
+        ("worst at q", "rad", f"{cert.worst_angle:.4f}"),
+        ("torque noise per encoder LSB", "N·m per rad", f"{cert.noise_gain:.4g}"),
+        ("torque noise at this encoder", "N·m RMS", "—" if noise is None else f"{noise:.4g}"),
+        *margin_rows(margins),
+        ("certified", "—", "yes" if cert.certified else "no"),
+    ]
+    lines = [
+        f"# {scenario.name}: analysis of the Kalman-estimator EID design",
+        "",
+        "The estimator and feedback of the design, the sampled loop linearised along the "
+        "reference, and the continuous loop broken at the plant input (linearised at rest "
+        f"at q = {margins.angle:.4g} rad on the nominal plant).",
+        "",
+        "| quantity | unit | value |",
+        "|---|---|---|",
+        *(f"| {a} | {b} | {c} |" for a, b, c in rows),
+        "",
+        "![poles of the estimator and the feedback](poles.png)",
+        "",
+        "![Bode figure of the loop broken at the plant input](margins.png)",
+        "",
+    ]
+    (out / "analysis.md").write_text("\n".join(lines), encoding="utf-8")
+    write_html(out / "analysis.md")
+    return data
+
+
+def _json(value: object) -> object:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON: {type(value).__name__}")

@@ -1,0 +1,90 @@
+"""Margins at the plant input (``flexjoint analyze``): the loop broken at τ, linearised
+at rest, against the same loop assembled here from python-control systems
+(``to_statespace()`` of the controller, the plant linearised by hand), whose margins
+``control.stability_margins`` gives. Both are one linear loop in two realizations
+(their responses agree to 1e-8, evaluated in 40 digits); python-control's polynomial
+method needs each balanced (a diagonal similarity: the same transfer function), and
+then the margins agree to 1e-6."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+
+import flexjoint
+from flexjoint.analysis.margins import input_margins
+from flexjoint.cli import main
+from flexjoint.sim.assembly import scenario_controller
+
+
+def _plant(scenario: flexjoint.Scenario, angle: float) -> control.StateSpace:
+    """(4)-(5) on the nominal plant linearised at rest at ``angle``: τ to [q, θ]."""
+    p = scenario.nominal
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1],
+                  [-(p.K + p.mgL * math.cos(angle)) / p.J, p.K / p.J, 0, 0],
+                  [p.K / p.I, -p.K / p.I, 0, 0]])  # fmt: skip
+    B = np.array([[0.0], [0.0], [0.0], [1.0 / p.I]])
+    return control.ss(A, B, np.eye(4)[:2], 0.0)
+
+
+def _margins(L: control.StateSpace) -> tuple[float, float, float, float]:
+    A, T = scipy.linalg.matrix_balance(L.A, permute=False)
+    Ti = np.diag(1.0 / np.diag(T))
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(control.ss(A, Ti @ L.B, L.C @ T, L.D))
+    return gm, pm, wgc, wpc
+
+
+def _ours(name: str) -> tuple[float, float, float, float]:
+    m = input_margins(flexjoint.load_scenario(name))
+    return m.gain_margin, m.phase_margin, m.gain_crossover, m.phase_crossover
+
+
+def test_kalman_design_margins_match_python_control() -> None:
+    """position-4096's torque is the linear part's output v0 of [q, θ, sin q, τ]
+    (docs/deploy.md's loop): at π/2, sin q is linearised to cos(π/2) q = 0."""
+    scenario = flexjoint.load_scenario("position-4096")
+    controller, _ = scenario_controller(scenario, True)
+    K = controller.to_statespace()  # type: ignore[union-attr]
+    angle = math.pi / 2
+    P = _plant(scenario, angle)
+    readings = control.ss(P.A, P.B, np.vstack([P.C, [math.cos(angle), 0, 0, 0]]), 0.0)
+    L = -(control.series(readings, K[0, [0, 1, 2]]) + K[0, 3])
+    np.testing.assert_allclose(_ours("position-4096"), _margins(L), rtol=1e-6)
+
+
+def test_tracker_design_margins_match_python_control() -> None:
+    """paper-position: at rest at π/2 the converter (15) is τ = (IJ/K) u_e − K(q − θ)
+    plus constants (ξ_s and its derivatives vanish with z2 = z3 = 0 and cos q = 0)."""
+    scenario = flexjoint.load_scenario("paper-position")
+    controller, _ = scenario_controller(scenario, True)
+    K = controller.to_statespace()  # type: ignore[union-attr]
+    assert K.input_labels[:2] == ["q", "tau"] and K.output_labels[0] == "u_e"
+    p = scenario.nominal
+    P = _plant(scenario, math.pi / 2)
+    u_e = control.series(P[0, 0], K[0, 0]) + K[0, 1]
+    L = -(p.I * p.J / p.K * u_e - p.K * (P[0, 0] - P[1, 0]))
+    np.testing.assert_allclose(_ours("paper-position"), _margins(L), rtol=1e-6)
+
+
+def test_analyze_of_a_kalman_design_writes_its_numbers(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Once refused ("use flexjoint design"): the sampled loop, the noise and the margins,
+    with units; the JSON holds the certificate's own numbers."""
+    assert main(["analyze", "position-4096", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    data = json.loads((tmp_path / "analysis.json").read_text(encoding="utf-8"))
+    cert = flexjoint.load_scenario("position-4096").certificate
+    assert data["loop_margin"] == cert.loop_margin  # type: ignore[union-attr]
+    assert data["noise_rms_torque"] == pytest.approx(cert.noise_gain * 2 * math.pi / 4096)  # type: ignore[union-attr]
+    m = data["input_margins"]
+    assert m["phase_margin"] == pytest.approx(66.338, abs=1e-3)  # docs/deploy.md's 66.3 deg
+    assert m["delay_margin"] == pytest.approx(math.radians(m["phase_margin"]) / m["gain_crossover"])
+    assert data["units"]["input_margins.delay_margin"] == "s"
+    assert f"phase margin {m['phase_margin']:.1f} deg at {m['gain_crossover']:.4g} rad/s" in out
+    for name in ("poles.png", "margins.png", "analysis.md", "report.html"):
+        assert (tmp_path / name).stat().st_size > 0
