@@ -115,7 +115,7 @@ def write_observer_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
     rows = [
         (f"linearised loop along the reference: {what}", "1", f"{cert.loop_margin:.6f}"),
         ("worst at q", "rad", f"{cert.worst_angle:.4f}"),
-        ("torque noise per encoder LSB", "N·m per rad", f"{cert.noise_gain:.4g}"),
+        ("torque noise per encoder LSB", "N·m RMS per rad of LSB", f"{cert.noise_gain:.4g}"),
         ("torque noise at this encoder", "N·m RMS", "—" if noise is None else f"{noise:.4g}"),
         *margin_rows(margins),
         ("certified", "—", "yes" if cert.certified else "no"),
