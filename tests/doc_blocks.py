@@ -60,7 +60,10 @@ def console_commands(block: str) -> list[Command]:
     commands: list[Command] = []
     for line in block.splitlines():
         if line.startswith("$ "):
-            commands.append(Command(line[2:].split()[1:], ""))
+            program, *args = line[2:].split()
+            if program != "flexjoint":  # the tests run the package's command only
+                raise ValueError(f"a console block runs {program!r}, not flexjoint: {line}")
+            commands.append(Command(args, ""))
         elif commands:
             last = commands[-1]
             commands[-1] = Command(last.args, last.expected + line + "\n")
