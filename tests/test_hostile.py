@@ -255,8 +255,12 @@ def test_interrupt_inside_a_compiled_kernel_exits_130(capsys, monkeypatch, tmp_p
 
 
 def test_analyze_refuses_before_creating_its_folder(capsys, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """A scenario analyze cannot serve (a PD controller: no EID design to analyse)."""
+    head, _, _ = PRESET.partition("[controller]")
+    pd = _file(tmp_path, head + '[controller]\ntype = "pd"\n', "pd.toml")
     out = tmp_path / "analysis"
-    _one_line_error(capsys, ["analyze", "position-4096", "--out", str(out)])
+    err = _one_line_error(capsys, ["analyze", str(pd), "--out", str(out)])
+    assert "the EID design and its certificate need type 'eid'" in err
     assert not out.exists()
 
 
