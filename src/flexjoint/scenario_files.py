@@ -30,23 +30,44 @@ def preset_description(name: str) -> str:
     return description if isinstance(description, str) else ""
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | Path) -> Scenario | ArmScenario:
     """Load a preset by name (see :func:`preset_names`) or a TOML file by path.
+
+    A file with ``[[links]]`` is an n-link arm and gives an
+    :class:`~flexjoint.arm_scenario.ArmScenario`; any other file is a single link
+    and gives a :class:`~flexjoint.scenario.Scenario`. Both run with
+    :func:`flexjoint.simulate`.
 
     Raises
     ------
     ScenarioError
         For an unknown preset, an unreadable file, invalid TOML, an unknown key,
         a wrong type or a value out of range; the message names the key.
-    """
-    from .scenario_toml import scenario_from_mapping  # the design layers, only when needed
 
+    Examples
+    --------
+    >>> load_scenario("paper-position").name, load_scenario("two-link-position").n
+    ('paper-position', 2)
+    """
     data, source = _parsed(name_or_path)
     if "links" in data:
-        raise ScenarioError(
-            f"{source} is an arm scenario ([[links]]); load it with load_arm_scenario"
-        )
+        from .arm_scenario_toml import arm_scenario_from_mapping
+
+        return arm_scenario_from_mapping(data, source=source)
+    from .scenario_toml import scenario_from_mapping  # the design layers, only when needed
+
     return scenario_from_mapping(data, source=source)
+
+
+def load_link_scenario(name_or_path: str | Path, command: str) -> Scenario:
+    """:func:`load_scenario` for code that serves one link only; ``command`` names it in
+    the refusal of an arm file."""
+    scenario = load_scenario(name_or_path)
+    from .scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"{scenario.name}: {command} serves single-link scenarios only")
+    return scenario
 
 
 def load_arm_scenario(name_or_path: str | Path) -> ArmScenario:

@@ -13,7 +13,7 @@ from ..analysis.metrics import METRIC_UNITS, Metrics
 from ..design.certificate import StabilityCertificate, sort_poles
 from ..design.eid import EIDDesign
 from ..scenario import Scenario
-from ..scenario_files import load_scenario
+from ..scenario_files import load_link_scenario
 from ..sim.dispatch import simulate
 from ..sim.result import SimulationResult, Status
 from .html import write_html
@@ -135,7 +135,7 @@ def reproduce(out_dir: str | Path) -> dict[str, dict]:
     report: dict[str, dict] = {}
     rows: dict[str, list[tuple[str, str, str, str]]] = {}
     for name, printed in PAPER.items():
-        scenario = load_scenario(name)
+        scenario = load_link_scenario(name, "the paper reproduction")
         design = scenario.design
         assert isinstance(design, EIDDesign), "the paper presets use the tracker"
         certificate = design.certificate

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
 from ..control.base import Controller
 from ..control.digital import DigitalController
@@ -26,11 +26,28 @@ from .sampled import run_digital, run_digital_batch
 from .sampled_kernel import run_sampled_batch
 
 if TYPE_CHECKING:
+    from ..arm_scenario import ArmScenario
     from ..scenario import Scenario
+    from .arm_result import ArmResult
 
 
-def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> SimulationResult:
+@overload
+def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> SimulationResult: ...
+
+
+@overload
+def simulate(scenario: ArmScenario, *, allow_uncertified: bool | None = None) -> ArmResult: ...
+
+
+def simulate(
+    scenario: Scenario | ArmScenario, *, allow_uncertified: bool | None = None
+) -> SimulationResult | ArmResult:
     """Simulate ``scenario``: its true plant under its controller, designed from the nominal.
+
+    A single link gives a :class:`SimulationResult`; an n-link
+    :class:`~flexjoint.arm_scenario.ArmScenario` an
+    :class:`~flexjoint.sim.arm_result.ArmResult` with a joint axis
+    (:func:`~flexjoint.sim.arm_dispatch.simulate_arm_scenario`).
 
     An EID design is checked against its certificate first; the baselines
     have none and run as designed. A scenario with ``digital`` (``[controller]
@@ -62,6 +79,12 @@ def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> Si
     from the method's continuous extension, the torque re-evaluated there. See
     :mod:`~flexjoint.sim.exponential` and :class:`~flexjoint.solver.SolverOptions`.
     """
+    from ..arm_scenario import ArmScenario
+
+    if isinstance(scenario, ArmScenario):
+        from .arm_dispatch import simulate_arm_scenario
+
+        return simulate_arm_scenario(scenario, allow_uncertified=bool(allow_uncertified))
     require_scenario(scenario, "simulate")
     if scenario.digital is not None:
         return simulate_sampled(scenario, allow_uncertified=allow_uncertified)
