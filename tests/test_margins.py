@@ -88,3 +88,69 @@ def test_analyze_of_a_kalman_design_writes_its_numbers(tmp_path: Path, capsys) -
     assert f"phase margin {m['phase_margin']:.1f} deg at {m['gain_crossover']:.4g} rad/s" in out
     for name in ("poles.png", "margins.png", "analysis.md", "report.html"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+@pytest.mark.parametrize("preset", ["paper-position", "tracking-observer", "paper-tracking"])
+def test_one_link_arm_has_the_single_link_margins(preset: str) -> None:
+    """The arm's linearisation (every torque broken, the plant and law differenced) of a
+    one-link arm against the single link's (the plant closed form, the law differenced
+    in its outputs): two realizations of one loop. Central differences at 1e-6 carry
+    O(1e-10) relative error into the entries, so 1e-6 on the margins (python-control's
+    bar above) is what two correct linearisations meet."""
+    from flexjoint.analysis.margins import arm_open_loop, joint_loop, margins_of
+    from flexjoint.control.arm_eid import arm_eid_controller
+    from flexjoint.design.arm_eid import ArmEIDDesign
+    from flexjoint.model.arm import ArmParameters
+
+    scenario = flexjoint.load_scenario(preset)
+    single = input_margins(scenario)
+    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
+                                        scenario.controller, [scenario.reference])
+    loop = joint_loop(arm_open_loop(arm_eid_controller(design), np.array([single.angle])), 0)
+    arm = margins_of(loop, single.angle)
+    for key in ("gain_margin", "phase_margin", "gain_crossover", "phase_crossover"):
+        assert getattr(arm, key) == pytest.approx(getattr(single, key), rel=1e-6), key
+
+
+def test_arm_gain_crossovers_are_every_unit_crossing() -> None:
+    """Each crossover the Hamiltonian gives has |L| = 1 by a direct solve, to the
+    bisection's rounding, and a log grid of 20,000 points between 0.01 and 1e4 rad/s
+    finds no sign change of |L| − 1 that is not next to one: none is missed."""
+    from flexjoint.analysis.margins import arm_loops, balanced, gain_crossovers, response
+
+    loops, _ = arm_loops(flexjoint.load_scenario("two-link-tracking"))
+    for loop in loops:
+        system = balanced(loop)
+        crossings = gain_crossovers(system)
+        assert crossings
+        for w in crossings:
+            assert abs(abs(response(system, w)) - 1.0) < 1e-9
+        grid = np.logspace(-2, 4, 20_000)
+        gain = np.array([abs(response(system, w)) for w in grid]) - 1.0
+        changes = grid[np.nonzero(np.diff(np.sign(gain)))[0]]
+        assert len(changes) == len(crossings)
+        for w in changes:
+            assert min(abs(np.log(w / c)) for c in crossings) < np.log(grid[1] / grid[0])
+
+
+def test_analyze_of_an_arm_gives_each_joints_margins(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Per joint the margins of the loop broken at its torque with the other closed;
+    closing it too gives the coupled loop, whose poles at rest must be stable: the
+    sum of the broken loops is the whole loop the coupled check scans."""
+    from flexjoint.analysis.margins import arm_open_loop
+    from flexjoint.control.arm_eid import arm_eid_controller
+
+    out = tmp_path / "a"
+    assert main(["analyze", "two-link-4096", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    data = json.loads((out / "analysis.json").read_text(encoding="utf-8"))
+    assert len(data["joints"]) == 2 and "joint 2 at the plant input" in printed
+    scenario = flexjoint.load_scenario("two-link-4096")
+    for joint in data["joints"]:
+        m = joint["input_margins"]
+        assert m["phase_margin"] > 30.0 and m["delay_margin"] > 2 * scenario.sample_time
+    angles = np.array([j["input_margins"]["angle"] for j in data["joints"]])
+    P = arm_open_loop(arm_eid_controller(scenario.design), angles)
+    assert np.max(np.linalg.eigvals(P.A + P.B @ P.C).real) < 0.0
+    for name in ("margins.png", "poles.png", "analysis.md", "report.html"):
+        assert (out / name).stat().st_size > 0

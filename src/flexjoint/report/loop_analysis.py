@@ -32,33 +32,41 @@ def write_margins(scenario: Scenario, out: Path) -> InputMargins:
     """``margins.png``: the Bode figure of ``L(s)`` at the plant input with its margins."""
     loop, angle = scenario_loop(scenario)
     margins = margins_of(loop, angle)
-    response = control.frequency_response(loop, BODE_FREQUENCIES)
-    magnitude = np.abs(np.squeeze(response.complex))
-    phase = np.degrees(np.unwrap(np.angle(np.squeeze(response.complex))))
-    phase -= 360.0 * np.ceil(phase[0] / 360.0)  # start in (−360°, 0°]
-    fig = Figure(figsize=(8, 6))
-    top, bottom = fig.subplots(2, 1, sharex=True)
-    top.loglog(BODE_FREQUENCIES, magnitude)
-    top.axhline(1.0, color="k", lw=0.6, ls="--")
-    top.set_ylabel("|L(jω)|")
-    top.set_title(
-        f"{scenario.name}: loop broken at τ, at q = {margins.angle:.4g} rad\n"
-        f"phase margin {margins.phase_margin:.1f}° at {margins.gain_crossover:.3g} rad/s, "
-        f"delay margin {margins.delay_margin * 1e3:.3g} ms, "
-        f"gain margin {20 * math.log10(margins.gain_margin):.1f} dB"
+    bode_figure(scenario.name, [("loop broken at τ", loop, margins)]).savefig(
+        out / "margins.png", dpi=120
     )
-    bottom.semilogx(BODE_FREQUENCIES, phase)
-    for level in range(-180 - 360 * 4, 180 + 360 * 4, 360):  # −180° (mod 360) in view
-        if phase.min() - 10 <= level <= phase.max() + 10:
-            bottom.axhline(level, color="k", lw=0.6, ls="--")
-    for ax in (top, bottom):
-        ax.axvline(margins.gain_crossover, color="C3", lw=0.8, ls=":")
-        ax.grid(True, which="both", alpha=0.3)
-    bottom.set_ylabel("phase, deg")
-    bottom.set_xlabel("ω, rad/s")
-    fig.tight_layout()
-    fig.savefig(out / "margins.png", dpi=120)
     return margins
+
+
+def bode_figure(name: str, loops: list[tuple[str, control.StateSpace, InputMargins]]) -> Figure:
+    """Magnitude over phase of each loop (one column a loop), its margins in the title."""
+    fig = Figure(figsize=(8 * len(loops) ** 0.5 + 1, 6), layout="constrained")
+    axes = fig.subplots(2, len(loops), sharex=True, squeeze=False)
+    for (title, loop, margins), top, bottom in zip(loops, axes[0], axes[1], strict=True):
+        values = np.squeeze(control.frequency_response(loop, BODE_FREQUENCIES).complex)
+        phase = np.degrees(np.unwrap(np.angle(values)))
+        phase -= 360.0 * np.ceil(phase[0] / 360.0)  # start in (−360°, 0°]
+        top.loglog(BODE_FREQUENCIES, np.abs(values))
+        top.axhline(1.0, color="k", lw=0.6, ls="--")
+        top.set_ylabel("|L(jω)|")
+        gm = margins.gain_margin
+        gain = f"{20 * math.log10(gm):.1f} dB" if 0 < gm < math.inf else "none"
+        top.set_title(
+            f"{name}: {title}, at q = {margins.angle:.4g} rad\n"
+            f"phase margin {margins.phase_margin:.1f}° at {margins.gain_crossover:.3g} rad/s, "
+            f"delay margin {margins.delay_margin * 1e3:.3g} ms, gain margin {gain}",
+            fontsize=9,
+        )
+        bottom.semilogx(BODE_FREQUENCIES, phase)
+        for level in range(-180 - 360 * 4, 180 + 360 * 4, 360):  # −180° (mod 360) in view
+            if phase.min() - 10 <= level <= phase.max() + 10:
+                bottom.axhline(level, color="k", lw=0.6, ls="--")
+        for ax in (top, bottom):
+            ax.axvline(margins.gain_crossover, color="C3", lw=0.8, ls=":")
+            ax.grid(True, which="both", alpha=0.3)
+        bottom.set_ylabel("phase, deg")
+        bottom.set_xlabel("ω, rad/s")
+    return fig
 
 
 def margin_rows(margins: InputMargins) -> list[tuple[str, str, str]]:

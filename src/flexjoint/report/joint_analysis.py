@@ -1,0 +1,109 @@
+"""``flexjoint analyze`` of an n-joint arm: each chain's design, the coupled loop's check
+and, per joint, the margins at the plant input with the other joints' loops closed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..analysis.margins import arm_loops, margins_of
+from ..arm_scenario import ArmScenario
+from .arm_design import arm_design_summary
+from .html import write_html
+from .loop_analysis import MARGIN_UNITS, bode_figure, margin_rows
+
+
+def write_arm_analysis(scenario: ArmScenario, out: Path) -> dict[str, object]:
+    """Write ``analysis.json``, ``analysis.md``, ``report.html``, ``poles.png`` and
+    ``margins.png`` of ``scenario``'s EID design; return the JSON data.
+
+    ``joints[i]`` is :func:`~flexjoint.report.arm_design.arm_design_summary`'s entry of
+    joint i with its ``input_margins``: the continuous loop broken at τ_i on the
+    nominal arm at rest at the references' final values, every other joint's loop
+    closed (:func:`~flexjoint.analysis.margins.joint_loop`). A digital loop is
+    approximated by its continuous controller here, as for one link.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    summary = arm_design_summary(scenario)
+    loops, angles = arm_loops(scenario)
+    margins = [margins_of(loop, float(a)) for loop, a in zip(loops, angles, strict=True)]
+    joints: list[dict[str, Any]] = summary["joints"]  # type: ignore[assignment]
+    for joint, m in zip(joints, margins, strict=True):
+        joint["input_margins"] = m.as_dict()
+    figure = bode_figure(scenario.name, [
+        (f"joint {i + 1} broken at τ{i + 1}", loop, m)
+        for i, (loop, m) in enumerate(zip(loops, margins, strict=True))
+    ])  # fmt: skip
+    figure.savefig(out / "margins.png", dpi=120)
+    _poles_figure(scenario.name, joints).savefig(out / "poles.png", dpi=120)
+    data: dict[str, object] = {
+        **summary,
+        "units": {"feedback_poles": "rad/s", "observer_poles": "rad/s",
+                  "estimator_poles": "rad/s", "kalman_poles": "rad/s",
+                  **{f"input_margins.{k}": v for k, v in MARGIN_UNITS.items()}},
+    }  # fmt: skip
+    (out / "analysis.json").write_text(json.dumps(data, indent=2, default=_json) + "\n",
+                                       encoding="utf-8")  # fmt: skip
+    check = summary["coupled_check"]
+    assert isinstance(check, dict)
+    rows = [
+        ("coupled loop along the references: largest real part", "1/s",
+         f"{check['largest_real_part']:+.4g}"),
+        ("its share of unstable frozen points", "1", f"{check['unstable_fraction']:.0%}"),
+    ]  # fmt: skip
+    for i, m in enumerate(margins):
+        rows += [(f"joint {i + 1}: {a}", b, c) for a, b, c in margin_rows(m)]
+    rows.append(("certified", "—", "yes" if summary["certified"] else "no"))
+    lines = [
+        f"# {scenario.name}: analysis of the {scenario.n}-joint EID design",
+        "",
+        "Each joint's chain (its poles), the coupled loop linearised along the references, "
+        "and per joint the continuous loop broken at that joint's torque with the others "
+        "closed, linearised at rest at "
+        f"q = {np.round(angles, 4).tolist()} rad on the nominal arm.",
+        "",
+        "| quantity | unit | value |",
+        "|---|---|---|",
+        *(f"| {a} | {b} | {c} |" for a, b, c in rows),
+        "",
+        "![poles of each chain](poles.png)",
+        "",
+        "![Bode figures of the loops broken at each joint's torque](margins.png)",
+        "",
+    ]
+    (out / "analysis.md").write_text("\n".join(lines), encoding="utf-8")
+    write_html(out / "analysis.md")
+    return data
+
+
+def _poles_figure(name: str, joints: list[dict[str, Any]]) -> Figure:
+    """Per joint: its chain's feedback poles and its estimator's (observer, Kalman)."""
+    fig = Figure(figsize=(5 * len(joints) + 1, 4), layout="constrained")
+    axes = fig.subplots(1, len(joints), squeeze=False)[0]
+    for i, (ax, joint) in enumerate(zip(axes, joints, strict=True)):
+        leftmost = -1.0
+        for key, marker in (("feedback_poles", "x"), ("observer_poles", "+"),
+                            ("estimator_poles", "+"), ("kalman_poles", "1")):  # fmt: skip
+            if key in joint:
+                poles = np.array(joint[key], dtype=float).reshape(-1, 2)
+                ax.plot(poles[:, 0], poles[:, 1], marker, ms=9, mew=2,
+                        label=key.replace("_", " "))  # fmt: skip
+                leftmost = min(leftmost, float(poles[:, 0].min()))
+        ax.axvline(0.0, color="k", lw=0.5)
+        ax.set_xscale("symlog", linthresh=1.0)
+        ax.set_xlim(3.0 * leftmost, 1.0)
+        ax.set_xlabel("Re, rad/s (symmetric log)")
+        ax.set_ylabel("Im, rad/s")
+        ax.set_title(f"{name}: joint {i + 1}", fontsize=10)
+        ax.legend(fontsize=8)
+    return fig
+
+
+def _json(value: object) -> object:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON: {type(value).__name__}")
