@@ -246,8 +246,9 @@ def test_encoders_need_a_digital_loop(capsys: pytest.CaptureFixture[str], tmp_pa
         ["compare", "two-link-4096"],
         ["montecarlo", "two-link-4096", "--runs", "2", "--out", str(tmp_path / "mc")],
     ):
+        command[1] = str(path)
         assert cli.main(command) == 2
-        assert "continuous time, without encoder models" in capsys.readouterr().err
+        assert "give [controller] sample_time" in capsys.readouterr().err
 
 
 def test_design_prints_the_chains_the_kalman_poles_and_the_coupled_check(
@@ -343,3 +344,52 @@ def test_digital_controller_of_an_arm_honours_its_scenario() -> None:
     steps = [[c.step(q, th) for q, th in readings] for c in (built, own, undelayed)]
     np.testing.assert_array_equal(steps[0], steps[1])
     assert not np.array_equal(steps[0], steps[2])
+
+
+def test_compare_runs_every_controller_through_the_digital_loop(
+    tmp_path, capsys: pytest.CaptureFixture[str],
+) -> None:
+    """On an arm with a sample time and encoders, compare's EID row is the scenario's own
+    digital run (the same controller, delay, encoders and seed: its metrics to the last
+    bit), and each baseline runs through the same loop."""
+    from flexjoint import cli
+
+    def short(data: dict) -> None:
+        data["duration"] = 1.0
+        data["metrics"]["after"] = 0.5
+
+    path = _variant_file(tmp_path, "two-link-4096", short)
+    assert cli.main(["compare", str(path), "--controllers", "eid,pd", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    scenario = flexjoint.load_scenario(path)
+    own = flexjoint.simulate(scenario)
+    assert own.t.size == 1001  # the digital loop: one row per 1 ms sample
+    for joint, m in zip(data["eid"]["joints"], own.metrics(0.5), strict=True):
+        assert joint == m.as_dict()
+    assert data["pd"]["status"] == "ok" and len(data["pd"]["joints"]) == 2
+    assert data["pd"]["nominal"]["status"] == "ok"
+
+
+def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) -> None:
+    """Each row of a study of two-link-4096 (1 kHz, delay, encoders) is the digital run of
+    its drawn arm under the scenario's own digital controller: metrics to the last bit."""
+    from flexjoint.analysis.arm_montecarlo import box_dimensions, drawn_arm, run_arm_study
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled
+
+    def short(data: dict) -> None:
+        data["duration"] = 0.5
+        data["metrics"]["after"] = 0.25
+
+    scenario = flexjoint.load_scenario(_variant_file(tmp_path, "two-link-4096", short))
+    study = run_arm_study(scenario, 2, seed=3)
+    assert study.fraction_stable == 1.0 and study.t.size == 501
+    digital = flexjoint.digital_controller(scenario)
+    dims = box_dimensions(scenario)
+    for _, row in study.table.iterrows():
+        arm = drawn_arm(scenario, {(k, i): row[f"{k}_{i + 1}"] for k, i in dims})
+        run = simulate_arm_sampled(arm, digital, scenario.disturbances, scenario.initial_state,
+                                   scenario.duration, bound=scenario.state_bound,
+                                   sensor=scenario.sensor)
+        for j, m in enumerate(run.metrics(0.25)):
+            assert row[f"max_error_after_{j + 1}"] == m.max_error_after
+            assert row[f"peak_torque_{j + 1}"] == m.peak_torque

@@ -1,6 +1,11 @@
 """Monte Carlo studies of arm scenarios: many true arms drawn from the ``[uncertainty]``
 box, run on the batch engine, measured per joint.
 
+A scenario with ``[controller] sample_time`` runs every arm through its digital
+loop on its encoders (one realisation for all runs, as a single link's digital
+batch), one run after the other: the controller runs in Python, about 5 s per
+20 s of two joints at 1 kHz.
+
 Draws follow :mod:`flexjoint.model.uncertainty`: ``uniform`` gives run ``i``
 ``SeedSequence(seed, spawn_key=(i,))``; ``lhs`` is one Latin hypercube of all
 runs from ``SeedSequence(seed)``. Every box key is drawn independently for
@@ -25,6 +30,9 @@ from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
 from ..model.uncertainty import SamplingDesign, unit_cube
 from ..sim.arm import simulate_arm_batch
+from ..sim.arm_digital_build import arm_digital_controller
+from ..sim.arm_dispatch import check_sensor_loop
+from ..sim.arm_sampled import simulate_arm_sampled_batch
 from ..sim.result import Status
 from .arm_compare import arm_controller
 
@@ -130,11 +138,16 @@ def run_arm_study(
         raise ParameterError(f"{scenario.name} has no [uncertainty] box to draw from")
     if controller == "eid" and scenario.refusal is not None:
         raise DesignError(f"refused: {scenario.refusal}")
+    check_sensor_loop(scenario)
     dims = box_dimensions(scenario)
     unit = draw_unit(runs, len(dims), seed, design)
     width = np.array([scenario.uncertainty[key] for key, _ in dims])
     draws = -width + 2.0 * width * unit
     law = arm_controller(controller, scenario)
+    digital = None if scenario.sample_time is None else arm_digital_controller(
+        scenario, scenario.sample_time, computation_delay=scenario.computation_delay,
+        controller=law,
+    )  # fmt: skip
     spec = scenario.specification
     rows: list[dict[str, object]] = []
     lows: list[NDArray[np.float64]] = []
@@ -145,11 +158,19 @@ def run_arm_study(
     for first in range(0, runs, CHUNK):
         chunk = draws[first : first + CHUNK]
         arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in chunk]
-        batch = simulate_arm_batch(
-            arms, law, scenario.references, scenario.disturbances,
-            scenario.initial_state, scenario.duration, scenario.output_step, step=scenario.step,
-            torque_limit=scenario.torque_limit, bound=scenario.state_bound, threads=threads,
-        )  # fmt: skip
+        if digital is not None:
+            batch = simulate_arm_sampled_batch(
+                arms, digital, scenario.disturbances, scenario.initial_state,
+                scenario.duration, bound=scenario.state_bound, sensor=scenario.sensor,
+                done=None if progress is None else lambda: progress(1),
+            )  # fmt: skip
+        else:
+            batch = simulate_arm_batch(
+                arms, law, scenario.references, scenario.disturbances,
+                scenario.initial_state, scenario.duration, scenario.output_step,
+                step=scenario.step, torque_limit=scenario.torque_limit,
+                bound=scenario.state_bound, threads=threads,
+            )  # fmt: skip
         t = batch.t
         metrics = [batch.metrics(j, scenario.metrics_after, scenario.settling_band)
                    for j in range(scenario.n)]
@@ -176,7 +197,7 @@ def run_arm_study(
         if meeting.any():
             lows.append(error[meeting].min(axis=0))
             highs.append(error[meeting].max(axis=0))
-        if progress is not None:
+        if progress is not None and digital is None:
             progress(len(chunk))
     seconds = time.perf_counter() - start
     if lows:

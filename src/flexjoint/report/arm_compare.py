@@ -11,6 +11,7 @@ from matplotlib.figure import Figure
 
 from ..analysis.arm_compare import ArmComparisonRun
 from ..sim.arm_result import ArmResult
+from ..sim.result import Status
 
 
 def _joints(result: ArmResult, after: float, band: float) -> list[dict[str, float | None]]:
@@ -57,6 +58,12 @@ def arm_markdown_table(runs: Sequence[ArmComparisonRun], after: float = 5.0) -> 
     return "\n".join(lines) + "\n"
 
 
+def arm_refusals(runs: Sequence[ArmComparisonRun]) -> list[str]:
+    """One line per refused controller: its name and the reason."""
+    return [f"{run.name} refused: {run.perturbed.message or 'no reason given'}"
+            for run in runs if run.perturbed.status is Status.REFUSED]
+
+
 def arm_comparison_figure(runs: Sequence[ArmComparisonRun], title: str) -> Figure:
     """Per joint, every controller's error on the perturbed arm."""
     n = runs[0].perturbed.n
@@ -85,8 +92,10 @@ def write_arm_comparison(
     data = arm_comparison_summary(runs, after)
     (out / "comparison.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     table = arm_markdown_table(runs, after)
+    refused = "".join(f"- {line}\n" for line in arm_refusals(runs))
     (out / "comparison.md").write_text(
-        f"# {title}\n\n{table}\n![errors](comparison.png)\n", encoding="utf-8"
+        f"# {title}\n\n{table}\n{refused + chr(10) if refused else ''}"
+        "![errors](comparison.png)\n", encoding="utf-8"
     )
     arm_comparison_figure(runs, title).savefig(out / "comparison.png", dpi=120)
     return data

@@ -103,25 +103,28 @@ def arm_digital_controller(
     discretization: Discretization | None = None,
     computation_delay: bool = False,
     allow_unworkable: bool = False,
+    controller: ArmController | None = None,
 ) -> ArmDigitalController:
-    """The EID controller of ``scenario`` as a digital loop at ``sample_time`` (s).
+    """The EID controller of ``scenario`` (or ``controller``) as a digital loop at
+    ``sample_time`` (s).
 
     Use ``ctrl.reset(q0, theta0)``, then ``tau = ctrl.step(q, theta)`` once per
-    sample (one angle per joint). Without a ``discretization`` the first of zoh,
-    foh, tustin and zoh (:data:`ORDER`) whose sampled loop works on the nominal arm is
+    sample (one angle per joint). Without a ``discretization`` the first of foh,
+    tustin and zoh (:data:`ORDER`) whose sampled loop works on the nominal arm is
     used.
 
     Raises
     ------
     DesignError
-        If the design is refused (:attr:`ArmScenario.refusal`) or no discretisation
-        tried works at ``sample_time`` (the message gives the spectral radii), unless
-        ``allow_unworkable``.
+        If the EID design is refused (:attr:`ArmScenario.refusal`) or no
+        discretisation tried works at ``sample_time`` (the message gives the spectral
+        radii), unless ``allow_unworkable``.
     """
-    refusal = scenario.refusal
-    if refusal is not None and not allow_unworkable:
-        raise DesignError(f"refused: {refusal}")
-    controller = arm_eid_controller(scenario.design)
+    if controller is None:
+        refusal = scenario.refusal
+        if refusal is not None and not allow_unworkable:
+            raise DesignError(f"refused: {refusal}")
+        controller = arm_eid_controller(scenario.design)
     methods = (discretization,) if discretization is not None else ORDER
     verdicts = []
     for method in methods:
@@ -141,6 +144,7 @@ def arm_digital_controller(
         f"{v.unstable_fraction:.0%} of the points" for m, v in verdicts
     )
     raise DesignError(
-        f"{scenario.name}: the sampled loop cannot work at controller.sample_time = "
+        f"{scenario.name}, {controller.name}: the sampled loop cannot work at "
+        f"controller.sample_time = "
         f"{sample_time:g} s ({found}); use a shorter sample time or another discretization"
     )

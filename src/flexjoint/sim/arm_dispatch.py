@@ -48,11 +48,7 @@ def simulate_arm_scenario(
                 "runs a digital one ([controller] sample_time)"
             )
         return run_arm_digital(scenario, scenario.sample_time, allow_uncertified)[0]
-    if not scenario.sensor.ideal:
-        raise ParameterError(
-            f"{scenario.name}: [sensor] models the encoders a digital loop reads; give "
-            "[controller] sample_time or --sample-time"
-        )
+    check_sensor_loop(scenario)
     return simulate_arm(
         scenario.true_arm,
         arm_eid_controller(scenario.design, use_estimate=use_estimate),
@@ -92,3 +88,12 @@ def run_arm_digital(
                                   bound=scenario.state_bound, name=scenario.name,
                                   sensor=scenario.sensor, progress=progress)
     return result, digital
+
+
+def check_sensor_loop(scenario: ArmScenario) -> None:
+    """Refuse encoders (``[sensor]``) on a continuous loop, which would ignore them."""
+    if scenario.sample_time is None and not scenario.sensor.ideal:
+        raise ParameterError(
+            f"{scenario.name}: [sensor] models the encoders a digital loop reads; give "
+            "[controller] sample_time or --sample-time"
+        )

@@ -24,7 +24,7 @@ from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..model.sensors import SensorModel
 from .arm_kernel import WORK_ROWS, plant_held
-from .arm_result import ArmResult
+from .arm_result import ArmBatch, ArmResult
 from .budget import check_memory
 from .common import divergence_message
 from .integrator import STATUS_OK
@@ -156,3 +156,40 @@ class _Readings:
         out = self.sensor.apply(np.column_stack([q, theta]), self.noise[k], self.kind[k],
                                 self.corrupt[k])
         return out[:, 0], out[:, 1]
+
+
+def simulate_arm_sampled_batch(
+    arms: Sequence[ArmParameters],
+    digital: ArmDigitalController,
+    disturbances: Sequence[Disturbances],
+    initial: Sequence[InitialState],
+    duration: float,
+    bound: float = 1e6,
+    sensor: SensorModel | None = None,
+    done: Callable[[], None] | None = None,
+) -> ArmBatch:
+    """:func:`simulate_arm_sampled` of ``digital`` on each of ``arms`` (one after the
+    other: the controller runs in Python), stacked on the sample grid as the continuous
+    batch engine's :class:`~flexjoint.sim.arm_result.ArmBatch`; every run reads the same
+    encoder realisation (``sensor``), as a single-link digital batch does. ``done()``
+    follows the runs."""
+    results = []
+    for arm in arms:
+        results.append(simulate_arm_sampled(arm, digital, disturbances, initial, duration,
+                                            bound=bound, sensor=sensor))  # fmt: skip
+        if done is not None:
+            done()
+    n, N = digital.controller.n, round(duration / digital.sample_time) + 1
+    q, theta, tau = (np.zeros((len(arms), N, n)) for _ in range(3))
+    for r, result in enumerate(results):
+        rows = result.t.size
+        q[r, :rows], theta[r, :rows], tau[r, :rows] = result.q, result.theta, result.tau
+    t = np.arange(N, dtype=np.float64) * digital.sample_time
+    return ArmBatch(
+        t=t, q=q, theta=theta, tau=tau,
+        reference=np.stack([ref.evaluate(t) for ref in digital.references]),
+        rows=np.array([result.t.size for result in results], dtype=np.int64),
+        status=tuple(result.status for result in results),
+        failure_time=np.array([result.t[-1] if result.status is not Status.OK and result.t.size
+                               else 0.0 for result in results]),
+    )  # fmt: skip
