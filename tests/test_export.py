@@ -176,7 +176,7 @@ def test_export_refuses_bad_arguments_naming_them(tmp_path: Path, capsys) -> Non
         (["position-4096", "--out", str(tmp_path / "c"), "--name", "2fast"], "--name"),
         (["position-4096", "--out", str(tmp_path / "d"), "--name", "while"], "--name"),
         ([str(oracle), "--out", str(tmp_path / "e"), "--sample-time", "1e-3"], "velocities"),
-        (["paper-position", "--out", str(tmp_path / "f")], "--sample-time"),
+        (["two-link-position", "--out", str(tmp_path / "f")], "single link"),
     ]
     for argv, needle in cases:
         assert main(["export", *argv]) == 2
@@ -327,3 +327,16 @@ def test_export_without_a_discretization_takes_digital_controllers(
     python = np.array([ctrl.step(a, b) for a, b in zip(q, theta, strict=True)])
     exported = _c_torques(lib, q, theta)
     assert np.max(np.abs(exported - python)) <= 1e-11 * np.max(np.abs(python))
+
+
+def test_export_of_a_continuous_scenario_defaults_to_1_khz(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """Without --sample-time a scenario that sets none exports its 1 kHz loop, says so,
+    and writes exactly the files --sample-time 1e-3 writes."""
+    default, explicit = tmp_path / "default", tmp_path / "explicit"
+    assert main(["export", "paper-position", "--out", str(default)]) == 0
+    assert "Ts = 0.001 s" in capsys.readouterr().out
+    assert main(["export", "paper-position", "--sample-time", "1e-3", "--out", str(explicit)]) == 0
+    for name in ("flexjoint_controller.h", "flexjoint_controller.c"):
+        assert (default / name).read_bytes() == (explicit / name).read_bytes()

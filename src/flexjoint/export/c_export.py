@@ -19,6 +19,9 @@ from .model import controller_model
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
+DEFAULT_SAMPLE_TIME = 1e-3
+"""Ts of a continuous scenario exported without ``--sample-time``, s: the 1 kHz loop of
+the encoder presets."""
 HEADER = "flexjoint_controller.h"
 SOURCE = "flexjoint_controller.c"
 C_KEYWORDS = frozenset(
@@ -113,9 +116,9 @@ def export_digital_controller(
 
     A scenario with a ``[controller] sample_time`` exports its own digital loop
     (``sample_time`` overriding Ts). One without gets what
-    :func:`~flexjoint.digital_controller` gives at ``sample_time``: the first of
-    zoh, foh and tustin whose sampled loop works (``ctrl.settings.discretization``
-    says which).
+    :func:`~flexjoint.digital_controller` gives at ``sample_time`` (default
+    :data:`DEFAULT_SAMPLE_TIME`): the first of zoh, foh and tustin whose sampled loop
+    works (``ctrl.settings.discretization`` says which).
     """
     check_prefix(prefix)
     check_out(out)
@@ -128,12 +131,9 @@ def export_digital_controller(
             digital = dataclasses.replace(scenario.digital, sample_time=float(sample_time))
             scenario = dataclasses.replace(scenario, digital=digital)
         ctrl = digital_controller(scenario)
-    elif sample_time is None:
-        raise ParameterError(
-            f"scenario {scenario.name!r} has no [controller] sample_time: pass --sample-time"
-        )
     else:
-        ctrl = digital_controller(scenario, float(sample_time))
+        Ts = DEFAULT_SAMPLE_TIME if sample_time is None else float(sample_time)
+        ctrl = digital_controller(scenario, Ts)
         scenario = dataclasses.replace(scenario, digital=ctrl.settings)
     model = controller_model(ctrl)
     out.mkdir(parents=True, exist_ok=True)
