@@ -4,6 +4,7 @@ the two-link presets' claims, scenario files and the command line."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 
 import numpy as np
@@ -130,9 +131,18 @@ def test_arm_scenario_errors_name_the_key(edit, message: str) -> None:
         arm_scenario_from_mapping(data, "test")
 
 
-def test_single_and_arm_loaders_refuse_each_others_files() -> None:
-    with pytest.raises(ScenarioError, match="load_arm_scenario"):
-        flexjoint.load_scenario("two-link-position")
+def test_one_loader_and_one_simulate_serve_links_and_arms() -> None:
+    # load_scenario reads both layouts; simulate runs an arm exactly as its arm entry
+    # does (the same engine and inputs: bit for bit)
+    arm = flexjoint.load_scenario("two-link-position")
+    assert isinstance(arm, flexjoint.ArmScenario) and arm.n == 2
+    assert isinstance(flexjoint.load_scenario("paper-position"), flexjoint.Scenario)
+    short = dataclasses.replace(arm, duration=1.0)
+    result = flexjoint.simulate(short)
+    own = flexjoint.simulate_arm_scenario(short)
+    assert result.ok and result.q.shape == own.q.shape == (1001, 2)
+    np.testing.assert_array_equal(result.q, own.q)
+    np.testing.assert_array_equal(result.tau, own.tau)
     with pytest.raises(ScenarioError, match="load_scenario"):
         flexjoint.load_arm_scenario("paper-position")
 
@@ -145,8 +155,11 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
     assert all(j["estimate_reduction"] > 5.0 for j in summary["joints"])
     for name in ("timeseries.csv", "metrics.json", "response.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert cli.main(["analyze", "two-link-position", "--out", str(tmp_path / "a")]) == 2
-    assert "arm scenario" in capsys.readouterr().err
+    for command in ("tune", "export"):  # refused for a reason the message names
+        assert cli.main([command, "two-link-position", "--out", str(tmp_path / command)]) == 2
+        err = capsys.readouterr().err
+        assert "two-link-position: flexjoint " + command in err and "for now" not in err
+        assert not (tmp_path / command).exists()
 
 
 def test_batch_rows_equal_single_runs() -> None:

@@ -25,6 +25,7 @@ from .errors import DesignError, FlexjointError, ScenarioError
 from .scenario_files import preset_description, preset_names
 
 if TYPE_CHECKING:
+    from .arm_scenario import ArmScenario
     from .scenario import Scenario
 
 BUILT_IN_CONTROLLERS = "eid,pd,fl,fl-oracle,eso,smc"
@@ -251,17 +252,22 @@ def _dispatch(args: argparse.Namespace) -> int:
     return _reproduce(args.out)
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | Path) -> Scenario | ArmScenario:
     """:func:`flexjoint.scenario_files.load_scenario`, imported when a command needs it."""
-    from .scenario_files import is_arm_scenario
     from .scenario_files import load_scenario as load
 
-    if is_arm_scenario(name_or_path):
-        raise ScenarioError(
-            f"{name_or_path} is an arm scenario: `flexjoint simulate` runs arms; this "
-            "command takes single-link scenarios only, for now"
-        )
     return load(name_or_path)
+
+
+def _link_scenario(name_or_path: str | Path, command: str, reason: str) -> Scenario:
+    """A single-link scenario for ``flexjoint command``; an arm file is refused with
+    ``reason``."""
+    from .scenario import Scenario
+
+    scenario = load_scenario(name_or_path)
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"{scenario.name}: flexjoint {command} {reason}")
+    return scenario
 
 
 def _scenarios() -> int:
@@ -281,7 +287,7 @@ def design_summary(scenario_name: str) -> dict[str, object]:
     """
     from .design.observer_eid import ObserverEIDDesign
 
-    scenario = load_scenario(scenario_name)
+    scenario = _link_scenario(scenario_name, "design", "prints an arm's chains")
     design = scenario.design
     certificate = scenario.certificate
     out: dict[str, object] = {"scenario": scenario.name, **certificate.as_dict()}
@@ -382,7 +388,7 @@ def _simulate(
     after = _metrics_window(after)
     if is_arm_scenario(scenario_name):
         return _simulate_arm(scenario_name, as_json, out, sample_time, allow, after)
-    scenario = load_scenario(scenario_name)
+    scenario = _link_scenario(scenario_name, "simulate", "runs an arm as an arm")
     if after is not None:  # the window is read by the metrics only: the run is the same
         scenario = dataclasses.replace(scenario, metrics_after=after)
     override = True if allow else None
@@ -436,6 +442,8 @@ def _arm_sample_bar(name: str) -> Iterator[Callable[[int, int], None]]:
         if not bars:
             desc = f"{name}: digital loop (the controller in Python)"
             bars.append(tqdm(total=total, unit="sample", desc=desc, file=sys.stderr))
+        elif done < bars[0].n:  # the next of several runs
+            bars[0].reset(total)
         bars[0].update(done - bars[0].n)
 
     try:
@@ -515,7 +523,7 @@ def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | No
     if is_arm_scenario(scenario_name):
         return _compare_arm(scenario_name, controllers, as_json, out)
     names = parse_controllers(controllers)
-    scenario = load_scenario(scenario_name)
+    scenario = _link_scenario(scenario_name, "compare", "compares an arm as an arm")
     runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr))
     if out is not None:
         data = write_comparison(runs, out, scenario.name, scenario.metrics_after)
@@ -537,6 +545,7 @@ def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path 
     from .report.arm_compare import (
         arm_comparison_summary,
         arm_markdown_table,
+        arm_refusals,
         write_arm_comparison,
     )
     from .scenario_files import load_arm_scenario
@@ -544,9 +553,10 @@ def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path 
     text = ",".join(ARM_CONTROLLERS) if controllers == BUILT_IN_CONTROLLERS else controllers
     names = parse_arm_controllers(text)
     scenario = load_arm_scenario(scenario_name)
-    _continuous_arm(scenario, "compare")
-    runs = compare_arm(scenario, names,
-                       progress=lambda what: print(f"running {what}", file=sys.stderr))
+    with _arm_sample_bar(scenario.name) as samples:
+        runs = compare_arm(scenario, names,
+                           progress=lambda what: print(f"running {what}", file=sys.stderr),
+                           samples=samples)  # fmt: skip
     after = scenario.metrics_after
     if out is not None:
         data = write_arm_comparison(runs, out, scenario.name, after)
@@ -556,15 +566,21 @@ def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path 
         print(json.dumps(data))
     else:
         print(arm_markdown_table(runs, after), end="")
+        for line in arm_refusals(runs):
+            print(printable(line))
         if out is not None:
             print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
     return EXIT_OK
 
 
 def _analyze(scenario_name: str, out: Path) -> int:
+    from .arm_scenario import ArmScenario
     from .report.design import write_analysis
 
-    data = write_analysis(load_scenario(scenario_name), out)
+    scenario = load_scenario(scenario_name)
+    if isinstance(scenario, ArmScenario):
+        return _analyze_arm(scenario, out)
+    data = write_analysis(scenario, out)
     margins = data["input_margins"]
     assert isinstance(margins, dict)
     if data.get("estimator") == "observer":
@@ -579,13 +595,33 @@ def _analyze(scenario_name: str, out: Path) -> int:
             f"{data['gf_peak_frequency']:.3g} rad/s, slowest closed-loop pole {slowest:.3f} rad/s"
         )
         figures = "gf.png, poles.png, disturbance.png, sensitivity.png, margins.png"
-    gm = margins["gain_margin"]
-    gain = "none" if gm is None else f"{20 * math.log10(gm):.1f} dB"
-    print(f"  at the plant input (q = {margins['angle']:.4g} rad): phase margin "
-          f"{margins['phase_margin']:.1f} deg at {margins['gain_crossover']:.4g} rad/s, delay "
-          f"margin {margins['delay_margin'] * 1e3:.1f} ms, gain margin {gain}")  # fmt: skip
+    _print_margins("", margins)
     print(f"wrote {out}/{figures}, analysis.json, analysis.md, report.html")
     return EXIT_OK
+
+
+def _analyze_arm(scenario: Any, out: Path) -> int:
+    from .report.joint_analysis import write_arm_analysis
+
+    data = write_arm_analysis(scenario, out)
+    check = data["coupled_check"]
+    assert isinstance(check, dict)
+    print(f"{scenario.name}: coupled loop largest real part {check['largest_real_part']:+.4g} "
+          f"1/s along the references, {'certified' if data['certified'] else 'NOT certified'}")
+    joints: list[dict[str, Any]] = data["joints"]  # type: ignore[assignment]
+    for i, joint in enumerate(joints):
+        _print_margins(f"joint {i + 1}", joint["input_margins"])
+    print(f"wrote {out}/poles.png, margins.png, analysis.json, analysis.md, report.html")
+    return EXIT_OK
+
+
+def _print_margins(where: str, margins: dict[str, Any]) -> None:
+    gm = margins["gain_margin"]
+    gain = "none" if gm is None else f"{20 * math.log10(gm):.1f} dB"
+    lead = f"  {where} " if where else "  "
+    print(f"{lead}at the plant input (q = {margins['angle']:.4g} rad): phase margin "
+          f"{margins['phase_margin']:.1f} deg at {margins['gain_crossover']:.4g} rad/s, delay "
+          f"margin {margins['delay_margin'] * 1e3:.1f} ms, gain margin {gain}")  # fmt: skip
 
 
 def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: float) -> int:
@@ -609,7 +645,12 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
     text, _ = read_scenario_text(scenario_name)
-    scenario = load_scenario(scenario_name)
+    scenario = _link_scenario(
+        scenario_name, "tune",
+        "searches one chain's weights under (45)-(47) or its loop check; an arm is tuned "
+        "chain by chain: tune a single-link scenario of each joint's chain (flexjoint design "
+        "prints its J, K, I and mgL) and copy its weights",
+    )
     check_tunable(scenario)  # a refusal is the only line: before the budget's note
     options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance)
     evaluations = search_evaluations(scenario.controller, budget)
@@ -664,15 +705,22 @@ def _export(scenario_name: str, sample_time: float | None, out: Path, name: str)
     check_out(out)
     if sample_time is not None and not (math.isfinite(sample_time) and 0.0 < sample_time <= 0.1):
         raise FlexjointError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
-    scenario = load_scenario(scenario_name)
+    scenario = _link_scenario(
+        scenario_name, "export",
+        "writes a single link's controller; an arm's digital controller runs in Python "
+        "(flexjoint.digital_controller(scenario, Ts).step)",
+    )
     paths, ctrl = export_digital_controller(scenario, out, sample_time, name)
     settings = ctrl.settings
     how = "the scenario's" if scenario.digital is not None else (
         "the first of zoh, foh and tustin whose sampled loop works at this Ts: the scenario "
         "sets no [controller] discretization"
     )  # fmt: skip
+    rate = "" if scenario.digital is not None or sample_time is not None else (
+        "; Ts is the default: the scenario sets no [controller] sample_time (--sample-time)"
+    )  # fmt: skip
     print(f"discretization {settings.discretization.value} at Ts = {settings.sample_time:g} s "
-          f"({how})")  # fmt: skip
+          f"({how}){rate}")  # fmt: skip
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return EXIT_OK
 
@@ -689,7 +737,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
 
     if is_arm_scenario(args.scenario):
         return _montecarlo_arm(args)
-    scenario = load_scenario(args.scenario)
+    scenario = _link_scenario(args.scenario, "montecarlo", "studies an arm as an arm")
     study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)
     if study.n_chunks > MAX_CHUNKS:
         raise FlexjointError(
@@ -730,17 +778,6 @@ def _montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _continuous_arm(scenario: Any, command: str) -> None:
-    """Arm ``compare`` and ``montecarlo`` run the continuous loop: refuse a scenario that
-    runs a digital one or models its encoders."""
-    if scenario.sample_time is not None or not scenario.sensor.ideal:
-        raise ScenarioError(
-            f"{scenario.name}: flexjoint {command} runs arms in continuous time, without "
-            "encoder models; this scenario sets [controller] sample_time or [sensor] (run it "
-            "with flexjoint simulate)"
-        )
-
-
 def _montecarlo_arm(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -760,7 +797,6 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{args.scenario}: --design corners is not available for arms; "
                             "use lhs or uniform")
     scenario = load_arm_scenario(args.scenario)
-    _continuous_arm(scenario, "montecarlo")
     if scenario.refusal is not None:  # before anything is written, as for a single link
         print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)
         return EXIT_FAILED_RUN
@@ -772,7 +808,7 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
     print(
         f"{scenario.name}: {data['runs']} runs, stable {data['fraction_stable']:.1%}, "
         f"meeting the spec {data['fraction_meeting_spec']:.1%}, "
-        f"{data['runs_per_second']:.0f} runs/s"
+        f"{data['runs_per_second']:.3g} runs/s"
     )
     print(f"wrote {args.out}/results.parquet, summary.json, envelope.png, report.md")
     return EXIT_OK
