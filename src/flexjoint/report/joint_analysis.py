@@ -3,7 +3,6 @@ and, per joint, the margins at the plant input with the other joints' loops clos
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +12,7 @@ from matplotlib.figure import Figure
 from ..analysis.margins import arm_loops, margins_of
 from ..arm_scenario import ArmScenario
 from .arm_design import arm_design_summary
-from .html import write_html
-from .loop_analysis import MARGIN_UNITS, bode_figure, margin_rows
+from .loop_analysis import MARGIN_UNITS, bode_figure, margin_rows, write_analysis_files
 
 
 def write_arm_analysis(scenario: ArmScenario, out: Path) -> dict[str, object]:
@@ -46,8 +44,6 @@ def write_arm_analysis(scenario: ArmScenario, out: Path) -> dict[str, object]:
                   "estimator_poles": "rad/s", "kalman_poles": "rad/s",
                   **{f"input_margins.{k}": v for k, v in MARGIN_UNITS.items()}},
     }  # fmt: skip
-    (out / "analysis.json").write_text(json.dumps(data, indent=2, default=_json) + "\n",
-                                       encoding="utf-8")  # fmt: skip
     check = summary["coupled_check"]
     assert isinstance(check, dict)
     rows = [
@@ -58,25 +54,14 @@ def write_arm_analysis(scenario: ArmScenario, out: Path) -> dict[str, object]:
     for i, m in enumerate(margins):
         rows += [(f"joint {i + 1}: {a}", b, c) for a, b, c in margin_rows(m)]
     rows.append(("certified", "—", "yes" if summary["certified"] else "no"))
-    lines = [
-        f"# {scenario.name}: analysis of the {scenario.n}-joint EID design",
-        "",
+    write_analysis_files(
+        out, data, f"{scenario.name}: analysis of the {scenario.n}-joint EID design",
         "Each joint's chain (its poles), the coupled loop linearised along the references, "
         "and per joint the continuous loop broken at that joint's torque with the others "
-        "closed, linearised at rest at "
-        f"q = {np.round(angles, 4).tolist()} rad on the nominal arm.",
-        "",
-        "| quantity | unit | value |",
-        "|---|---|---|",
-        *(f"| {a} | {b} | {c} |" for a, b, c in rows),
-        "",
-        "![poles of each chain](poles.png)",
-        "",
-        "![Bode figures of the loops broken at each joint's torque](margins.png)",
-        "",
-    ]
-    (out / "analysis.md").write_text("\n".join(lines), encoding="utf-8")
-    write_html(out / "analysis.md")
+        f"closed, linearised at rest at q = {np.round(angles, 4).tolist()} rad on the "
+        "nominal arm.",
+        rows, "poles of each chain", "Bode figures of the loops broken at each joint's torque",
+    )  # fmt: skip
     return data
 
 
@@ -101,9 +86,3 @@ def _poles_figure(name: str, joints: list[dict[str, Any]]) -> Figure:
         ax.set_title(f"{name}: joint {i + 1}", fontsize=10)
         ax.legend(fontsize=8)
     return fig
-
-
-def _json(value: object) -> object:
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON: {type(value).__name__}")

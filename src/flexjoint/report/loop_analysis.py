@@ -117,8 +117,6 @@ def write_observer_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
             **{f"input_margins.{k}": v for k, v in MARGIN_UNITS.items()},
         },
     }  # fmt: skip
-    (out / "analysis.json").write_text(json.dumps(data, indent=2, default=_json) + "\n",
-                                       encoding="utf-8")  # fmt: skip
     what = "spectral radius" if cert.sampled else "largest real part, 1/s"
     rows = [
         (f"linearised loop along the reference: {what}", "1", f"{cert.loop_margin:.6f}"),
@@ -128,25 +126,35 @@ def write_observer_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
         *margin_rows(margins),
         ("certified", "—", "yes" if cert.certified else "no"),
     ]
-    lines = [
-        f"# {scenario.name}: analysis of the Kalman-estimator EID design",
-        "",
+    write_analysis_files(
+        out, data, f"{scenario.name}: analysis of the Kalman-estimator EID design",
         "The estimator and feedback of the design, the sampled loop linearised along the "
         "reference, and the continuous loop broken at the plant input (linearised at rest "
         f"at q = {margins.angle:.4g} rad on the nominal plant).",
-        "",
+        rows, "poles of the estimator and the feedback",
+        "Bode figure of the loop broken at the plant input",
+    )  # fmt: skip
+    return data
+
+
+def write_analysis_files(
+    out: Path, data: dict[str, object], title: str, intro: str,
+    rows: list[tuple[str, str, str]], poles: str, margins: str,
+) -> None:
+    """``analysis.json`` of ``data``; ``analysis.md`` and ``report.html`` of the table
+    ``rows`` (quantity, unit, value) with ``poles.png`` and ``margins.png`` (their alt
+    texts ``poles`` and ``margins``)."""
+    (out / "analysis.json").write_text(json.dumps(data, indent=2, default=_json) + "\n",
+                                       encoding="utf-8")  # fmt: skip
+    lines = [
+        f"# {title}", "", intro, "",
         "| quantity | unit | value |",
         "|---|---|---|",
         *(f"| {a} | {b} | {c} |" for a, b, c in rows),
-        "",
-        "![poles of the estimator and the feedback](poles.png)",
-        "",
-        "![Bode figure of the loop broken at the plant input](margins.png)",
-        "",
-    ]
+        "", f"![{poles}](poles.png)", "", f"![{margins}](margins.png)", "",
+    ]  # fmt: skip
     (out / "analysis.md").write_text("\n".join(lines), encoding="utf-8")
     write_html(out / "analysis.md")
-    return data
 
 
 def _json(value: object) -> object:
