@@ -165,6 +165,13 @@ class ArmController:
         """``(H, G, Ic, g, K, I, D)`` of the nominal arm, for the compiled law."""
         return self._constants
 
+    def kernel_parts(self) -> tuple[Array, Array, Array, Array, int, int, Array]:
+        """``(A, B, C, D, chain_states, law, gravity_scale)``: the compiled law's ``ctrl``
+        (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
+        scale = np.zeros(self.n) if self.gravity_scale is None else self.gravity_scale
+        return (self.A, self.B, self.C, self.D, self.chain_states, int(self.law),
+                np.ascontiguousarray(scale, dtype=np.float64))
+
     def initial_state(self, q0: Array, theta0: Array, reference0: Array) -> Array:
         """Controller state at t = 0: each joint's start rule; ``reference0`` is (n, 5)."""
         return np.concatenate([
