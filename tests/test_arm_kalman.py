@@ -304,24 +304,24 @@ def test_a_long_digital_run_shows_a_bar(
 
     path = _variant_file(tmp_path, "two-link-4096", short)
     assert cli.main(["simulate", str(path)]) == 0
-    assert "digital loop" not in capsys.readouterr().err  # 1000 samples: no bar
+    assert "two-link-4096: digital loop" not in capsys.readouterr().err  # 1000 samples: no bar
     monkeypatch.setattr(cli, "ARM_BAR_SAMPLES", 500)
     assert cli.main(["simulate", str(path)]) == 0
     err = capsys.readouterr().err
-    assert "digital loop (the controller in Python)" in err
+    assert "two-link-4096: digital loop" in err
     assert "1000/1000" in err
 
 
 def test_a_digital_run_beyond_the_sample_budget_is_refused(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    # 20 s at 4 µs: 5e6 samples of the Python controller, about 8 min
+    # 20 s at 4 µs: 5e6 samples, about 2 min of the compiled loop
     from flexjoint import cli
 
     assert cli.main(["simulate", "two-link-4096", "--sample-time", "4e-6"]) == 2
     err = capsys.readouterr().err
     assert "5e+06 samples" in err and "more than 2e+06" in err
-    assert "digital loop (the controller" not in err  # refused before any bar
+    assert "two-link-4096: digital loop" not in err  # refused before any bar
 
 
 def test_digital_controller_of_an_arm_honours_its_scenario() -> None:

@@ -3,8 +3,7 @@ box, run on the batch engine, measured per joint.
 
 A scenario with ``[controller] sample_time`` runs every arm through its digital
 loop on its encoders (one realisation for all runs, as a single link's digital
-batch), one run after the other: the controller runs in Python, about 5 s per
-20 s of two joints at 1 kHz.
+batch), one run after the other in the compiled sampled-data loop.
 
 Draws follow :mod:`flexjoint.model.uncertainty`: ``uniform`` gives run ``i``
 ``SeedSequence(seed, spawn_key=(i,))``; ``lhs`` is one Latin hypercube of all

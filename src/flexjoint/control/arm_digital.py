@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +41,10 @@ from .arm_base import (
     ArmLaw,
     arm_converter,
 )
+from .arm_digital_step import arm_digital_step, arm_start_state
+from .arm_law_kernel import workspace
 from .discretize import DiscreteLinearPart, Discretization, discretize
+from .reference_form import packed, reference_model, reference_table
 
 Array = NDArray[np.float64]
 SAMPLED = (0, 1, 3, 4, 5, 6, 7, GRAVITY)
@@ -106,13 +110,33 @@ class ArmDigitalController:
         if np.any(controller.D[:, torque] != 0.0):
             raise ParameterError(f"{controller.name} feeds its own torque through: not causal")
         self._xi = np.zeros(controller.state_size)
-        self._last = np.zeros((2, n))
-        self._pending = np.zeros(n)
+        self._held = np.zeros((4, n))  # last good q, θ; the command in flight; counters
         self._k = -1
         self._table = np.zeros((n, 5, 0))
+        self._ff = np.zeros((n, 0))
         self._table_first = 0
-        self.replaced_readings = 0
-        """How many readings were not finite and replaced by the last good ones."""
+        d = self.discrete
+        self._disc = tuple(np.ascontiguousarray(a) for a in (d.Phi, d.Gamma_s, d.Gamma_h, d.M,
+                                                               d.S))  # fmt: skip
+        self._ctrl = controller.kernel_parts()
+        self._ws = (*workspace(n, controller.state_size), np.zeros(len(sampled)),
+                    np.zeros(controller.state_size), np.zeros(d.Gamma_h.shape[1]))  # fmt: skip
+        self._out = np.zeros(n)
+        try:  # the exported C's arithmetic, so that the export computes these torques
+            self._forms: tuple[Any, ...] | None = tuple(packed(reference_model(r))
+                                                        for r in self.references)
+        except ParameterError:
+            self._forms = None
+        self.start_map = affine_start(controller)
+        """``E`` with ``x(0) = E [q0 (n), θ0 (n), r0 (n × 5, row by row), 1]``."""
+        self.start_inverse = np.ascontiguousarray(np.linalg.inv(d.M))
+        """``M⁻¹``: ``ξ(0) = M⁻¹ (x(0) − S s(0))``."""
+
+    @property
+    def replaced_readings(self) -> int:
+        """How many readings were not finite (or beyond ±:data:`MEASUREMENT_BOUND` rad) and
+        were replaced by the last good ones since :meth:`reset`."""
+        return int(self._held[3].sum())
 
     @property
     def sample_time(self) -> float:
@@ -123,8 +147,15 @@ class ArmDigitalController:
         """The references at sample ``k``, (n, 5), from a table refilled every
         :data:`BLOCK` samples."""
         if not self._table_first <= k < self._table_first + self._table.shape[2]:
-            times = (k + np.arange(BLOCK)) * self.sample_time
-            self._table = np.stack([r.evaluate(times) for r in self.references])
+            if self._forms is None:  # no closed form (a resonant sinusoid): numpy's
+                times = (k + np.arange(BLOCK)) * self.sample_time
+                table = np.stack([r.evaluate(times) for r in self.references])
+            else:
+                table = np.zeros((self.controller.n, 5, BLOCK))
+                for i, form in enumerate(self._forms):
+                    reference_table(*form, k, BLOCK, self.sample_time, table[i])  # type: ignore[call-arg]
+            self._table = np.ascontiguousarray(table)
+            self._ff = np.ascontiguousarray(self.controller.feedforward_table(self._table))
             self._table_first = k
         return np.ascontiguousarray(self._table[:, :, k - self._table_first])
 
@@ -157,25 +188,51 @@ class ArmDigitalController:
         """Start at sample 0 from the first readings (rad, one per joint)."""
         q, theta = self._readings(q0, theta0, initial=True)
         r0 = self._reference(0)
-        x0 = self.controller.initial_state(q, theta, r0)
-        self._xi = self.discrete.discrete_state(x0, self.sampled(q, theta, r0))
-        self._last[:] = q, theta
-        self._pending[:] = 0.0
-        self.replaced_readings = 0
+        z = np.concatenate([q, theta, r0.ravel(), [1.0]])
+        self._xi = np.zeros(self.controller.state_size)
+        arm_start_state(self.start_map, z, self._disc[4], self.sampled(q, theta, r0),
+                        self.start_inverse, self._xi)  # fmt: skip
+        self._held[:] = 0.0
+        self._held[0], self._held[1] = q, theta
         self._k = 0
 
     def step(self, q: Sequence[float] | Array, theta: Sequence[float] | Array) -> Array:
-        """Torque commands, N·m (one per joint), for the readings at sample ``k``."""
+        """Torque commands, N·m (one per joint), for the readings at sample ``k``: the
+        compiled update :func:`~flexjoint.control.arm_digital_step.arm_digital_step`."""
         if self._k < 0:
             raise ParameterError("step before reset: call reset(q0, theta0) first")
         q_k, theta_k = self._readings(q, theta, initial=False)
-        tau, s, f = self.evaluate(self._xi, q_k, theta_k, self._reference(self._k))
-        acting = self._pending if self.computation_delay else tau
-        self._xi = self.advance(self._xi, s, acting, f)
-        out = acting.copy()
-        self._pending = tau
+        self._reference(self._k)  # the tables hold sample k
+        arm_digital_step(q_k, theta_k, self._k - self._table_first, self._xi, self._held,
+                         self._disc, self._ctrl, self.controller.converter_constants(),
+                         self._table, self._ff, self.torque_limit, self.computation_delay,
+                         MEASUREMENT_BOUND, self._ws, self._out)  # fmt: skip
         self._k += 1
-        return out
+        return self._out.copy()
+
+    def kernel_arguments(self, samples: int) -> tuple[object, ...]:
+        """After :meth:`reset`: the arguments of
+        :func:`~flexjoint.control.arm_digital_step.arm_digital_step` after the readings and
+        the column, with the reference tables of samples ``0 … samples − 1`` (built block
+        by block as :meth:`step` builds them, so the values are the same). The state
+        arrays are this controller's: a compiled loop over them advances it; then
+        :meth:`advanced` records how many samples it ran."""
+        if self._k != 0:
+            raise ParameterError("kernel_arguments needs a controller just reset")
+        blocks, feeds = [], []
+        for first in range(0, samples, BLOCK):
+            self._reference(first)
+            blocks.append(self._table)
+            feeds.append(self._ff)
+        ref = np.ascontiguousarray(np.concatenate(blocks, axis=2)[:, :, :samples])
+        ff = np.ascontiguousarray(np.concatenate(feeds, axis=1)[:, :samples])
+        return (self._xi, self._held, self._disc, self._ctrl,
+                self.controller.converter_constants(), ref, ff, self.torque_limit,
+                self.computation_delay, MEASUREMENT_BOUND, self._ws, self._out)  # fmt: skip
+
+    def advanced(self, samples: int) -> None:
+        """A compiled loop on :meth:`kernel_arguments` ran ``samples`` samples."""
+        self._k = samples
 
     def law(
         self, v: Array, x: Array, q: Array, theta: Array, r: Array, f: Array | None = None
@@ -216,11 +273,29 @@ class ArmDigitalController:
             if not (np.all(np.isfinite(q_k)) and np.all(np.isfinite(theta_k))):
                 raise ParameterError("reset needs finite angles")
             return q_k, theta_k
-        for row, array in enumerate((q_k, theta_k)):
-            with np.errstate(invalid="ignore"):
-                bad = ~(np.abs(array) <= MEASUREMENT_BOUND)  # NaN, ±inf and huge values
-            if bad.any():
-                self.replaced_readings += int(bad.sum())
-                array[bad] = self._last[row, bad]
-            self._last[row] = array
-        return q_k, theta_k
+        return q_k, theta_k  # the compiled step replaces bad readings
+
+
+def affine_start(controller: ArmController) -> Array:
+    """``E`` with ``x(0) = E [q0 (n), θ0 (n), r0 (n × 5, row by row), 1]``, probed from the
+    chains' start rules.
+
+    Raises
+    ------
+    ParameterError
+        If the start is not affine in the first readings and references.
+    """
+    n = controller.n
+
+    def start(z: Array) -> Array:
+        return np.asarray(controller.initial_state(z[:n], z[n : 2 * n],
+                                                   z[2 * n :].reshape(n, 5)))  # fmt: skip
+
+    size = 7 * n
+    base = start(np.zeros(size))
+    E = np.column_stack([*(start(np.eye(size)[i]) - base for i in range(size)), base])
+    probe = np.random.default_rng(0).standard_normal(size)
+    if not np.allclose(E @ np.append(probe, 1.0), start(probe), rtol=1e-12, atol=1e-12):
+        raise ParameterError(f"{controller.name}: its start is not affine in the first "
+                             "readings and references")  # fmt: skip
+    return np.ascontiguousarray(E)

@@ -8,35 +8,19 @@ is recomputed, so the exported controller is the Python one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..control.digital import DigitalController
+from ..control.reference_form import ReferenceModel, reference_model
 from ..errors import ParameterError
 from ..model.params import PlantParameters
-from ..reference import FilteredSinusoid, Reference, RestToRest, SetPoint
 
 Array = NDArray[np.float64]
 OUTPUTS = 4
 """The torque laws read four linear outputs (fewer are zero rows)."""
-
-
-@dataclass(frozen=True, eq=False)
-class ReferenceModel:
-    """The reference q_d(t) and four derivatives as constants of a closed form.
-
-    ``kind`` is ``"setpoint"`` (``values[0]``), ``"rest-to-rest"`` (start, end,
-    duration, t_start, then ``duration**k`` for k = 0..4 and the blend
-    polynomial's coefficients per derivative) or ``"filtered-sinusoid"`` (the
-    particular and homogeneous parts of :class:`~flexjoint.reference.FilteredSinusoid`).
-    """
-
-    kind: str
-    values: dict[str, float]
-    tables: dict[str, Array]
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,77 +147,3 @@ def _affine_start(ctrl: DigitalController) -> Array:
             "the C export writes affine starts only"
         )
     return E
-
-
-def reference_model(reference: Reference) -> ReferenceModel:
-    """Constants of ``reference``'s closed form, evaluated by the C code at k·Ts.
-
-    Raises
-    ------
-    ParameterError
-        For a resonant filtered sinusoid (evaluated by a matrix exponential in
-        Python) or a reference type without a C form.
-    """
-    if isinstance(reference, SetPoint):
-        return ReferenceModel("setpoint", {"value": reference.value}, {})
-    if isinstance(reference, RestToRest):
-        blend = reference_blend()
-        return ReferenceModel(
-            "rest-to-rest",
-            {
-                "start": reference.start,
-                "end": reference.end,
-                "duration": reference.duration,
-                "t_start": reference.t_start,
-            },
-            {
-                "duration_powers": np.array([reference.duration**k for k in range(5)]),
-                **{f"blend{k}": coefficients for k, coefficients in enumerate(blend)},
-            },
-        )
-    if isinstance(reference, FilteredSinusoid):
-        particular = reference._particular()
-        if particular is None:
-            raise ParameterError(
-                "reference: a filtered sinusoid at resonance (a0 = frequency², a1 = 0) is "
-                "evaluated by a matrix exponential and cannot be exported"
-            )
-        a_s, a_c = particular
-        w, phase = reference.frequency, reference.phase
-        x_h0 = np.array(
-            [
-                reference.q0 - (a_s * math.sin(phase) + a_c * math.cos(phase)),
-                reference.q_dot0 - w * (a_s * math.cos(phase) - a_c * math.sin(phase)),
-            ]
-        )
-        mu = -0.5 * reference.a1
-        delta2 = 0.25 * reference.a1**2 - reference.a0
-        Fm = np.array([[-mu, 1.0], [-reference.a0, -reference.a1 - mu]])
-        M, _ = reference._system()
-        rows = np.stack([np.linalg.matrix_power(M, k)[0] for k in range(5)])
-        return ReferenceModel(
-            "filtered-sinusoid",
-            {
-                "a_s": a_s,
-                "a_c": a_c,
-                "frequency": w,
-                "phase": phase,
-                "mu": mu,
-                "delta2": delta2,
-                "delta": math.sqrt(abs(delta2)),
-            },
-            {"x_h0": x_h0, "v": Fm @ x_h0, "rows": rows},
-        )
-    raise ParameterError(f"reference {type(reference).__name__} has no C form to export")
-
-
-def reference_blend() -> list[Array]:
-    """Coefficients (lowest power first) of the rest-to-rest blend and its 4 derivatives."""
-    from ..reference import _BLEND
-
-    out = []
-    blend = _BLEND
-    for _ in range(5):
-        out.append(np.asarray(blend.coef, dtype=float))
-        blend = blend.deriv()
-    return out

@@ -29,6 +29,7 @@ from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
+from ..control.arm_law_kernel import WORK_ROWS
 from ..control.arm_loop_check import (
     FrozenPointVerdict,
     central_jacobian,
@@ -38,7 +39,7 @@ from ..control.arm_loop_check import (
 from ..control.discretize import Discretization
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
-from .arm_kernel import WORK_ROWS, plant_held
+from .arm_kernel import plant_held
 from .arm_sampled import PLANT_RESOLUTION
 
 Array = NDArray[np.float64]

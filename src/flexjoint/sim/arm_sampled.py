@@ -1,10 +1,12 @@
 """Sampled-data simulation of an arm under its digital controller.
 
 The controller (:class:`~flexjoint.control.arm_digital.ArmDigitalController`)
-runs once per sample, in Python, exactly as on a rig; between samples the
-plant alone is integrated by compiled RK4 under the held torques
-(:func:`~flexjoint.sim.arm_kernel.plant_held`), with ``PLANT_RESOLUTION``
-steps per radian of the arm's fastest joint mode.
+runs once per sample, its compiled update exactly as its ``step`` runs it;
+between samples the plant alone is integrated by compiled RK4 under the held
+torques (:func:`~flexjoint.sim.arm_kernel.plant_held`), with
+``PLANT_RESOLUTION`` steps per radian of the arm's fastest joint mode. The
+whole loop is compiled (:func:`~flexjoint.sim.arm_sampled_kernel.run_arm_sampled`):
+about 25 µs a sample on two joints.
 """
 
 from __future__ import annotations
@@ -18,13 +20,14 @@ from numpy.typing import NDArray
 
 from .._validation import positive
 from ..control.arm_digital import ArmDigitalController
+from ..control.arm_law_kernel import WORK_ROWS
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..model.sensors import SensorModel
-from .arm_kernel import WORK_ROWS, plant_held
 from .arm_result import ArmBatch, ArmResult
+from .arm_sampled_kernel import run_arm_sampled
 from .budget import check_memory
 from .common import divergence_message
 from .integrator import STATUS_OK
@@ -34,10 +37,9 @@ Array = NDArray[np.float64]
 PLANT_RESOLUTION = 0.05
 """Plant sub-step ``h ≤ 0.05/ω`` with ω the fastest joint mode (RK4 error ~ (hω)⁵)."""
 PROGRESS_EVERY = 1000
-"""Samples between two calls of a run's ``progress`` (about 0.1 s of Python)."""
+"""Samples between two calls of a run's ``progress`` (the compiled loop returns then)."""
 MAX_SAMPLES = 2_000_000
-"""Most samples of one run: the controller runs in Python, about 0.1 ms a sample on
-two joints, so this is about 4 minutes."""
+"""Most samples of one run: at about 25 µs a sample on two joints, about a minute."""
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: samples run so far and in all."""
 
@@ -60,7 +62,7 @@ def simulate_arm_sampled(
     joint's two encoders (joint i's random parts seeded ``sensor.seed + i``); the
     controller reads its readings, the result holds the true angles. ``progress``,
     if given, is called every :data:`PROGRESS_EVERY` samples and once at the end:
-    the controller runs in Python, about 0.1 ms a sample.
+    the loop between two calls is compiled.
     """
     n = true_arm.n
     if digital.controller.n != n:
@@ -78,9 +80,9 @@ def simulate_arm_sampled(
     samples = round(duration / Ts)
     if samples > MAX_SAMPLES:
         raise ParameterError(
-            f"the arm's digital loop runs its controller in Python, about 0.1 ms a sample: "
+            f"the arm's digital loop takes about 25 µs a sample on two joints: "
             f"duration {duration:g} s at sample_time {Ts:.3g} s is {samples:.3g} samples "
-            f"(about {samples * 1e-4 / 60:.3g} min), more than {MAX_SAMPLES:.0e}; raise "
+            f"(about {samples * 25e-6 / 60:.3g} min), more than {MAX_SAMPLES:.0e}; raise "
             "[controller] sample_time or lower duration"
         )
     h = Ts / m
@@ -98,18 +100,19 @@ def simulate_arm_sampled(
     torques = np.zeros((samples + 1, n))
     readings = _Readings(sensor, n, samples + 1)
     digital.reset(*readings.first(x[:n], x[n : 2 * n]))
-    status, rows = STATUS_OK, samples + 1
-    for k in range(samples + 1):
-        tau = digital.step(*readings.at(k, x[:n], x[n : 2 * n]))
-        states[k], torques[k] = x, tau
-        if progress is not None and k % PROGRESS_EVERY == 0 and k < samples:
-            progress(k, samples)
-        if k == samples:
-            break
-        status = plant_held(x, tau, 2 * m * k, m, h, plant, eps1, eps2, gains, work, bound)
+    step_args = digital.kernel_arguments(samples + 1)
+    encoders = readings.arrays()
+    seen = np.zeros((2, n))
+    status, rows = STATUS_OK, 0
+    for first in range(0, samples + 1, PROGRESS_EVERY):
+        if progress is not None and first < samples:
+            progress(first, samples)
+        last = min(first + PROGRESS_EVERY - 1, samples)
+        status, rows = run_arm_sampled(x, first, last, m, h, plant, eps1, eps2, gains, work,
+                                       bound, encoders, step_args, states, torques, seen)
         if status != STATUS_OK:
-            rows = k + 1
             break
+    digital.advanced(rows)
     if progress is not None:
         progress(rows - 1 if status != STATUS_OK else samples, samples)
     times = np.arange(rows, dtype=np.float64) * Ts
@@ -135,11 +138,24 @@ class _Readings:
 
     def __init__(self, sensor: SensorModel | None, n: int, samples: int) -> None:
         self.sensor = None if sensor is None or sensor.ideal else sensor
+        self.n, self.samples = n, samples
         if self.sensor is not None:
             draws = [dataclasses.replace(self.sensor, seed=self.sensor.seed + i).draws(samples)
                      for i in range(n)]
             self.noise, self.kind, self.corrupt = (np.stack([d[j] for d in draws], axis=1)
                                                    for j in range(3))  # (samples, n, 2)
+
+    def arrays(self) -> tuple[Array, Array, NDArray[np.int8], Array, float]:
+        """``(bias (2,), noise, kind, corrupt, quantum)``, each (samples, n, 2), for the
+        compiled loop; an exact sensor reads ``value + 0 + 0``: the value itself."""
+        if self.sensor is None:
+            shape = (self.samples, self.n, 2)
+            return (np.zeros(2), np.zeros(shape), np.zeros(shape, dtype=np.int8),
+                    np.zeros(shape), 0.0)  # fmt: skip
+        s = self.sensor
+        return (np.array([s.bias_q, s.bias_theta]), np.ascontiguousarray(self.noise),
+                np.ascontiguousarray(self.kind), np.ascontiguousarray(self.corrupt),
+                float(s.quantum))  # fmt: skip
 
     def first(self, q: Array, theta: Array) -> tuple[Array, Array]:
         """The readings ``reset`` starts from: bias and quantisation, never a lost one."""
@@ -149,13 +165,6 @@ class _Readings:
         out = self.sensor.apply(np.column_stack([q, theta]), self.noise[0], ok, self.corrupt[0])
         return out[:, 0], out[:, 1]
 
-    def at(self, k: int, q: Array, theta: Array) -> tuple[Array, Array]:
-        """The readings at sample ``k``."""
-        if self.sensor is None:
-            return q, theta
-        out = self.sensor.apply(np.column_stack([q, theta]), self.noise[k], self.kind[k],
-                                self.corrupt[k])
-        return out[:, 0], out[:, 1]
 
 
 def simulate_arm_sampled_batch(
@@ -169,7 +178,7 @@ def simulate_arm_sampled_batch(
     done: Callable[[], None] | None = None,
 ) -> ArmBatch:
     """:func:`simulate_arm_sampled` of ``digital`` on each of ``arms`` (one after the
-    other: the controller runs in Python), stacked on the sample grid as the continuous
+    other), stacked on the sample grid as the continuous
     batch engine's :class:`~flexjoint.sim.arm_result.ArmBatch`; every run reads the same
     encoder realisation (``sensor``), as a single-link digital batch does. ``done()``
     follows the runs."""

@@ -1,0 +1,132 @@
+"""The compiled sample update of an arm's digital controller.
+
+One source for every user: :meth:`ArmDigitalController.step
+<flexjoint.control.arm_digital.ArmDigitalController.step>` calls it once per
+sample, the sampled-data arm engine inside its loop, and the C export writes
+the same operations in the same order. Per sample: readings that are not
+finite or beyond the bound are replaced by the last good ones; the sampled
+inputs ``s`` (per joint q, θ, the reference, ``g̃(q)``) give the continuous
+state ``x = M ξ + S s``; the law (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)
+gives the limited torques and the held features; the state advances with the
+torque that acts until the next sample.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..model.arm_dynamics import absolute_into, inverse_dynamics_into
+from .arm_base import ACCELERATION, JERK
+from .arm_law_kernel import INPUTS, PHI, SCRATCH, TAU, ZERO, arm_torque
+
+SAMPLED_PER_JOINT = 8
+"""``[q, θ, r0..r4, g̃]`` per joint: :data:`flexjoint.control.arm_digital.SAMPLED`."""
+BAD_Q, BAD_THETA = 0, 1
+"""Counters of replaced readings."""
+
+
+@numba.njit(cache=True, error_model="numpy")
+def arm_digital_step(
+    q_in, theta_in, col, xi, held, disc, ctrl, conv, ref, ff, limit, delay, bound, ws, out
+):  # pragma: no cover - compiled
+    """Advance the controller by one sample; the acting torques (N·m) into ``out``.
+
+    Parameters
+    ----------
+    q_in, theta_in : ndarray, shape (n,)
+        Readings, rad.
+    col : int
+        Column of the tables ``ref`` (n, 5, ·) and ``ff`` (n, ·) for this sample.
+    xi : ndarray
+        Discrete state, updated in place.
+    held : ndarray, shape (4, n)
+        Last good q and θ, the command in flight (a one-sample delay), the
+        replaced-reading counters (row 3, :data:`BAD_Q`, :data:`BAD_THETA`).
+    disc : tuple
+        ``(Φ, Γ_s, Γ_h, M, S)`` of the discretised linear part.
+    ctrl, conv, limit
+        The law's arguments (:func:`~flexjoint.control.arm_law_kernel.arm_torque`).
+    delay : bool
+        The command of this sample acts from the next one.
+    bound : float
+        rad: a reading beyond it is corrupt.
+    ws : tuple
+        :func:`~flexjoint.control.arm_law_kernel.workspace` plus the sampled inputs
+        (``8n``), the continuous state and the held inputs.
+    """
+    Phi, Gs, Gh, M, S = disc
+    scale = ctrl[6]
+    work, w = ws[0], ws[2]
+    s, x, h = ws[5], ws[6], ws[7]
+    n = q_in.shape[0]
+    for i in range(n):
+        if abs(q_in[i]) <= bound:  # False for NaN too
+            held[0, i] = q_in[i]
+        else:
+            held[3, BAD_Q] += 1.0
+        if abs(theta_in[i]) <= bound:
+            held[1, i] = theta_in[i]
+        else:
+            held[3, BAD_THETA] += 1.0
+    q, theta = held[0], held[1]
+    gravity = np.any(scale != 0.0)
+    if gravity:
+        absolute_into(q, work[PHI])
+        inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], conv[0], conv[1], conv[2],
+                              conv[3], work[SCRATCH])  # fmt: skip
+    for i in range(n):
+        s[SAMPLED_PER_JOINT * i] = q[i]
+        s[SAMPLED_PER_JOINT * i + 1] = theta[i]
+        for d in range(5):
+            s[SAMPLED_PER_JOINT * i + 2 + d] = ref[i, d, col]
+        s[SAMPLED_PER_JOINT * i + 7] = work[SCRATCH, i] * scale[i] if gravity else 0.0
+    for r in range(x.shape[0]):
+        total = 0.0
+        for c in range(x.shape[0]):
+            total += M[r, c] * xi[c]
+        for c in range(s.shape[0]):
+            total += S[r, c] * s[c]
+        x[r] = total
+    arm_torque(x, q, theta, col, ctrl, conv, ref, ff, limit, ws)
+    for i in range(n):
+        out[i] = held[2, i] if delay else work[TAU, i]
+        h[i] = out[i]
+        held[2, i] = work[TAU, i]
+    if h.shape[0] > n:  # the Kalman law's held features: every a, then every j
+        for i in range(n):
+            h[n + i] = w[INPUTS * i + ACCELERATION]
+            h[2 * n + i] = w[INPUTS * i + JERK]
+    for r in range(xi.shape[0]):
+        total = 0.0
+        for c in range(xi.shape[0]):
+            total += Phi[r, c] * xi[c]
+        for c in range(s.shape[0]):
+            total += Gs[r, c] * s[c]
+        for c in range(h.shape[0]):
+            total += Gh[r, c] * h[c]
+        x[r] = total
+    for r in range(xi.shape[0]):
+        xi[r] = x[r]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def arm_start_state(E, z, S, s, inverse, xi):  # pragma: no cover - compiled
+    """``ξ(0) = M⁻¹ (E z − S s)``: the discrete state at reset, summed as the C export's
+    ``fj_reset`` sums it."""
+    x = np.zeros(xi.shape[0])
+    for r in range(xi.shape[0]):
+        total = 0.0
+        for c in range(z.shape[0]):
+            total += E[r, c] * z[c]
+        x[r] = total
+    for r in range(xi.shape[0]):
+        total = 0.0
+        for c in range(s.shape[0]):
+            total += S[r, c] * s[c]
+        x[r] = x[r] - total
+    for r in range(xi.shape[0]):
+        total = 0.0
+        for c in range(xi.shape[0]):
+            total += inverse[r, c] * x[c]
+        xi[r] = total
