@@ -176,7 +176,6 @@ def test_export_refuses_bad_arguments_naming_them(tmp_path: Path, capsys) -> Non
         (["position-4096", "--out", str(tmp_path / "c"), "--name", "2fast"], "--name"),
         (["position-4096", "--out", str(tmp_path / "d"), "--name", "while"], "--name"),
         ([str(oracle), "--out", str(tmp_path / "e"), "--sample-time", "1e-3"], "velocities"),
-        (["two-link-position", "--out", str(tmp_path / "f")], "single link"),
     ]
     for argv, needle in cases:
         assert main(["export", *argv]) == 2

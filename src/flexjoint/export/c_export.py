@@ -10,9 +10,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._version import __version__
+from ..arm_scenario import ArmScenario
+from ..control.arm_digital import ArmDigitalController
 from ..control.digital import DigitalController
 from ..errors import ParameterError
 from ..sim.digital_build import digital_controller
+from .arm_c_source import arm_controller_model, arm_header, arm_source
 from .c_source import header, source
 from .model import controller_model
 
@@ -107,12 +110,15 @@ def export_c(
 
 
 def export_digital_controller(
-    scenario: Scenario,
+    scenario: Scenario | ArmScenario,
     out: Path,
     sample_time: float | None = None,
     prefix: str = "fj",
-) -> tuple[list[Path], DigitalController]:
+) -> tuple[list[Path], DigitalController | ArmDigitalController]:
     """:func:`export_c`, also returning the digital controller it wrote out.
+
+    An arm gets ``fj_step(c, q[N], theta[N], tau[N])`` with ``FJ_JOINTS`` in the header
+    (:mod:`~flexjoint.export.arm_c_source`).
 
     A scenario with a ``[controller] sample_time`` exports its own digital loop
     (``sample_time`` overriding Ts). One without gets what
@@ -126,6 +132,8 @@ def export_digital_controller(
         isinstance(sample_time, float | int) and 0.0 < sample_time <= 0.1
     ):
         raise ParameterError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
+    if isinstance(scenario, ArmScenario):
+        return _export_arm(scenario, out, sample_time, prefix)
     if scenario.digital is not None:
         if sample_time is not None:
             digital = dataclasses.replace(scenario.digital, sample_time=float(sample_time))
@@ -149,6 +157,45 @@ def export_digital_controller(
         path.write_text(text, encoding="utf-8")
         paths.append(path)
     return paths, ctrl
+
+
+def _export_arm(
+    scenario: ArmScenario, out: Path, sample_time: float | None, prefix: str
+) -> tuple[list[Path], ArmDigitalController]:
+    """The arm's digital controller (its scenario's delay, the first discretisation that
+    works) as C99."""
+    Ts = sample_time if sample_time is not None else scenario.sample_time
+    digital = digital_controller(scenario, float(Ts if Ts is not None else DEFAULT_SAMPLE_TIME))
+    model = arm_controller_model(digital)
+    out.mkdir(parents=True, exist_ok=True)
+    guard = f"{prefix.upper()}_FLEXJOINT_CONTROLLER_H"
+    call = (f"double q[{prefix.upper()}_JOINTS], theta[{prefix.upper()}_JOINTS], "
+            f"tau[{prefix.upper()}_JOINTS];")  # fmt: skip
+    readme = "\n".join([
+        f"# {scenario.name}: exported arm controller", "",
+        f"Written by flexjoint {__version__} (`flexjoint export`). {scenario.description}", "",
+        "```c", f'#include "{HEADER}"', f"{prefix}_controller c;  /* fixed size, no heap */",
+        call, f"{prefix}_reset(&c, q, theta);        /* first encoder readings, rad */",
+        f"{prefix}_step(&c, q, theta, tau);      /* k-th call at k*Ts: tau in N m */", "```", "",
+        "| | |", "|---|---|",
+        f"| controller | `{model.name}`, {model.n} joints, {len(model.states)} states |",
+        f"| sample time Ts | {model.sample_time!r} s |",
+        f"| discretisation | {model.method} |",
+        "| one-sample computation delay | " + ("yes |" if model.delay else "no |"),
+        f"| torque limit per joint | {_limit(model.torque_limit, 'N·m')} |",
+        f"| references | {', '.join(r.kind for r in model.references)} |",
+        f"| certified | {scenario.refusal is None} |", "",
+        "Readings that are NaN, ±inf or beyond the measurement bound are replaced by the",
+        "last good ones and counted in `held[3]`.", "",
+    ])  # fmt: skip
+    files = {HEADER: arm_header(model, prefix, guard),
+             SOURCE: arm_source(model, prefix, HEADER), "README.md": readme}  # fmt: skip
+    paths = []
+    for name, text in files.items():
+        path = out / name
+        path.write_text(text, encoding="utf-8")
+        paths.append(path)
+    return paths, digital
 
 
 def provenance(scenario: Scenario, model: object, prefix: str) -> str:
