@@ -11,7 +11,9 @@ Layout (see the shipped ``two-link-*`` presets)::
     [[reference]]    as the single-link [reference]   one table per joint (required)
     [[disturbance]]  one per joint, each with [[disturbance.link]] / [[disturbance.motor]]
     [controller]     the single-link EID table (tracker or observer estimator), for
-                     every joint; the observer needs [controller.kalman] sample_time;
+                     every joint, with optional [[controller.joints]] tables (one per
+                     joint) of the keys a joint sets for itself (JOINT_OVERRIDES);
+                     the observer needs [controller.kalman] sample_time;
                      derivatives = "kalman" with [controller.kalman] replaces the
                      tracker chains' tracker by Kalman filters (gamma then sets only
                      the fl baseline's tracker)
@@ -111,14 +113,16 @@ def _build(root: Table, source: str) -> ArmScenario:
     controller = top["controller"]
     loop = Table({k: v for k, v in controller.data.items() if k in LOOP}, controller.path)
     fields_loop = loop.read(LOOP)
-    settings, derivatives = _controller(
-        Table({k: v for k, v in controller.data.items() if k not in LOOP}, controller.path)
-    )
+    shared = {k: v for k, v in controller.data.items() if k not in LOOP and k != "joints"}
+    settings, derivatives = _controller(Table(shared, controller.path))
     if not isinstance(settings, EIDSettings | ObserverEIDSettings):
         raise ScenarioError(
             "scenario key 'controller' must be the EID controller (type = \"eid\") for an "
             "arm; the baselines run through flexjoint compare"
         )
+    per_joint = _joint_controllers(controller, shared, n) if "joints" in controller.data else (
+        (settings,) * n
+    )  # fmt: skip
     solver = _optional(top, "solver").read({"step": Key(float), "state_bound": Key(float)})
     metrics = _optional(top, "metrics").read({"after": Key(float), "settling_band": Key(float)})
     actuator = _optional(top, "actuator").read({"torque_limit": Key(float)})
@@ -148,7 +152,7 @@ def _build(root: Table, source: str) -> ArmScenario:
         initial_state=tuple(
             read_dataclass(InitialState, t) for t in _one_each(top, "initial_state", n)
         ),
-        controller=(settings,) * n,
+        controller=per_joint,
         derivatives=derivatives,
         specification=read_dataclass(Specification, _optional(top, "specification")),
         **fields,
@@ -183,6 +187,40 @@ def _controller(table: Table) -> tuple[Any, KalmanWeights | None]:
     kalman = read_dataclass(KalmanWeights, Table(rest.data["kalman"], table.key_path("kalman")))
     tracker = Table({k: v for k, v in rest.data.items() if k != "kalman"}, table.path)
     return controller_settings(tracker)[0], kalman
+
+
+JOINT_OVERRIDES = ("gamma", "disturbance_bandwidth", "observer", "feedback", "filter")
+"""What a ``[[controller.joints]]`` table may set for its joint (the rest is shared)."""
+
+
+def _joint_controllers(controller: Table, shared: dict[str, Any], n: int) -> tuple[Any, ...]:
+    """One settings object per joint: the shared ``[controller]`` table with each
+    ``[[controller.joints]]`` table's keys (:data:`JOINT_OVERRIDES`) merged in."""
+    path = controller.key_path("joints")
+    tables = controller.data["joints"]
+    if not isinstance(tables, list) or len(tables) != n:
+        raise ScenarioError(
+            f"scenario key {quote(path)} must be one [[controller.joints]] table per joint "
+            f"({n}), got {describe(tables)}"
+        )
+    out = []
+    for i, table in enumerate(tables):
+        where = f"{path}[{i}]"
+        if not isinstance(table, dict):
+            raise ScenarioError(f"scenario key {quote(where)} must be a table")
+        unknown = sorted(set(table) - set(JOINT_OVERRIDES))
+        if unknown:
+            raise ScenarioError(
+                f"scenario key {quote(where + '.' + unknown[0])} is not a per-joint key; "
+                f"allowed: {', '.join(JOINT_OVERRIDES)} (the rest is shared by every joint)"
+            )
+        merged = dict(shared)
+        for key, value in table.items():
+            base = merged.get(key)
+            merged[key] = {**base, **value} if isinstance(base, dict) and isinstance(
+                value, dict) else value
+        out.append(_controller(Table(merged, controller.path))[0])
+    return tuple(out)
 
 
 def _optional(top: Mapping[str, Any], key: str) -> Table:

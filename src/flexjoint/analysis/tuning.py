@@ -290,7 +290,7 @@ def tune(
             init="latinhypercube",
             updating="immediate",
             tol=0.0,
-            x0=np.array([math.log10(v) for v in _current(base)]),
+            x0=np.array([math.log10(v) for v in current_values(base)]),
         )
     return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history))
 
@@ -315,7 +315,7 @@ def tuned_scenario(scenario: Scenario, settings: Settings) -> Scenario:
     return dataclasses.replace(variant, solver=solver)
 
 
-def _current(settings: Settings) -> tuple[float, ...]:
+def current_values(settings: Settings) -> tuple[float, ...]:
     """The searched parameters of ``settings``, clipped into :func:`bounds_for`."""
     if isinstance(settings, ObserverEIDSettings):
         values: tuple[float, ...] = (

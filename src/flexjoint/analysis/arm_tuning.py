@@ -1,0 +1,253 @@
+"""Tuning an arm's EID design: every joint's weights, under every chain's certificate,
+the coupled-loop check and (a digital loop) the sampled-loop check.
+
+Searched per joint, log-scaled within half a decade of the scenario's weights
+(:data:`LOCAL_DECADES`) and inside :data:`~flexjoint.analysis.tuning.BOUNDS` (or
+``OBSERVER_BOUNDS``): the tracker design's ρ, T, q2, ω and γ (γ only where
+the tracker gives the derivatives; with ``derivatives = "kalman"`` it is not
+used), or the Kalman estimator's intensities, q2, ω and T.
+
+Cost of a candidate over the nominal arm, the scenario's true arm and
+``plants`` Latin-hypercube draws from its ``[uncertainty]`` box, on the engine
+the scenario runs (continuous, or its digital loop on its encoders): for
+moving references the mean over the arms of the worst joint's max |e| after
+``after`` s (rad); for set-points the mean of the worst joint's 2 % settling
+time (s) plus 1 s per % of overshoot beyond ``overshoot_limit``. Refusals and
+the torque rule are those of :mod:`flexjoint.analysis.tuning`: a refused design
+(a chain uncertified or with ‖GF‖∞ above ``margin``, the coupled loop
+unstable, the sampled loop unworkable, a run diverged) costs
+:data:`~flexjoint.analysis.tuning.REFUSED` plus a measure of how far off; each
+arm's peak |τ| (worst joint) may exceed the scenario's design's by
+``torque_tolerance`` only, at ``TORQUE_PENALTY`` per unit beyond.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+import scipy.optimize
+from threadpoolctl import threadpool_limits
+
+from ..arm_scenario import ArmScenario
+from ..control.arm_eid import arm_eid_controller
+from ..design.eid import EIDSettings
+from ..design.observer_eid import ObserverEIDSettings
+from ..errors import DesignError, ParameterError, ScenarioError
+from ..model.arm import ArmParameters
+from ..sim.arm import simulate_arm_batch
+from ..sim.arm_digital_build import arm_digital_controller
+from ..sim.arm_result import ArmBatch
+from ..sim.arm_sampled import simulate_arm_sampled_batch
+from .arm_montecarlo import box_dimensions, draw_unit, drawn_arm
+from .tuning import (
+    POPULATION,
+    REFUSED,
+    TORQUE_PENALTY,
+    Evaluation,
+    TuneOptions,
+    TuneResult,
+    bounds_for,
+    current_values,
+    settings_at,
+)
+
+ARM_PLANTS = 4
+"""Drawn arms a candidate is scored on (besides the nominal and the true arm) by
+default: a digital two-link run of 20 s takes about 0.3 s."""
+ARM_OPTIONS = TuneOptions(plants=ARM_PLANTS)
+"""The default options of :func:`tune_arm`."""
+ChainSettings = EIDSettings | ObserverEIDSettings
+LOCAL_DECADES = 0.5
+"""Half-width of the search around the scenario's weights, decades: the coupled-loop
+and sampled-loop checks refuse most of the single link's ranges on an arm (measured on
+two-link-4096 over the whole ranges: 192 candidates, none better than the preset's)."""
+GAMMA = 3
+"""Position of γ in the tracker design's searched parameters."""
+
+
+def searched(scenario: ArmScenario) -> list[tuple[float, float]]:
+    """log10 ranges of the searched parameters, joint after joint: within
+    :data:`LOCAL_DECADES` of the scenario's own weights, inside the single link's
+    ranges."""
+    out = []
+    for base in scenario.controller:
+        ranges = list(bounds_for(base).values())
+        current = [math.log10(v) for v in current_values(base)]
+        if _fixed_gamma(scenario):
+            del ranges[GAMMA], current[GAMMA]
+        out += [(max(math.log10(lo), c - LOCAL_DECADES), min(math.log10(hi), c + LOCAL_DECADES))
+                for (lo, hi), c in zip(ranges, current, strict=True)]  # fmt: skip
+    return out
+
+
+def arm_search_evaluations(scenario: ArmScenario, budget: int) -> int:
+    """Candidates :func:`tune_arm` evaluates for ``budget``: whole generations."""
+    per_generation = POPULATION * len(searched(scenario))
+    return max(1, budget // per_generation) * per_generation
+
+
+def _fixed_gamma(scenario: ArmScenario) -> bool:
+    """γ is not searched: the Kalman filters give the derivatives."""
+    return scenario.derivatives is not None and isinstance(scenario.controller[0], EIDSettings)
+
+
+def arm_settings_at(scenario: ArmScenario, x: np.ndarray) -> tuple[ChainSettings, ...]:
+    """Each joint's settings with its searched parameters at ``10**x`` (order of
+    :func:`searched`)."""
+    per = len(x) // scenario.n
+    out = []
+    for i, base in enumerate(scenario.controller):
+        values = np.asarray(x[per * i : per * (i + 1)], dtype=float)
+        if _fixed_gamma(scenario):
+            assert isinstance(base, EIDSettings)
+            values = np.insert(values, GAMMA, math.log10(base.gamma))
+        out.append(settings_at(base, values))
+    return tuple(out)
+
+
+def check_arm_tunable(scenario: ArmScenario) -> None:
+    """Refuse, naming the key, an arm without an ``[uncertainty]`` box."""
+    if not scenario.uncertainty:
+        raise ScenarioError(f"{scenario.name} has no [uncertainty] box to draw tuning arms from")
+
+
+def tuning_arms(scenario: ArmScenario, count: int, seed: int) -> list[ArmParameters]:
+    """The nominal arm, the scenario's true arm and ``count`` Latin-hypercube draws."""
+    dims = box_dimensions(scenario)
+    unit = draw_unit(count, len(dims), seed, "lhs")
+    width = np.array([scenario.uncertainty[key] for key, _ in dims])
+    draws = -width + 2.0 * width * unit
+    drawn = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
+    return [scenario.nominal, scenario.true_arm, *drawn]
+
+
+def _runs(variant: ArmScenario, arms: list[ArmParameters]) -> ArmBatch:
+    """``variant``'s design on ``arms``, on the engine the scenario runs."""
+    if variant.sample_time is not None:
+        digital = arm_digital_controller(variant, variant.sample_time,
+                                         computation_delay=variant.computation_delay)
+        return simulate_arm_sampled_batch(arms, digital, variant.disturbances,
+                                          variant.initial_state, variant.duration,
+                                          bound=variant.state_bound, sensor=variant.sensor)
+    return simulate_arm_batch(
+        arms, arm_eid_controller(variant.design), variant.references, variant.disturbances,
+        variant.initial_state, variant.duration, variant.output_step, step=variant.step,
+        torque_limit=variant.torque_limit, bound=variant.state_bound,
+    )  # fmt: skip
+
+
+def evaluate_arm(
+    scenario: ArmScenario,
+    settings: tuple[ChainSettings, ...],
+    arms: list[ArmParameters],
+    options: TuneOptions,
+    peak_limits: np.ndarray | None,
+) -> tuple[Evaluation, np.ndarray]:
+    """Cost of ``settings`` on ``arms`` (module docstring), and each arm's peak |τ|."""
+    nan = math.nan
+    none = np.full(len(arms), nan)
+    first = settings[0]
+    assert isinstance(first, EIDSettings | ObserverEIDSettings)
+    try:
+        variant = dataclasses.replace(scenario, controller=settings)
+        gf = max((c.gf_hinf for c in variant.design.certificates if hasattr(c, "gf_hinf")),
+                 default=nan)  # fmt: skip
+        if math.isfinite(gf) and gf > options.margin:
+            why = f"||GF||inf {gf:.3f} > {options.margin}"
+            return Evaluation(first, REFUSED + min(gf, 10.0), gf, nan, nan, nan, nan, why), none
+        if variant.refusal is not None:
+            verdict = variant.coupled_check
+            return Evaluation(first, REFUSED + 1.0 + verdict.unstable_fraction, gf, nan, nan,
+                              nan, nan, variant.refusal), none  # fmt: skip
+        batch = _runs(variant, arms)
+    except (DesignError, ParameterError) as exc:
+        return Evaluation(first, REFUSED + 10.0, nan, nan, nan, nan, nan, str(exc)), none
+    if not batch.ok.all():
+        return Evaluation(first, REFUSED + 5.0, gf, nan, nan, nan, nan, "diverged"), none
+    per_joint = [batch.metrics(j, after=options.after, band=scenario.settling_band)
+                 for j in range(scenario.n)]  # fmt: skip
+    error = float(np.mean([max(m[r].max_error_after for m in per_joint)
+                           for r in range(len(arms))]))  # fmt: skip
+    settling = float(np.mean([max(_capped(m[r].settling_time) for m in per_joint)
+                              for r in range(len(arms))]))  # fmt: skip
+    overshoot = max((m[r].overshoot for m in per_joint for r in range(len(arms))
+                     if math.isfinite(m[r].overshoot)), default=nan)  # fmt: skip
+    peaks = np.array([max(m[r].peak_torque for m in per_joint) for r in range(len(arms))])
+    if math.isfinite(overshoot):  # moves to rest, as tuning.evaluate decides
+        cost = settling + max(0.0, overshoot - options.overshoot_limit)
+    else:
+        cost = error
+    evaluation = Evaluation(first, cost, gf, error, settling, overshoot, float(peaks.max()))
+    if peak_limits is not None:
+        excess = float(np.max(peaks / peak_limits)) - 1.0 - options.torque_tolerance
+        if excess > 0.0:
+            why = f"peak torque {excess:.2e} beyond the scenario design's (+ tolerance)"
+            evaluation = dataclasses.replace(evaluation, cost=cost + TORQUE_PENALTY * excess,
+                                             refused=why)  # fmt: skip
+    return evaluation, peaks
+
+
+def _capped(settling: float) -> float:
+    """A settling time for the cost: never settled (inf, or undefined) counts 100 s."""
+    return min(settling, 1e2) if math.isfinite(settling) else 1e2
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmTuneResult:
+    """:class:`~flexjoint.analysis.tuning.TuneResult` of an arm, with each design's
+    per-joint settings."""
+
+    result: TuneResult
+    best_settings: tuple[ChainSettings, ...]
+    paper_settings: tuple[ChainSettings, ...]
+
+
+def tune_arm(
+    scenario: ArmScenario,
+    options: TuneOptions = ARM_OPTIONS,
+    progress: Callable[[Evaluation], None] | None = None,
+) -> ArmTuneResult:
+    """Search every joint's EID weights of ``scenario`` (module docstring); deterministic
+    in the seed."""
+    check_arm_tunable(scenario)
+    if scenario.duration <= options.after:
+        raise ScenarioError(f"{scenario.name}: duration {scenario.duration:g} s must exceed the "
+                            f"tuning cost's window start, {options.after:g} s")  # fmt: skip
+    arms = tuning_arms(scenario, options.plants, options.seed)
+    paper, peaks = evaluate_arm(scenario, scenario.controller, arms, options, None)
+    if not paper.feasible or not np.all(np.isfinite(peaks)):
+        raise DesignError(f"{scenario.name}: its own design does not run on the tuning arms "
+                          f"({paper.refused}); there is nothing to improve from")  # fmt: skip
+    history: list[float] = []
+    best: list[tuple[Evaluation, tuple[ChainSettings, ...]]] = [(paper, scenario.controller)]
+
+    def cost(x: np.ndarray) -> float:
+        settings = arm_settings_at(scenario, x)
+        evaluation, _ = evaluate_arm(scenario, settings, arms, options, peaks)
+        history.append(evaluation.cost)
+        if evaluation.feasible and evaluation.cost < best[0][0].cost:
+            best[0] = (evaluation, settings)
+        if progress is not None:
+            progress(evaluation)
+        return evaluation.cost
+
+    bounds = searched(scenario)
+    start = []
+    for base in scenario.controller:
+        values = [math.log10(v) for v in current_values(base)]
+        if _fixed_gamma(scenario):
+            del values[GAMMA]
+        start += values
+    per_generation = POPULATION * len(bounds)
+    with threadpool_limits(limits=1, user_api="blas"):
+        scipy.optimize.differential_evolution(
+            cost, bounds, maxiter=max(0, options.budget // per_generation - 1),
+            popsize=POPULATION, rng=np.random.default_rng(options.seed), polish=False,
+            init="latinhypercube", updating="immediate", tol=0.0, x0=np.array(start),
+        )  # fmt: skip
+    result = TuneResult(best[0][0], paper, tuple(map(float, peaks)), len(history),
+                        tuple(history))  # fmt: skip
+    return ArmTuneResult(result, best[0][1], scenario.controller)
