@@ -155,7 +155,7 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
     assert all(j["estimate_reduction"] > 5.0 for j in summary["joints"])
     for name in ("timeseries.csv", "metrics.json", "response.png"):
         assert (tmp_path / name).stat().st_size > 0
-    for command in ("tune", "export"):  # refused for a reason the message names
+    for command in ("tune",):  # refused for a reason the message names
         assert cli.main([command, "two-link-position", "--out", str(tmp_path / command)]) == 2
         err = capsys.readouterr().err
         assert "two-link-position: flexjoint " + command in err and "for now" not in err

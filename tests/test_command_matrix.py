@@ -1,5 +1,5 @@
 """Every shipped preset through every command, on short settings: each exits 0, or (tune
-and export of an arm) exits 2 with its reason and writes nothing."""
+of an arm) exits 2 with its reason and writes nothing."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from flexjoint._io import parse_toml
 from flexjoint.cli import main
 from flexjoint.scenario_files import preset_names, read_scenario_text
 
-ARM_REFUSALS = {"tune": "searches one chain's weights", "export": "writes a single link's"}
+ARM_REFUSALS = {"tune": "searches one chain's weights"}
 """The commands that serve single links only, and the start of their reason."""
 
 

@@ -424,14 +424,14 @@ def _simulate(
 
 
 ARM_BAR_SAMPLES = 50_000
-"""Digital arm runs this long (about 5 s of the Python controller) show a progress bar."""
+"""Digital arm runs this long (about a second of the compiled loop) show a progress bar."""
 
 
 @contextlib.contextmanager
 def _arm_sample_bar(name: str) -> Iterator[Callable[[int, int], None]]:
-    """``progress(done, total)`` for a digital arm run (its controller runs in Python,
-    sample by sample): a bar on stderr from the first call when the run has
-    :data:`ARM_BAR_SAMPLES` or more, so a refused, short or continuous run shows none."""
+    """``progress(done, total)`` for a digital arm run: a bar on stderr from the first
+    call when the run has :data:`ARM_BAR_SAMPLES` or more, so a refused, short or
+    continuous run shows none."""
     from tqdm import tqdm
 
     bars: list[tqdm[Any]] = []
@@ -440,7 +440,7 @@ def _arm_sample_bar(name: str) -> Iterator[Callable[[int, int], None]]:
         if total < ARM_BAR_SAMPLES:
             return
         if not bars:
-            desc = f"{name}: digital loop (the controller in Python)"
+            desc = f"{name}: digital loop"
             bars.append(tqdm(total=total, unit="sample", desc=desc, file=sys.stderr))
         elif done < bars[0].n:  # the next of several runs
             bars[0].reset(total)
@@ -624,6 +624,55 @@ def _print_margins(where: str, margins: dict[str, Any]) -> None:
           f"margin {margins['delay_margin'] * 1e3:.1f} ms, gain margin {gain}")  # fmt: skip
 
 
+def _tune_arm(
+    scenario: ArmScenario, text: str, budget: int, seed: int, out: Path, tolerance: float
+) -> int:
+    from tqdm import tqdm
+
+    from .analysis.arm_tuning import (
+        ARM_OPTIONS,
+        arm_search_evaluations,
+        check_arm_tunable,
+        tune_arm,
+    )
+    from .analysis.tuning import Evaluation
+    from .report.arm_tuning import CHECK_ARMS, write_arm_tuning
+
+    check_arm_tunable(scenario)
+    options = dataclasses.replace(ARM_OPTIONS, budget=budget, seed=seed,
+                                  torque_tolerance=tolerance)  # fmt: skip
+    evaluations = arm_search_evaluations(scenario, budget)
+    if evaluations != budget:
+        print(f"flexjoint: --budget {budget} is rounded to {evaluations} evaluations (whole "
+              "generations of the differential evolution)", file=sys.stderr)  # fmt: skip
+    with tqdm(total=evaluations, unit="design", desc=f"tuning {scenario.name}",
+              file=sys.stderr) as bar:  # fmt: skip
+        best = [float("inf")]
+
+        def progress(evaluation: Evaluation) -> None:
+            if evaluation.feasible:
+                best[0] = min(best[0], evaluation.cost)
+            bar.set_postfix(best_feasible=f"{best[0]:.4g}", refresh=False)
+            bar.update()
+
+        tuned = tune_arm(scenario, options, progress)
+    print(f"flexjoint: checking both designs on {CHECK_ARMS} arms from the box",
+          file=sys.stderr)  # fmt: skip
+    data = write_arm_tuning(scenario, text, tuned, options, out)
+    designs: dict[str, Any] = data["designs"]  # type: ignore[assignment]
+    unit = "s" if math.isfinite(tuned.result.paper.worst_overshoot) else "rad"
+    print(
+        f"{scenario.name}: cost {tuned.result.paper.cost:.4g} {unit} (scenario's design) -> "
+        f"{tuned.result.best.cost:.4g} {unit} (tuned), stable on "
+        f"{designs['scenario']['box']['fraction_stable']:.1%} -> "
+        f"{designs['tuned']['box']['fraction_stable']:.1%} and meeting the specification on "
+        f"{designs['scenario']['box']['fraction_meeting_spec']:.1%} -> "
+        f"{designs['tuned']['box']['fraction_meeting_spec']:.1%} of {CHECK_ARMS} arms"
+    )
+    print(f"wrote {out}/tuned.toml, report.md, report.html, tune.json, tuning.png")
+    return EXIT_OK
+
+
 def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: float) -> int:
     from tqdm import tqdm
 
@@ -644,13 +693,12 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
         raise FlexjointError(f"--seed must be >= 0, got {seed}")
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
+    from .scenario import Scenario
+
     text, _ = read_scenario_text(scenario_name)
-    scenario = _link_scenario(
-        scenario_name, "tune",
-        "searches one chain's weights under (45)-(47) or its loop check; an arm is tuned "
-        "chain by chain: tune a single-link scenario of each joint's chain (flexjoint design "
-        "prints its J, K, I and mgL) and copy its weights",
-    )
+    scenario = load_scenario(scenario_name)
+    if not isinstance(scenario, Scenario):
+        return _tune_arm(scenario, text, budget, seed, out, tolerance)
     check_tunable(scenario)  # a refusal is the only line: before the budget's note
     options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance)
     evaluations = search_evaluations(scenario.controller, budget)
@@ -699,28 +747,31 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
 
 
 def _export(scenario_name: str, sample_time: float | None, out: Path, name: str) -> int:
+    from .arm_scenario import ArmScenario
+    from .control.arm_digital import ArmDigitalController
     from .export.c_export import check_out, check_prefix, export_digital_controller
 
     check_prefix(name)  # before any work: a bad argument is refused at once
     check_out(out)
     if sample_time is not None and not (math.isfinite(sample_time) and 0.0 < sample_time <= 0.1):
         raise FlexjointError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
-    scenario = _link_scenario(
-        scenario_name, "export",
-        "writes a single link's controller; an arm's digital controller runs in Python "
-        "(flexjoint.digital_controller(scenario, Ts).step)",
-    )
+    scenario = load_scenario(scenario_name)
     paths, ctrl = export_digital_controller(scenario, out, sample_time, name)
-    settings = ctrl.settings
-    how = "the scenario's" if scenario.digital is not None else (
-        "the first of zoh, foh and tustin whose sampled loop works at this Ts: the scenario "
-        "sets no [controller] discretization"
-    )  # fmt: skip
-    rate = "" if scenario.digital is not None or sample_time is not None else (
+    if isinstance(ctrl, ArmDigitalController) or isinstance(scenario, ArmScenario):
+        assert isinstance(ctrl, ArmDigitalController) and isinstance(scenario, ArmScenario)
+        method, Ts, own = ctrl.discrete.method.value, ctrl.sample_time, scenario.sample_time
+        how = "the first of foh, tustin and zoh whose sampled loop works at this Ts"
+    else:
+        method, Ts = ctrl.settings.discretization.value, ctrl.settings.sample_time
+        own = None if scenario.digital is None else scenario.digital.sample_time
+        how = "the scenario's" if scenario.digital is not None else (
+            "the first of zoh, foh and tustin whose sampled loop works at this Ts: the "
+            "scenario sets no [controller] discretization"
+        )  # fmt: skip
+    rate = "" if own is not None or sample_time is not None else (
         "; Ts is the default: the scenario sets no [controller] sample_time (--sample-time)"
     )  # fmt: skip
-    print(f"discretization {settings.discretization.value} at Ts = {settings.sample_time:g} s "
-          f"({how}){rate}")  # fmt: skip
+    print(f"discretization {method} at Ts = {Ts:g} s ({how}){rate}")
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return EXIT_OK
 
