@@ -669,6 +669,10 @@ def _tune_arm(
         f"{designs['scenario']['box']['fraction_meeting_spec']:.1%} -> "
         f"{designs['tuned']['box']['fraction_meeting_spec']:.1%} of {CHECK_ARMS} arms"
     )
+    stable = [designs[name]["box"]["fraction_stable"] for name in ("scenario", "tuned")]
+    if stable[1] < stable[0]:
+        print(f"flexjoint: warning: the tuned design is stable on {stable[1]:.1%} of the box, "
+              f"the scenario's design on {stable[0]:.1%}: it is less robust", file=sys.stderr)
     print(f"wrote {out}/tuned.toml, report.md, report.html, tune.json, tuning.png")
     return EXIT_OK
 
@@ -844,9 +848,6 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
         raise ScenarioError(
             f"{args.scenario}: {', '.join(unsupported)} is not available for arm scenarios yet"
         )
-    if args.design == "corners":
-        raise ScenarioError(f"{args.scenario}: --design corners is not available for arms; "
-                            "use lhs or uniform")
     scenario = load_arm_scenario(args.scenario)
     if scenario.refusal is not None:  # before anything is written, as for a single link
         print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)

@@ -7,7 +7,8 @@ batch), one run after the other in the compiled sampled-data loop.
 
 Draws follow :mod:`flexjoint.model.uncertainty`: ``uniform`` gives run ``i``
 ``SeedSequence(seed, spawn_key=(i,))``; ``lhs`` is one Latin hypercube of all
-runs from ``SeedSequence(seed)``. Every box key is drawn independently for
+runs from ``SeedSequence(seed)``; ``corners`` is every corner of the box
+(``2^d`` runs for ``d`` drawn quantities). Every box key is drawn independently for
 every link (``mass``, ``length``, ``com``, ``inertia``) or joint
 (``stiffness``, ``rotor_inertia``): ``p̂ = (1 + u) p`` with ``u`` uniform in
 ``[−fraction, fraction]``, around the nominal arm.
@@ -38,7 +39,7 @@ from .arm_compare import arm_controller
 MAX_ARM_RUNS = 1_000_000
 CHUNK = 200
 """Runs per batch: q, θ, τ of 200 two-link runs of 10 s at 1 ms are 96 MB."""
-DESIGNS = ("uniform", "lhs")
+DESIGNS = ("uniform", "lhs", "corners")
 OUTLIERS = 10
 """Stable runs that miss the specification kept whole, for the figure."""
 
@@ -50,7 +51,7 @@ def box_dimensions(scenario: ArmScenario) -> list[tuple[str, int]]:
 
 def draw_unit(runs: int, dimensions: int, seed: int, design: str) -> NDArray[np.float64]:
     """Points of the unit cube, one row per run (module docstring):
-    :func:`~flexjoint.model.uncertainty.unit_cube` of ``uniform`` or ``lhs``."""
+    :func:`~flexjoint.model.uncertainty.unit_cube` of ``design``."""
     if design not in DESIGNS:
         raise ParameterError(
             f"design must be one of {', '.join(DESIGNS)} for an arm, got {design!r}"
@@ -139,6 +140,11 @@ def run_arm_study(
         raise DesignError(f"refused: {scenario.refusal}")
     check_sensor_loop(scenario)
     dims = box_dimensions(scenario)
+    if design == "corners" and runs != 2 ** len(dims):
+        raise ParameterError(
+            f"the corners design has 2^{len(dims)} = {2 ** len(dims)} runs (every key for every "
+            f"link or joint at either end); pass runs = {2 ** len(dims)}"
+        )
     unit = draw_unit(runs, len(dims), seed, design)
     width = np.array([scenario.uncertainty[key] for key, _ in dims])
     draws = -width + 2.0 * width * unit

@@ -98,13 +98,17 @@ def arm_settings_at(scenario: ArmScenario, x: np.ndarray) -> tuple[ChainSettings
     """Each joint's settings with its searched parameters at ``10**x`` (order of
     :func:`searched`)."""
     per = len(x) // scenario.n
-    out = []
+    out: list[ChainSettings] = []
     for i, base in enumerate(scenario.controller):
         values = np.asarray(x[per * i : per * (i + 1)], dtype=float)
         if _fixed_gamma(scenario):
             assert isinstance(base, EIDSettings)
             values = np.insert(values, GAMMA, math.log10(base.gamma))
-        out.append(settings_at(base, values))
+            chain = settings_at(base, values)
+            assert isinstance(chain, EIDSettings)
+            out.append(dataclasses.replace(chain, gamma=base.gamma))
+        else:
+            out.append(settings_at(base, values))
     return tuple(out)
 
 
