@@ -535,3 +535,20 @@ def test_a_design_too_fast_for_the_arm_engine_is_refused_before_it_runs(
     assert cli.main(["simulate", str(path)]) == 2
     err = capsys.readouterr().err
     assert "fastest mode (1.57e+06 rad/s)" in err and "more than 2e+06" in err
+
+
+def test_corners_study_visits_every_corner_of_the_box() -> None:
+    # stiffness ±10 % on two joints: 2² corners, each fraction at one end of its range
+    from flexjoint.analysis.arm_montecarlo import run_arm_study
+    from flexjoint.errors import ParameterError
+
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    data["duration"] = 1.0
+    data["metrics"]["after"] = 0.5
+    data["uncertainty"] = {"stiffness": 0.1}
+    scenario = arm_scenario_from_mapping(data, "test")
+    study = run_arm_study(scenario, 4, design="corners")
+    corners = {(row["stiffness_1"], row["stiffness_2"]) for _, row in study.table.iterrows()}
+    assert corners == {(a, b) for a in (-0.1, 0.1) for b in (-0.1, 0.1)}
+    with pytest.raises(ParameterError, match="pass runs = 4"):
+        run_arm_study(scenario, 5, design="corners")
