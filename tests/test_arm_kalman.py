@@ -393,3 +393,22 @@ def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) 
         for j, m in enumerate(run.metrics(0.25)):
             assert row[f"max_error_after_{j + 1}"] == m.max_error_after
             assert row[f"peak_torque_{j + 1}"] == m.peak_torque
+
+
+def test_an_arm_file_may_name_its_discretization(tmp_path) -> None:
+    """[controller] discretization reaches every digital arm controller built from the
+    scenario (here zoh, where the builder would take foh first); a bad value is refused
+    naming the key."""
+    def zoh(data: dict) -> None:
+        data["controller"]["discretization"] = "zoh"
+
+    scenario = flexjoint.load_scenario(_variant_file(tmp_path, "two-link-4096", zoh))
+    assert flexjoint.digital_controller(scenario).discrete.method.value == "zoh"
+    assert flexjoint.digital_controller(flexjoint.load_scenario("two-link-4096")
+                                        ).discrete.method.value == "foh"
+
+    def bad(data: dict) -> None:
+        data["controller"]["discretization"] = "euler"
+
+    with pytest.raises(ScenarioError, match="controller.discretization' must be one of zoh"):
+        flexjoint.load_scenario(_variant_file(tmp_path, "two-link-4096", bad))

@@ -13,6 +13,7 @@ from functools import cached_property
 from ._validation import finite, in_range, non_negative, positive
 from .control.arm_eid import arm_eid_controller
 from .control.arm_loop_check import CoupledLoopVerdict, check_coupled_loop
+from .control.discretize import Discretization
 from .design.arm_eid import ArmEIDDesign
 from .design.certificate import StabilityCertificate
 from .design.eid import EIDSettings
@@ -53,6 +54,9 @@ class ArmScenario:
         Ts of the digital loop, s, when the scenario runs one (``None``: continuous).
     computation_delay : bool
         The digital loop's torque acts one sample late.
+    discretization : Discretization or None
+        How the digital loop discretises the linear parts (``None``: the first of
+        foh, tustin and zoh whose sampled loop works).
     sensor : SensorModel
         Every joint's two encoders (each joint's random parts seeded ``seed + i``);
         applied by the digital loop only.
@@ -81,6 +85,7 @@ class ArmScenario:
     derivatives: KalmanWeights | None = None
     sample_time: float | None = None
     computation_delay: bool = False
+    discretization: Discretization | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     disturbances: tuple[Disturbances, ...] = ()
     initial_state: tuple[InitialState, ...] = ()
@@ -123,6 +128,12 @@ class ArmScenario:
             raise ParameterError(
                 "controller.computation_delay must be true or false, got "
                 f"{self.computation_delay!r}"
+            )
+        if self.discretization is not None and not isinstance(self.discretization,
+                                                               Discretization):
+            allowed = ", ".join(m.value for m in Discretization)
+            raise ParameterError(
+                f"controller.discretization must be one of {allowed}, got {self.discretization!r}"
             )
         object.__setattr__(self, "duration", positive("duration", self.duration))
         object.__setattr__(self, "output_step", positive("output_step", self.output_step))

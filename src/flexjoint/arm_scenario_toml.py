@@ -35,6 +35,7 @@ from typing import Any
 from ._io import quote
 from ._schema import Key, Table, describe, read_dataclass
 from .arm_scenario import UNCERTAIN_FIELDS, ArmScenario
+from .control.discretize import Discretization
 from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
@@ -70,7 +71,7 @@ TOP = {
     "uncertainty": Key(Table),
     "sensor": Key(Table),
 }
-LOOP = {"sample_time": Key(float), "computation_delay": Key(bool)}
+LOOP = {"sample_time": Key(float), "computation_delay": Key(bool), "discretization": Key(str)}
 """The digital-loop keys of an arm's ``[controller]``."""
 
 
@@ -138,6 +139,15 @@ def _build(root: Table, source: str) -> ArmScenario:
     if "settling_band" in metrics:
         fields["settling_band"] = metrics["settling_band"]
     fields.update(actuator)
+    if "discretization" in fields_loop:
+        method = fields_loop["discretization"]
+        allowed = [m.value for m in Discretization]
+        if method not in allowed:
+            raise ScenarioError(
+                f"scenario key {quote(controller.key_path('discretization'))} must be one of "
+                f"{', '.join(allowed)}, got {describe(method)}"
+            )
+        fields_loop["discretization"] = Discretization(method)
     fields.update(fields_loop)
     if "sensor" in top:
         fields["sensor"] = read_dataclass(SensorModel, top["sensor"])

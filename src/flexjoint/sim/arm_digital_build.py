@@ -102,7 +102,7 @@ def arm_digital_controller(
     scenario: ArmScenario,
     sample_time: float,
     discretization: Discretization | None = None,
-    computation_delay: bool = False,
+    computation_delay: bool | None = None,
     allow_unworkable: bool = False,
     controller: ArmController | None = None,
 ) -> ArmDigitalController:
@@ -110,9 +110,10 @@ def arm_digital_controller(
     ``sample_time`` (s).
 
     Use ``ctrl.reset(q0, theta0)``, then ``tau = ctrl.step(q, theta)`` once per
-    sample (one angle per joint). Without a ``discretization`` the first of foh,
-    tustin and zoh (:data:`ORDER`) whose sampled loop works on the nominal arm is
-    used.
+    sample (one angle per joint). ``discretization`` and ``computation_delay``
+    default to the scenario's (``[controller] discretization`` and
+    ``computation_delay``); without a discretization the first of foh, tustin and
+    zoh (:data:`ORDER`) whose sampled loop works on the nominal arm is used.
 
     Raises
     ------
@@ -126,6 +127,10 @@ def arm_digital_controller(
         if refusal is not None and not allow_unworkable:
             raise DesignError(f"refused: {refusal}")
         controller = arm_eid_controller(scenario.design)
+    if discretization is None:
+        discretization = scenario.discretization
+    if computation_delay is None:
+        computation_delay = scenario.computation_delay
     methods = (discretization,) if discretization is not None else ORDER
     verdicts = []
     for method in methods:
