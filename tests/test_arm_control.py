@@ -316,7 +316,13 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     own = flexjoint.simulate_arm_scenario(scenario).metrics(scenario.metrics_after)
     for joint, m in zip(data["eid"]["joints"], own, strict=True):
         assert joint == m.as_dict()
-    assert cli.main(["compare", "two-link-position", "--controllers", "eid,smc"]) == 2
+    # a registered controller without an arm builder is listed, refused with its reason
+    assert cli.main(["compare", "two-link-position", "--controllers", "smc,fl-oracle",
+                     "--json"]) == 0  # fmt: skip
+    data = json.loads(capsys.readouterr().out)
+    assert data["smc"]["status"] == "refused" and "converter law has none" in data["smc"]["message"]
+    assert "reads the link and motor angles only" in data["fl-oracle"]["message"]
+    assert cli.main(["compare", "two-link-position", "--controllers", "eid,lqg"]) == 2
 
 
 def test_digital_arm_at_1_khz_follows_the_continuous_loop() -> None:

@@ -1,19 +1,19 @@
 """EID against the baselines on an arm scenario, on the perturbed arm and on the model.
 
-Controllers (:data:`ARM_CONTROLLERS`):
-
-- ``eid``: the scenario's EID design;
-- ``eid-no-estimate``: the same controller without δ̃ in ``u_e``;
-- ``fl``: feedback linearisation with the tracker's derivatives and the
-  scenario's own γ and feedback weights (EID without observer and estimate);
-- ``pd``: Tomei's PD on the motor angles with the arm's inverse-dynamics
-  feed-forward, gains :data:`ARM_PD`.
+Controllers: ``eid`` (the scenario's EID design), ``eid-no-estimate`` (the same
+controller without δ̃ in ``u_e``) and every registered controller
+(:mod:`flexjoint.control.registry`): those with an arm builder run one chain per
+joint with their ``arm_defaults`` (``pd``: Tomei's PD with the arm's
+inverse-dynamics feed-forward, :data:`~flexjoint.control.arm_baselines.ARM_PD`;
+``fl``: feedback linearisation with the scenario's γ and feedback weights;
+``eso``: each joint's ADRC), the others are refused with the reason their entry
+gives.
 
 A scenario with ``[controller] sample_time`` runs every controller through the
-same digital loop: its sample time, computation delay, torque limit and
-encoders (:func:`~flexjoint.sim.arm_digital_build.arm_digital_controller`, with
-the sampled loop checked on the nominal arm); a controller whose sampled loop
-cannot work there is refused with the spectral radii that say so.
+same digital loop: its sample time, discretisation, computation delay, torque
+limit and encoders (:func:`~flexjoint.sim.arm_digital_build.arm_digital_controller`,
+with the sampled loop checked on the nominal arm); a controller whose sampled
+loop cannot work there is refused with the spectral radii that say so.
 """
 
 from __future__ import annotations
@@ -23,11 +23,8 @@ from dataclasses import dataclass
 
 from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
-from ..control.arm_baselines import arm_fl_controller, arm_pd_controller
 from ..control.arm_eid import arm_eid_controller
-from ..control.baselines.fl import FLSettings
-from ..control.baselines.pd import PDSettings
-from ..design.eid import EIDSettings
+from ..control.registry import controller_names, entry_named
 from ..errors import DesignError, ScenarioError
 from ..model.disturbance import Disturbances
 from ..sim.arm import simulate_arm
@@ -36,40 +33,46 @@ from ..sim.arm_dispatch import check_sensor_loop
 from ..sim.arm_result import ArmResult
 from ..sim.arm_sampled import Progress, simulate_arm_sampled
 
-ARM_CONTROLLERS = ("eid", "eid-no-estimate", "fl", "pd")
-ARM_PD = PDSettings(kp=215.4, kd=52.75, derivative_time_constant=0.01)
-"""Best of a 10 × 10 grid (k_p in 1..1000, k_d in 0.3..100, log-spaced) on the two-link
-presets' perturbed arms, by the worse joint's max |e| after 5 s: 0.035 rad on
-``two-link-position`` and 0.016 rad on ``two-link-tracking``."""
+
+def arm_controller_names() -> tuple[str, ...]:
+    """``eid``, ``eid-no-estimate`` and every registered controller but ``eid``."""
+    return ("eid", "eid-no-estimate", *(n for n in controller_names() if n != "eid"))
+
+
+ARM_CONTROLLERS = arm_controller_names()
+"""The built-in names an arm comparison takes (:func:`arm_controller_names` also lists
+those registered later)."""
 
 
 def parse_arm_controllers(text: str) -> tuple[str, ...]:
-    """``"eid,pd"`` -> ``("eid", "pd")`` among :data:`ARM_CONTROLLERS`."""
+    """``"eid,pd"`` -> ``("eid", "pd")`` among :func:`arm_controller_names`."""
+    known = arm_controller_names()
     names = tuple(part.strip() for part in text.split(",") if part.strip())
-    unknown = [n for n in names if n not in ARM_CONTROLLERS]
+    unknown = [n for n in names if n not in known]
     if not names or unknown or len(set(names)) != len(names):
         raise ScenarioError(
             f"--controllers for an arm must be a comma-separated list of distinct "
-            f"{', '.join(ARM_CONTROLLERS)}, got {text!r}"
+            f"{', '.join(known)}, got {text!r}"
         )
     return names
 
 
 def arm_controller(name: str, scenario: ArmScenario) -> ArmController:
-    """The controller ``name`` (:data:`ARM_CONTROLLERS`) for ``scenario``'s nominal arm."""
+    """The controller ``name`` for ``scenario``'s nominal arm.
+
+    Raises
+    ------
+    ScenarioError
+        For a controller that does not run on an arm, with its entry's reason.
+    """
     if name == "eid":
         return arm_eid_controller(scenario.design)
     if name == "eid-no-estimate":
         return arm_eid_controller(scenario.design, use_estimate=False)
-    settings = scenario.controller[0]
-    if name == "fl":
-        gamma = settings.gamma if isinstance(settings, EIDSettings) else FLSettings().gamma
-        return arm_fl_controller(
-            scenario.nominal, FLSettings(feedback=settings.feedback, gamma=gamma)
-        )
-    if name == "pd":
-        return arm_pd_controller(scenario.nominal, ARM_PD)
-    raise ScenarioError(f"unknown arm controller {name!r}; known: {', '.join(ARM_CONTROLLERS)}")
+    entry = entry_named(name)
+    if entry.build_arm is None or entry.arm_defaults is None:
+        raise ScenarioError(f"{name} does not run on an arm: {entry.arm_refusal}")
+    return entry.build_arm(scenario.nominal, entry.arm_defaults(scenario))
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,7 +99,12 @@ def compare_arm(
     for name in names:
         if progress is not None:
             progress(name)
-        controller = arm_controller(name, scenario)
+        try:
+            controller = arm_controller(name, scenario)
+        except ScenarioError as exc:
+            refused = ArmResult.refused(str(exc), scenario.n, name)
+            runs.append(ArmComparisonRun(name, refused, refused))
+            continue
         if scenario.sample_time is not None:
             runs.append(_digital_run(scenario, name, controller, samples))
             continue

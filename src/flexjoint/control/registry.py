@@ -23,7 +23,10 @@ from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
 from ..errors import ParameterError, ScenarioError
+from ..model.arm import ArmParameters
 from ..model.params import PlantParameters
+from .arm_base import ArmController
+from .arm_baselines import ARM_PD, arm_eso_controller, arm_fl_controller, arm_pd_controller
 from .base import Controller
 from .baselines import (
     ESOSettings,
@@ -79,6 +82,13 @@ class ControllerEntry:
         The design has a stability certificate: ``allow_uncertified`` applies.
     summary : str
         One line for ``--help`` and the docs.
+    build_arm : callable, optional
+        ``build_arm(nominal_arm, settings) -> ArmController``: the controller on an
+        n-joint arm, one chain per joint (:mod:`flexjoint.control.arm_baselines`).
+    arm_defaults : callable, optional
+        ``arm_defaults(arm_scenario) -> settings``: what an arm comparison runs.
+    arm_refusal : str
+        Why the controller does not run on an arm, where it has no ``build_arm``.
     """
 
     name: str
@@ -90,6 +100,9 @@ class ControllerEntry:
     read_toml: Callable[[Table], Any] | None = None
     certified: bool = False
     summary: str = ""
+    build_arm: Callable[[ArmParameters, Any], ArmController] | None = None
+    arm_defaults: Callable[[Any], Any] | None = None
+    arm_refusal: str = ""
 
     @property
     def file_type(self) -> str:
@@ -251,6 +264,8 @@ for _entry in (
         build=on_nominal(pd_controller),
         defaults=lambda s: PDSettings(),
         summary="PD on the motor angle with gravity compensation (Tomei 1991)",
+        build_arm=arm_pd_controller,
+        arm_defaults=lambda s: ARM_PD,
     ),
     ControllerEntry(
         name="fl",
@@ -259,6 +274,11 @@ for _entry in (
         defaults=lambda s: FLSettings(),
         matches=lambda c: c.measurement is FLMeasurement.TRACKER,
         summary="feedback linearisation on the tracker's derivatives",
+        build_arm=arm_fl_controller,
+        arm_defaults=lambda s: FLSettings(
+            feedback=s.controller[0].feedback,
+            gamma=getattr(s.controller[0], "gamma", FLSettings().gamma),
+        ),
     ),
     ControllerEntry(
         name="fl-oracle",
@@ -270,6 +290,8 @@ for _entry in (
         toml_type="fl",
         matches=lambda c: c.measurement is FLMeasurement.ORACLE,
         summary="feedback linearisation with full-state measurement (a bound, not a rival)",
+        arm_refusal="it measures the velocities; an arm controller reads the link and motor "
+        "angles only",
     ),
     ControllerEntry(
         name="eso",
@@ -277,6 +299,8 @@ for _entry in (
         build=on_nominal(eso_controller),
         defaults=lambda s: ESOSettings(),
         summary="linear ADRC: extended state observer on the flat output",
+        build_arm=arm_eso_controller,
+        arm_defaults=lambda s: ESOSettings(),
     ),
     ControllerEntry(
         name="smc",
@@ -284,6 +308,8 @@ for _entry in (
         build=on_nominal(smc_controller),
         defaults=lambda s: SMCSettings(),
         summary="sliding mode on the tracker's derivatives, boundary layer",
+        arm_refusal="its sliding term acts inside the single link's torque law, and the arm's "
+        "converter law has none",
     ),
 ):
     register_controller(_entry)
