@@ -155,11 +155,6 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
     assert all(j["estimate_reduction"] > 5.0 for j in summary["joints"])
     for name in ("timeseries.csv", "metrics.json", "response.png"):
         assert (tmp_path / name).stat().st_size > 0
-    for command in ("tune",):  # refused for a reason the message names
-        assert cli.main([command, "two-link-position", "--out", str(tmp_path / command)]) == 2
-        err = capsys.readouterr().err
-        assert "two-link-position: flexjoint " + command in err and "for now" not in err
-        assert not (tmp_path / command).exists()
 
 
 def test_batch_rows_equal_single_runs() -> None:
@@ -517,8 +512,10 @@ def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
     draws = [c for c in eid.table.columns if c.startswith("mass_")]
     assert eid.table[draws].equals(pd.table[draws])  # the same arms
     assert not eid.table["max_error_after_1"].equals(pd.table["max_error_after_1"])
-    with pytest.raises(ScenarioError, match="unknown arm controller"):
+    with pytest.raises(ScenarioError, match="smc does not run on an arm: its sliding term"):
         run_arm_study(scenario, 2, controller="smc")
+    with pytest.raises(ScenarioError, match="controller must be one of"):
+        run_arm_study(scenario, 2, controller="lqg")
 
 
 def test_a_design_too_fast_for_the_arm_engine_is_refused_before_it_runs(
@@ -558,3 +555,53 @@ def test_corners_study_visits_every_corner_of_the_box() -> None:
     assert corners == {(a, b) for a in (-0.1, 0.1) for b in (-0.1, 0.1)}
     with pytest.raises(ParameterError, match="pass runs = 4"):
         run_arm_study(scenario, 5, design="corners")
+
+
+def test_an_arm_study_resumes_and_recomputes_damaged_chunks(
+    tmp_path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """In chunks on disk, as a single link's: an interrupted study completes with
+    --resume, a truncated chunk is recomputed with a notice, and the table equals the
+    in-memory study's run for run."""
+    import pandas as pd
+    import tomli_w
+
+    from flexjoint.analysis.arm_montecarlo import run_arm_study
+
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    data["duration"] = 1.0
+    data["metrics"]["after"] = 0.5
+    path = tmp_path / "arm.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    out = tmp_path / "mc"
+    argv = ["montecarlo", str(path), "--runs", "6", "--seed", "3", "--chunk-size", "2",
+            "--out", str(out)]  # fmt: skip
+    assert cli.main(argv) == 0
+    chunks = sorted((out / "chunks").glob("*.parquet"))
+    assert len(chunks) == 3
+    chunks[1].write_bytes(chunks[1].read_bytes()[:100])  # truncated
+    (out / "chunks" / chunks[2].name).unlink()  # never written
+    assert cli.main(argv) == 2  # the study is there: --resume completes it
+    assert "pass --resume" in capsys.readouterr().err
+    assert cli.main([*argv, "--resume"]) == 0
+    assert "recomputing chunk 1" in capsys.readouterr().err
+    stored = pd.read_parquet(out / "results.parquet")
+    memory = run_arm_study(arm_scenario_from_mapping(data, str(path)), 6, seed=3).table
+    pd.testing.assert_frame_equal(stored.reset_index(drop=True), memory, check_dtype=False)
+
+
+def test_an_arm_study_on_dask_equals_the_local_one(tmp_path) -> None:
+    import pandas as pd
+
+    from flexjoint.analysis.arm_montecarlo import ArmPlan
+    from flexjoint.analysis.montecarlo import execute
+
+    distributed = pytest.importorskip("dask.distributed", reason="Dask is an optional extra")
+    data = copy.deepcopy(_preset_data("two-link-position"))
+    data["duration"] = 0.5
+    plan = ArmPlan(arm_scenario_from_mapping(data, "test"), 4, seed=5, chunk_size=2)
+    local = execute(plan, tmp_path / "local").table()
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster, \
+            distributed.Client(cluster) as client:  # fmt: skip
+        remote = execute(plan, tmp_path / "dask", client=client).table()
+    pd.testing.assert_frame_equal(local, remote, check_exact=True)

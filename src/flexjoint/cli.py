@@ -142,7 +142,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     mc.add_argument("--workers", type=int, help="compiled threads (default: one per core)")
     mc.add_argument("--resume", action="store_true", help="complete an interrupted study")
-    mc.add_argument("--chunk-size", type=int, default=500, help="runs per chunk")
+    mc.add_argument("--chunk-size", type=int, default=None,
+                    help="runs per chunk (default 500; an arm 200, a digital arm 20)")
     where = mc.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster")
     where.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster")
@@ -793,10 +794,11 @@ def _montecarlo(args: argparse.Namespace) -> int:
     if is_arm_scenario(args.scenario):
         return _montecarlo_arm(args)
     scenario = _link_scenario(args.scenario, "montecarlo", "studies an arm as an arm")
-    study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), args.chunk_size)
+    chunk = 500 if args.chunk_size is None else args.chunk_size
+    study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), chunk)
     if study.n_chunks > MAX_CHUNKS:
         raise FlexjointError(
-            f"--runs {args.runs} in chunks of {args.chunk_size} makes {study.n_chunks} chunks, "
+            f"--runs {args.runs} in chunks of {chunk} makes {study.n_chunks} chunks, "
             f"more than {MAX_CHUNKS}: raise --chunk-size"
         )
     _, refusal = scenario_controller(scenario)
@@ -834,28 +836,38 @@ def _montecarlo(args: argparse.Namespace) -> int:
 
 
 def _montecarlo_arm(args: argparse.Namespace) -> int:
+    import time
+
     from tqdm import tqdm
 
-    from .analysis.arm_montecarlo import run_arm_study
+    from .analysis.arm_montecarlo import ARM_CHUNK, DIGITAL_ARM_CHUNK, ArmPlan, arm_study
+    from .analysis.montecarlo import MAX_CHUNKS, execute
     from .report.arm_montecarlo import write_arm_study
     from .scenario_files import load_arm_scenario
 
-    unsupported = [flag for flag, given in (
-        ("--resume", args.resume), ("--scheduler", args.scheduler is not None),
-        ("--dask-local", args.dask_local is not None),
-    ) if given]  # fmt: skip
-    if unsupported:
-        raise ScenarioError(
-            f"{args.scenario}: {', '.join(unsupported)} is not available for arm scenarios yet"
-        )
     scenario = load_arm_scenario(args.scenario)
     if scenario.refusal is not None:  # before anything is written, as for a single link
         print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)
         return EXIT_FAILED_RUN
+    chunk = args.chunk_size if args.chunk_size is not None else (
+        ARM_CHUNK if scenario.sample_time is None else DIGITAL_ARM_CHUNK
+    )
+    plan = ArmPlan(scenario, args.runs, args.seed, args.design, chunk)
+    if plan.n_chunks > MAX_CHUNKS:
+        raise FlexjointError(
+            f"--runs {args.runs} in chunks of {chunk} makes {plan.n_chunks} chunks, "
+            f"more than {MAX_CHUNKS}: raise --chunk-size"
+        )
     bar = tqdm(total=args.runs, unit="run", desc=scenario.name, file=sys.stderr)
-    with bar:
-        study = run_arm_study(scenario, args.runs, args.seed, args.design, threads=args.workers,
-                              progress=bar.update)
+    start = time.perf_counter()
+    with bar, _dask_client(args.scheduler, args.dask_local) as client:
+        def notice(line: str) -> None:
+            bar.write(f"flexjoint: {line}", file=sys.stderr)
+
+        directory = execute(plan, args.out, resume=args.resume, workers=args.workers,
+                            client=client, progress=bar.update, notice=notice)  # fmt: skip
+    study = arm_study(plan, directory.table(), directory.envelope(),
+                      time.perf_counter() - start)  # fmt: skip
     data = write_arm_study(study, args.out)
     print(
         f"{scenario.name}: {data['runs']} runs, stable {data['fraction_stable']:.1%}, "

@@ -16,6 +16,7 @@ every link (``mass``, ``length``, ``com``, ``inertia``) or joint
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from .._validation import positive_int
+from .._version import __version__
 from ..arm_scenario import ArmScenario
 from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
@@ -32,16 +34,27 @@ from ..model.uncertainty import SamplingDesign, unit_cube
 from ..sim.arm import simulate_arm_batch
 from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import check_sensor_loop
+from ..sim.arm_result import ArmBatch
 from ..sim.arm_sampled import simulate_arm_sampled_batch
 from ..sim.result import Status
 from .arm_compare import arm_controller
 
+Array = NDArray[np.float64]
+
 MAX_ARM_RUNS = 1_000_000
 CHUNK = 200
 """Runs per batch: q, θ, τ of 200 two-link runs of 10 s at 1 ms are 96 MB."""
+ARM_CHUNK = CHUNK
+"""The command line's chunk of a continuous arm's study."""
+DIGITAL_ARM_CHUNK = 20
+"""The command line's chunk of a digital arm's study: about 10 s of runs, so its
+progress and resumption are fine-grained."""
 DESIGNS = ("uniform", "lhs", "corners")
 OUTLIERS = 10
 """Stable runs that miss the specification kept whole, for the figure."""
+JOINT_METRICS = ("settling_time", "max_error_after", "peak_torque")
+"""The per-joint columns of a study's table."""
+MANIFEST_FORMAT = 1
 
 
 def box_dimensions(scenario: ArmScenario) -> list[tuple[str, int]]:
@@ -119,6 +132,167 @@ class ArmStudy:
         return self.runs / self.seconds if self.seconds > 0 else float("nan")
 
 
+@dataclass(frozen=True, eq=False)
+class ArmPlan:
+    """One arm study, in chunks: what :func:`~flexjoint.analysis.montecarlo.execute`
+    stores, resumes and distributes, as it does a single link's
+    :class:`~flexjoint.analysis.montecarlo.Study`.
+
+    Parameters
+    ----------
+    scenario : ArmScenario
+        Must hold an ``[uncertainty]`` box; its own true arm is not used.
+    runs, seed : int
+    design : str
+        One of :data:`DESIGNS` (``corners``: exactly ``2^d`` runs).
+    chunk_size : int
+        Runs per chunk: the unit of work, storage and resumption.
+    controller : str
+        One of :func:`~flexjoint.analysis.arm_compare.arm_controller_names`.
+    """
+
+    scenario: ArmScenario
+    runs: int
+    seed: int = 0
+    design: str = "lhs"
+    chunk_size: int = CHUNK
+    controller: str = "eid"
+
+    def __post_init__(self) -> None:
+        positive_int("runs", self.runs, MAX_ARM_RUNS)
+        positive_int("chunk_size", self.chunk_size)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not self.scenario.uncertainty:
+            raise ParameterError(f"{self.scenario.name} has no [uncertainty] box to draw from")
+        if self.design not in DESIGNS:
+            raise ParameterError(
+                f"design must be one of {', '.join(DESIGNS)} for an arm, got {self.design!r}"
+            )
+        d = len(box_dimensions(self.scenario))
+        if self.design == "corners" and self.runs != 2**d:
+            raise ParameterError(
+                f"the corners design has 2^{d} = {2**d} runs (every key for every link or "
+                f"joint at either end); pass runs = {2**d}"
+            )
+        if self.controller == "eid" and self.scenario.refusal is not None:
+            raise DesignError(f"refused: {self.scenario.refusal}")
+        check_sensor_loop(self.scenario)
+
+    @property
+    def n_chunks(self) -> int:
+        """Number of chunks."""
+        return -(-self.runs // self.chunk_size)
+
+    def chunk_runs(self, index: int) -> range:
+        """Run indices of chunk ``index``."""
+        first = index * self.chunk_size
+        return range(first, min(self.runs, first + self.chunk_size))
+
+    def manifest(self) -> dict[str, object]:
+        """What identifies the study; a results directory must match it to be resumed."""
+        return {
+            "format": MANIFEST_FORMAT, "flexjoint": __version__, "scenario": self.scenario.name,
+            "scenario_sha256": hashlib.sha256(repr(self.scenario).encode()).hexdigest(),
+            "runs": self.runs, "seed": self.seed, "design": self.design,
+            "chunk_size": self.chunk_size, "controller": self.controller,
+            "dimensions": [f"{k}_{i + 1}" for k, i in box_dimensions(self.scenario)],
+        }  # fmt: skip
+
+    def columns(self) -> list[str]:
+        """The columns of a chunk's table, in order (:class:`ArmStudy`)."""
+        n = self.scenario.n
+        return ["run", *self.manifest()["dimensions"], "status",  # type: ignore[misc]
+                *(f"{m}_{j + 1}" for j in range(n) for m in JOINT_METRICS),
+                "meets_specification"]  # fmt: skip
+
+    envelope_keys = frozenset({"t", "count", "e_min", "e_max", "outliers"})
+    """What a chunk's ``.npz`` holds (:meth:`run`)."""
+
+    def run(self, index: int, threads: int | None = None,
+            done: Callable[[], None] | None = None) -> tuple[pd.DataFrame, dict[str, Array]]:
+        """Rows and envelope of chunk ``index``: a pure function of the plan and the index.
+
+        The envelope holds ``t``, ``count`` (runs meeting the specification), ``e_min``
+        and ``e_max`` (N, n) over them and ``outliers`` (k, N, n): up to
+        :data:`OUTLIERS` stable runs that miss it."""
+        scenario, dims = self.scenario, box_dimensions(self.scenario)
+        runs = self.chunk_runs(index)
+        unit = unit_cube(SamplingDesign(self.design), len(dims), self.runs, self.seed,
+                         runs.start, runs.stop)  # fmt: skip
+        width = np.array([scenario.uncertainty[key] for key, _ in dims])
+        draws = -width + 2.0 * width * unit
+        arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
+        batch = self._batch(arms, threads, done)
+        metrics = [batch.metrics(j, scenario.metrics_after, scenario.settling_band)
+                   for j in range(scenario.n)]  # fmt: skip
+        error = batch.q - batch.reference[:, 0, :].T[None]
+        rows: list[dict[str, object]] = []
+        outliers: list[Array] = []
+        meeting = np.zeros(len(arms), dtype=bool)
+        for r, row in enumerate(draws):
+            entry: dict[str, object] = {"run": runs.start + r}
+            entry.update({f"{key}_{i + 1}": float(u) for (key, i), u in zip(dims, row,
+                                                                             strict=True)})
+            entry["status"] = batch.status[r].value
+            meets = bool(batch.ok[r])
+            for j in range(scenario.n):
+                m = metrics[j][r]
+                entry[f"settling_time_{j + 1}"] = m.settling_time
+                entry[f"max_error_after_{j + 1}"] = m.max_error_after
+                entry[f"peak_torque_{j + 1}"] = m.peak_torque
+                meets = meets and scenario.specification.met(m.settling_time,
+                                                             m.max_error_after, m.peak_torque)
+            entry["meets_specification"] = meets
+            meeting[r] = meets
+            if batch.ok[r] and not meets and len(outliers) < OUTLIERS:
+                outliers.append(error[r])
+            rows.append(entry)
+        empty = np.full(error.shape[1:], np.nan)
+        envelope = {
+            "t": batch.t, "count": np.array([int(meeting.sum())]),
+            "e_min": error[meeting].min(axis=0) if meeting.any() else empty,
+            "e_max": error[meeting].max(axis=0) if meeting.any() else empty,
+            "outliers": np.array(outliers) if outliers else np.zeros((0, *error.shape[1:])),
+        }  # fmt: skip
+        return pd.DataFrame(rows, columns=self.columns()), envelope
+
+    def _batch(self, arms: list[ArmParameters], threads: int | None,
+               done: Callable[[], None] | None) -> ArmBatch:
+        scenario = self.scenario
+        law = arm_controller(self.controller, scenario)
+        if scenario.sample_time is not None:
+            digital = arm_digital_controller(scenario, scenario.sample_time, controller=law)
+            return simulate_arm_sampled_batch(
+                arms, digital, scenario.disturbances, scenario.initial_state,
+                scenario.duration, bound=scenario.state_bound, sensor=scenario.sensor, done=done,
+            )  # fmt: skip
+        return simulate_arm_batch(
+            arms, law, scenario.references, scenario.disturbances, scenario.initial_state,
+            scenario.duration, scenario.output_step, step=scenario.step,
+            torque_limit=scenario.torque_limit, bound=scenario.state_bound, threads=threads,
+        )  # fmt: skip
+
+
+def merge_envelopes(parts: list[dict[str, Array]]) -> dict[str, Array]:
+    """The envelope of several chunks (:meth:`ArmPlan.run`), in chunk order."""
+    out = {k: np.array(v, copy=True) for k, v in parts[0].items()}
+    for part in parts[1:]:
+        out["count"] = out["count"] + part["count"]
+        out["e_min"] = np.fmin(out["e_min"], part["e_min"])
+        out["e_max"] = np.fmax(out["e_max"], part["e_max"])
+        out["outliers"] = np.concatenate([out["outliers"], part["outliers"]])[:OUTLIERS]
+    return out
+
+
+def arm_study(plan: ArmPlan, table: pd.DataFrame, envelope: dict[str, Array],
+              seconds: float) -> ArmStudy:
+    """The :class:`ArmStudy` of ``plan``'s stored or computed chunks."""
+    bands = np.stack([envelope["e_min"], envelope["e_max"]]).transpose(2, 0, 1)
+    return ArmStudy(plan.scenario, table.sort_values("run", ignore_index=True), seconds,
+                    bands, envelope["t"], envelope["outliers"])  # fmt: skip
+
+
 def run_arm_study(
     scenario: ArmScenario,
     runs: int,
@@ -128,86 +302,21 @@ def run_arm_study(
     progress: Callable[[int], None] | None = None,
     controller: str = "eid",
 ) -> ArmStudy:
-    """Run ``runs`` true arms drawn from ``scenario.uncertainty``; see the module docstring.
+    """Run ``runs`` true arms drawn from ``scenario.uncertainty`` in memory (the chunks of
+    :class:`ArmPlan`); see the module docstring.
 
-    ``controller`` names one of :data:`~flexjoint.analysis.arm_compare.ARM_CONTROLLERS`
+    ``controller`` names one of :func:`~flexjoint.analysis.arm_compare.arm_controller_names`
     (default the scenario's EID design, which must not be refused).
     """
-    runs = positive_int("runs", runs, MAX_ARM_RUNS)
-    if not scenario.uncertainty:
-        raise ParameterError(f"{scenario.name} has no [uncertainty] box to draw from")
-    if controller == "eid" and scenario.refusal is not None:
-        raise DesignError(f"refused: {scenario.refusal}")
-    check_sensor_loop(scenario)
-    dims = box_dimensions(scenario)
-    if design == "corners" and runs != 2 ** len(dims):
-        raise ParameterError(
-            f"the corners design has 2^{len(dims)} = {2 ** len(dims)} runs (every key for every "
-            f"link or joint at either end); pass runs = {2 ** len(dims)}"
-        )
-    unit = draw_unit(runs, len(dims), seed, design)
-    width = np.array([scenario.uncertainty[key] for key, _ in dims])
-    draws = -width + 2.0 * width * unit
-    law = arm_controller(controller, scenario)
-    digital = None if scenario.sample_time is None else arm_digital_controller(
-        scenario, scenario.sample_time, computation_delay=scenario.computation_delay,
-        controller=law,
-    )  # fmt: skip
-    spec = scenario.specification
-    rows: list[dict[str, object]] = []
-    lows: list[NDArray[np.float64]] = []
-    highs: list[NDArray[np.float64]] = []
-    outliers: list[NDArray[np.float64]] = []
-    t = np.zeros(0)
+    plan = ArmPlan(scenario, runs, seed, design, CHUNK, controller)
     start = time.perf_counter()
-    for first in range(0, runs, CHUNK):
-        chunk = draws[first : first + CHUNK]
-        arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in chunk]
-        if digital is not None:
-            batch = simulate_arm_sampled_batch(
-                arms, digital, scenario.disturbances, scenario.initial_state,
-                scenario.duration, bound=scenario.state_bound, sensor=scenario.sensor,
-                done=None if progress is None else lambda: progress(1),
-            )  # fmt: skip
-        else:
-            batch = simulate_arm_batch(
-                arms, law, scenario.references, scenario.disturbances,
-                scenario.initial_state, scenario.duration, scenario.output_step,
-                step=scenario.step, torque_limit=scenario.torque_limit,
-                bound=scenario.state_bound, threads=threads,
-            )  # fmt: skip
-        t = batch.t
-        metrics = [batch.metrics(j, scenario.metrics_after, scenario.settling_band)
-                   for j in range(scenario.n)]
-        ok = batch.ok
-        error = batch.q - batch.reference[:, 0, :].T[None]
-        meeting = np.zeros(len(chunk), dtype=bool)
-        for r, row in enumerate(chunk):
-            entry: dict[str, object] = {"run": first + r}
-            entry.update({f"{key}_{i + 1}": float(u) for (key, i), u in zip(dims, row,
-                                                                             strict=True)})
-            entry["status"] = batch.status[r].value
-            meets = bool(ok[r])
-            for j in range(scenario.n):
-                m = metrics[j][r]
-                entry[f"settling_time_{j + 1}"] = m.settling_time
-                entry[f"max_error_after_{j + 1}"] = m.max_error_after
-                entry[f"peak_torque_{j + 1}"] = m.peak_torque
-                meets = meets and spec.met(m.settling_time, m.max_error_after, m.peak_torque)
-            entry["meets_specification"] = meets
-            meeting[r] = meets
-            if ok[r] and not meets and len(outliers) < OUTLIERS:
-                outliers.append(error[r])
-            rows.append(entry)
-        if meeting.any():
-            lows.append(error[meeting].min(axis=0))
-            highs.append(error[meeting].max(axis=0))
-        if progress is not None and digital is None:
-            progress(len(chunk))
+    tables, envelopes = [], []
+    for index in range(plan.n_chunks):
+        table, envelope = plan.run(index, threads)
+        tables.append(table)
+        envelopes.append(envelope)
+        if progress is not None:
+            progress(len(plan.chunk_runs(index)))
     seconds = time.perf_counter() - start
-    if lows:
-        envelope = np.stack([np.min(lows, axis=0), np.max(highs, axis=0)]).transpose(2, 0, 1)
-    else:
-        envelope = np.full((scenario.n, 2, t.size), np.nan)
-    kept = np.array(outliers) if outliers else np.zeros((0, t.size, scenario.n))
-    return ArmStudy(scenario, pd.DataFrame(rows), seconds, envelope, t, kept)
+    return arm_study(plan, pd.concat(tables, ignore_index=True), merge_envelopes(envelopes),
+                     seconds)  # fmt: skip

@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import pandas as pd
@@ -106,6 +106,17 @@ class Study:
         first = index * self.chunk_size
         return range(first, min(self.runs, first + self.chunk_size))
 
+    envelope_keys = frozenset({"t", "count", "q_min", "q_max", "e_min", "e_max"})
+    """What a chunk's ``.npz`` holds (:func:`run_chunk`)."""
+
+    def columns(self) -> list[str]:
+        """The columns of a chunk's table (:func:`expected_columns`)."""
+        return expected_columns(self)
+
+    def run(self, index: int, threads: int | None = None) -> tuple[pd.DataFrame, dict]:
+        """:func:`run_chunk` of this study."""
+        return run_chunk(self, index, threads)
+
     def manifest(self) -> dict[str, object]:
         """What identifies the study; a results directory must match it to be resumed."""
         return {
@@ -184,10 +195,36 @@ def _envelope(batch: BatchResult) -> dict[str, np.ndarray]:
 
 
 # -- storage -----------------------------------------------------------------------
+class Chunked(Protocol):
+    """What a results directory and the executors need of a study: a single link's
+    :class:`Study` or an arm's :class:`~flexjoint.analysis.arm_montecarlo.ArmPlan`."""
+
+    @property
+    def runs(self) -> int: ...
+
+    @property
+    def envelope_keys(self) -> frozenset[str]: ...
+
+    @property
+    def n_chunks(self) -> int: ...
+
+    def chunk_runs(self, index: int) -> range: ...
+
+    def manifest(self) -> dict[str, object]: ...
+
+    def columns(self) -> list[str]: ...
+
+    def run(self, index: int, threads: int | None = None) -> tuple[pd.DataFrame, dict]: ...
+
+
+OUTLIERS = 10
+"""Whole runs an envelope keeps (an arm study's stable runs that miss the specification)."""
+
+
 class StudyDirectory:
     """A results directory: ``study.json``, ``chunks/chunk-NNNNN.parquet`` and ``.npz``."""
 
-    def __init__(self, path: Path, study: Study) -> None:
+    def __init__(self, path: Path, study: Chunked) -> None:
         self.path = Path(path)
         self.study = study
 
@@ -284,7 +321,7 @@ class StudyDirectory:
         """
         import pyarrow.parquet as pq
 
-        expected = expected_columns(self.study)
+        expected = self.study.columns()
         out: dict[int, str] = {}
         for index in sorted(indices):
             runs = self.study.chunk_runs(index)
@@ -303,7 +340,7 @@ class StudyDirectory:
                     out[index] = "its runs are not this chunk's"
                     continue
                 with np.load(self.chunk_file(index, ".npz")) as part:
-                    if set(part.files) != ENVELOPE_KEYS:
+                    if set(part.files) != self.study.envelope_keys:
                         out[index] = "its envelope is not this study's"
             except Exception as exc:  # pyarrow, zipfile and numpy each raise their own
                 out[index] = f"it cannot be read ({type(exc).__name__})"
@@ -343,11 +380,15 @@ class StudyDirectory:
                 if not out:
                     out = {k: part[k].copy() for k in part.files}
                     continue
-                out["count"] = out["count"] + part["count"]
-                for k in ("q_min", "e_min"):
-                    out[k] = np.fmin(out[k], part[k])
-                for k in ("q_max", "e_max"):
-                    out[k] = np.fmax(out[k], part[k])
+                for k in part.files:
+                    if k == "count":
+                        out[k] = out[k] + part[k]
+                    elif k.endswith("_min"):
+                        out[k] = np.fmin(out[k], part[k])
+                    elif k.endswith("_max"):
+                        out[k] = np.fmax(out[k], part[k])
+                    elif k == "outliers":
+                        out[k] = np.concatenate([out[k], part[k]])[:OUTLIERS]
         return out
 
 
@@ -391,22 +432,26 @@ Progress = Callable[[int], None]
 
 
 def run_local(
-    study: Study, chunks: list[int], threads: int | None
+    study: Chunked, chunks: list[int], threads: int | None
 ) -> Iterator[tuple[int, pd.DataFrame, dict]]:
     """Chunks one after the other in this process, ``threads`` compiled threads each."""
     for index in chunks:
-        table, envelope = run_chunk(study, index, threads)
+        table, envelope = study.run(index, threads)
         yield index, table, envelope
 
 
+def _task(study: Chunked, index: int) -> tuple[pd.DataFrame, dict]:
+    return study.run(index, 1)
+
+
 def run_dask(
-    study: Study, chunks: list[int], client: object
+    study: Chunked, chunks: list[int], client: object
 ) -> Iterator[tuple[int, pd.DataFrame, dict]]:
     """Chunks as tasks of a Dask distributed ``client`` (one compiled thread per task)."""
     from dask.distributed import as_completed
 
     futures = {
-        client.submit(run_chunk, study, index, 1, key=f"flexjoint-chunk-{index}", pure=False): index  # type: ignore[attr-defined]
+        client.submit(_task, study, index, key=f"flexjoint-chunk-{index}", pure=False): index  # type: ignore[attr-defined]
         for index in chunks
     }
     for future in as_completed(futures):
@@ -415,7 +460,7 @@ def run_dask(
 
 
 def execute(
-    study: Study,
+    study: Chunked,
     out: Path,
     *,
     resume: bool = False,

@@ -24,6 +24,7 @@ def write_report(directory: StudyDirectory) -> dict[str, object]:
     ``report.html``; return the summary."""
     table = directory.table()
     study = directory.study
+    assert isinstance(study, Study), "an arm study's report is report.arm_montecarlo's"
     data = summary(study, table)
     out = directory.path
     tmp = out / "results.parquet.tmp"
