@@ -410,5 +410,5 @@ def test_an_arm_file_may_name_its_discretization(tmp_path) -> None:
     def bad(data: dict) -> None:
         data["controller"]["discretization"] = "euler"
 
-    with pytest.raises(ScenarioError, match="controller.discretization' must be one of zoh"):
+    with pytest.raises(ScenarioError, match=r"controller\.discretization' must be one of zoh"):
         flexjoint.load_scenario(_variant_file(tmp_path, "two-link-4096", bad))

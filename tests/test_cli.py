@@ -118,7 +118,8 @@ def test_version_and_help_examples(capsys) -> None:  # type: ignore[no-untyped-d
     with pytest.raises(SystemExit):
         main(["montecarlo", "--help"])
     text = capsys.readouterr().out
-    assert "(default: 500)" in text and "example:" in text
+    assert "(default 500; an arm 200" in text and "example:" in text
+    assert "(default: None)" not in text
 
 
 def test_listing_and_help_load_no_compiled_kernels() -> None:
