@@ -221,8 +221,10 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
         assert row[f"settling_time_{j + 1}"] == m.settling_time
     assert (tmp_path / "envelope.png").stat().st_size > 0
     assert "runs/s" in capsys.readouterr().out
-    assert cli.main(["montecarlo", "two-link-position", "--runs", "2", "--resume",
-                     "--out", str(tmp_path / "x")]) == 2
+    # a complete study resumed: nothing to compute, the same table
+    assert cli.main(["montecarlo", "two-link-position", "--runs", "12", "--seed", "1",
+                     "--design", "uniform", "--out", str(tmp_path), "--resume"]) == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results.parquet"), table)
 
 
 def test_engine_matches_an_independent_arm_and_controller() -> None:
