@@ -23,10 +23,7 @@ from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
 from ..errors import ParameterError, ScenarioError
-from ..model.arm import ArmParameters
 from ..model.params import PlantParameters
-from .arm_base import ArmController
-from .arm_baselines import ARM_PD, arm_eso_controller, arm_fl_controller, arm_pd_controller
 from .base import Controller
 from .baselines import (
     ESOSettings,
@@ -44,7 +41,9 @@ from .eid import eid_controller
 from .eid_observer import observer_eid_controller
 
 if TYPE_CHECKING:
+    from ..model.arm import ArmParameters
     from ..scenario import Scenario
+    from .arm_base import ArmController
 
 
 class ControllerSettings(Protocol):
@@ -205,6 +204,33 @@ def settings_for(name: str, scenario: Scenario) -> Any:
 
 
 # ---- the built-in controllers -------------------------------------------------------------
+# The arm builders import the arm's model (compiled with numba) only when an arm is built:
+# listing controllers or designing a single link must not load it.
+
+
+def _arm_pd(arm: ArmParameters, settings: PDSettings) -> ArmController:
+    from .arm_baselines import arm_pd_controller
+
+    return arm_pd_controller(arm, settings)
+
+
+def _arm_pd_settings(scenario: Any) -> PDSettings:
+    from .arm_baselines import ARM_PD
+
+    return ARM_PD
+
+
+def _arm_fl(arm: ArmParameters, settings: FLSettings) -> ArmController:
+    from .arm_baselines import arm_fl_controller
+
+    return arm_fl_controller(arm, settings)
+
+
+def _arm_eso(arm: ArmParameters, settings: ESOSettings) -> ArmController:
+    from .arm_baselines import arm_eso_controller
+
+    return arm_eso_controller(arm, settings)
+
 
 PAPER_EID = EIDSettings(
     gamma=300.0,
@@ -264,8 +290,8 @@ for _entry in (
         build=on_nominal(pd_controller),
         defaults=lambda s: PDSettings(),
         summary="PD on the motor angle with gravity compensation (Tomei 1991)",
-        build_arm=arm_pd_controller,
-        arm_defaults=lambda s: ARM_PD,
+        build_arm=_arm_pd,
+        arm_defaults=_arm_pd_settings,
     ),
     ControllerEntry(
         name="fl",
@@ -274,7 +300,7 @@ for _entry in (
         defaults=lambda s: FLSettings(),
         matches=lambda c: c.measurement is FLMeasurement.TRACKER,
         summary="feedback linearisation on the tracker's derivatives",
-        build_arm=arm_fl_controller,
+        build_arm=_arm_fl,
         arm_defaults=lambda s: FLSettings(
             feedback=s.controller[0].feedback,
             gamma=getattr(s.controller[0], "gamma", FLSettings().gamma),
@@ -299,7 +325,7 @@ for _entry in (
         build=on_nominal(eso_controller),
         defaults=lambda s: ESOSettings(),
         summary="linear ADRC: extended state observer on the flat output",
-        build_arm=arm_eso_controller,
+        build_arm=_arm_eso,
         arm_defaults=lambda s: ESOSettings(),
     ),
     ControllerEntry(
