@@ -38,6 +38,7 @@ from ..sim.arm_result import ArmBatch
 from ..sim.arm_sampled import simulate_arm_sampled_batch
 from ..sim.result import Status
 from .arm_compare import arm_controller
+from .montecarlo import chunk_count, chunk_range
 
 Array = NDArray[np.float64]
 
@@ -182,12 +183,11 @@ class ArmPlan:
     @property
     def n_chunks(self) -> int:
         """Number of chunks."""
-        return -(-self.runs // self.chunk_size)
+        return chunk_count(self.runs, self.chunk_size)
 
     def chunk_runs(self, index: int) -> range:
         """Run indices of chunk ``index``."""
-        first = index * self.chunk_size
-        return range(first, min(self.runs, first + self.chunk_size))
+        return chunk_range(self.runs, self.chunk_size, index)
 
     def manifest(self) -> dict[str, object]:
         """What identifies the study; a results directory must match it to be resumed."""

@@ -52,6 +52,17 @@ METRIC_COLUMNS = (
 )
 
 
+def chunk_count(runs: int, size: int) -> int:
+    """Chunks of ``size`` runs that hold ``runs`` runs."""
+    return -(-runs // size)
+
+
+def chunk_range(runs: int, size: int, index: int) -> range:
+    """Run indices of chunk ``index`` of ``runs`` runs in chunks of ``size``."""
+    first = index * size
+    return range(first, min(runs, first + size))
+
+
 @dataclass(frozen=True)
 class Study:
     """One Monte Carlo study of ``scenario`` over ``scenario.uncertainty``.
@@ -99,12 +110,11 @@ class Study:
     @property
     def n_chunks(self) -> int:
         """Number of chunks."""
-        return -(-self.runs // self.chunk_size)
+        return chunk_count(self.runs, self.chunk_size)
 
     def chunk_runs(self, index: int) -> range:
         """Run indices of chunk ``index``."""
-        first = index * self.chunk_size
-        return range(first, min(self.runs, first + self.chunk_size))
+        return chunk_range(self.runs, self.chunk_size, index)
 
     envelope_keys = frozenset({"t", "count", "q_min", "q_max", "e_min", "e_max"})
     """What a chunk's ``.npz`` holds (:func:`run_chunk`)."""

@@ -151,12 +151,17 @@ def export_digital_controller(
         SOURCE: source(model, prefix, HEADER),
         "README.md": provenance(scenario, model, prefix),
     }
+    return _write(out, files), ctrl
+
+
+def _write(out: Path, files: dict[str, str]) -> list[Path]:
+    """Write each ``name: text`` of ``files`` into ``out``; their paths, in order."""
     paths = []
     for name, text in files.items():
         path = out / name
         path.write_text(text, encoding="utf-8")
         paths.append(path)
-    return paths, ctrl
+    return paths
 
 
 def _export_arm(
@@ -190,12 +195,7 @@ def _export_arm(
     ])  # fmt: skip
     files = {HEADER: arm_header(model, prefix, guard),
              SOURCE: arm_source(model, prefix, HEADER), "README.md": readme}  # fmt: skip
-    paths = []
-    for name, text in files.items():
-        path = out / name
-        path.write_text(text, encoding="utf-8")
-        paths.append(path)
-    return paths, digital
+    return _write(out, files), digital
 
 
 def provenance(scenario: Scenario, model: object, prefix: str) -> str:
