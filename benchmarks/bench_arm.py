@@ -31,6 +31,7 @@ import flexjoint
 from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
 from flexjoint.control.arm_eid import arm_eid_controller
 from flexjoint.sim.arm import simulate_arm, simulate_arm_batch
+from flexjoint.sim.parts import RunOptions
 
 
 def main() -> None:
@@ -40,7 +41,8 @@ def main() -> None:
     parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state)
     rhs = closed_loop_rhs(scenario, controller)
 
-    short = simulate_arm(arm, *parts, 1.0, scenario.output_step)
+    second = RunOptions(1.0, scenario.output_step)
+    short = simulate_arm(arm, *parts, second)
     x0 = np.concatenate([np.zeros(4 * n), short.controller_states[0]])
 
     def lsoda() -> np.ndarray:
@@ -49,7 +51,7 @@ def main() -> None:
         return np.asarray(sol.y[:n].T)
 
     error = float(np.max(np.abs(lsoda() - short.q)))
-    t_engine = median_time(lambda: simulate_arm(arm, *parts, 1.0, scenario.output_step), 15)
+    t_engine = median_time(lambda: simulate_arm(arm, *parts, second), 15)
     t_lsoda = median_time(lsoda, 3)
     print(f"1 s of two-link-position: engine {t_engine * 1e3:.1f} ms, LSODA {t_lsoda:.2f} s "
           f"({t_lsoda / t_engine:.0f}x), max |q_engine - q_lsoda| {error:.1e} rad")
@@ -59,7 +61,7 @@ def main() -> None:
     width = np.array([scenario.uncertainty[k] for k, _ in dims])
     arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
             for row in unit]
-    full = (scenario.duration, scenario.output_step)
+    full = (RunOptions(scenario.duration, scenario.output_step),)
     simulate_arm_batch(arms[:2], *parts, *full)  # compile or load
     t_one = median_time(lambda: simulate_arm(arms[0], *parts, *full), 7)
     t_batch = median_time(lambda: simulate_arm_batch(arms, *parts, *full), 3)
@@ -72,8 +74,8 @@ def main() -> None:
     for name in times:
         preset = flexjoint.load_arm_scenario(name)
         runs[name] = (preset.true_arm, arm_eid_controller(preset.design), preset.references,
-                      preset.disturbances, preset.initial_state, preset.duration,
-                      preset.output_step)
+                      preset.disturbances, preset.initial_state,
+                      RunOptions(preset.duration, preset.output_step))
         simulate_arm(*runs[name])  # compile or load
     for _ in range(3):  # interleaved: the machine's load drifts
         for name in times:

@@ -26,8 +26,9 @@ from timing import median_time
 
 import flexjoint
 from flexjoint.control.arm_law_kernel import WORK_ROWS
-from flexjoint.sim.arm_kernel import plant_held
+from flexjoint.sim.arm_kernel import ArmDisturbanceTables, plant_held, plant_of
 from flexjoint.sim.arm_sampled import PLANT_RESOLUTION, simulate_arm_sampled
+from flexjoint.sim.parts import RunOptions
 
 
 def numpy_step(digital: object) -> object:
@@ -55,9 +56,9 @@ def python_loop(scenario: flexjoint.ArmScenario, digital: object) -> np.ndarray:
     arm, n, Ts = scenario.true_arm, scenario.n, digital.sample_time  # type: ignore[attr-defined]
     m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
     samples = round(scenario.duration / Ts)
-    H, G, Ic = arm.dynamics_coefficients()
-    plant = (H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
-    quiet = np.zeros((n, 2 * m * samples + 1))
+    plant = plant_of(arm)
+    zero = np.zeros((n, 2 * m * samples + 1))
+    quiet = ArmDisturbanceTables(zero, zero, np.zeros((n, 4)))
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
     x = np.concatenate([[s.q for s in scenario.initial_state],
                         [s.theta for s in scenario.initial_state], np.zeros(2 * n)])
@@ -67,8 +68,7 @@ def python_loop(scenario: flexjoint.ArmScenario, digital: object) -> np.ndarray:
         tau = digital.step(x[:n], x[n : 2 * n])  # type: ignore[attr-defined]
         torques[k] = tau
         if k < samples:
-            plant_held(x, tau, 2 * m * k, m, Ts / m, plant, quiet, quiet, np.zeros((n, 4)),
-                       work, math.inf)
+            plant_held(x, tau, 2 * m * k, m, Ts / m, plant, quiet, work, math.inf)
     return torques
 
 
@@ -81,7 +81,7 @@ def main() -> None:
 
     def compiled() -> object:
         return simulate_arm_sampled(exact.true_arm, digital, exact.disturbances,
-                                    exact.initial_state, exact.duration)
+                                    exact.initial_state, RunOptions(exact.duration))
 
     same = np.array_equal(compiled().tau, python_loop(exact, digital))
     flexjoint.simulate(paper)

@@ -22,6 +22,9 @@ from flexjoint.model.arm import ArmParameters
 from flexjoint.model.arm_dynamics import inverse_dynamics, jerk_terms, mass_matrix
 from flexjoint.scenario_files import read_scenario_text
 from flexjoint.sim.arm import simulate_arm
+from flexjoint.sim.arm_dispatch import arm_run_options
+from flexjoint.sim.parts import RunOptions
+from flexjoint.solver import SolverOptions
 
 
 def test_converter_leaves_decoupled_paper_chains() -> None:
@@ -69,7 +72,7 @@ def test_one_link_arm_reproduces_the_paper_presets(preset: str, printed: dict) -
     arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant),
                        arm_eid_controller(design), [scenario.reference],
                        [scenario.disturbances], [scenario.initial_state],
-                       scenario.duration, scenario.output_step)
+                       RunOptions(scenario.duration, scenario.output_step))
     assert arm.ok
     # two independent integrators (exponential RK vs RK4 at |λ|h <= 1); the single-run
     # engine is within 5e-8 rad of DOP853, so 1e-6 is the accuracy bar
@@ -169,7 +172,7 @@ def test_batch_rows_equal_single_runs() -> None:
             for row in unit]
     controller = arm_eid_controller(scenario.design)
     parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state,
-             scenario.duration, scenario.output_step)
+             arm_run_options(scenario))
     batch = simulate_arm_batch(arms, *parts)
     for r, arm in enumerate(arms):
         single = simulate_arm(arm, *parts)
@@ -213,8 +216,8 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
                  "inertia", "stiffness", "rotor_inertia") for i in range(2)}  # fmt: skip
     controller = arm_eid_controller(scenario.design)
     single = simulate_arm(drawn_arm(scenario, fractions), controller, scenario.references,
-                          scenario.disturbances, scenario.initial_state, scenario.duration,
-                          scenario.output_step)  # fmt: skip
+                          scenario.disturbances, scenario.initial_state,
+                          arm_run_options(scenario))  # fmt: skip
     for j, m in enumerate(single.metrics(scenario.metrics_after, scenario.settling_band)):
         assert row[f"max_error_after_{j + 1}"] == pytest.approx(m.max_error_after, rel=1e-9)
         assert row[f"peak_torque_{j + 1}"] == pytest.approx(m.peak_torque, rel=1e-9)
@@ -246,7 +249,8 @@ def test_engine_matches_an_independent_arm_and_controller() -> None:
     h = scenario.output_step / _substeps(controller, scenario.output_step, None)  # automatic
     result, finer = (
         simulate_arm(scenario.true_arm, controller, scenario.references, scenario.disturbances,
-                     scenario.initial_state, duration, scenario.output_step, step=step)
+                     scenario.initial_state,
+                     RunOptions(duration, scenario.output_step, solver=SolverOptions(step=step)))
         for step in (h, h / 2)
     )  # fmt: skip
     rhs, x0, n = closed_loop("two-link-position")
@@ -276,7 +280,7 @@ def test_one_link_baselines_equal_the_single_link_ones(baseline: str) -> None:
                   else arm_fl_controller(nominal, settings))
     arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant), controller,
                        [scenario.reference], [scenario.disturbances], [scenario.initial_state],
-                       scenario.duration, scenario.output_step)
+                       RunOptions(scenario.duration, scenario.output_step))
     assert arm.ok and single.ok
     assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
     assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3
@@ -332,7 +336,7 @@ def test_digital_arm_at_1_khz_follows_the_continuous_loop() -> None:
         digital = flexjoint.digital_controller(scenario, 1e-3)
         assert digital.discrete.method.value == "foh"
         sampled = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
-                                       scenario.initial_state, scenario.duration)
+                                       scenario.initial_state, arm_run_options(scenario))
         continuous = flexjoint.simulate_arm_scenario(scenario)
         assert sampled.ok
         assert np.max(np.abs(sampled.q - continuous.q)) < 1e-3
@@ -352,11 +356,11 @@ def test_arm_loop_check_agrees_with_the_sampled_run() -> None:
         arm_digital_controller(scenario, 8e-3, Discretization.FOH)
     forced = arm_digital_controller(scenario, 8e-3, Discretization.FOH, allow_unworkable=True)
     run = simulate_arm_sampled(scenario.nominal, forced, quiet, scenario.initial_state,
-                               scenario.duration)
+                               arm_run_options(scenario))
     assert not run.ok
     accepted = arm_digital_controller(scenario, 4e-3, Discretization.FOH)
     run = simulate_arm_sampled(scenario.nominal, accepted, quiet, scenario.initial_state,
-                               scenario.duration)
+                               arm_run_options(scenario))
     assert run.ok and max(m.max_error_after for m in run.metrics()) < 0.01
 
 
@@ -437,7 +441,7 @@ def test_one_link_kalman_estimator_equals_the_single_link_one() -> None:
     arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant),
                        arm_eid_controller(design), [scenario.reference],
                        [scenario.disturbances], [scenario.initial_state],
-                       scenario.duration, scenario.output_step)
+                       RunOptions(scenario.duration, scenario.output_step))
     assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
     assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3
 

@@ -17,6 +17,8 @@ from flexjoint.errors import DesignError, ScenarioError
 from flexjoint.model.arm_dynamics import link_accelerations
 from flexjoint.scenario_files import read_scenario_text
 from flexjoint.sim.arm import simulate_arm
+from flexjoint.sim.arm_dispatch import arm_run_options
+from flexjoint.sim.parts import RunOptions
 
 PRESET = "two-link-kalman"
 
@@ -70,8 +72,7 @@ def test_preset_tracks_and_the_estimate_cuts_the_error() -> None:
         scenario.references,
         scenario.disturbances,
         scenario.initial_state,
-        scenario.duration,
-        scenario.output_step,
+        RunOptions(scenario.duration, scenario.output_step),
     )
     with_estimate = [m.max_error_after for m in result.metrics()]
     no_estimate = [m.max_error_after for m in without.metrics()]
@@ -98,8 +99,7 @@ def test_engine_matches_an_independent_stiff_solve() -> None:
         scenario.references,
         scenario.disturbances,
         scenario.initial_state,
-        duration,
-        scenario.output_step,
+        RunOptions(duration, scenario.output_step),
     )
     plant0 = np.array([s.as_array() for s in scenario.initial_state]).T.ravel()
     x0 = np.concatenate([plant0, result.controller_states[0]])
@@ -142,7 +142,8 @@ def test_digital_kalman_derivatives_follow_the_continuous_loop() -> None:
     digital = flexjoint.digital_controller(scenario, 1e-3)
     assert digital.discrete.method.value == "foh"
     sampled = simulate_arm_sampled(
-        scenario.true_arm, digital, scenario.disturbances, scenario.initial_state, scenario.duration
+        scenario.true_arm, digital, scenario.disturbances, scenario.initial_state,
+        arm_run_options(scenario),
     )
     continuous = flexjoint.simulate_arm_scenario(scenario)
     assert sampled.ok
@@ -161,7 +162,8 @@ def test_sampled_check_refuses_where_the_forced_loop_diverges() -> None:
         flexjoint.digital_controller(scenario, 16e-3)
     forced = arm_digital_controller(scenario, 16e-3, Discretization.FOH, allow_unworkable=True)
     run = simulate_arm_sampled(
-        scenario.true_arm, forced, scenario.disturbances, scenario.initial_state, scenario.duration
+        scenario.true_arm, forced, scenario.disturbances, scenario.initial_state,
+        arm_run_options(scenario),
     )
     assert not run.ok
 
@@ -287,7 +289,8 @@ def test_a_digital_run_reports_its_progress_and_is_unchanged_by_it() -> None:
 
     scenario = flexjoint.load_arm_scenario(PRESET)
     digital = flexjoint.digital_controller(scenario, 1e-3)
-    args = (scenario.true_arm, digital, scenario.disturbances, scenario.initial_state, 3.0)
+    args = (scenario.true_arm, digital, scenario.disturbances, scenario.initial_state,
+            RunOptions(3.0))
     calls: list[tuple[int, int]] = []
     reported = simulate_arm_sampled(*args, progress=lambda done, total: calls.append((done, total)))
     assert calls == [(0, 3000), (1000, 3000), (2000, 3000), (3000, 3000)]
@@ -388,8 +391,7 @@ def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) 
     for _, row in study.table.iterrows():
         arm = drawn_arm(scenario, {(k, i): row[f"{k}_{i + 1}"] for k, i in dims})
         run = simulate_arm_sampled(arm, digital, scenario.disturbances, scenario.initial_state,
-                                   scenario.duration, bound=scenario.state_bound,
-                                   sensor=scenario.sensor)
+                                   arm_run_options(scenario), sensor=scenario.sensor)
         for j, m in enumerate(run.metrics(0.25)):
             assert row[f"max_error_after_{j + 1}"] == m.max_error_after
             assert row[f"peak_torque_{j + 1}"] == m.peak_torque

@@ -29,7 +29,7 @@ from ..errors import DesignError, ScenarioError
 from ..model.disturbance import Disturbances
 from ..sim.arm import simulate_arm
 from ..sim.arm_digital_build import arm_digital_controller
-from ..sim.arm_dispatch import check_sensor_loop
+from ..sim.arm_dispatch import arm_run_options, check_sensor_loop
 from ..sim.arm_result import ArmResult
 from ..sim.arm_sampled import Progress, simulate_arm_sampled
 
@@ -110,9 +110,7 @@ def compare_arm(
             continue
         perturbed, nominal = (
             simulate_arm(arm, controller, scenario.references, disturbances,
-                         scenario.initial_state, scenario.duration, scenario.output_step,
-                         step=scenario.step, torque_limit=scenario.torque_limit,
-                         bound=scenario.state_bound, name=name)
+                         scenario.initial_state, arm_run_options(scenario, name))
             for arm, disturbances in cases
         )  # fmt: skip
         runs.append(ArmComparisonRun(name, perturbed, nominal))
@@ -137,8 +135,8 @@ def _digital_run(
     quiet = (Disturbances(),) * scenario.n
     perturbed, nominal = (
         simulate_arm_sampled(arm, digital, disturbances, scenario.initial_state,
-                             scenario.duration, bound=scenario.state_bound, name=name,
-                             sensor=scenario.sensor, progress=samples)
+                             arm_run_options(scenario, name), sensor=scenario.sensor,
+                             progress=samples)
         for arm, disturbances in ((scenario.true_arm, scenario.disturbances),
                                   (scenario.nominal, quiet))
     )  # fmt: skip

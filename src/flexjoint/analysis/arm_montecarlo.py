@@ -33,7 +33,7 @@ from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
 from ..model.uncertainty import SamplingDesign, unit_cube
 from ..sim.arm import simulate_arm_batch
 from ..sim.arm_digital_build import arm_digital_controller
-from ..sim.arm_dispatch import check_sensor_loop
+from ..sim.arm_dispatch import arm_run_options, check_sensor_loop
 from ..sim.arm_result import ArmBatch
 from ..sim.arm_sampled import simulate_arm_sampled_batch
 from ..sim.result import Status
@@ -265,13 +265,12 @@ class ArmPlan:
             digital = arm_digital_controller(scenario, scenario.sample_time, controller=law)
             return simulate_arm_sampled_batch(
                 arms, digital, scenario.disturbances, scenario.initial_state,
-                scenario.duration, bound=scenario.state_bound, sensor=scenario.sensor, done=done,
-            )  # fmt: skip
+                arm_run_options(scenario), sensor=scenario.sensor, done=done,
+            )
         return simulate_arm_batch(
             arms, law, scenario.references, scenario.disturbances, scenario.initial_state,
-            scenario.duration, scenario.output_step, step=scenario.step,
-            torque_limit=scenario.torque_limit, bound=scenario.state_bound, threads=threads,
-        )  # fmt: skip
+            arm_run_options(scenario), threads=threads,
+        )
 
 
 def merge_envelopes(parts: list[dict[str, Array]]) -> dict[str, Array]:

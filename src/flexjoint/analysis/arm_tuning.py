@@ -39,6 +39,7 @@ from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.arm import ArmParameters
 from ..sim.arm import simulate_arm_batch
 from ..sim.arm_digital_build import arm_digital_controller
+from ..sim.arm_dispatch import arm_run_options
 from ..sim.arm_result import ArmBatch
 from ..sim.arm_sampled import simulate_arm_sampled_batch
 from .arm_montecarlo import box_dimensions, draw_unit, drawn_arm
@@ -134,13 +135,12 @@ def _runs(variant: ArmScenario, arms: list[ArmParameters]) -> ArmBatch:
         digital = arm_digital_controller(variant, variant.sample_time,
                                          computation_delay=variant.computation_delay)
         return simulate_arm_sampled_batch(arms, digital, variant.disturbances,
-                                          variant.initial_state, variant.duration,
-                                          bound=variant.state_bound, sensor=variant.sensor)
+                                          variant.initial_state, arm_run_options(variant),
+                                          sensor=variant.sensor)
     return simulate_arm_batch(
         arms, arm_eid_controller(variant.design), variant.references, variant.disturbances,
-        variant.initial_state, variant.duration, variant.output_step, step=variant.step,
-        torque_limit=variant.torque_limit, bound=variant.state_bound,
-    )  # fmt: skip
+        variant.initial_state, arm_run_options(variant),
+    )
 
 
 def evaluate_arm(

@@ -56,6 +56,7 @@ from ..model.arm_dynamics import (
     mass_matrix,
     static_rate,
 )
+from .arm_kernel_records import ArmLawParts, ArmModelConstants
 from .base import FEATURES, controller_inputs
 from .linear import LinearPart
 
@@ -156,21 +157,22 @@ class ArmController:
         return float(np.max(np.abs(np.linalg.eigvals(self.A))))
 
     @cached_property
-    def _constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
+    def _constants(self) -> ArmModelConstants:
         H, G, Ic = self.nominal.dynamics_coefficients()
         arm = self.nominal
-        return H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia, self.decoupling
+        return ArmModelConstants(H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia,
+                                 self.decoupling)
 
-    def converter_constants(self) -> tuple[Array, Array, Array, float, Array, Array, Array]:
-        """``(H, G, Ic, g, K, I, D)`` of the nominal arm, for the compiled law."""
+    def converter_constants(self) -> ArmModelConstants:
+        """The nominal arm, for the compiled law's ``conv``
+        (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
         return self._constants
 
-    def kernel_parts(self) -> tuple[Array, Array, Array, Array, int, int, Array]:
-        """``(A, B, C, D, chain_states, law, gravity_scale)``: the compiled law's ``ctrl``
-        (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
+    def kernel_parts(self) -> ArmLawParts:
+        """The compiled law's ``ctrl`` (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
         scale = np.zeros(self.n) if self.gravity_scale is None else self.gravity_scale
-        return (self.A, self.B, self.C, self.D, self.chain_states, int(self.law),
-                np.ascontiguousarray(scale, dtype=np.float64))
+        return ArmLawParts(self.A, self.B, self.C, self.D, self.chain_states, int(self.law),
+                           np.ascontiguousarray(scale, dtype=np.float64))
 
     def initial_state(self, q0: Array, theta0: Array, reference0: Array) -> Array:
         """Controller state at t = 0: each joint's start rule; ``reference0`` is (n, 5)."""
@@ -236,7 +238,7 @@ class ArmController:
             return np.asarray(v[:, 0] + self.feedforward_table(reference[:, :, None])[:, 0])
         X = x.reshape(self.n, self.chain_states)
         if self.law is ArmLaw.KALMAN_CONVERTER:
-            K, D = self._constants[4], self._constants[6]
+            K, D = self._constants.K, self._constants.decoupling
             z4 = w.reshape(self.n, CHAIN_INPUTS)[:, JERK] + X[:, D1_RATE] * D / K
         else:
             z4 = X[:, 3]

@@ -42,6 +42,7 @@ from .arm_base import (
     arm_converter,
 )
 from .arm_digital_step import arm_digital_step, arm_start_state
+from .arm_kernel_records import ArmDiscreteParts, ArmStepArguments
 from .arm_law_kernel import workspace
 from .discretize import DiscreteLinearPart, Discretization, discretize
 from .reference_form import packed, reference_model, reference_table
@@ -116,8 +117,8 @@ class ArmDigitalController:
         self._ff = np.zeros((n, 0))
         self._table_first = 0
         d = self.discrete
-        self._disc = tuple(np.ascontiguousarray(a) for a in (d.Phi, d.Gamma_s, d.Gamma_h, d.M,
-                                                               d.S))  # fmt: skip
+        self._disc = ArmDiscreteParts(*(np.ascontiguousarray(a) for a in (
+            d.Phi, d.Gamma_s, d.Gamma_h, d.M, d.S)))
         self._ctrl = controller.kernel_parts()
         self._ws = (*workspace(n, controller.state_size), np.zeros(len(sampled)),
                     np.zeros(controller.state_size), np.zeros(d.Gamma_h.shape[1]))  # fmt: skip
@@ -190,7 +191,7 @@ class ArmDigitalController:
         r0 = self._reference(0)
         z = np.concatenate([q, theta, r0.ravel(), [1.0]])
         self._xi = np.zeros(self.controller.state_size)
-        arm_start_state(self.start_map, z, self._disc[4], self.sampled(q, theta, r0),
+        arm_start_state(self.start_map, z, self._disc.S, self.sampled(q, theta, r0),
                         self.start_inverse, self._xi)  # fmt: skip
         self._held[:] = 0.0
         self._held[0], self._held[1] = q, theta
@@ -210,7 +211,7 @@ class ArmDigitalController:
         self._k += 1
         return self._out.copy()
 
-    def kernel_arguments(self, samples: int) -> tuple[object, ...]:
+    def kernel_arguments(self, samples: int) -> ArmStepArguments:
         """After :meth:`reset`: the arguments of
         :func:`~flexjoint.control.arm_digital_step.arm_digital_step` after the readings and
         the column, with the reference tables of samples ``0 … samples − 1`` (built block
@@ -226,9 +227,10 @@ class ArmDigitalController:
             feeds.append(self._ff)
         ref = np.ascontiguousarray(np.concatenate(blocks, axis=2)[:, :, :samples])
         ff = np.ascontiguousarray(np.concatenate(feeds, axis=1)[:, :samples])
-        return (self._xi, self._held, self._disc, self._ctrl,
-                self.controller.converter_constants(), ref, ff, self.torque_limit,
-                self.computation_delay, MEASUREMENT_BOUND, self._ws, self._out)  # fmt: skip
+        return ArmStepArguments(self._xi, self._held, self._disc, self._ctrl,
+                                self.controller.converter_constants(), ref, ff,
+                                self.torque_limit, self.computation_delay, MEASUREMENT_BOUND,
+                                self._ws, self._out)
 
     def advanced(self, samples: int) -> None:
         """A compiled loop on :meth:`kernel_arguments` ran ``samples`` samples."""

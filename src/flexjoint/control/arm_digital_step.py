@@ -43,8 +43,8 @@ def arm_digital_step(
     held : ndarray, shape (4, n)
         Last good q and θ, the command in flight (a one-sample delay), the
         replaced-reading counters (row 3, :data:`BAD_Q`, :data:`BAD_THETA`).
-    disc : tuple
-        ``(Φ, Γ_s, Γ_h, M, S)`` of the discretised linear part.
+    disc : ArmDiscreteParts
+        The discretised linear part.
     ctrl, conv, limit
         The law's arguments (:func:`~flexjoint.control.arm_law_kernel.arm_torque`).
     delay : bool
@@ -55,8 +55,8 @@ def arm_digital_step(
         :func:`~flexjoint.control.arm_law_kernel.workspace` plus the sampled inputs
         (``8n``), the continuous state and the held inputs.
     """
-    Phi, Gs, Gh, M, S = disc
-    scale = ctrl[6]
+    Phi, Gs, Gh, M, S = disc.Phi, disc.Gamma_s, disc.Gamma_h, disc.M, disc.S
+    scale = ctrl.gravity_scale
     work, w = ws[0], ws[2]
     s, x, h = ws[5], ws[6], ws[7]
     n = q_in.shape[0]
@@ -73,8 +73,8 @@ def arm_digital_step(
     gravity = np.any(scale != 0.0)
     if gravity:
         absolute_into(q, work[PHI])
-        inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], conv[0], conv[1], conv[2],
-                              conv[3], work[SCRATCH])  # fmt: skip
+        inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], conv.H, conv.G, conv.Ic,
+                              conv.g, work[SCRATCH])  # fmt: skip
     for i in range(n):
         s[SAMPLED_PER_JOINT * i] = q[i]
         s[SAMPLED_PER_JOINT * i + 1] = theta[i]

@@ -92,11 +92,12 @@ def affine(P, x, Q, u, out, offset):  # pragma: no cover - compiled
 def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no cover
     """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
 
-    ``ctrl = (A, B, C, D, chain_states, law, gravity_scale)``: law 0 is ``τ = v0 + ff``,
-    law 1 the converter, law 2 the converter on Kalman derivatives
+    ``ctrl`` is an :class:`~flexjoint.control.arm_kernel_records.ArmLawParts`: law 0 is
+    ``τ = v0 + ff``, law 1 the converter, law 2 the converter on Kalman derivatives
     (:mod:`flexjoint.control.arm_base`); ``g̃`` is filled when ``gravity_scale`` is not
-    all zero, ``a`` and ``j`` under law 2."""
-    C, D, cs, law, scale = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6]
+    all zero, ``a`` and ``j`` under law 2. ``conv`` is an
+    :class:`~flexjoint.control.arm_kernel_records.ArmModelConstants`."""
+    C, D, cs, law, scale = ctrl.C, ctrl.D, ctrl.chain_states, ctrl.law, ctrl.gravity_scale
     H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
     n = q.shape[0]

@@ -1,7 +1,8 @@
-"""Continuous-time simulation of an n-link arm under its EID controller.
+"""Continuous-time simulation of an n-link arm under its controller.
 
 The engine takes parts (true arm, controller, per-joint references,
-disturbances and initial states); RK4 on the whole loop in
+disturbances and initial states) and :class:`~flexjoint.sim.parts.RunOptions`,
+as the single-link engines do; RK4 on the whole loop in
 :mod:`flexjoint.sim.arm_kernel`.
 """
 
@@ -16,16 +17,26 @@ from numpy.typing import NDArray
 
 from .._validation import positive
 from ..control.arm_base import CHAIN_OUTPUTS, ArmController
+from ..control.arm_kernel_records import ArmLawParts, ArmModelConstants
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..reference import Reference
-from .arm_kernel import integrate_arm, integrate_arm_batch
+from .arm_kernel import (
+    ArmDisturbanceTables,
+    ArmGrid,
+    ArmPlant,
+    ArmReferenceTables,
+    integrate_arm,
+    integrate_arm_batch,
+    plant_of,
+)
 from .arm_result import ArmBatch, ArmResult
 from .budget import check_memory
 from .common import divergence_message, kernel_threads
 from .integrator import STATUS_OK
+from .parts import RunOptions
 from .result import Status
 
 Array = NDArray[np.float64]
@@ -46,12 +57,7 @@ def simulate_arm(
     references: Sequence[Reference],
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
-    duration: float,
-    output_step: float = 1e-3,
-    step: float | None = None,
-    torque_limit: float = math.inf,
-    bound: float = 1e6,
-    name: str = "",
+    options: RunOptions,
 ) -> ArmResult:
     """Simulate the arm's closed loop, RK4 with a fixed step.
 
@@ -64,23 +70,17 @@ def simulate_arm(
     references, disturbances, initial : sequence
         One per joint: q_d,i (with four derivatives), (ε1,i, ε2,i), and the
         joint's initial state.
-    duration, output_step : float
-        s (> 0); outputs at ``0, output_step, …``.
-    step : float, optional
-        Integration step, s; default ``output_step / ⌈output_step·|λ|max⌉``.
-    torque_limit : float
-        Per-joint actuator limit, N·m (> 0; inf for none).
-    bound : float
-        A run stops as diverged when an angle or velocity exceeds this.
+    options : RunOptions
+        ``duration`` and ``output_step`` (s; outputs at ``0, output_step, …``),
+        the per-joint ``torque_limit`` (N·m), ``solver.step`` (s; default
+        ``output_step / ⌈output_step·|λ|max⌉``), ``solver.state_bound`` (a run stops
+        as diverged beyond it) and ``name``; ``model`` is not used (the arm's RK4 has
+        no linear part to build).
     """
-    loop = _loop(true_arm.n, controller, references, disturbances, initial, duration,
-                 output_step, step, torque_limit)
-    n, every, h = true_arm.n, loop.every, loop.h
-    H, G, Ic = true_arm.dynamics_coefficients()
-    plant = (H, G, Ic, true_arm.g, true_arm.stiffness, true_arm.rotor_inertia)
+    loop = _loop(true_arm.n, controller, references, disturbances, initial, options)
+    n = true_arm.n
     states, torques, status, failed = integrate_arm(
-        loop.x0, h, loop.steps, every, loop.ctrl, loop.conv, plant, *loop.tables,
-        loop.torque_limit, bound,
+        loop.x0, loop.grid, loop.ctrl, loop.conv, plant_of(true_arm), loop.dist, loop.refs
     )
     rows = states.shape[0]
     xc = states[:, 4 * n :]
@@ -90,8 +90,9 @@ def simulate_arm(
         if estimate is not None
         else np.full((rows, n), np.nan)
     )
+    bound = options.solver.state_bound
     return ArmResult(
-        t=np.arange(rows) * output_step,
+        t=np.arange(rows) * options.output_step,
         q=states[:, :n],
         theta=states[:, n : 2 * n],
         q_dot=states[:, 2 * n : 3 * n],
@@ -101,8 +102,11 @@ def simulate_arm(
         delta_tilde=np.ascontiguousarray(delta),
         controller_states=xc,
         status=Status.OK if status == STATUS_OK else Status.DIVERGED,
-        message="" if status == STATUS_OK else divergence_message(status, failed * h, bound),
-        name=name,
+        message=(
+            "" if status == STATUS_OK
+            else divergence_message(status, failed * loop.grid.h, bound)
+        ),
+        name=options.name,
     )
 
 
@@ -112,11 +116,7 @@ def simulate_arm_batch(
     references: Sequence[Reference],
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
-    duration: float,
-    output_step: float = 1e-3,
-    step: float | None = None,
-    torque_limit: float = math.inf,
-    bound: float = 1e6,
+    options: RunOptions,
     threads: int | None = None,
 ) -> ArmBatch:
     """:func:`simulate_arm` for many true arms at once, on numba's threads.
@@ -129,19 +129,17 @@ def simulate_arm_batch(
     n = true_arms[0].n
     if any(arm.n != n for arm in true_arms):
         raise ParameterError("every arm of a batch must have the same number of links")
-    loop = _loop(n, controller, references, disturbances, initial, duration, output_step,
-                 step, torque_limit)
-    runs = len(true_arms)
-    coefficients = [arm.dynamics_coefficients() for arm in true_arms]
-    Hs = np.stack([c[0] for c in coefficients])
-    Gs = np.stack([c[1] for c in coefficients])
-    Ics = np.stack([c[2] for c in coefficients])
-    Ks = np.stack([arm.stiffness for arm in true_arms])
-    Is = np.stack([arm.rotor_inertia for arm in true_arms])
     g = true_arms[0].g
     if any(arm.g != g for arm in true_arms):
         raise ParameterError("every arm of a batch must have the same g")
-    outputs = loop.steps // loop.every + 1
+    loop = _loop(n, controller, references, disturbances, initial, options)
+    runs = len(true_arms)
+    each = [plant_of(arm) for arm in true_arms]
+    plants = ArmPlant(H=np.stack([p.H for p in each]), G=np.stack([p.G for p in each]),
+                      Ic=np.stack([p.Ic for p in each]), g=g, K=np.stack([p.K for p in each]),
+                      I=np.stack([p.I for p in each]))
+    grid = loop.grid
+    outputs = grid.steps // grid.every + 1
     check_memory(float(runs) * outputs * 3 * n, f"a batch of {runs} arm runs",
                  "the runs per batch, duration or output_step")
     angles = np.zeros((runs, outputs, 2 * n))
@@ -150,19 +148,17 @@ def simulate_arm_batch(
     status = np.zeros(runs, dtype=np.int64)
     failed = np.zeros(runs, dtype=np.int64)
     with kernel_threads(threads):
-        integrate_arm_batch(
-            loop.x0, loop.h, loop.steps, loop.every, loop.ctrl, loop.conv, Hs, Gs, Ics, g, Ks,
-            Is, *loop.tables, loop.torque_limit, bound, angles, torques, rows, status, failed,
-        )
+        integrate_arm_batch(loop.x0, grid, loop.ctrl, loop.conv, plants, loop.dist, loop.refs,
+                            angles, torques, rows, status, failed)  # fmt: skip
     return ArmBatch(
-        t=np.arange(outputs, dtype=np.float64) * output_step,
+        t=np.arange(outputs, dtype=np.float64) * options.output_step,
         q=angles[:, :, :n],
         theta=angles[:, :, n:],
         tau=torques,
         reference=loop.output_reference(outputs),
         rows=rows,
         status=tuple(Status.OK if s == STATUS_OK else Status.DIVERGED for s in status),
-        failure_time=failed.astype(np.float64) * loop.h,
+        failure_time=failed.astype(np.float64) * grid.h,
     )
 
 
@@ -170,19 +166,17 @@ def simulate_arm_batch(
 class _Loop:
     """What a run needs besides the true arm: grid, tables, start and controller."""
 
-    every: int
-    h: float
-    steps: int
+    grid: ArmGrid
     x0: Array
-    ctrl: tuple[Array, Array, Array, Array, int, int, Array]
-    conv: tuple[Array, Array, Array, float, Array, Array, Array]
-    tables: tuple[Array, Array, Array, Array, Array]
-    torque_limit: float
+    ctrl: ArmLawParts
+    conv: ArmModelConstants
+    dist: ArmDisturbanceTables
+    refs: ArmReferenceTables
 
     def output_reference(self, rows: int) -> Array:
         """The reference at the output samples, shape (n, 5, rows)."""
-        ref = self.tables[3]
-        return np.ascontiguousarray(ref[:, :, : 2 * (rows - 1) * self.every + 1 : 2 * self.every])
+        every = self.grid.every
+        return np.ascontiguousarray(self.refs.ref[:, :, : 2 * (rows - 1) * every + 1 : 2 * every])
 
 
 def _loop(
@@ -191,10 +185,7 @@ def _loop(
     references: Sequence[Reference],
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
-    duration: float,
-    output_step: float,
-    step: float | None,
-    torque_limit: float,
+    options: RunOptions,
 ) -> _Loop:
     """Validate the parts and tabulate the signals at half steps."""
     if controller.n != n:
@@ -205,13 +196,15 @@ def _loop(
                         ("initial", initial)):
         if len(items) != n:
             raise ParameterError(f"{what} must hold one entry per joint ({n}), got {len(items)}")
-    duration = positive("duration", duration)
-    output_step = positive("output_step", output_step)
+    duration = positive("duration", options.duration)
+    output_step = positive("output_step", options.output_step)
     if output_step > duration:
         raise ParameterError(
             f"output_step must be <= duration ({duration:g} s), got {output_step!r}"
         )
+    torque_limit = options.torque_limit
     limit = positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
+    step = options.solver.step
     every = _substeps(controller, output_step, step)
     h = output_step / every
     outputs = duration / output_step
@@ -235,27 +228,30 @@ def _loop(
                  "the arm run's tables", "duration, output_step or [solver] step")
     half_times: Array = 0.5 * h * np.arange(2 * steps + 1, dtype=np.float64)
     ref = np.ascontiguousarray(np.stack([r.evaluate(half_times) for r in references]))
-    eps = [d.time_signals(half_times) for d in disturbances]
-    eps1 = np.ascontiguousarray(np.stack([e[0] for e in eps]))
-    eps2 = np.ascontiguousarray(np.stack([e[1] for e in eps]))
-    gains = np.array([d.velocity_matrix().ravel() for d in disturbances])
     plant0 = np.array([s.as_array() for s in initial])  # (n, 4): q, θ, q̇, θ̇
     xc0 = controller.initial_state(plant0[:, 0], plant0[:, 1], ref[:, :, 0])
     x0 = np.concatenate([plant0[:, 0], plant0[:, 1], plant0[:, 2], plant0[:, 3], xc0])
     return _Loop(
-        every=every,
-        h=h,
-        steps=steps,
+        grid=ArmGrid(h, steps, every, limit, options.solver.state_bound),
         x0=x0,
         ctrl=controller.kernel_parts(),
         conv=controller.converter_constants(),
-        tables=(eps1, eps2, gains, ref, np.ascontiguousarray(controller.feedforward_table(ref))),
-        torque_limit=limit,
+        dist=disturbance_tables(disturbances, half_times),
+        refs=ArmReferenceTables(ref, np.ascontiguousarray(controller.feedforward_table(ref))),
+    )
+
+
+def disturbance_tables(disturbances: Sequence[Disturbances], times: Array) -> ArmDisturbanceTables:
+    """Every joint's ε1, ε2 at ``times`` (s) and their velocity gains."""
+    eps = [d.time_signals(times) for d in disturbances]
+    return ArmDisturbanceTables(
+        np.ascontiguousarray(np.stack([e[0] for e in eps])),
+        np.ascontiguousarray(np.stack([e[1] for e in eps])),
+        np.array([d.velocity_matrix().ravel() for d in disturbances]),
     )
 
 
 def _substeps(controller: ArmController, output_step: float, step: float | None) -> int:
     if step is not None:
-        step = positive("solver.step", step)
         return max(1, math.ceil(output_step / step - 1e-9))
     return max(1, math.ceil(output_step * controller.fastest_mode / STABILITY_MARGIN - 1e-9))

@@ -39,7 +39,7 @@ from ..control.arm_loop_check import (
 from ..control.discretize import Discretization
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
-from .arm_kernel import plant_held
+from .arm_kernel import ArmDisturbanceTables, plant_held, plant_of
 from .arm_sampled import PLANT_RESOLUTION
 
 Array = NDArray[np.float64]
@@ -77,18 +77,16 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
     X0 = np.concatenate([plant0, xi0, np.zeros(n) if delay else np.zeros(0)])
     Ts = d.sample_time
     m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
-    H, G, Ic = arm.dynamics_coefficients()
-    plant = (H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
-    quiet = np.zeros((n, 2 * m + 1))
-    gains = np.zeros((n, 4))
+    plant = plant_of(arm)
+    quiet = ArmDisturbanceTables(np.zeros((n, 2 * m + 1)), np.zeros((n, 2 * m + 1)),
+                                 np.zeros((n, 4)))
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
 
     def one_sample(X: Array) -> Array:
         x, xi = X[: 4 * n].copy(), X[4 * n : 4 * n + c.state_size]
         tau, s, f = digital.evaluate(xi, x[:n], x[n : 2 * n], r)
         acting = X[4 * n + c.state_size :] if delay else tau
-        plant_held(x, np.ascontiguousarray(acting), 0, m, Ts / m, plant, quiet, quiet, gains,
-                   work, math.inf)
+        plant_held(x, np.ascontiguousarray(acting), 0, m, Ts / m, plant, quiet, work, math.inf)
         xi_next = digital.advance(xi, s, acting, f)
         return np.concatenate([x, xi_next, tau if delay else np.zeros(0)])
 

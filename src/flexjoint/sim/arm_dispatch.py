@@ -6,10 +6,12 @@ from ..arm_scenario import ArmScenario
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
 from ..errors import ParameterError
+from ..solver import SolverOptions
 from .arm import simulate_arm
 from .arm_digital_build import arm_digital_controller
 from .arm_result import ArmResult
 from .arm_sampled import Progress, simulate_arm_sampled
+from .parts import RunOptions
 
 
 def simulate_arm_scenario(
@@ -55,12 +57,19 @@ def simulate_arm_scenario(
         scenario.references,
         scenario.disturbances,
         scenario.initial_state,
-        scenario.duration,
-        scenario.output_step,
-        step=scenario.step,
+        arm_run_options(scenario),
+    )
+
+
+def arm_run_options(scenario: ArmScenario, name: str | None = None) -> RunOptions:
+    """The engines' :class:`~flexjoint.sim.parts.RunOptions` of ``scenario``, named
+    ``name`` (default: the scenario's)."""
+    return RunOptions(
+        duration=scenario.duration,
+        output_step=scenario.output_step,
         torque_limit=scenario.torque_limit,
-        bound=scenario.state_bound,
-        name=scenario.name,
+        solver=SolverOptions(step=scenario.step, state_bound=scenario.state_bound),
+        name=scenario.name if name is None else name,
     )
 
 
@@ -84,8 +93,7 @@ def run_arm_digital(
         allow_unworkable=allow_uncertified,
     )  # fmt: skip
     result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
-                                  scenario.initial_state, scenario.duration,
-                                  bound=scenario.state_bound, name=scenario.name,
+                                  scenario.initial_state, arm_run_options(scenario),
                                   sensor=scenario.sensor, progress=progress)
     return result, digital
 

@@ -12,8 +12,11 @@ controller's torque law is :func:`~flexjoint.control.arm_law_kernel.arm_torque`.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 from ..control.arm_law_kernel import (
     BIAS,
@@ -28,23 +31,82 @@ from ..control.arm_law_kernel import (
     cholesky_solve,
     workspace,
 )
+from ..model.arm import ArmParameters
 from ..model.arm_dynamics import absolute_into, inverse_dynamics_into, mass_matrix_into
 from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 
+Array = NDArray[np.float64]
 _jit = numba.njit(cache=True, error_model="numpy")
 
+
+class ArmPlant(NamedTuple):
+    """The true arm the kernels integrate; in a batch, each array has a leading run axis."""
+
+    H: Array
+    """Mass-matrix coefficients (``ArmParameters.dynamics_coefficients``)."""
+    G: Array
+    """Gravity coefficients."""
+    Ic: Array
+    """Constant inertia terms."""
+    g: float
+    """Gravity, m/s²."""
+    K: Array
+    """Joint stiffnesses, N·m/rad."""
+    I: Array  # noqa: E741 - the paper's symbol
+    """Motor inertias, kg·m²."""
+
+
+class ArmDisturbanceTables(NamedTuple):
+    """ε1, ε2 of (4) per joint: time parts at the half steps, velocity gains."""
+
+    eps1: Array
+    """(n, ·) time part of ε1, N·m."""
+    eps2: Array
+    """(n, ·) time part of ε2, N·m."""
+    gains: Array
+    """(n, 4): ε1's gains on q̇, θ̇, then ε2's."""
+
+
+class ArmReferenceTables(NamedTuple):
+    """The references at the half steps."""
+
+    ref: Array
+    """(n, 5, ·): q_d and its four derivatives."""
+    ff: Array
+    """(n, ·): the controller's feedforward torque."""
+
+
+class ArmGrid(NamedTuple):
+    """The continuous arm kernel's grid and limits."""
+
+    h: float
+    """RK4 step, s."""
+    steps: int
+    """Steps of the run."""
+    every: int
+    """Steps between two recorded rows."""
+    torque_limit: float
+    """Per-joint |τ| limit, N·m."""
+    bound: float
+    """A run stops beyond this angle or velocity."""
+
+
+def plant_of(arm: ArmParameters) -> ArmPlant:
+    """The kernel's record of an :class:`~flexjoint.model.arm.ArmParameters`."""
+    H, G, Ic = arm.dynamics_coefficients()
+    return ArmPlant(H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
+
+
 @_jit
-def arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, dx):
+def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, ws, dx):  # pragma: no cover
     """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``."""
-    A, B = ctrl[0], ctrl[1]
-    Ht, Gt, Ict, gt, Kt, It = plant
     work, mats, w = ws[0], ws[1], ws[2]
-    n = Kt.shape[0]
+    n = plant.K.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     xc = x[4 * n :]
-    arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws)
-    _plant_rate(x, col, work[TAU], Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, work, mats, dx)
-    affine(A, xc, B, w, dx, 4 * n)
+    arm_torque(xc, q, theta, col, ctrl, conv, refs.ref, refs.ff, limit, ws)
+    _plant_rate(x, col, work[TAU], plant, dist, work, mats, dx)
+    affine(ctrl.A, xc, ctrl.B, w, dx, 4 * n)
 
 
 @_jit
@@ -60,14 +122,13 @@ def _status(x, n, bound):  # pragma: no cover - compiled
 
 
 @_jit
-def integrate_arm_into(
-    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
-    states, torques,
-):  # pragma: no cover - compiled
-    """RK4 over ``steps`` steps of ``h`` s, writing rows every ``every`` steps into
+def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques):
+    # pragma: no cover - compiled
+    """RK4 on ``grid`` (:class:`ArmGrid`), writing a row every ``grid.every`` steps into
     ``states`` (the first ``states.shape[1]`` states: ``2n`` keeps q and θ only) and
     ``torques``; returns ``(rows written, status, failed step)``."""
-    n = plant[4].shape[0]
+    h, steps, every, limit, bound = grid
+    n = plant.K.shape[0]
     ws = workspace(n, x0.shape[0])
     stages = ws[4]
     k1, k2, k3, k4, y = stages[0], stages[1], stages[2], stages[3], stages[4]
@@ -77,7 +138,7 @@ def integrate_arm_into(
     half = 0.5 * h
     for k in range(steps + 1):
         col = 2 * k
-        arm_derivative(x, col, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k1)
+        arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, ws, k1)
         if k % every == 0:
             for i in range(states.shape[1]):
                 states[row, i] = x[i]
@@ -87,13 +148,13 @@ def integrate_arm_into(
             break
         for i in range(x.shape[0]):
             y[i] = x[i] + half * k1[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k2)
+        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, ws, k2)
         for i in range(x.shape[0]):
             y[i] = x[i] + half * k2[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k3)
+        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, ws, k3)
         for i in range(x.shape[0]):
             y[i] = x[i] + h * k3[i]
-        arm_derivative(y, col + 2, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, ws, k4)
+        arm_derivative(y, col + 2, ctrl, conv, plant, dist, refs, limit, ws, k4)
         for i in range(x.shape[0]):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         status = _status(x, n, bound)
@@ -103,74 +164,72 @@ def integrate_arm_into(
 
 
 @_jit
-def integrate_arm(
-    x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound
-):  # pragma: no cover - compiled
+def integrate_arm(x0, grid, ctrl, conv, plant, dist, refs):  # pragma: no cover - compiled
     """:func:`integrate_arm_into` with its own output arrays; returns
     ``(states, torques, status, failed_step)`` up to the last finite sample."""
-    n = plant[4].shape[0]
-    outputs = steps // every + 1
+    n = plant.K.shape[0]
+    outputs = grid.steps // grid.every + 1
     states = np.empty((outputs, x0.shape[0]))
     torques = np.empty((outputs, n))
     rows, status, failed = integrate_arm_into(
-        x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
-        states, torques,
+        x0, grid, ctrl, conv, plant, dist, refs, states, torques
     )
     return states[:rows], torques[:rows], status, failed
 
 
 @numba.njit(cache=True, error_model="numpy", parallel=True)
 def integrate_arm_batch(
-    x0, h, steps, every, ctrl, conv, Hs, Gs, Ics, g, Ks, Is, eps1, eps2, gains, ref, ff,
-    limit, bound, angles, torques, rows, status, failed,
+    x0, grid, ctrl, conv, plants, dist, refs, angles, torques, rows, status, failed
 ):  # pragma: no cover - compiled
-    """:func:`integrate_arm_into` for many true arms (run r: ``Hs[r]``, ``Gs[r]``,
-    ``Ics[r]``, ``Ks[r]``, ``Is[r]``) on numba's threads; q and θ into ``angles[r]``."""
-    for r in numba.prange(Hs.shape[0]):
-        plant = (Hs[r], Gs[r], Ics[r], g, Ks[r], Is[r])
+    """:func:`integrate_arm_into` for many true arms (``plants``: an :class:`ArmPlant`
+    whose arrays have a leading run axis, one ``g``) on numba's threads; q and θ into
+    ``angles[r]``."""
+    for r in numba.prange(plants.H.shape[0]):
+        plant = ArmPlant(plants.H[r], plants.G[r], plants.Ic[r], plants.g, plants.K[r],
+                         plants.I[r])  # fmt: skip
         rows[r], status[r], failed[r] = integrate_arm_into(
-            x0, h, steps, every, ctrl, conv, plant, eps1, eps2, gains, ref, ff, limit, bound,
-            angles[r], torques[r],
+            x0, grid, ctrl, conv, plant, dist, refs, angles[r], torques[r]
         )
 
 
 @_jit
-def plant_held(x, tau, first, m, h, plant, eps1, eps2, gains, work, bound):  # pragma: no cover
+def plant_held(x, tau, first, m, h, plant, dist, work, bound):  # pragma: no cover - compiled
     """``m`` RK4 steps of ``h`` s of the plant alone (``x = [q, θ, q̇, θ̇]``, in place) under
-    the held torques ``tau``, from half-step table column ``first``; returns the status
-    (non-finite, or beyond ``bound``)."""
-    Ht, Gt, Ict, gt, Kt, It = plant
-    n = Kt.shape[0]
+    the held torques ``tau``, from half-step table column ``first`` of ``dist``
+    (:class:`ArmDisturbanceTables`); returns the status (non-finite, or beyond ``bound``)."""
+    n = plant.K.shape[0]
     stages = work[0]
     rows, mats = work[1], work[2]
     k1, k2, k3, k4, y = stages[0], stages[1], stages[2], stages[3], stages[4]
     for step in range(m):
         col = first + 2 * step
-        _plant_rate(x, col, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k1)
+        _plant_rate(x, col, tau, plant, dist, rows, mats, k1)
         for i in range(4 * n):
             y[i] = x[i] + 0.5 * h * k1[i]
-        _plant_rate(y, col + 1, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k2)
+        _plant_rate(y, col + 1, tau, plant, dist, rows, mats, k2)
         for i in range(4 * n):
             y[i] = x[i] + 0.5 * h * k2[i]
-        _plant_rate(y, col + 1, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k3)
+        _plant_rate(y, col + 1, tau, plant, dist, rows, mats, k3)
         for i in range(4 * n):
             y[i] = x[i] + h * k3[i]
-        _plant_rate(y, col + 2, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, rows, mats, k4)
+        _plant_rate(y, col + 2, tau, plant, dist, rows, mats, k4)
         for i in range(4 * n):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return _status(x, n, bound)
 
 
 @_jit
-def _plant_rate(x, col, tau, Ht, Gt, Ict, gt, Kt, It, eps1, eps2, gains, work, mats, dx):
-    # pragma: no cover - compiled
+def _plant_rate(x, col, tau, plant, dist, work, mats, dx):  # pragma: no cover - compiled
+    Kt, It = plant.K, plant.I
+    eps1, eps2, gains = dist
     n = Kt.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
     absolute_into(q, work[PHI])
     absolute_into(q1, work[W])
-    inverse_dynamics_into(work[PHI], work[W], work[ZERO], Ht, Gt, Ict, gt, work[BIAS])
-    mass_matrix_into(work[PHI], Ht, Ict, mats[1])
+    inverse_dynamics_into(work[PHI], work[W], work[ZERO], plant.H, plant.G, plant.Ic, plant.g,
+                          work[BIAS])  # fmt: skip
+    mass_matrix_into(work[PHI], plant.H, plant.Ic, mats[1])
     for i in range(n):
         spring = Kt[i] * (q[i] - theta[i])
         e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]

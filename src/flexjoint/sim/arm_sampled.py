@@ -26,11 +26,14 @@ from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..model.sensors import SensorModel
+from .arm import disturbance_tables
+from .arm_kernel import plant_of
 from .arm_result import ArmBatch, ArmResult
-from .arm_sampled_kernel import run_arm_sampled
+from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled
 from .budget import check_memory
 from .common import divergence_message
 from .integrator import STATUS_OK
+from .parts import RunOptions
 from .result import Status
 
 Array = NDArray[np.float64]
@@ -49,16 +52,17 @@ def simulate_arm_sampled(
     digital: ArmDigitalController,
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
-    duration: float,
-    bound: float = 1e6,
-    name: str = "",
+    options: RunOptions,
     sensor: SensorModel | None = None,
     progress: Progress | None = None,
 ) -> ArmResult:
-    """Run ``digital`` on ``true_arm`` for ``duration`` s; outputs at the samples.
+    """Run ``digital`` on ``true_arm`` for ``options.duration`` s; outputs at the samples.
 
     ``tau`` is the torque that acts from each sample on; ``delta_tilde`` is NaN
-    (the digital controller's states are not recorded). ``sensor`` models every
+    (the digital controller's states are not recorded). Of ``options`` the
+    ``duration``, ``solver.state_bound`` and ``name`` are used: the controller holds
+    its own torque limit, the samples are its grid and the plant's step follows the
+    arm's fastest mode (:data:`PLANT_RESOLUTION`). ``sensor`` models every
     joint's two encoders (joint i's random parts seeded ``sensor.seed + i``); the
     controller reads its readings, the result holds the true angles. ``progress``,
     if given, is called every :data:`PROGRESS_EVERY` samples and once at the end:
@@ -72,7 +76,8 @@ def simulate_arm_sampled(
     for what, items in (("disturbances", disturbances), ("initial", initial)):
         if len(items) != n:
             raise ParameterError(f"{what} must hold one entry per joint ({n}), got {len(items)}")
-    duration = positive("duration", duration)
+    duration = positive("duration", options.duration)
+    bound = options.solver.state_bound
     Ts = digital.sample_time
     m = max(1, math.ceil(Ts * true_arm.spring_frequency() / PLANT_RESOLUTION))
     check_memory(duration / Ts * (2 * m * 2 * n + 5 * n + 6 * n), "the sampled arm run's tables",
@@ -86,13 +91,8 @@ def simulate_arm_sampled(
             "[controller] sample_time or lower duration"
         )
     h = Ts / m
-    half = 0.5 * h * np.arange(2 * m * samples + 1, dtype=np.float64)
-    eps = [d.time_signals(half) for d in disturbances]
-    eps1 = np.ascontiguousarray(np.stack([e[0] for e in eps]))
-    eps2 = np.ascontiguousarray(np.stack([e[1] for e in eps]))
-    gains = np.array([d.velocity_matrix().ravel() for d in disturbances])
-    H, G, Ic = true_arm.dynamics_coefficients()
-    plant = (H, G, Ic, true_arm.g, true_arm.stiffness, true_arm.rotor_inertia)
+    dist = disturbance_tables(disturbances, 0.5 * h * np.arange(2 * m * samples + 1,
+                                                                dtype=np.float64))
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
     x = np.concatenate([[s.q for s in initial], [s.theta for s in initial],
                         [s.q_dot for s in initial], [s.theta_dot for s in initial]])
@@ -102,14 +102,15 @@ def simulate_arm_sampled(
     digital.reset(*readings.first(x[:n], x[n : 2 * n]))
     step_args = digital.kernel_arguments(samples + 1)
     encoders = readings.arrays()
+    plant, held_plant = plant_of(true_arm), HeldPlant(m, h, bound)
     seen = np.zeros((2, n))
     status, rows = STATUS_OK, 0
     for first in range(0, samples + 1, PROGRESS_EVERY):
         if progress is not None and first < samples:
             progress(first, samples)
         last = min(first + PROGRESS_EVERY - 1, samples)
-        status, rows = run_arm_sampled(x, first, last, m, h, plant, eps1, eps2, gains, work,
-                                       bound, encoders, step_args, states, torques, seen)
+        status, rows = run_arm_sampled(x, first, last, held_plant, plant, dist, encoders,
+                                       step_args, work, states, torques, seen)  # fmt: skip
         if status != STATUS_OK:
             break
     digital.advanced(rows)
@@ -129,7 +130,7 @@ def simulate_arm_sampled(
         controller_states=np.zeros((rows, 0)),
         status=Status.OK if status == STATUS_OK else Status.DIVERGED,
         message="" if status == STATUS_OK else divergence_message(status, rows * Ts, bound),
-        name=name,
+        name=options.name,
     )
 
 
@@ -145,17 +146,17 @@ class _Readings:
             self.noise, self.kind, self.corrupt = (np.stack([d[j] for d in draws], axis=1)
                                                    for j in range(3))  # (samples, n, 2)
 
-    def arrays(self) -> tuple[Array, Array, NDArray[np.int8], Array, float]:
-        """``(bias (2,), noise, kind, corrupt, quantum)``, each (samples, n, 2), for the
-        compiled loop; an exact sensor reads ``value + 0 + 0``: the value itself."""
+    def arrays(self) -> ArmEncoders:
+        """The compiled loop's record; an exact sensor reads ``value + 0 + 0``: the value
+        itself."""
         if self.sensor is None:
             shape = (self.samples, self.n, 2)
-            return (np.zeros(2), np.zeros(shape), np.zeros(shape, dtype=np.int8),
-                    np.zeros(shape), 0.0)  # fmt: skip
+            return ArmEncoders(np.zeros(2), np.zeros(shape), np.zeros(shape, dtype=np.int8),
+                               np.zeros(shape), 0.0)  # fmt: skip
         s = self.sensor
-        return (np.array([s.bias_q, s.bias_theta]), np.ascontiguousarray(self.noise),
-                np.ascontiguousarray(self.kind), np.ascontiguousarray(self.corrupt),
-                float(s.quantum))  # fmt: skip
+        return ArmEncoders(np.array([s.bias_q, s.bias_theta]), np.ascontiguousarray(self.noise),
+                           np.ascontiguousarray(self.kind), np.ascontiguousarray(self.corrupt),
+                           float(s.quantum))  # fmt: skip
 
     def first(self, q: Array, theta: Array) -> tuple[Array, Array]:
         """The readings ``reset`` starts from: bias and quantisation, never a lost one."""
@@ -172,8 +173,7 @@ def simulate_arm_sampled_batch(
     digital: ArmDigitalController,
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
-    duration: float,
-    bound: float = 1e6,
+    options: RunOptions,
     sensor: SensorModel | None = None,
     done: Callable[[], None] | None = None,
 ) -> ArmBatch:
@@ -184,11 +184,11 @@ def simulate_arm_sampled_batch(
     follows the runs."""
     results = []
     for arm in arms:
-        results.append(simulate_arm_sampled(arm, digital, disturbances, initial, duration,
-                                            bound=bound, sensor=sensor))  # fmt: skip
+        results.append(simulate_arm_sampled(arm, digital, disturbances, initial, options,
+                                            sensor=sensor))  # fmt: skip
         if done is not None:
             done()
-    n, N = digital.controller.n, round(duration / digital.sample_time) + 1
+    n, N = digital.controller.n, round(options.duration / digital.sample_time) + 1
     q, theta, tau = (np.zeros((len(arms), N, n)) for _ in range(3))
     for r, result in enumerate(results):
         rows = result.t.size

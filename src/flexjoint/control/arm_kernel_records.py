@@ -1,0 +1,93 @@
+"""The arm controller as the compiled kernels read it: named records, field by field.
+
+Numba passes a ``NamedTuple`` as it passes a tuple (no cost per call), so the
+kernels name what they read rather than index positions. The single-link
+records are in :mod:`flexjoint.sim.common`; these are the arm's.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+class ArmLawParts(NamedTuple):
+    """The controller's linear part and law (``ctrl`` of
+    :func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
+
+    A: Array
+    """State matrix of every chain, block diagonal."""
+    B: Array
+    """Input matrix on the per-joint inputs ``[q, θ, τ, r0..r4, g̃, a, j]``."""
+    C: Array
+    """Output matrix: four outputs per joint."""
+    D: Array
+    """Feedthrough of the inputs to the outputs."""
+    chain_states: int
+    """States per joint."""
+    law: int
+    """0: ``τ = v0 + ff``; 1: the converter (15); 2: the converter on Kalman derivatives."""
+    gravity_scale: Array
+    """``1/(mgL)_i`` where a chain reads ``g̃_i``, else 0."""
+
+
+class ArmModelConstants(NamedTuple):
+    """The nominal arm the converter inverts (``conv`` of
+    :func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
+
+    H: Array
+    """Mass-matrix coefficients (``ArmParameters.dynamics_coefficients``)."""
+    G: Array
+    """Gravity coefficients."""
+    Ic: Array
+    """Constant inertia terms."""
+    g: float
+    """Gravity, m/s²."""
+    K: Array
+    """Joint stiffnesses, N·m/rad."""
+    I: Array  # noqa: E741 - the paper's symbol
+    """Motor inertias, kg·m²."""
+    decoupling: Array
+    """Per-joint coefficient of the tracker's ë estimate in the converter."""
+
+
+class ArmDiscreteParts(NamedTuple):
+    """The discretised linear part, ``ξ⁺ = Φ ξ + Γ_s s + Γ_h h``, ``x = M ξ + S s``."""
+
+    Phi: Array
+    Gamma_s: Array
+    Gamma_h: Array
+    M: Array
+    S: Array
+
+
+class ArmStepArguments(NamedTuple):
+    """What :func:`~flexjoint.control.arm_digital_step.arm_digital_step` takes after the
+    readings and the table column: the controller's state and constants."""
+
+    xi: Array
+    """Discrete state, updated in place."""
+    held: Array
+    """(4, n): last good q, θ; the command in flight; replaced-reading counters."""
+    disc: ArmDiscreteParts
+    ctrl: ArmLawParts
+    conv: ArmModelConstants
+    ref: Array
+    """(n, 5, samples) reference and its four derivatives at the samples."""
+    ff: Array
+    """(n, samples) feedforward torque at the samples."""
+    limit: float
+    """Per-joint torque limit, N·m."""
+    delay: bool
+    """The command acts from the next sample."""
+    bound: float
+    """A reading beyond it (rad) is corrupt."""
+    ws: tuple
+    """:func:`~flexjoint.control.arm_law_kernel.workspace` and the sampled inputs,
+    continuous state and held inputs."""
+    out: Array
+    """(n,) the acting torques, N·m."""
