@@ -7,6 +7,9 @@
   compiled end to end). Both read exact angles here; the torques agree to the bit.
 - The same run against one 20 s ``paper-position`` run (the continuous single
   link), the ratio the speed targets are stated in.
+- The compiled batch (``simulate_arm_sampled_batch``, threaded across runs) of 40
+  drawn arms on the preset's encoders, against the same 40 single runs one after
+  the other (rows identical), in runs/s.
 
 Interleaved, medians of repeated runs. Run: ``.venv/bin/python benchmarks/bench_arm_digital.py``.
 """
@@ -25,8 +28,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import median_time
 
 import flexjoint
+from flexjoint.control.arm_digital import ArmDigitalController
 from flexjoint.control.arm_law_kernel import WORK_ROWS
 from flexjoint.sim.arm_kernel import ArmDisturbanceTables, plant_held, plant_of
+from flexjoint.sim.arm_result import ArmBatch, ArmResult
 from flexjoint.sim.arm_sampled import PLANT_RESOLUTION, simulate_arm_sampled
 from flexjoint.sim.parts import RunOptions
 
@@ -101,6 +106,37 @@ def main() -> None:
           f"torques within {close:.1e} N·m)")
     print(f"one 20 s paper-position run {med['paper'] * 1e3:.2f} ms: the arm's digital run is "
           f"{med['compiled'] / med['paper']:.0f}x it")
+    batch_against_singles(scenario, digital)
+
+
+def batch_against_singles(scenario: flexjoint.ArmScenario, digital: ArmDigitalController) -> None:
+    """runs/s of the threaded batch and of single runs on 40 arms of the box."""
+    from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
+    from flexjoint.sim.arm_sampled import simulate_arm_sampled_batch
+
+    dims = box_dimensions(scenario)
+    width = np.array([scenario.uncertainty[k] for k, _ in dims])
+    arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
+            for row in draw_unit(40, len(dims), seed=0, design="lhs")]
+    options = RunOptions(scenario.duration)
+    parts = (scenario.disturbances, scenario.initial_state, options)
+
+    def batch() -> ArmBatch:
+        return simulate_arm_sampled_batch(arms, digital, *parts, sensor=scenario.sensor)
+
+    def singles() -> list[ArmResult]:
+        return [simulate_arm_sampled(arm, digital, *parts, sensor=scenario.sensor)
+                for arm in arms]
+
+    rows, runs = batch(), singles()
+    same = all(np.array_equal(rows.q[r], run.q) for r, run in enumerate(runs))
+    times: dict[str, list[float]] = {"batch": [], "singles": []}
+    for _ in range(3):  # interleaved
+        times["batch"].append(median_time(batch, 1))
+        times["singles"].append(median_time(singles, 1))
+    b, o = (float(np.median(times[k])) for k in ("batch", "singles"))
+    print(f"40 drawn arms of two-link-4096 on its encoders: batch {len(arms) / b:.1f} runs/s, "
+          f"single runs {len(arms) / o:.1f} runs/s ({o / b:.1f}x; rows identical: {same})")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 from layers import ENGINES, LAYERS, LEAVES, graph, imports, layer, modules, upward
 
+from flexjoint.sim.engines import ENGINES as ENGINE_TABLE
+from flexjoint.sim.engines import Engine
+
 MODULES = modules()
 GRAPH = graph()
 
@@ -70,3 +73,15 @@ def test_engines_take_parts_and_import_no_other_engine(engine: str) -> None:
     assert "scenario" not in source.lower(), f"{engine} mentions a scenario"
     assert not GRAPH[engine] & set(ENGINES)
     assert not any(target.startswith("flexjoint.analysis") for target in GRAPH[engine])
+
+
+@pytest.mark.parametrize("engine", ENGINE_TABLE, ids=lambda e: e.function)
+def test_every_engine_takes_run_options_and_calls_its_kernel(engine: Engine) -> None:
+    # the one list of engines (flexjoint.sim.engines): each takes RunOptions and no
+    # scenario, and imports the compiled kernel the list names
+    import inspect
+
+    parameters = inspect.signature(engine.load()).parameters
+    assert parameters["options"].annotation == "RunOptions"
+    assert not any("scenario" in name for name in parameters)
+    assert f"flexjoint.sim.{engine.kernel}" in GRAPH[f"flexjoint.sim.{engine.module}"]

@@ -611,3 +611,14 @@ def test_an_arm_study_on_dask_equals_the_local_one(tmp_path) -> None:
             distributed.Client(cluster) as client:  # fmt: skip
         remote = execute(plan, tmp_path / "dask", client=client).table()
     pd.testing.assert_frame_equal(local, remote, check_exact=True)
+
+
+def test_arm_scenarios_compare_by_value() -> None:
+    # as single-link scenarios do: two loads of one file are equal and hash alike; a
+    # changed field makes them differ
+    first, second = (flexjoint.load_scenario("two-link-4096") for _ in range(2))
+    assert first is not second and first == second and hash(first) == hash(second)
+    assert dataclasses.replace(first, duration=5.0) != first
+    assert dataclasses.replace(first, uncertainty={"stiffness": 0.3}) != first
+    assert len({first, second}) == 1
+

@@ -9,6 +9,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+from flexjoint.sim.engines import ENGINE_MODULES
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS = (
     ("ground", ("_io", "_validation", "_schema", "errors", "_version", "_html")),
@@ -79,13 +81,9 @@ def layer(name: str) -> int:
     return next(i for i, (_, firsts) in enumerate(LAYERS) if inner in firsts)
 
 
-ENGINES = (
-    "flexjoint.sim.continuous",
-    "flexjoint.sim.sampled",
-    "flexjoint.sim.batch",
-    "flexjoint.sim.arm",
-)
-"""The engines: they take parts (plant, disturbances, reference, controller, options)."""
+ENGINES = ENGINE_MODULES
+"""The engines' modules (:data:`flexjoint.sim.engines.ENGINES`): they take parts (plant,
+disturbances, reference, controller, options)."""
 
 
 def graph() -> dict[str, set[str]]:

@@ -31,9 +31,9 @@ UNCERTAIN_FIELDS = LINK_FIELDS + JOINT_FIELDS
 """Parameters a Monte Carlo box can draw, for every link and joint."""
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
 class ArmScenario:
-    """Everything one arm run needs.
+    """Everything one arm run needs; equal scenarios compare equal, as single-link ones do.
 
     Parameters
     ----------
@@ -167,6 +167,11 @@ class ArmScenario:
                 raise ParameterError(
                     reference_beyond_message(f"reference[{i}]", reference, beyond, self.state_bound)
                 )
+
+    def __hash__(self) -> int:
+        # the uncertainty box is a dict: hashed as its sorted items
+        return hash((self.name, self.nominal, self.references, self.controller,
+                     self.duration, tuple(sorted(self.uncertainty.items()))))
 
     @property
     def n(self) -> int:

@@ -47,9 +47,10 @@ CHUNK = 200
 """Runs per batch: q, θ, τ of 200 two-link runs of 10 s at 1 ms are 96 MB."""
 ARM_CHUNK = CHUNK
 """The command line's chunk of a continuous arm's study."""
-DIGITAL_ARM_CHUNK = 20
-"""The command line's chunk of a digital arm's study: about 10 s of runs, so its
-progress and resumption are fine-grained."""
+DIGITAL_ARM_CHUNK = 100
+"""The command line's chunk of a digital arm's study: q, θ, τ of 100 two-link runs of
+20 s at 1 kHz are 96 MB, about 10 s of the compiled batch on two cores, so progress
+and resumption stay fine-grained."""
 DESIGNS = ("uniform", "lhs", "corners")
 OUTLIERS = 10
 """Stable runs that miss the specification kept whole, for the figure."""
@@ -265,7 +266,7 @@ class ArmPlan:
             digital = arm_digital_controller(scenario, scenario.sample_time, controller=law)
             return simulate_arm_sampled_batch(
                 arms, digital, scenario.disturbances, scenario.initial_state,
-                arm_run_options(scenario), sensor=scenario.sensor, done=done,
+                arm_run_options(scenario), sensor=scenario.sensor, done=done, threads=threads,
             )
         return simulate_arm_batch(
             arms, law, scenario.references, scenario.disturbances, scenario.initial_state,

@@ -28,6 +28,7 @@ from .arm_kernel import (
     ArmGrid,
     ArmPlant,
     ArmReferenceTables,
+    disturbance_tables,
     integrate_arm,
     integrate_arm_batch,
     plant_of,
@@ -238,16 +239,6 @@ def _loop(
         conv=controller.converter_constants(),
         dist=disturbance_tables(disturbances, half_times),
         refs=ArmReferenceTables(ref, np.ascontiguousarray(controller.feedforward_table(ref))),
-    )
-
-
-def disturbance_tables(disturbances: Sequence[Disturbances], times: Array) -> ArmDisturbanceTables:
-    """Every joint's ε1, ε2 at ``times`` (s) and their velocity gains."""
-    eps = [d.time_signals(times) for d in disturbances]
-    return ArmDisturbanceTables(
-        np.ascontiguousarray(np.stack([e[0] for e in eps])),
-        np.ascontiguousarray(np.stack([e[1] for e in eps])),
-        np.array([d.velocity_matrix().ravel() for d in disturbances]),
     )
 
 

@@ -12,6 +12,7 @@ controller's torque law is :func:`~flexjoint.control.arm_law_kernel.arm_torque`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numba
@@ -33,6 +34,7 @@ from ..control.arm_law_kernel import (
 )
 from ..model.arm import ArmParameters
 from ..model.arm_dynamics import absolute_into, inverse_dynamics_into, mass_matrix_into
+from ..model.disturbance import Disturbances
 from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 
 Array = NDArray[np.float64]
@@ -95,6 +97,17 @@ def plant_of(arm: ArmParameters) -> ArmPlant:
     """The kernel's record of an :class:`~flexjoint.model.arm.ArmParameters`."""
     H, G, Ic = arm.dynamics_coefficients()
     return ArmPlant(H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
+
+
+def disturbance_tables(disturbances: Sequence[Disturbances], times: Array) -> ArmDisturbanceTables:
+    """Every joint's ε1, ε2 at ``times`` (s) and their velocity gains."""
+    eps = [d.time_signals(times) for d in disturbances]
+    return ArmDisturbanceTables(
+        np.ascontiguousarray(np.stack([e[0] for e in eps])),
+        np.ascontiguousarray(np.stack([e[1] for e in eps])),
+        np.array([d.velocity_matrix().ravel() for d in disturbances]),
+    )
+
 
 
 @_jit

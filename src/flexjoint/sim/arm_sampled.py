@@ -20,18 +20,19 @@ from numpy.typing import NDArray
 
 from .._validation import positive
 from ..control.arm_digital import ArmDigitalController
+from ..control.arm_kernel_records import ArmStepArguments
 from ..control.arm_law_kernel import WORK_ROWS
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..model.sensors import SensorModel
-from .arm import disturbance_tables
-from .arm_kernel import plant_of
+from .arm_kernel import ArmDisturbanceTables, ArmPlant, disturbance_tables, plant_of
 from .arm_result import ArmBatch, ArmResult
-from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled
+from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled, run_arm_sampled_batch
 from .budget import check_memory
-from .common import divergence_message
+from .common import divergence_message, kernel_threads
+from .compilation import announce
 from .integrator import STATUS_OK
 from .parts import RunOptions
 from .result import Status
@@ -68,56 +69,30 @@ def simulate_arm_sampled(
     if given, is called every :data:`PROGRESS_EVERY` samples and once at the end:
     the loop between two calls is compiled.
     """
-    n = true_arm.n
-    if digital.controller.n != n:
-        raise ParameterError(
-            f"the controller is designed for {digital.controller.n} joints, the arm has {n}"
-        )
-    for what, items in (("disturbances", disturbances), ("initial", initial)):
-        if len(items) != n:
-            raise ParameterError(f"{what} must hold one entry per joint ({n}), got {len(items)}")
-    duration = positive("duration", options.duration)
-    bound = options.solver.state_bound
-    Ts = digital.sample_time
-    m = max(1, math.ceil(Ts * true_arm.spring_frequency() / PLANT_RESOLUTION))
-    check_memory(duration / Ts * (2 * m * 2 * n + 5 * n + 6 * n), "the sampled arm run's tables",
-                 "duration or the sample time")
-    samples = round(duration / Ts)
-    if samples > MAX_SAMPLES:
-        raise ParameterError(
-            f"the arm's digital loop takes about 25 µs a sample on two joints: "
-            f"duration {duration:g} s at sample_time {Ts:.3g} s is {samples:.3g} samples "
-            f"(about {samples * 25e-6 / 60:.3g} min), more than {MAX_SAMPLES:.0e}; raise "
-            "[controller] sample_time or lower duration"
-        )
-    h = Ts / m
-    dist = disturbance_tables(disturbances, 0.5 * h * np.arange(2 * m * samples + 1,
-                                                                dtype=np.float64))
+    setup = _setup(true_arm.n, digital, disturbances, initial, options, sensor,
+                   _substeps(true_arm, digital.sample_time))
+    n, samples, x = true_arm.n, setup.samples, setup.x0.copy()
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
-    x = np.concatenate([[s.q for s in initial], [s.theta for s in initial],
-                        [s.q_dot for s in initial], [s.theta_dot for s in initial]])
     states = np.zeros((samples + 1, 4 * n))
     torques = np.zeros((samples + 1, n))
-    readings = _Readings(sensor, n, samples + 1)
-    digital.reset(*readings.first(x[:n], x[n : 2 * n]))
-    step_args = digital.kernel_arguments(samples + 1)
-    encoders = readings.arrays()
-    plant, held_plant = plant_of(true_arm), HeldPlant(m, h, bound)
+    plant = plant_of(true_arm)
     seen = np.zeros((2, n))
     status, rows = STATUS_OK, 0
     for first in range(0, samples + 1, PROGRESS_EVERY):
         if progress is not None and first < samples:
             progress(first, samples)
         last = min(first + PROGRESS_EVERY - 1, samples)
-        status, rows = run_arm_sampled(x, first, last, held_plant, plant, dist, encoders,
-                                       step_args, work, states, torques, seen)  # fmt: skip
+        status, rows = run_arm_sampled(x, first, last, setup.held_plant, plant, setup.dist,
+                                       setup.encoders, setup.step, work, states, torques, seen)
         if status != STATUS_OK:
             break
     digital.advanced(rows)
     if progress is not None:
         progress(rows - 1 if status != STATUS_OK else samples, samples)
+    Ts = digital.sample_time
     times = np.arange(rows, dtype=np.float64) * Ts
     reference = np.stack([r.evaluate(times) for r in digital.references])
+    bound = options.solver.state_bound
     return ArmResult(
         t=times,
         q=states[:rows, :n],
@@ -132,6 +107,65 @@ def simulate_arm_sampled(
         message="" if status == STATUS_OK else divergence_message(status, rows * Ts, bound),
         name=options.name,
     )
+
+
+def _substeps(arm: ArmParameters, sample_time: float) -> int:
+    """Plant RK4 steps per sample: ``h ≤ PLANT_RESOLUTION/ω`` on the arm's fastest mode."""
+    return max(1, math.ceil(sample_time * arm.spring_frequency() / PLANT_RESOLUTION))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Setup:
+    """A sampled run's grid, tables, start and the controller reset for it."""
+
+    samples: int
+    held_plant: HeldPlant
+    dist: ArmDisturbanceTables
+    encoders: ArmEncoders
+    x0: Array
+    step: ArmStepArguments
+
+
+def _setup(
+    n: int,
+    digital: ArmDigitalController,
+    disturbances: Sequence[Disturbances],
+    initial: Sequence[InitialState],
+    options: RunOptions,
+    sensor: SensorModel | None,
+    m: int,
+) -> _Setup:
+    """Validate the parts, tabulate the disturbances for ``m`` plant steps a sample and
+    reset ``digital`` from the first readings."""
+    if digital.controller.n != n:
+        raise ParameterError(
+            f"the controller is designed for {digital.controller.n} joints, the arm has {n}"
+        )
+    for what, items in (("disturbances", disturbances), ("initial", initial)):
+        if len(items) != n:
+            raise ParameterError(f"{what} must hold one entry per joint ({n}), got {len(items)}")
+    duration = positive("duration", options.duration)
+    Ts = digital.sample_time
+    check_memory(duration / Ts * (2 * m * 2 * n + 5 * n + 6 * n), "the sampled arm run's tables",
+                 "duration or the sample time")
+    samples = round(duration / Ts)
+    if samples > MAX_SAMPLES:
+        raise ParameterError(
+            f"the arm's digital loop takes about 25 µs a sample on two joints: "
+            f"duration {duration:g} s at sample_time {Ts:.3g} s is {samples:.3g} samples "
+            f"(about {samples * 25e-6 / 60:.3g} min), more than {MAX_SAMPLES:.0e}; raise "
+            "[controller] sample_time or lower duration"
+        )
+    h = Ts / m
+    dist = disturbance_tables(disturbances, 0.5 * h * np.arange(2 * m * samples + 1,
+                                                                dtype=np.float64))
+    x0 = np.concatenate([[s.q for s in initial], [s.theta for s in initial],
+                         [s.q_dot for s in initial], [s.theta_dot for s in initial]])
+    readings = _Readings(sensor, n, samples + 1)
+    digital.reset(*readings.first(x0[:n], x0[n : 2 * n]))
+    return _Setup(samples=samples, held_plant=HeldPlant(m, h, options.solver.state_bound),
+                  dist=dist, encoders=readings.arrays(), x0=x0,
+                  step=digital.kernel_arguments(samples + 1))  # fmt: skip
 
 
 class _Readings:
@@ -176,29 +210,54 @@ def simulate_arm_sampled_batch(
     options: RunOptions,
     sensor: SensorModel | None = None,
     done: Callable[[], None] | None = None,
+    threads: int | None = None,
 ) -> ArmBatch:
-    """:func:`simulate_arm_sampled` of ``digital`` on each of ``arms`` (one after the
-    other), stacked on the sample grid as the continuous
-    batch engine's :class:`~flexjoint.sim.arm_result.ArmBatch`; every run reads the same
-    encoder realisation (``sensor``), as a single-link digital batch does. ``done()``
-    follows the runs."""
-    results = []
-    for arm in arms:
-        results.append(simulate_arm_sampled(arm, digital, disturbances, initial, options,
-                                            sensor=sensor))  # fmt: skip
+    """:func:`simulate_arm_sampled` of ``digital`` on each of ``arms``, compiled and
+    threaded across the runs (``threads`` caps them), stacked on the sample grid as
+    the continuous batch engine's :class:`~flexjoint.sim.arm_result.ArmBatch`.
+
+    Every run reads the same encoder realisation (``sensor``), as a single-link digital
+    batch does, and each row equals its arm's single run bit for bit: arms are run in
+    groups of equal plant steps per sample, each at its own. ``done()`` is called once
+    per run, as each group ends.
+    """
+    if not arms:
+        raise ParameterError("arms must hold at least one arm")
+    n = arms[0].n
+    if any(arm.n != n for arm in arms) or any(arm.g != arms[0].g for arm in arms):
+        raise ParameterError("every arm of a batch must have the same links and the same g")
+    runs, Ts = len(arms), digital.sample_time
+    N = round(positive("duration", options.duration) / Ts) + 1
+    check_memory(float(runs) * N * 3 * n, f"a batch of {runs} sampled arm runs",
+                 "the runs per chunk (--chunk-size) or duration")
+    q, theta, tau = (np.zeros((runs, N, n)) for _ in range(3))
+    rows = np.zeros(runs, dtype=np.int64)
+    status = np.zeros(runs, dtype=np.int64)
+    steps = np.array([_substeps(arm, Ts) for arm in arms])
+    for m in np.unique(steps):
+        group = np.flatnonzero(steps == m)
+        setup = _setup(n, digital, disturbances, initial, options, sensor, int(m))
+        each = [plant_of(arms[int(i)]) for i in group]
+        plants = ArmPlant(H=np.stack([p.H for p in each]), G=np.stack([p.G for p in each]),
+                          Ic=np.stack([p.Ic for p in each]), g=arms[0].g,
+                          K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
+        gq, gt, gtau = (np.zeros((group.size, N, n)) for _ in range(3))
+        grows = np.zeros(group.size, dtype=np.int64)
+        gstatus = np.zeros(group.size, dtype=np.int64)
+        with kernel_threads(threads):
+            announce(run_arm_sampled_batch, "sampled-data arm batch")
+            run_arm_sampled_batch(setup.x0, setup.held_plant, plants, setup.dist,
+                                  setup.encoders, setup.step, gq, gt, gtau, grows, gstatus)
+        q[group], theta[group], tau[group] = gq, gt, gtau
+        rows[group], status[group] = grows, gstatus
         if done is not None:
-            done()
-    n, N = digital.controller.n, round(options.duration / digital.sample_time) + 1
-    q, theta, tau = (np.zeros((len(arms), N, n)) for _ in range(3))
-    for r, result in enumerate(results):
-        rows = result.t.size
-        q[r, :rows], theta[r, :rows], tau[r, :rows] = result.q, result.theta, result.tau
-    t = np.arange(N, dtype=np.float64) * digital.sample_time
+            for _ in group:
+                done()
+    t = np.arange(N, dtype=np.float64) * Ts
     return ArmBatch(
         t=t, q=q, theta=theta, tau=tau,
         reference=np.stack([ref.evaluate(t) for ref in digital.references]),
-        rows=np.array([result.t.size for result in results], dtype=np.int64),
-        status=tuple(result.status for result in results),
-        failure_time=np.array([result.t[-1] if result.status is not Status.OK and result.t.size
-                               else 0.0 for result in results]),
+        rows=rows,
+        status=tuple(Status.OK if s == STATUS_OK else Status.DIVERGED for s in status),
+        failure_time=np.where(status != STATUS_OK, (rows - 1) * Ts, 0.0),
     )  # fmt: skip

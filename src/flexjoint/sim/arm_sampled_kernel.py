@@ -10,7 +10,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.arm_digital_step import arm_digital_step
-from .arm_kernel import plant_held
+from ..control.arm_kernel_records import (
+    ArmDiscreteParts,
+    ArmLawParts,
+    ArmModelConstants,
+    ArmStepArguments,
+)
+from ..control.arm_law_kernel import WORK_ROWS
+from .arm_kernel import ArmDisturbanceTables, ArmPlant, plant_held
 from .integrator import STATUS_OK
 from .sampled_kernel import _reading
 
@@ -77,3 +84,59 @@ def run_arm_sampled(
         if status != STATUS_OK:
             return status, k + 1
     return STATUS_OK, last + 1
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def run_arm_sampled_batch(
+    x0, held_plant, plants, dist, encoders, step, q, theta, tau, rows, status
+):  # pragma: no cover - compiled
+    """:func:`run_arm_sampled` over every sample for many true arms, one thread per run.
+
+    ``plants`` is an :class:`~flexjoint.sim.arm_kernel.ArmPlant` whose arrays have a
+    leading run axis; every run starts from ``x0`` and from a copy of the controller's
+    reset state in ``step``, reads the same encoder realisation and writes its q, θ and
+    acting τ into ``q[r]``, ``theta[r]``, ``tau[r]`` (samples, n), its rows and status
+    into ``rows[r]``, ``status[r]``.
+    """
+    n = x0.shape[0] // 4
+    samples = q.shape[1]
+    # numba's parallel loop takes arrays and scalars, not records: every record is taken
+    # apart here and built again inside it
+    Phi, Gs, Gh, M, S = step.disc
+    A, B, C, D, chain_states, law, scale = step.ctrl
+    cH, cG, cIc, cg, cK, cI, cD = step.conv
+    eps1, eps2, gains = dist
+    bias, noise, kind, corrupt, quantum = encoders
+    m, h, plant_bound = held_plant
+    xi0, held0, ref, ff, out0 = step.xi, step.held, step.ref, step.ff, step.out
+    limit, delay, bound = step.limit, step.delay, step.bound
+    ws = step.ws
+    ws0, ws1, ws2, ws3, ws4, ws5, ws6, ws7 = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7]
+    Hs, Gs_, Ics, g, Ks, Is = plants
+    for run in numba.prange(Hs.shape[0]):
+        r = np.int64(run)  # prange's unsigned index would unify with int64 to a float
+        plant = ArmPlant(Hs[r], Gs_[r], Ics[r], g, Ks[r], Is[r])
+        own_ws = (ws0.copy(), ws1.copy(), ws2.copy(), ws3.copy(), ws4.copy(), ws5.copy(),
+                  ws6.copy(), ws7.copy())  # fmt: skip
+        own = ArmStepArguments(
+            xi0.copy(), held0.copy(), ArmDiscreteParts(Phi, Gs, Gh, M, S),
+            ArmLawParts(A, B, C, D, chain_states, law, scale),
+            ArmModelConstants(cH, cG, cIc, cg, cK, cI, cD), ref, ff, limit, delay, bound,
+            own_ws, out0.copy(),
+        )
+        work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
+        states = np.zeros((samples, 4 * n))
+        torques = np.zeros((samples, n))
+        x = x0.copy()
+        code, written = run_arm_sampled(
+            x, 0, samples - 1, HeldPlant(m, h, plant_bound), plant,
+            ArmDisturbanceTables(eps1, eps2, gains),
+            ArmEncoders(bias, noise, kind, corrupt, quantum), own, work, states, torques,
+            np.zeros((2, n)),
+        )
+        status[r], rows[r] = code, written
+        for k in range(written):
+            for i in range(n):
+                q[r, k, i] = states[k, i]
+                theta[r, k, i] = states[k, n + i]
+                tau[r, k, i] = torques[k, i]

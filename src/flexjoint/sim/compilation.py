@@ -19,7 +19,8 @@ from numba.core import config as numba_config
 
 LOG = logging.getLogger("flexjoint")
 
-TYPICAL_SECONDS = {"single-run": 5, "batch": 12, "sampled-data": 5, "sampled-data batch": 5}
+TYPICAL_SECONDS = {"single-run": 5, "batch": 12, "sampled-data": 5, "sampled-data batch": 5,
+                   "sampled-data arm batch": 30}
 """First-call times with an empty cache on the 2-core development machine, s: 3.7,
 10.0, 2.7 and 3.5 measured (the sampled-data kernels after the others, whose
 helpers they share), rounded up."""

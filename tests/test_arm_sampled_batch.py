@@ -1,0 +1,70 @@
+"""The compiled, threaded batch of an arm's digital loop: each row is its arm's single
+run bit for bit (the same compiled sample loop per lane), encoders and all."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint.analysis.arm_montecarlo import drawn_arm
+from flexjoint.errors import ParameterError
+from flexjoint.sim.arm_sampled import _substeps, simulate_arm_sampled, simulate_arm_sampled_batch
+from flexjoint.sim.parts import RunOptions
+
+
+def test_batch_rows_equal_single_runs_on_encoders() -> None:
+    scenario = flexjoint.load_scenario("two-link-4096")
+    digital = flexjoint.digital_controller(scenario)
+    # stiff springs on light rotors (a mode of 59 rad/s against 22) need two plant steps a
+    # sample: the batch runs them as their own group
+    stiff = {("stiffness", 0): 4.0, ("stiffness", 1): 4.0, ("rotor_inertia", 0): -0.5,
+             ("rotor_inertia", 1): -0.5}
+    arms = [drawn_arm(scenario, fractions)
+            for fractions in ({("mass", 1): 0.2}, stiff, {}, {("stiffness", 0): -0.2})]
+    steps = {_substeps(arm, digital.sample_time) for arm in arms}
+    assert len(steps) > 1
+    options = RunOptions(0.5)
+    batch = simulate_arm_sampled_batch(arms, digital, scenario.disturbances,
+                                       scenario.initial_state, options, sensor=scenario.sensor)
+    for r, arm in enumerate(arms):
+        single = simulate_arm_sampled(arm, digital, scenario.disturbances,
+                                      scenario.initial_state, options, sensor=scenario.sensor)
+        assert batch.rows[r] == single.t.size and batch.status[r] is single.status
+        np.testing.assert_array_equal(batch.q[r], single.q)
+        np.testing.assert_array_equal(batch.theta[r], single.theta)
+        np.testing.assert_array_equal(batch.tau[r], single.tau)
+
+
+def test_a_diverging_row_stops_alone() -> None:
+    # at 8 ms the sampled loop cannot work (tests/test_arm_control.py): forced, the run
+    # diverges; the batch row stops where the single run stops, its neighbour runs on
+    from flexjoint.control.discretize import Discretization
+    from flexjoint.sim.arm_digital_build import arm_digital_controller
+
+    scenario = flexjoint.load_arm_scenario("two-link-position")
+    forced = arm_digital_controller(scenario, 8e-3, Discretization.FOH, allow_unworkable=True)
+    quiet = [flexjoint.Disturbances()] * 2
+    options = RunOptions(scenario.duration)
+    single = simulate_arm_sampled(scenario.nominal, forced, quiet, scenario.initial_state,
+                                  options)
+    assert not single.ok
+    batch = simulate_arm_sampled_batch([scenario.nominal] * 2, forced, quiet,
+                                       scenario.initial_state, options)
+    assert batch.status == (single.status,) * 2
+    assert list(batch.rows) == [single.t.size] * 2
+    np.testing.assert_array_equal(batch.q[0, : single.t.size], single.q)
+
+
+def test_bad_batches_are_refused() -> None:
+    scenario = flexjoint.load_scenario("two-link-4096")
+    digital = flexjoint.digital_controller(scenario)
+    with pytest.raises(ParameterError, match="at least one arm"):
+        simulate_arm_sampled_batch([], digital, scenario.disturbances, scenario.initial_state,
+                                   RunOptions(0.1))
+    heavier = dataclasses.replace(scenario.nominal, g=1.6)
+    with pytest.raises(ParameterError, match="same g"):
+        simulate_arm_sampled_batch([scenario.nominal, heavier], digital, scenario.disturbances,
+                                   scenario.initial_state, RunOptions(0.1))
