@@ -32,9 +32,9 @@ from flexjoint.control.baselines import (
     PDSettings,
     SMCSettings,
 )
-from flexjoint.control.registry import build_controller
 from flexjoint.design.eid import EIDSettings
 from flexjoint.design.gains import FeedbackWeights, ObserverWeights
+from flexjoint.sim.assembly import controller_of
 
 TORQUE_LIMITS = {"paper-position": 50.0, "paper-tracking": 100.0}  # N·m
 OVERSHOOT_LIMIT = 5.0  # %, set-points only (NaN otherwise, which passes)
@@ -95,7 +95,7 @@ def score(settings: object, name: str) -> tuple[float, str] | None:
                 return None
             if preset == "paper-position" and plant == "nominal":
                 variant = dataclasses.replace(target, controller=settings)
-                poles = final_state_poles(run, variant.true_plant, build_controller(variant))
+                poles = final_state_poles(run, variant.true_plant, controller_of(variant))
                 if poles.real.max() >= 0.0:  # a limit cycle, not a set-point
                     return None
             total += m.iae / EID_IAE[preset]

@@ -317,11 +317,13 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     own = flexjoint.simulate_arm_scenario(scenario).metrics(scenario.metrics_after)
     for joint, m in zip(data["eid"]["joints"], own, strict=True):
         assert joint == m.as_dict()
-    # a registered controller without an arm builder is listed, refused with its reason
+    # a registered controller without an arm builder is listed, refused with its reason;
+    # smc runs per joint (its gains: control.arm_baselines.ARM_SMC)
     assert cli.main(["compare", "two-link-position", "--controllers", "smc,fl-oracle",
                      "--json"]) == 0  # fmt: skip
     data = json.loads(capsys.readouterr().out)
-    assert data["smc"]["status"] == "refused" and "converter law has none" in data["smc"]["message"]
+    assert data["smc"]["status"] == "ok" and len(data["smc"]["joints"]) == 2
+    assert data["fl-oracle"]["status"] == "refused"
     assert "reads the link and motor angles only" in data["fl-oracle"]["message"]
     assert cli.main(["compare", "two-link-position", "--controllers", "eid,lqg"]) == 2
 
@@ -518,8 +520,8 @@ def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
     draws = [c for c in eid.table.columns if c.startswith("mass_")]
     assert eid.table[draws].equals(pd.table[draws])  # the same arms
     assert not eid.table["max_error_after_1"].equals(pd.table["max_error_after_1"])
-    with pytest.raises(ScenarioError, match="smc does not run on an arm: its sliding term"):
-        run_arm_study(scenario, 2, controller="smc")
+    with pytest.raises(ScenarioError, match="fl-oracle does not run on an arm: it measures"):
+        run_arm_study(scenario, 2, controller="fl-oracle")
     with pytest.raises(ScenarioError, match="controller must be one of"):
         run_arm_study(scenario, 2, controller="lqg")
 
@@ -622,3 +624,25 @@ def test_arm_scenarios_compare_by_value() -> None:
     assert dataclasses.replace(first, uncertainty={"stiffness": 0.3}) != first
     assert len({first, second}) == 1
 
+
+def test_one_link_sliding_mode_equals_the_single_link_one() -> None:
+    # the arm's sliding law on one link is the single-link SMC (Slotine & Li's boundary
+    # layer through the converter). The single link runs at a 1 ms step here: at the
+    # preset's 40 ms step its own run is 0.012 rad from its converged one, while at 1 ms
+    # and 0.1 ms it is within 1e-7 rad of the arm engine (measured 7.5e-11 rad)
+    import dataclasses
+
+    from flexjoint.control.arm_baselines import arm_smc_controller
+    from flexjoint.control.baselines.smc import SMCSettings
+
+    scenario = dataclasses.replace(flexjoint.load_scenario("paper-position"),
+                                   controller=SMCSettings(), solver=SolverOptions(step=1e-3))
+    single = flexjoint.simulate(scenario)
+    controller = arm_smc_controller(ArmParameters.from_single_link(scenario.nominal),
+                                    SMCSettings())
+    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant), controller,
+                       [scenario.reference], [scenario.disturbances], [scenario.initial_state],
+                       RunOptions(scenario.duration, scenario.output_step))
+    assert arm.ok and single.ok
+    assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
+    assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3

@@ -15,7 +15,8 @@ import flexjoint
 from flexjoint.analysis.compare import nominal_plant, run_one
 from flexjoint.analysis.linearize import final_state_poles
 from flexjoint.control.baselines import ESOSettings, PDSettings, eso_controller, pd_controller
-from flexjoint.control.registry import CONTROLLER_NAMES, build_controller, settings_for
+from flexjoint.control.registry import CONTROLLER_NAMES, settings_for
+from flexjoint.sim.assembly import controller_of
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +36,8 @@ def test_reaches_the_set_point_and_is_locally_stable(
     # 2 % band of the π/2 move, held to the end
     assert run.metrics().settling_time < 20.0
     assert abs(run.error[-1]) < 1e-4
-    variant = dataclasses.replace(nominal, controller=settings_for(name, nominal))
-    poles = final_state_poles(run, variant.true_plant, build_controller(variant))
+    variant = dataclasses.replace(nominal, controller=settings_for(name, nominal.controller))
+    poles = final_state_poles(run, variant.true_plant, controller_of(variant))
     # margin: the slowest loops (EID, FL) have poles near −0.7 rad/s; −0.05 leaves room
     # for the finite-difference Jacobian's error (~1e-6) and is far from 0
     assert poles.real.max() < -0.05, sorted(poles.real)[-3:]
@@ -45,8 +46,8 @@ def test_reaches_the_set_point_and_is_locally_stable(
 @pytest.mark.parametrize("name", [n for n in CONTROLLER_NAMES if n != "fl-oracle"])
 def test_position_only_controllers_ignore_velocities(name: str) -> None:
     scenario = flexjoint.load_scenario("paper-tracking")
-    controller = build_controller(
-        dataclasses.replace(scenario, controller=settings_for(name, scenario))
+    controller = controller_of(
+        dataclasses.replace(scenario, controller=settings_for(name, scenario.controller))
     )
     assert not controller.measures_velocity
     rng = np.random.default_rng(11)
@@ -63,8 +64,8 @@ def test_position_only_controllers_ignore_velocities(name: str) -> None:
 
 def test_oracle_measures_the_full_state() -> None:
     scenario = flexjoint.load_scenario("paper-position")
-    controller = build_controller(
-        dataclasses.replace(scenario, controller=settings_for("fl-oracle", scenario))
+    controller = controller_of(
+        dataclasses.replace(scenario, controller=settings_for("fl-oracle", scenario.controller))
     )
     assert controller.measures_velocity
 

@@ -228,7 +228,8 @@ def test_inspectable_state(position: flexjoint.Scenario) -> None:
 def test_velocity_reading_controller_has_no_digital_form(position: flexjoint.Scenario) -> None:
     from flexjoint.control.registry import settings_for
 
-    oracle = dataclasses.replace(position, controller=settings_for("fl-oracle", position))
+    oracle = dataclasses.replace(position,
+                                 controller=settings_for("fl-oracle", position.controller))
     with pytest.raises(ParameterError, match="reads velocities"):
         flexjoint.digital_controller(oracle, 1e-3)
 
@@ -255,7 +256,7 @@ def test_baselines_run_as_digital_loops(position: flexjoint.Scenario, name: str)
     nominal = nominal_plant(position)
     scenario = dataclasses.replace(
         nominal,
-        controller=settings_for(name, nominal),
+        controller=settings_for(name, nominal.controller),
         duration=30.0,
         digital=DigitalSettings(1e-3, discretization=Discretization.FOH),
     )

@@ -94,7 +94,7 @@ def _cases() -> dict[str, flexjoint.Scenario]:
     for baseline in ("pd", "fl", "eso", "smc"):
         for base, label in ((pp, "position"), (pt, "tracking")):
             cases[f"{baseline} {label}"] = dataclasses.replace(
-                base, controller=settings_for(baseline, base), digital=foh
+                base, controller=settings_for(baseline, base.controller), digital=foh
             )
     return cases
 

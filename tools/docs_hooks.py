@@ -39,7 +39,7 @@ COMMANDS = (
      ["-m", "flexjoint.cli", "simulate", "two-link-tracking", "--out", "multilink/tracking"]),
     ("multilink compare",
      ["-m", "flexjoint.cli", "compare", "two-link-tracking", "--controllers",
-      "eid,eid-no-estimate,fl,pd", "--out", "multilink/compare"]),
+      "eid,eid-no-estimate,fl,pd,smc", "--out", "multilink/compare"]),
     ("multilink encoders",
      [str(ROOT / "examples" / "arm_encoders.py"), "--out", "multilink/encoders"]),
     ("multilink montecarlo",

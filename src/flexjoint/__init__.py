@@ -36,6 +36,8 @@ if TYPE_CHECKING:
     from .control.discretize import Discretization as Discretization
     from .control.eid import eid_controller as eid_controller
     from .control.registry import ControllerEntry as ControllerEntry
+    from .control.registry import DesignContext as DesignContext
+    from .control.registry import on_nominal as on_nominal
     from .control.registry import register_controller as register_controller
     from .design.arm_eid import ArmEIDDesign as ArmEIDDesign
     from .design.certificate import StabilityCertificate as StabilityCertificate
@@ -117,6 +119,8 @@ _EXPORTS = {
     "Discretization": ".control.discretize",
     "eid_controller": ".control.eid",
     "ControllerEntry": ".control.registry",
+    "DesignContext": ".control.registry",
+    "on_nominal": ".control.registry",
     "register_controller": ".control.registry",
     "StabilityCertificate": ".design.certificate",
     "EIDDesign": ".design.eid",
@@ -192,6 +196,7 @@ __all__ = [
     "Constant",
     "Controller",
     "ControllerEntry",
+    "DesignContext",
     "DesignError",
     "DigitalController",
     "DigitalSettings",
@@ -246,6 +251,7 @@ __all__ = [
     "eid_controller",
     "load_arm_scenario",
     "load_scenario",
+    "on_nominal",
     "preset_names",
     "register_controller",
     "simulate",

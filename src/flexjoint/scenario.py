@@ -16,8 +16,8 @@ import numpy as np
 from ._schema import describe
 from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
-from .control.registry import controller_names, entry_for
-from .design.cache import eid_design, observer_design
+from .control.registry import DesignContext, controller_names, eid_observer_design, entry_for
+from .design.cache import eid_design
 from .design.certificate import StabilityCertificate
 from .design.eid import EIDDesign, EIDSettings
 from .design.observer_eid import (
@@ -213,12 +213,7 @@ class Scenario:
             If the scenario's controller is not EID.
         """
         if isinstance(self.controller, ObserverEIDSettings):
-            return observer_design(
-                self.plant,
-                self.controller,
-                self._noise_sample_time(self.controller),
-                self._linearization_angle(self.controller),
-            )
+            return eid_observer_design(self.plant, self.controller, self.design_context)
         if not isinstance(self.controller, EIDSettings):
             raise ScenarioError(
                 f"scenario {self.name!r} uses controller type {self.controller.type!r}; "
@@ -254,23 +249,23 @@ class Scenario:
             angles=angles,
         )
 
-    def _noise_sample_time(self, settings: ObserverEIDSettings) -> float:
-        if settings.kalman.sample_time is not None:
-            return settings.kalman.sample_time
-        if self.digital is not None:
-            return self.digital.sample_time
-        raise ScenarioError(
-            f"scenario {self.name!r}: estimator 'observer' of a continuous controller needs "
-            "'controller.kalman.sample_time' (the period of the readings' noise) or "
-            "'controller.sample_time'"
+    @cached_property
+    def design_context(self) -> DesignContext:
+        """Where the controller's loop runs, for the registry's builders: the digital
+        loop's sample time and, for an observer design without ``linearization_angle``,
+        the angle where ``cos q_d`` takes its mean over the first
+        :data:`LINEARIZATION_HORIZON` s (a fixed horizon, so that the design does not
+        change with the run's length)."""
+        angle = None
+        if (isinstance(self.controller, ObserverEIDSettings)
+                and self.controller.linearization_angle is None):
+            q_d = self.reference.evaluate(np.linspace(0.0, LINEARIZATION_HORIZON, 2001))[0]
+            angle = float(np.arccos(np.clip(np.mean(np.cos(q_d)), -1.0, 1.0)))
+        return DesignContext(
+            noise_sample_time=None if self.digital is None else self.digital.sample_time,
+            linearization_angle=angle,
+            name=self.name,
         )
-
-    def _linearization_angle(self, settings: ObserverEIDSettings) -> float:
-        if settings.linearization_angle is not None:
-            return settings.linearization_angle
-        # a fixed horizon, so that the design does not change with the run's length
-        q_d = self.reference.evaluate(np.linspace(0.0, LINEARIZATION_HORIZON, 2001))[0]
-        return float(np.arccos(np.clip(np.mean(np.cos(q_d)), -1.0, 1.0)))
 
 
 LINEARIZATION_HORIZON = 20.0

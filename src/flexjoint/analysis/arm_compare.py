@@ -72,7 +72,7 @@ def arm_controller(name: str, scenario: ArmScenario) -> ArmController:
     entry = entry_named(name)
     if entry.build_arm is None or entry.arm_defaults is None:
         raise ScenarioError(f"{name} does not run on an arm: {entry.arm_refusal}")
-    return entry.build_arm(scenario.nominal, entry.arm_defaults(scenario))
+    return entry.build_arm(scenario.nominal, entry.arm_defaults(scenario.controller))
 
 
 @dataclass(frozen=True, eq=False)

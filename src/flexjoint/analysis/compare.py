@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from ..control.base import Controller
 from ..control.registry import (
     CONTROLLER_NAMES,
-    build_controller,
     controller_names,
     entry_named,
     settings_for,
@@ -18,6 +17,7 @@ from ..errors import ScenarioError
 from ..model.disturbance import Disturbances
 from ..model.params import Perturbation
 from ..scenario import Scenario
+from ..sim.assembly import controller_of
 from ..sim.dispatch import run_controller, simulate
 from ..sim.result import SimulationResult
 from ..solver import SolverOptions
@@ -78,8 +78,8 @@ def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptio
 def run_one(scenario: Scenario, name: str) -> SimulationResult:
     """Registered controller ``name`` (:func:`~flexjoint.control.registry.controller_names`)
     on ``scenario``."""
-    variant = dataclasses.replace(scenario, controller=settings_for(name, scenario))
-    controller = build_controller(variant)
+    variant = dataclasses.replace(scenario, controller=settings_for(name, scenario.controller))
+    controller = controller_of(variant)
     variant = dataclasses.replace(variant, solver=comparison_solver(variant, controller))
     if variant.digital is not None:  # every controller through the same digital loop
         if controller.measures_velocity:

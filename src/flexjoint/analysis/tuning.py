@@ -46,12 +46,12 @@ import numpy as np
 import scipy.optimize
 from threadpoolctl import threadpool_limits
 
-from ..control.registry import build_controller
 from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
 from ..errors import DesignError, ScenarioError
 from ..model.uncertainty import SamplingDesign
 from ..reference import SetPoint
+from ..sim.assembly import controller_of
 from ..sim.dispatch import simulate_batch
 from .compare import comparison_solver
 
@@ -311,7 +311,7 @@ def tuned_scenario(scenario: Scenario, settings: Settings) -> Scenario:
     variant reuses the one the tuner has checked.
     """
     variant = dataclasses.replace(scenario, controller=settings, allow_uncertified=True)
-    solver = comparison_solver(variant, build_controller(variant))
+    solver = comparison_solver(variant, controller_of(variant))
     return dataclasses.replace(variant, solver=solver)
 
 

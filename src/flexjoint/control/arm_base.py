@@ -31,6 +31,9 @@ is ``sin q``.
   velocities, :data:`ARM_FEATURES`: ``a = M(q)⁻¹(K(θ − q) − g(q))``, the link
   accelerations the springs and gravity give, and ``j = M(q)⁻¹(K(θ̇̂ − q̇̂) −
   d/dt[M a + g])``, their rate.
+- ``SLIDING``: the converter with ``u_e,i = v_i,0 − k_i sat(v_i,3/φ_i)``: each
+  joint's boundary-layer sliding term (:mod:`flexjoint.control.baselines.smc`) on
+  its surface ``s_i = v_i,3``.
 """
 
 from __future__ import annotations
@@ -97,6 +100,7 @@ class ArmLaw(IntEnum):
     LINEAR = 0
     CONVERTER = 1
     KALMAN_CONVERTER = 2
+    SLIDING = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +125,9 @@ class ArmController:
         Index (of the four per joint) of the EID estimate δ̃, if any.
     gravity_scale : ndarray, shape (n,), optional
         ``1/(mgL)_i`` of each chain when a linear part reads ``g̃_i``; None if none does.
+    sliding : ndarray, shape (n, 2), optional
+        Per joint the switching gain k (rad/s⁴) and the boundary layer φ (rad/s³) of
+        the ``SLIDING`` law.
     """
 
     name: str
@@ -135,6 +142,12 @@ class ArmController:
     feedforward: Array | None = None
     estimate_output: int | None = None
     gravity_scale: Array | None = None
+    sliding: Array | None = None
+
+    def __post_init__(self) -> None:
+        if (self.law is ArmLaw.SLIDING) != (self.sliding is not None):
+            raise ParameterError(f"{self.name}: the sliding law, and it alone, needs the "
+                                 "joints' switching gains and boundary layers")
 
     @property
     def n(self) -> int:
@@ -171,8 +184,10 @@ class ArmController:
     def kernel_parts(self) -> ArmLawParts:
         """The compiled law's ``ctrl`` (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
         scale = np.zeros(self.n) if self.gravity_scale is None else self.gravity_scale
+        sliding = np.zeros((self.n, 2)) if self.sliding is None else self.sliding
         return ArmLawParts(self.A, self.B, self.C, self.D, self.chain_states, int(self.law),
-                           np.ascontiguousarray(scale, dtype=np.float64))
+                           np.ascontiguousarray(scale, dtype=np.float64),
+                           np.ascontiguousarray(sliding, dtype=np.float64))
 
     def initial_state(self, q0: Array, theta0: Array, reference0: Array) -> Array:
         """Controller state at t = 0: each joint's start rule; ``reference0`` is (n, 5)."""
@@ -242,8 +257,16 @@ class ArmController:
             z4 = w.reshape(self.n, CHAIN_INPUTS)[:, JERK] + X[:, D1_RATE] * D / K
         else:
             z4 = X[:, 3]
-        return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, reference,
-                             *self.converter_constants())
+        return arm_converter(self.equivalent_input(v), v[:, 1], v[:, 2], z4, q, theta,
+                             reference, *self.converter_constants())
+
+    def equivalent_input(self, v: Array) -> Array:
+        """``u_e`` per joint from the outputs ``v`` (n, 4): ``v_i,0``, less the sliding
+        term under the ``SLIDING`` law."""
+        if self.sliding is None:
+            return np.asarray(v[:, 0])
+        k, phi = self.sliding[:, 0], self.sliding[:, 1]
+        return np.asarray(v[:, 0] - k * np.clip(v[:, 3] / phi, -1.0, 1.0))
 
 
 def arm_converter(
@@ -289,6 +312,7 @@ def stack_chains(
     feedforward: Array | None = None,
     estimate_output: int | None = None,
     gravity_scale: Array | None = None,
+    sliding: Array | None = None,
 ) -> ArmController:
     """An :class:`ArmController` from one single-link controller per joint.
 
@@ -338,6 +362,7 @@ def stack_chains(
         feedforward=feedforward,
         estimate_output=estimate_output,
         gravity_scale=gravity_scale,
+        sliding=None if sliding is None else np.asarray(sliding, dtype=float),
     )
 
 

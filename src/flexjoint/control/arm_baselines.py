@@ -12,6 +12,9 @@ on that joint's chain, with the arm's coupled feed-forward or converter.
 - ``eso``: the linear ADRC of each joint's chain (:mod:`flexjoint.control.baselines.eso`),
   decentralised: the coupling of the other joints is part of each joint's total
   disturbance, which its extended state observer estimates.
+- ``smc``: each joint's boundary-layer sliding mode on its tracker's derivatives
+  (:mod:`flexjoint.control.baselines.smc`) through the arm's converter: ``fl``'s
+  structure with ``u_e,i = −c A e_s,i − k sat(s_i/φ)``, the coupling left to ``k``.
 """
 
 from __future__ import annotations
@@ -25,11 +28,21 @@ from .arm_base import ArmController, ArmLaw, stack_chains
 from .baselines.eso import ESOSettings, eso_controller
 from .baselines.fl import FLMeasurement, FLSettings, fl_controller
 from .baselines.pd import PDSettings, pd_controller
+from .baselines.smc import SMCSettings, smc_controller
 
 ARM_PD = PDSettings(kp=215.4, kd=52.75, derivative_time_constant=0.01)
 """Best of a 10 × 10 grid (k_p in 1..1000, k_d in 0.3..100, log-spaced) on the two-link
 presets' perturbed arms, by the worse joint's max |e| after 5 s: 0.035 rad on
 ``two-link-position`` and 0.016 rad on ``two-link-tracking``."""
+
+ARM_SMC = SMCSettings(surface_pole=16.0, switching_gain=1000.0, boundary_layer=10.0)
+"""Best of a grid (λ in 1..64, k in 100..10⁴, φ in 1..100, log-spaced) on the two-link
+presets' perturbed arms, by the worse joint's max |e| after 5 s, among the gains whose
+peak |τ| stays under 100 N·m on both (EID's peak on ``two-link-tracking`` is 90 N·m):
+0.0008 rad on ``two-link-position`` and 0.0049 rad on ``two-link-tracking``, peaks 39 and
+94 N·m. The single link's defaults (λ = 2, k = 100) end 1.3 and 8.6 rad off: the
+other joints' coupling is a lumped disturbance well above k = 100. The best of the grid
+without the torque bound (λ = 32, k = 3000, φ = 100: 0.0045 rad) peaks at 276 N·m."""
 
 
 def arm_pd_controller(nominal: ArmParameters, settings: PDSettings) -> ArmController:
@@ -62,3 +75,14 @@ def arm_eso_controller(nominal: ArmParameters, settings: ESOSettings) -> ArmCont
     coupling through ``M(q)`` is faster than the observers it is left to."""
     chains = [eso_controller(chain_plant(nominal, i), settings) for i in range(nominal.n)]
     return stack_chains("eso", nominal, chains, ArmLaw.LINEAR)
+
+
+def arm_smc_controller(nominal: ArmParameters, settings: SMCSettings) -> ArmController:
+    """Each joint's sliding-mode baseline on its chain of ``nominal``, through the arm's
+    converter (the ``SLIDING`` law of :mod:`flexjoint.control.arm_base`)."""
+    plants = [chain_plant(nominal, i) for i in range(nominal.n)]
+    chains = [smc_controller(plant, settings) for plant in plants]
+    decoupling = np.array([p.K / p.J for p in plants])
+    sliding = np.tile([settings.switching_gain, settings.boundary_layer], (nominal.n, 1))
+    return stack_chains("smc", nominal, chains, ArmLaw.SLIDING, decoupling=decoupling,
+                        sliding=sliding)

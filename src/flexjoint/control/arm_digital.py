@@ -253,7 +253,8 @@ class ArmDigitalController:
             z4 = f[c.n :] + X[:, D1_RATE] * constants[6] / constants[4]  # j + ḋ̂1/J
         else:
             z4 = X[:, 3]
-        return arm_converter(v[:, 0], v[:, 1], v[:, 2], z4, q, theta, r, *constants)
+        return arm_converter(c.equivalent_input(v), v[:, 1], v[:, 2], z4, q, theta, r,
+                             *constants)
 
     def _readings(
         self, q: Sequence[float] | Array, theta: Sequence[float] | Array, initial: bool

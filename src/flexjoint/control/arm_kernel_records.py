@@ -30,9 +30,12 @@ class ArmLawParts(NamedTuple):
     chain_states: int
     """States per joint."""
     law: int
-    """0: ``τ = v0 + ff``; 1: the converter (15); 2: the converter on Kalman derivatives."""
+    """0: ``τ = v0 + ff``; 1: the converter (15); 2: the converter on Kalman derivatives;
+    3: the converter with each joint's sliding term."""
     gravity_scale: Array
     """``1/(mgL)_i`` where a chain reads ``g̃_i``, else 0."""
+    sliding: Array
+    """(n, 2): switching gain k and boundary layer φ per joint (law 3; else zeros)."""
 
 
 class ArmModelConstants(NamedTuple):

@@ -93,10 +93,10 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
     """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
 
     ``ctrl`` is an :class:`~flexjoint.control.arm_kernel_records.ArmLawParts`: law 0 is
-    ``τ = v0 + ff``, law 1 the converter, law 2 the converter on Kalman derivatives
-    (:mod:`flexjoint.control.arm_base`); ``g̃`` is filled when ``gravity_scale`` is not
-    all zero, ``a`` and ``j`` under law 2. ``conv`` is an
-    :class:`~flexjoint.control.arm_kernel_records.ArmModelConstants`."""
+    ``τ = v0 + ff``, law 1 the converter, law 2 the converter on Kalman derivatives, law
+    3 the converter with each joint's sliding term (:mod:`flexjoint.control.arm_base`);
+    ``g̃`` is filled when ``gravity_scale`` is not all zero, ``a`` and ``j`` under law 2.
+    ``conv`` is an :class:`~flexjoint.control.arm_kernel_records.ArmModelConstants`."""
     C, D, cs, law, scale = ctrl.C, ctrl.D, ctrl.chain_states, ctrl.law, ctrl.gravity_scale
     H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
@@ -121,6 +121,10 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
             work[TAU, i] = tau
             w[INPUTS * i + 2] = tau
         return
+    if law == 3:  # each joint's sliding term on its surface s = v3 (boundary layer φ)
+        for i in range(n):
+            k, phi = ctrl.sliding[i, 0], ctrl.sliding[i, 1]
+            v[4 * i] -= k * min(max(v[4 * i + 3] / phi, -1.0), 1.0)
     # the tracker's derivative estimates z2, z3 (outputs) and z4 (a state), per joint
     for i in range(n):
         work[SCRATCH, i] = v[4 * i + 1]

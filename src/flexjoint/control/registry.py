@@ -2,8 +2,10 @@
 reader, the command line and ``compare``.
 
 An entry names the type, its settings dataclass, how to build the
-:class:`~flexjoint.control.base.Controller` from a scenario and which settings
-``compare`` uses when the scenario holds another type. The ``[controller]``
+:class:`~flexjoint.control.base.Controller` from the nominal model, its settings
+and the :class:`DesignContext` of the loop it will run in (never from a scenario:
+the registry imports nothing above the control layer), and which settings
+``compare`` uses when a scenario holds another type. The ``[controller]``
 keys of a scenario file are the settings dataclass's fields
 (:func:`flexjoint._schema.dataclass_keys`), so an entry needs no file-format
 code of its own. A new controller is its own module plus one :func:`register_controller`
@@ -18,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from .._io import quote
 from .._schema import Key, Table, describe, read_dataclass
+from ..design.cache import eid_design, observer_design
 from ..design.eid import EIDSettings
 from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
@@ -42,8 +45,28 @@ from .eid_observer import observer_eid_controller
 
 if TYPE_CHECKING:
     from ..model.arm import ArmParameters
-    from ..scenario import Scenario
     from .arm_base import ArmController
+
+
+@dataclass(frozen=True)
+class DesignContext:
+    """What a design may need besides the nominal model and its settings: where its loop
+    runs. Only the Kalman estimator's EID design reads it.
+
+    Parameters
+    ----------
+    noise_sample_time : float or None
+        Period of the readings' noise, s (the digital loop's sample time, or
+        ``[controller.kalman] sample_time``); ``None`` where none is given.
+    linearization_angle : float or None
+        Link angle an observer design is linearised at, rad.
+    name : str
+        The scenario's name, for messages.
+    """
+
+    noise_sample_time: float | None = None
+    linearization_angle: float | None = None
+    name: str = "scenario"
 
 
 class ControllerSettings(Protocol):
@@ -64,11 +87,14 @@ class ControllerEntry:
     settings_type : type or tuple of types
         The settings dataclass(es); the fields are the ``[controller]`` keys.
     build : callable
-        ``build(scenario) -> Controller``, designed from ``scenario.nominal``
-        with ``scenario.controller`` (an instance of ``settings_type``).
+        ``build(nominal, settings, context) -> Controller``: designed from the
+        nominal :class:`~flexjoint.model.params.PlantParameters` with ``settings``
+        (an instance of ``settings_type``) for the loop of ``context``
+        (:class:`DesignContext`); :func:`on_nominal` adapts a
+        ``builder(nominal, settings)``.
     defaults : callable
-        ``defaults(scenario) -> settings``: what ``compare`` runs on a scenario
-        that holds another controller.
+        ``defaults(own) -> settings``: what ``compare`` runs on a scenario whose
+        controller settings ``own`` are another controller's.
     toml_type : str
         Its ``[controller] type`` (default: ``name``); entries sharing one are
         told apart by ``matches``.
@@ -85,15 +111,16 @@ class ControllerEntry:
         ``build_arm(nominal_arm, settings) -> ArmController``: the controller on an
         n-joint arm, one chain per joint (:mod:`flexjoint.control.arm_baselines`).
     arm_defaults : callable, optional
-        ``arm_defaults(arm_scenario) -> settings``: what an arm comparison runs.
+        ``arm_defaults(own) -> settings``: what an arm comparison runs, from the arm
+        scenario's per-joint settings ``own`` (a tuple).
     arm_refusal : str
         Why the controller does not run on an arm, where it has no ``build_arm``.
     """
 
     name: str
     settings_type: type | tuple[type, ...]
-    build: Callable[[Scenario], Controller]
-    defaults: Callable[[Scenario], Any]
+    build: Callable[[PlantParameters, Any, DesignContext], Controller]
+    defaults: Callable[[Any], Any]
     toml_type: str = ""
     matches: Callable[[Any], bool] | None = None
     read_toml: Callable[[Table], Any] | None = None
@@ -176,10 +203,10 @@ def read_controller(table: Table) -> Any:
 
 def on_nominal(
     builder: Callable[[PlantParameters, Any], Controller],
-) -> Callable[[Scenario], Controller]:
+) -> Callable[[PlantParameters, Any, DesignContext], Controller]:
     """An entry's ``build`` from ``builder(nominal, settings)``: the form of a
     controller designed from the nominal model and its settings alone."""
-    return lambda scenario: builder(scenario.nominal, scenario.controller)
+    return lambda nominal, settings, context: builder(nominal, settings)
 
 
 def controller_name(settings: object) -> str:
@@ -187,20 +214,22 @@ def controller_name(settings: object) -> str:
     return entry_for(settings).name
 
 
-def build_controller(scenario: Scenario) -> Controller:
-    """The controller of ``scenario.controller``, designed from ``scenario.nominal``."""
-    return entry_for(scenario.controller).build(scenario)
+def build_controller(
+    nominal: PlantParameters, settings: Any, context: DesignContext | None = None
+) -> Controller:
+    """The controller of ``settings`` (a registered controller's), designed from
+    ``nominal`` for the loop of ``context``."""
+    return entry_for(settings).build(nominal, settings, context or DesignContext())
 
 
-def settings_for(name: str, scenario: Scenario) -> Any:
-    """Settings of controller ``name`` on ``scenario``: the scenario's own if it uses
-    that controller, else the entry's defaults (``examples/tune_baselines.py`` shows
-    how the baselines' were chosen)."""
+def settings_for(name: str, own: Any) -> Any:
+    """Settings of controller ``name`` where a scenario holds the settings ``own``: those
+    if they are that controller's, else the entry's defaults
+    (``examples/tune_baselines.py`` shows how the baselines' were chosen)."""
     entry = entry_named(name)
-    own = scenario.controller
     if entry_for(own) is entry:
         return own
-    return entry.defaults(scenario)
+    return entry.defaults(own)
 
 
 # ---- the built-in controllers -------------------------------------------------------------
@@ -214,7 +243,7 @@ def _arm_pd(arm: ArmParameters, settings: PDSettings) -> ArmController:
     return arm_pd_controller(arm, settings)
 
 
-def _arm_pd_settings(scenario: Any) -> PDSettings:
+def _arm_pd_settings(own: Any) -> PDSettings:
     from .arm_baselines import ARM_PD
 
     return ARM_PD
@@ -230,6 +259,20 @@ def _arm_eso(arm: ArmParameters, settings: ESOSettings) -> ArmController:
     from .arm_baselines import arm_eso_controller
 
     return arm_eso_controller(arm, settings)
+
+
+def _arm_smc(arm: ArmParameters, settings: SMCSettings) -> ArmController:
+    from .arm_baselines import arm_smc_controller
+
+    return arm_smc_controller(arm, settings)
+
+
+def _arm_smc_settings(own: Any) -> SMCSettings:
+    from .arm_baselines import ARM_SMC
+
+    gamma = getattr(own[0], "gamma", ARM_SMC.gamma)
+    return SMCSettings(surface_pole=ARM_SMC.surface_pole, switching_gain=ARM_SMC.switching_gain,
+                       boundary_layer=ARM_SMC.boundary_layer, gamma=gamma)
 
 
 PAPER_EID = EIDSettings(
@@ -262,15 +305,36 @@ def _read_eid(table: Table) -> EIDSettings | ObserverEIDSettings:
     return settings
 
 
-def _build_eid(scenario: Scenario) -> Controller:
-    design = scenario.design
-    if isinstance(design, ObserverEIDDesign):
-        return observer_eid_controller(design)
-    return eid_controller(design)
+def _build_eid(
+    nominal: PlantParameters, settings: EIDSettings | ObserverEIDSettings, context: DesignContext
+) -> Controller:
+    if isinstance(settings, ObserverEIDSettings):
+        return observer_eid_controller(eid_observer_design(nominal, settings, context))
+    return eid_controller(eid_design(nominal, settings))
 
 
-def _own_eid(scenario: Scenario) -> EIDSettings | ObserverEIDSettings:
-    own = scenario.controller
+def eid_observer_design(
+    nominal: PlantParameters, settings: ObserverEIDSettings, context: DesignContext
+) -> ObserverEIDDesign:
+    """The Kalman estimator's EID design for the loop of ``context`` (remembered by
+    value, :mod:`flexjoint.design.cache`)."""
+    Ts = settings.kalman.sample_time or context.noise_sample_time
+    if Ts is None:
+        raise ScenarioError(
+            f"scenario {context.name!r}: estimator 'observer' of a continuous controller needs "
+            "'controller.kalman.sample_time' (the period of the readings' noise) or "
+            "'controller.sample_time'"
+        )
+    angle = settings.linearization_angle
+    if angle is None:
+        angle = context.linearization_angle
+    if angle is None:
+        raise ScenarioError(f"scenario {context.name!r}: the observer design needs a "
+                            "linearisation angle (controller.linearization_angle)")
+    return observer_design(nominal, settings, Ts, angle)
+
+
+def _own_eid(own: Any) -> EIDSettings | ObserverEIDSettings:
     return own if isinstance(own, (EIDSettings, ObserverEIDSettings)) else PAPER_EID
 
 
@@ -288,7 +352,7 @@ for _entry in (
         name="pd",
         settings_type=PDSettings,
         build=on_nominal(pd_controller),
-        defaults=lambda s: PDSettings(),
+        defaults=lambda own: PDSettings(),
         summary="PD on the motor angle with gravity compensation (Tomei 1991)",
         build_arm=_arm_pd,
         arm_defaults=_arm_pd_settings,
@@ -297,20 +361,19 @@ for _entry in (
         name="fl",
         settings_type=FLSettings,
         build=on_nominal(fl_controller),
-        defaults=lambda s: FLSettings(),
+        defaults=lambda own: FLSettings(),
         matches=lambda c: c.measurement is FLMeasurement.TRACKER,
         summary="feedback linearisation on the tracker's derivatives",
         build_arm=_arm_fl,
-        arm_defaults=lambda s: FLSettings(
-            feedback=s.controller[0].feedback,
-            gamma=getattr(s.controller[0], "gamma", FLSettings().gamma),
+        arm_defaults=lambda own: FLSettings(
+            feedback=own[0].feedback, gamma=getattr(own[0], "gamma", FLSettings().gamma)
         ),
     ),
     ControllerEntry(
         name="fl-oracle",
         settings_type=FLSettings,
         build=on_nominal(fl_controller),
-        defaults=lambda s: FLSettings(
+        defaults=lambda own: FLSettings(
             feedback=FeedbackWeights(q2=ORACLE_Q2), measurement=FLMeasurement.ORACLE
         ),
         toml_type="fl",
@@ -323,19 +386,19 @@ for _entry in (
         name="eso",
         settings_type=ESOSettings,
         build=on_nominal(eso_controller),
-        defaults=lambda s: ESOSettings(),
+        defaults=lambda own: ESOSettings(),
         summary="linear ADRC: extended state observer on the flat output",
         build_arm=_arm_eso,
-        arm_defaults=lambda s: ESOSettings(),
+        arm_defaults=lambda own: ESOSettings(),
     ),
     ControllerEntry(
         name="smc",
         settings_type=SMCSettings,
         build=on_nominal(smc_controller),
-        defaults=lambda s: SMCSettings(),
+        defaults=lambda own: SMCSettings(),
         summary="sliding mode on the tracker's derivatives, boundary layer",
-        arm_refusal="its sliding term acts inside the single link's torque law, and the arm's "
-        "converter law has none",
+        build_arm=_arm_smc,
+        arm_defaults=_arm_smc_settings,
     ),
 ):
     register_controller(_entry)

@@ -72,15 +72,17 @@ def arm_controller_model(digital: ArmDigitalController) -> ArmControllerModel:
     Raises
     ------
     ParameterError
-        For the linear law (the baselines' feed-forward has no C form here), a start
+        For the linear and sliding laws (the baselines' have no C form here), a start
         that is not affine in the first readings and references, or a reference
         without a closed form.
     """
     c, d = digital.controller, digital.discrete
-    if c.law is ArmLaw.LINEAR:
+    if c.law is ArmLaw.LINEAR or c.law is ArmLaw.SLIDING:
+        what = ("linear law with its inverse-dynamics feed-forward"
+                if c.law is ArmLaw.LINEAR else "sliding term")
         raise ParameterError(
             f"{c.name}: the C export writes the arm's converter laws (EID); this controller's "
-            "linear law with its inverse-dynamics feed-forward has no C form"
+            f"{what} has no C form"
         )
     H, G, Ic, g, K, I, Dd = c.converter_constants()  # noqa: E741 - the model's symbol
     states = tuple(f"joint {i + 1} {label}" for i, chain in enumerate(c.chains)
@@ -89,7 +91,7 @@ def arm_controller_model(digital: ArmDigitalController) -> ArmControllerModel:
         name=c.name, n=c.n, sample_time=d.sample_time, method=d.method.value, states=states,
         Phi=d.Phi, Gamma_s=d.Gamma_s, Gamma_h=d.Gamma_h, M=d.M, S=d.S, C=c.C, D=c.D,
         chain_states=c.chain_states, law=int(c.law),
-        gravity_scale=c.kernel_parts()[6], H=H, G=G, Ic=Ic, g=float(g), K=K, I=I,
+        gravity_scale=c.kernel_parts().gravity_scale, H=H, G=G, Ic=Ic, g=float(g), K=K, I=I,
         decoupling=Dd, torque_limit=digital.torque_limit, delay=digital.computation_delay,
         start_map=digital.start_map, start_inverse=digital.start_inverse,
         references=tuple(reference_model(r) for r in digital.references),

@@ -103,7 +103,7 @@ def run_arm_sampled_batch(
     # numba's parallel loop takes arrays and scalars, not records: every record is taken
     # apart here and built again inside it
     Phi, Gs, Gh, M, S = step.disc
-    A, B, C, D, chain_states, law, scale = step.ctrl
+    A, B, C, D, chain_states, law, scale, sliding = step.ctrl
     cH, cG, cIc, cg, cK, cI, cD = step.conv
     eps1, eps2, gains = dist
     bias, noise, kind, corrupt, quantum = encoders
@@ -120,7 +120,7 @@ def run_arm_sampled_batch(
                   ws6.copy(), ws7.copy())  # fmt: skip
         own = ArmStepArguments(
             xi0.copy(), held0.copy(), ArmDiscreteParts(Phi, Gs, Gh, M, S),
-            ArmLawParts(A, B, C, D, chain_states, law, scale),
+            ArmLawParts(A, B, C, D, chain_states, law, scale, sliding),
             ArmModelConstants(cH, cG, cIc, cg, cK, cI, cD), ref, ff, limit, delay, bound,
             own_ws, out0.copy(),
         )

@@ -44,7 +44,7 @@ def scenario_controller(
     ``scenario.allow_uncertified``); the baselines have no certificate.
     """
     if not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
-        return build_controller(scenario), ""
+        return controller_of(scenario), ""
     design = scenario.design
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     certificate = scenario.certificate
@@ -52,7 +52,7 @@ def scenario_controller(
         reasons = "; ".join(certificate.failures())
         return None, f"design refused: {reasons} (pass allow_uncertified to simulate anyway)"
     if isinstance(design, ObserverEIDDesign):
-        return build_controller(scenario), ""
+        return controller_of(scenario), ""
     return cached_eid_controller(design), ""
 
 
@@ -64,6 +64,12 @@ def cached_eid_controller(design: EIDDesign) -> Controller:
     if design not in _CONTROLLERS:
         _CONTROLLERS[design] = eid_controller(design)
     return _CONTROLLERS[design]
+
+
+def controller_of(scenario: Scenario) -> Controller:
+    """The registered controller of ``scenario.controller``, designed from
+    ``scenario.nominal`` for the scenario's loop (no certificate check)."""
+    return build_controller(scenario.nominal, scenario.controller, scenario.design_context)
 
 
 def run_options(scenario: Scenario) -> RunOptions:
