@@ -262,22 +262,30 @@ def test_engine_matches_an_independent_arm_and_controller() -> None:
         assert np.max(np.abs(sol.y[k * n : (k + 1) * n].T - engine)) <= 2 * estimate + 1e-9
 
 
-@pytest.mark.parametrize("baseline", ["pd", "fl"])
+@pytest.mark.parametrize("baseline", ["pd", "fl", "smc"])
 def test_one_link_baselines_equal_the_single_link_ones(baseline: str) -> None:
-    # the arm PD (inverse-dynamics feed-forward) and FL (converter) on one link are the
-    # single-link baselines: same runs to the two engines' accuracy (1e-6 rad bar)
-    import dataclasses
-
-    from flexjoint.control.arm_baselines import arm_fl_controller, arm_pd_controller
+    """The arm PD (inverse-dynamics feed-forward), FL and SMC (through the converter) on
+    one link are the single-link baselines: the same runs to the two engines' accuracy
+    (1e-6 rad bar). The sliding mode's single link runs at a 1 ms step: at
+    paper-position's 40 ms its own run is 0.012 rad from its converged one, while at
+    1 ms and 0.1 ms it is within 1e-7 rad of the arm engine (measured 7.5e-11 rad)."""
+    from flexjoint.control.arm_baselines import (
+        arm_fl_controller,
+        arm_pd_controller,
+        arm_smc_controller,
+    )
     from flexjoint.control.baselines.fl import FLSettings
     from flexjoint.control.baselines.pd import PDSettings
+    from flexjoint.control.baselines.smc import SMCSettings
 
-    scenario = flexjoint.load_scenario("paper-position")
-    settings = PDSettings() if baseline == "pd" else FLSettings()
-    single = flexjoint.simulate(dataclasses.replace(scenario, controller=settings))
-    nominal = ArmParameters.from_single_link(scenario.nominal)
-    controller = (arm_pd_controller(nominal, settings) if baseline == "pd"
-                  else arm_fl_controller(nominal, settings))
+    builders = {"pd": (PDSettings(), arm_pd_controller), "fl": (FLSettings(), arm_fl_controller),
+                "smc": (SMCSettings(), arm_smc_controller)}
+    settings, build = builders[baseline]
+    scenario = dataclasses.replace(flexjoint.load_scenario("paper-position"), controller=settings)
+    if baseline == "smc":
+        scenario = dataclasses.replace(scenario, solver=SolverOptions(step=1e-3))
+    single = flexjoint.simulate(scenario)
+    controller = build(ArmParameters.from_single_link(scenario.nominal), settings)
     arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant), controller,
                        [scenario.reference], [scenario.disturbances], [scenario.initial_state],
                        RunOptions(scenario.duration, scenario.output_step))
@@ -624,25 +632,3 @@ def test_arm_scenarios_compare_by_value() -> None:
     assert dataclasses.replace(first, uncertainty={"stiffness": 0.3}) != first
     assert len({first, second}) == 1
 
-
-def test_one_link_sliding_mode_equals_the_single_link_one() -> None:
-    # the arm's sliding law on one link is the single-link SMC (Slotine & Li's boundary
-    # layer through the converter). The single link runs at a 1 ms step here: at the
-    # preset's 40 ms step its own run is 0.012 rad from its converged one, while at 1 ms
-    # and 0.1 ms it is within 1e-7 rad of the arm engine (measured 7.5e-11 rad)
-    import dataclasses
-
-    from flexjoint.control.arm_baselines import arm_smc_controller
-    from flexjoint.control.baselines.smc import SMCSettings
-
-    scenario = dataclasses.replace(flexjoint.load_scenario("paper-position"),
-                                   controller=SMCSettings(), solver=SolverOptions(step=1e-3))
-    single = flexjoint.simulate(scenario)
-    controller = arm_smc_controller(ArmParameters.from_single_link(scenario.nominal),
-                                    SMCSettings())
-    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant), controller,
-                       [scenario.reference], [scenario.disturbances], [scenario.initial_state],
-                       RunOptions(scenario.duration, scenario.output_step))
-    assert arm.ok and single.ok
-    assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
-    assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3

@@ -59,7 +59,7 @@ from ..model.arm_dynamics import (
     mass_matrix,
     static_rate,
 )
-from .arm_kernel_records import ArmLawParts, ArmModelConstants
+from .arm_kernel_records import ArmLawParts, ArmPlant
 from .base import FEATURES, controller_inputs
 from .linear import LinearPart
 
@@ -170,13 +170,12 @@ class ArmController:
         return float(np.max(np.abs(np.linalg.eigvals(self.A))))
 
     @cached_property
-    def _constants(self) -> ArmModelConstants:
+    def _constants(self) -> ArmPlant:
         H, G, Ic = self.nominal.dynamics_coefficients()
         arm = self.nominal
-        return ArmModelConstants(H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia,
-                                 self.decoupling)
+        return ArmPlant(H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
 
-    def converter_constants(self) -> ArmModelConstants:
+    def converter_constants(self) -> ArmPlant:
         """The nominal arm, for the compiled law's ``conv``
         (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
         return self._constants
@@ -187,7 +186,8 @@ class ArmController:
         sliding = np.zeros((self.n, 2)) if self.sliding is None else self.sliding
         return ArmLawParts(self.A, self.B, self.C, self.D, self.chain_states, int(self.law),
                            np.ascontiguousarray(scale, dtype=np.float64),
-                           np.ascontiguousarray(sliding, dtype=np.float64))
+                           np.ascontiguousarray(sliding, dtype=np.float64),
+                           np.ascontiguousarray(self.decoupling, dtype=np.float64))
 
     def initial_state(self, q0: Array, theta0: Array, reference0: Array) -> Array:
         """Controller state at t = 0: each joint's start rule; ``reference0`` is (n, 5)."""
@@ -253,12 +253,12 @@ class ArmController:
             return np.asarray(v[:, 0] + self.feedforward_table(reference[:, :, None])[:, 0])
         X = x.reshape(self.n, self.chain_states)
         if self.law is ArmLaw.KALMAN_CONVERTER:
-            K, D = self._constants.K, self._constants.decoupling
+            K, D = self._constants.K, self.decoupling
             z4 = w.reshape(self.n, CHAIN_INPUTS)[:, JERK] + X[:, D1_RATE] * D / K
         else:
             z4 = X[:, 3]
         return arm_converter(self.equivalent_input(v), v[:, 1], v[:, 2], z4, q, theta,
-                             reference, *self.converter_constants())
+                             reference, *self.converter_constants(), self.decoupling)
 
     def equivalent_input(self, v: Array) -> Array:
         """``u_e`` per joint from the outputs ``v`` (n, 4): ``v_i,0``, less the sliding

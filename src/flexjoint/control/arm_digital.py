@@ -250,11 +250,11 @@ class ArmDigitalController:
         if c.law is ArmLaw.KALMAN_CONVERTER:
             if f is None:
                 raise ValueError("the Kalman-derivative law needs the held features")
-            z4 = f[c.n :] + X[:, D1_RATE] * constants[6] / constants[4]  # j + ḋ̂1/J
+            z4 = f[c.n :] + X[:, D1_RATE] * c.decoupling / constants.K  # j + ḋ̂1/J
         else:
             z4 = X[:, 3]
         return arm_converter(c.equivalent_input(v), v[:, 1], v[:, 2], z4, q, theta, r,
-                             *constants)
+                             *constants, c.decoupling)
 
     def _readings(
         self, q: Sequence[float] | Array, theta: Sequence[float] | Array, initial: bool

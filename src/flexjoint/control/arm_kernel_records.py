@@ -17,7 +17,8 @@ Array = NDArray[np.float64]
 
 class ArmLawParts(NamedTuple):
     """The controller's linear part and law (``ctrl`` of
-    :func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
+    :func:`~flexjoint.control.arm_law_kernel.arm_torque`; its ``conv`` is the nominal
+    :class:`ArmPlant`)."""
 
     A: Array
     """State matrix of every chain, block diagonal."""
@@ -36,11 +37,13 @@ class ArmLawParts(NamedTuple):
     """``1/(mgL)_i`` where a chain reads ``g̃_i``, else 0."""
     sliding: Array
     """(n, 2): switching gain k and boundary layer φ per joint (law 3; else zeros)."""
+    decoupling: Array
+    """(n,): each chain's coefficient ``D_i`` of the ë estimate in the converter, 1/s²."""
 
 
-class ArmModelConstants(NamedTuple):
-    """The nominal arm the converter inverts (``conv`` of
-    :func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
+class ArmPlant(NamedTuple):
+    """An arm's model as the kernels read it: the nominal arm a converter inverts, or the
+    true arm an engine integrates (in a batch, each array with a leading run axis)."""
 
     H: Array
     """Mass-matrix coefficients (``ArmParameters.dynamics_coefficients``)."""
@@ -54,8 +57,6 @@ class ArmModelConstants(NamedTuple):
     """Joint stiffnesses, N·m/rad."""
     I: Array  # noqa: E741 - the paper's symbol
     """Motor inertias, kg·m²."""
-    decoupling: Array
-    """Per-joint coefficient of the tracker's ë estimate in the converter."""
 
 
 class ArmDiscreteParts(NamedTuple):
@@ -78,7 +79,7 @@ class ArmStepArguments(NamedTuple):
     """(4, n): last good q, θ; the command in flight; replaced-reading counters."""
     disc: ArmDiscreteParts
     ctrl: ArmLawParts
-    conv: ArmModelConstants
+    conv: ArmPlant
     ref: Array
     """(n, 5, samples) reference and its four derivatives at the samples."""
     ff: Array

@@ -96,9 +96,10 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
     ``τ = v0 + ff``, law 1 the converter, law 2 the converter on Kalman derivatives, law
     3 the converter with each joint's sliding term (:mod:`flexjoint.control.arm_base`);
     ``g̃`` is filled when ``gravity_scale`` is not all zero, ``a`` and ``j`` under law 2.
-    ``conv`` is an :class:`~flexjoint.control.arm_kernel_records.ArmModelConstants`."""
+    ``conv`` is the nominal :class:`~flexjoint.control.arm_kernel_records.ArmPlant`."""
     C, D, cs, law, scale = ctrl.C, ctrl.D, ctrl.chain_states, ctrl.law, ctrl.gravity_scale
-    H, G, Ic, g, K, I, Dd = conv  # noqa: E741 - the model's symbol
+    H, G, Ic, g, K, I = conv  # noqa: E741 - the model's symbol
+    Dd = ctrl.decoupling
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
     n = q.shape[0]
     for i in range(n):

@@ -84,7 +84,8 @@ def arm_controller_model(digital: ArmDigitalController) -> ArmControllerModel:
             f"{c.name}: the C export writes the arm's converter laws (EID); this controller's "
             f"{what} has no C form"
         )
-    H, G, Ic, g, K, I, Dd = c.converter_constants()  # noqa: E741 - the model's symbol
+    H, G, Ic, g, K, I = c.converter_constants()  # noqa: E741 - the model's symbol
+    Dd = c.decoupling
     states = tuple(f"joint {i + 1} {label}" for i, chain in enumerate(c.chains)
                    for label in chain.linear.states)  # fmt: skip
     return ArmControllerModel(

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .._validation import positive
 from ..control.arm_base import CHAIN_OUTPUTS, ArmController
-from ..control.arm_kernel_records import ArmLawParts, ArmModelConstants
+from ..control.arm_kernel_records import ArmLawParts
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
@@ -170,7 +170,7 @@ class _Loop:
     grid: ArmGrid
     x0: Array
     ctrl: ArmLawParts
-    conv: ArmModelConstants
+    conv: ArmPlant
     dist: ArmDisturbanceTables
     refs: ArmReferenceTables
 

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..control.arm_kernel_records import ArmPlant
 from ..control.arm_law_kernel import (
     BIAS,
     PHI,
@@ -39,23 +40,6 @@ from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 
 Array = NDArray[np.float64]
 _jit = numba.njit(cache=True, error_model="numpy")
-
-
-class ArmPlant(NamedTuple):
-    """The true arm the kernels integrate; in a batch, each array has a leading run axis."""
-
-    H: Array
-    """Mass-matrix coefficients (``ArmParameters.dynamics_coefficients``)."""
-    G: Array
-    """Gravity coefficients."""
-    Ic: Array
-    """Constant inertia terms."""
-    g: float
-    """Gravity, m/s²."""
-    K: Array
-    """Joint stiffnesses, N·m/rad."""
-    I: Array  # noqa: E741 - the paper's symbol
-    """Motor inertias, kg·m²."""
 
 
 class ArmDisturbanceTables(NamedTuple):

@@ -13,11 +13,11 @@ from ..control.arm_digital_step import arm_digital_step
 from ..control.arm_kernel_records import (
     ArmDiscreteParts,
     ArmLawParts,
-    ArmModelConstants,
+    ArmPlant,
     ArmStepArguments,
 )
 from ..control.arm_law_kernel import WORK_ROWS
-from .arm_kernel import ArmDisturbanceTables, ArmPlant, plant_held
+from .arm_kernel import ArmDisturbanceTables, plant_held
 from .integrator import STATUS_OK
 from .sampled_kernel import _reading
 
@@ -103,8 +103,8 @@ def run_arm_sampled_batch(
     # numba's parallel loop takes arrays and scalars, not records: every record is taken
     # apart here and built again inside it
     Phi, Gs, Gh, M, S = step.disc
-    A, B, C, D, chain_states, law, scale, sliding = step.ctrl
-    cH, cG, cIc, cg, cK, cI, cD = step.conv
+    A, B, C, D, chain_states, law, scale, sliding, decoupling = step.ctrl
+    cH, cG, cIc, cg, cK, cI = step.conv
     eps1, eps2, gains = dist
     bias, noise, kind, corrupt, quantum = encoders
     m, h, plant_bound = held_plant
@@ -120,8 +120,8 @@ def run_arm_sampled_batch(
                   ws6.copy(), ws7.copy())  # fmt: skip
         own = ArmStepArguments(
             xi0.copy(), held0.copy(), ArmDiscreteParts(Phi, Gs, Gh, M, S),
-            ArmLawParts(A, B, C, D, chain_states, law, scale, sliding),
-            ArmModelConstants(cH, cG, cIc, cg, cK, cI, cD), ref, ff, limit, delay, bound,
+            ArmLawParts(A, B, C, D, chain_states, law, scale, sliding, decoupling),
+            ArmPlant(cH, cG, cIc, cg, cK, cI), ref, ff, limit, delay, bound,
             own_ws, out0.copy(),
         )
         work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
