@@ -632,3 +632,22 @@ def test_arm_scenarios_compare_by_value() -> None:
     assert dataclasses.replace(first, uncertainty={"stiffness": 0.3}) != first
     assert len({first, second}) == 1
 
+
+
+def test_a_sampled_loop_is_checked_once_per_value() -> None:
+    # the verdict is remembered by value: a second build of the same loop reuses it, a
+    # loop at another sample time is checked on its own
+    from flexjoint.control.discretize import Discretization
+    from flexjoint.sim.arm_digital_build import _VERDICTS, arm_digital_controller, check_arm_loop
+
+    scenario = dataclasses.replace(flexjoint.load_arm_scenario("two-link-position"),
+                                   duration=2.0)
+    first = arm_digital_controller(scenario, 2e-3, Discretization.FOH)
+    count = len(_VERDICTS)
+    second = arm_digital_controller(scenario, 2e-3, Discretization.FOH)
+    assert len(_VERDICTS) == count and first is not second
+    verdict = check_arm_loop(second, scenario.nominal, scenario.duration)
+    assert verdict is check_arm_loop(first, scenario.nominal, scenario.duration)
+    other = arm_digital_controller(scenario, 4e-3, Discretization.FOH)
+    assert len(_VERDICTS) == count + 1
+    assert check_arm_loop(other, scenario.nominal, 2.0).spectral_radius != verdict.spectral_radius

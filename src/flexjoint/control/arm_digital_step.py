@@ -18,7 +18,7 @@ import numpy as np
 
 from ..model.arm_dynamics import absolute_into, inverse_dynamics_into
 from .arm_base import ACCELERATION, JERK
-from .arm_law_kernel import INPUTS, PHI, SCRATCH, TAU, ZERO, arm_torque
+from .arm_law_kernel import INPUTS, PHI, SCRATCH, TAU, ZERO, any_nonzero, arm_torque
 
 SAMPLED_PER_JOINT = 8
 """``[q, θ, r0..r4, g̃]`` per joint: :data:`flexjoint.control.arm_digital.SAMPLED`."""
@@ -70,7 +70,7 @@ def arm_digital_step(
         else:
             held[3, BAD_THETA] += 1.0
     q, theta = held[0], held[1]
-    gravity = np.any(scale != 0.0)
+    gravity = any_nonzero(scale)
     if gravity:
         absolute_into(q, work[PHI])
         inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], conv.H, conv.G, conv.Ic,

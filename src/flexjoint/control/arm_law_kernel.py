@@ -50,6 +50,15 @@ def workspace(n, states):  # pragma: no cover - compiled
 
 
 @_jit
+def any_nonzero(a):  # pragma: no cover - compiled
+    """Whether an entry of ``a`` is not 0 (a loop: ``np.any(a != 0)`` allocates per call)."""
+    for i in range(a.shape[0]):  # noqa: SIM110 - a generator is not compiled by numba here
+        if a[i] != 0.0:
+            return True
+    return False
+
+
+@_jit
 def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
     """``out = M⁻¹ b`` for a symmetric positive definite ``M`` (n small), ``L`` scratch.
 
@@ -108,7 +117,7 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         w[INPUTS * i + 2] = 0.0
         for d in range(5):
             w[INPUTS * i + 3 + d] = ref[i, d, col]
-    if np.any(scale != 0.0):
+    if any_nonzero(scale):
         absolute_into(q, work[PHI])
         inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
         for i in range(n):

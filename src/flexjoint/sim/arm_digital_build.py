@@ -20,6 +20,7 @@ lags, ending ``two-link-tracking`` 0.10 / 0.07 rad off where foh ends
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,11 +60,38 @@ class ArmLoopVerdict(FrozenPointVerdict):
 def check_arm_loop(
     digital: ArmDigitalController, nominal: ArmParameters, duration: float
 ) -> ArmLoopVerdict:
-    """The verdict of the module docstring for ``digital`` on ``nominal``."""
-    worst, when, fraction = scan_frozen_points(
-        lambda t: _spectral_radius(digital, nominal, t), duration, 1.0
-    )
-    return ArmLoopVerdict(spectral_radius=worst, time=when, unstable_fraction=fraction)
+    """The verdict of the module docstring for ``digital`` on ``nominal``.
+
+    Remembered by value (the controller's matrices and law, its references, sample
+    time, discretisation, delay and limit, the arm and the duration): a scenario's
+    repeated runs, a study's chunks and a comparison check a loop once (it is
+    about 0.5 s of Jacobians on two joints, as long as the run itself)."""
+    key = _loop_key(digital, nominal, duration)
+    if key not in _VERDICTS:
+        worst, when, fraction = scan_frozen_points(
+            lambda t: _spectral_radius(digital, nominal, t), duration, 1.0
+        )
+        _VERDICTS[key] = ArmLoopVerdict(spectral_radius=worst, time=when,
+                                        unstable_fraction=fraction)
+        while len(_VERDICTS) > VERDICTS_REMEMBERED:
+            _VERDICTS.popitem(last=False)
+    return _VERDICTS[key]
+
+
+VERDICTS_REMEMBERED = 64
+_VERDICTS: OrderedDict[tuple[object, ...], ArmLoopVerdict] = OrderedDict()
+
+
+def _loop_key(digital: ArmDigitalController, nominal: ArmParameters,
+              duration: float) -> tuple[object, ...]:
+    c = digital.controller
+    law = c.kernel_parts()
+    arrays = (law.A, law.B, law.C, law.D, law.gravity_scale, law.sliding, law.decoupling,
+              *(() if c.feedforward is None else (c.feedforward,)))
+    return (c.name, int(c.law), c.nominal, tuple(a.tobytes() for a in arrays),
+            tuple(a.shape for a in arrays), digital.references, digital.sample_time,
+            digital.discrete.method, digital.computation_delay, digital.torque_limit,
+            nominal, float(duration))
 
 
 def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float) -> float:
