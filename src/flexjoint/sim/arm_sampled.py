@@ -230,7 +230,7 @@ def simulate_arm_sampled_batch(
     N = round(positive("duration", options.duration) / Ts) + 1
     check_memory(float(runs) * N * 3 * n, f"a batch of {runs} sampled arm runs",
                  "the runs per chunk (--chunk-size) or duration")
-    q, theta, tau = (np.zeros((runs, N, n)) for _ in range(3))
+    angles, tau = np.zeros((runs, N, 2 * n)), np.zeros((runs, N, n))
     rows = np.zeros(runs, dtype=np.int64)
     status = np.zeros(runs, dtype=np.int64)
     steps = np.array([_substeps(arm, Ts) for arm in arms])
@@ -241,21 +241,24 @@ def simulate_arm_sampled_batch(
         plants = ArmPlant(H=np.stack([p.H for p in each]), G=np.stack([p.G for p in each]),
                           Ic=np.stack([p.Ic for p in each]), g=arms[0].g,
                           K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
-        gq, gt, gtau = (np.zeros((group.size, N, n)) for _ in range(3))
+        whole = group.size == runs  # the usual case: write into the batch's own arrays
+        g_angles = angles if whole else np.zeros((group.size, N, 2 * n))
+        g_tau = tau if whole else np.zeros((group.size, N, n))
         grows = np.zeros(group.size, dtype=np.int64)
         gstatus = np.zeros(group.size, dtype=np.int64)
         with kernel_threads(threads):
             announce(run_arm_sampled_batch, "sampled-data arm batch")
             run_arm_sampled_batch(setup.x0, setup.held_plant, plants, setup.dist,
-                                  setup.encoders, setup.step, gq, gt, gtau, grows, gstatus)
-        q[group], theta[group], tau[group] = gq, gt, gtau
+                                  setup.encoders, setup.step, g_angles, g_tau, grows, gstatus)
+        if not whole:
+            angles[group], tau[group] = g_angles, g_tau
         rows[group], status[group] = grows, gstatus
         if done is not None:
             for _ in group:
                 done()
     t = np.arange(N, dtype=np.float64) * Ts
     return ArmBatch(
-        t=t, q=q, theta=theta, tau=tau,
+        t=t, q=angles[:, :, :n], theta=angles[:, :, n:], tau=tau,
         reference=np.stack([ref.evaluate(t) for ref in digital.references]),
         rows=rows,
         status=tuple(Status.OK if s == STATUS_OK else Status.DIVERGED for s in status),

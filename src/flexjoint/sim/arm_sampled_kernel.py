@@ -74,7 +74,7 @@ def run_arm_sampled(
         arm_digital_step(readings[0], readings[1], k, step.xi, step.held, step.disc, step.ctrl,
                          step.conv, step.ref, step.ff, step.limit, step.delay, step.bound,
                          step.ws, out)  # fmt: skip
-        for i in range(4 * n):
+        for i in range(states.shape[1]):  # 4n, or 2n to keep q and θ only
             states[k, i] = x[i]
         for i in range(n):
             torques[k, i] = out[i]
@@ -88,18 +88,18 @@ def run_arm_sampled(
 
 @numba.njit(cache=True, error_model="numpy", parallel=True)
 def run_arm_sampled_batch(
-    x0, held_plant, plants, dist, encoders, step, q, theta, tau, rows, status
+    x0, held_plant, plants, dist, encoders, step, angles, tau, rows, status
 ):  # pragma: no cover - compiled
     """:func:`run_arm_sampled` over every sample for many true arms, one thread per run.
 
     ``plants`` is an :class:`~flexjoint.sim.arm_kernel.ArmPlant` whose arrays have a
     leading run axis; every run starts from ``x0`` and from a copy of the controller's
     reset state in ``step``, reads the same encoder realisation and writes its q, θ and
-    acting τ into ``q[r]``, ``theta[r]``, ``tau[r]`` (samples, n), its rows and status
-    into ``rows[r]``, ``status[r]``.
+    acting τ into ``angles[r]`` (samples, 2n: q then θ) and ``tau[r]`` (samples, n), its
+    rows and status into ``rows[r]``, ``status[r]``.
     """
     n = x0.shape[0] // 4
-    samples = q.shape[1]
+    samples = angles.shape[1]
     # numba's parallel loop takes arrays and scalars, not records: every record is taken
     # apart here and built again inside it
     Phi, Gs, Gh, M, S = step.disc
@@ -125,18 +125,11 @@ def run_arm_sampled_batch(
             own_ws, out0.copy(),
         )
         work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
-        states = np.zeros((samples, 4 * n))
-        torques = np.zeros((samples, n))
         x = x0.copy()
         code, written = run_arm_sampled(
             x, 0, samples - 1, HeldPlant(m, h, plant_bound), plant,
             ArmDisturbanceTables(eps1, eps2, gains),
-            ArmEncoders(bias, noise, kind, corrupt, quantum), own, work, states, torques,
+            ArmEncoders(bias, noise, kind, corrupt, quantum), own, work, angles[r], tau[r],
             np.zeros((2, n)),
         )
         status[r], rows[r] = code, written
-        for k in range(written):
-            for i in range(n):
-                q[r, k, i] = states[k, i]
-                theta[r, k, i] = states[k, n + i]
-                tau[r, k, i] = torques[k, i]
