@@ -149,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument("--workers", type=int, help="compiled threads (default: one per core)")
     mc.add_argument("--resume", action="store_true", help="complete an interrupted study")
     mc.add_argument("--chunk-size", type=int, default=None,
-                    help="runs per chunk (default 500; an arm 200, a digital arm 20)")
+                    help="runs per chunk (default 500; an arm 200, a digital arm 100)")
     where = mc.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster")
     where.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster")
