@@ -22,6 +22,7 @@ nav:
       - The digital controller: digital.md
       - Estimation on coarse encoders: estimation.md
       - Deploying to a C rig: deploy.md
+      - Identifying the model from a log: identification.md
       - The integrator: integrator.md
       - Multi-link arms: multilink.md
       - Performance: performance.md

@@ -40,6 +40,8 @@ COMMANDS = (
     ("multilink compare",
      ["-m", "flexjoint.cli", "compare", "two-link-tracking", "--controllers",
       "eid,eid-no-estimate,fl,pd,smc", "--out", "multilink/compare"]),
+    ("identification",
+     [str(ROOT / "examples" / "identify_rig.py"), "--out", "identification"]),
     ("multilink encoders",
      [str(ROOT / "examples" / "arm_encoders.py"), "--out", "multilink/encoders"]),
     ("multilink montecarlo",

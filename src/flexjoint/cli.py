@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 from ._io import printable, quote
 from ._version import __version__
-from .errors import DesignError, FlexjointError, ScenarioError
+from .errors import DesignError, FlexjointError, ParameterError, ScenarioError
 from .scenario_files import preset_description, preset_names
 
 if TYPE_CHECKING:
@@ -62,6 +62,7 @@ EXAMPLES = {
     "montecarlo": "flexjoint montecarlo position-4096 --runs 1000 --seed 1 --out results/mc",
     "export": "flexjoint export position-4096 --sample-time 1e-3 --out results/ctrl",
     "reproduce": "flexjoint reproduce --out results",
+    "identify": "flexjoint identify rig.csv --out results/identified --like position-4096",
 }
 
 
@@ -165,6 +166,19 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument(
         "--name", default="fj", help="prefix of the C identifiers (fj gives fj_step, ...)"
     )
+    ident = _command(sub, "identify", "identify the model from a rig's log of angles and torque")
+    ident.add_argument("log", type=Path, help="CSV with a header row holding t, q, theta, tau")
+    ident.add_argument("--out", type=Path, required=True, help="output folder")
+    ident.add_argument("--like", default="position-4096",
+                       help="the preset whose task plant.toml keeps (default position-4096)")
+    ident.add_argument("--columns", metavar="MAP",
+                       help="header names of t, q, theta, tau where they differ: q=link,...")
+    ident.add_argument("--units", choices=("rad", "deg", "counts"), default="rad",
+                       help="of the angle columns")
+    ident.add_argument("--counts-per-revolution", type=int, metavar="N",
+                       help="encoder counts per turn, for --units counts")
+    ident.add_argument("--gravity", type=float, metavar="G",
+                       help="g in m/s², for m = mgL/(g L) (default: the --like preset's)")
     rep = _command(sub, "reproduce", "reproduce the paper's two simulations")
     rep.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     return parser
@@ -256,7 +270,32 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _montecarlo(args)
     if args.command == "export":
         return _export(args.scenario, args.sample_time, args.out, args.name)
+    if args.command == "identify":
+        return _identify(args)
     return _reproduce(args.out)
+
+
+def _identify(args: argparse.Namespace) -> int:
+    """Identify the model from ``args.log``; nothing is written on bad input."""
+    from .analysis.identify import PARAMETER_UNITS, PARAMETERS, identify
+    from .analysis.log_file import parse_columns, read_log
+    from .report.identification import write_identification
+    from .scenario_files import read_scenario_text
+
+    read_scenario_text(args.like)  # an unknown preset fails before the fit
+    if args.gravity is not None and not (math.isfinite(args.gravity) and args.gravity > 0):
+        raise ParameterError(f"--gravity must be a positive number of m/s², got {args.gravity}")
+    log = read_log(args.log, parse_columns(args.columns), args.units, args.counts_per_revolution)
+    result = identify(log)
+    written = write_identification(result, args.out, args.like, args.gravity, str(args.log))
+    for name in PARAMETERS:
+        print(f"{name:>14} = {result.values[name]:.6g} ± {result.std[name]:.2g} "
+              f"{PARAMETER_UNITS[name]}")
+    print(f"condition number {result.condition_number:.3g}; RMS residual "
+          f"{result.rms['q'] * 1e3:.3g} mrad (q), {result.rms['theta'] * 1e3:.3g} mrad (θ); "
+          f"{result.samples} samples")
+    print(f"wrote {args.out / written[0]}, {', '.join(written[1:])}")
+    return 0
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario | ArmScenario:
