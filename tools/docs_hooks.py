@@ -40,6 +40,8 @@ COMMANDS = (
     ("multilink compare",
      ["-m", "flexjoint.cli", "compare", "two-link-tracking", "--controllers",
       "eid,eid-no-estimate,fl,pd,smc", "--out", "multilink/compare"]),
+    ("excite",
+     ["-m", "flexjoint.cli", "excite", "position-4096", "--out", "excite"]),
     ("identification",
      [str(ROOT / "examples" / "identify_rig.py"), "--out", "identification"]),
     ("multilink encoders",

@@ -75,6 +75,7 @@ if TYPE_CHECKING:
     from .model.sensors import SensorModel as SensorModel
     from .model.uncertainty import UncertaintySet as UncertaintySet
     from .reference import FilteredSinusoid as FilteredSinusoid
+    from .reference import Multisine as Multisine
     from .reference import RestToRest as RestToRest
     from .reference import SetPoint as SetPoint
     from .scenario import Scenario as Scenario
@@ -153,6 +154,7 @@ _EXPORTS = {
     "SensorModel": ".model.sensors",
     "UncertaintySet": ".model.uncertainty",
     "FilteredSinusoid": ".reference",
+    "Multisine": ".reference",
     "RestToRest": ".reference",
     "SetPoint": ".reference",
     "Scenario": ".scenario",
@@ -218,6 +220,7 @@ __all__ = [
     "Link",
     "LowPassFilter",
     "Metrics",
+    "Multisine",
     "ObserverEIDSettings",
     "ObserverStart",
     "ObserverWeighting",

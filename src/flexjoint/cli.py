@@ -63,6 +63,7 @@ EXAMPLES = {
     "export": "flexjoint export position-4096 --sample-time 1e-3 --out results/ctrl",
     "reproduce": "flexjoint reproduce --out results",
     "identify": "flexjoint identify rig.csv --out results/identified --like position-4096",
+    "excite": "flexjoint excite position-4096 --out results/experiment",
 }
 
 
@@ -166,6 +167,12 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument(
         "--name", default="fj", help="prefix of the C identifiers (fj gives fj_step, ...)"
     )
+    exc = _command(sub, "excite", "design an identification experiment for the rig")
+    exc.add_argument("scenario", help="preset name or path to a single-link scenario file")
+    exc.add_argument("--out", type=Path, required=True, help="new or empty output folder")
+    exc.add_argument("--duration", type=float, default=40.0, help="length of the log, s")
+    exc.add_argument("--amplitude", type=float, metavar="A",
+                     help="RMS of the reference, rad, before the limits lower it (default 0.3)")
     ident = _command(sub, "identify", "identify the model from a rig's log of angles and torque")
     ident.add_argument("log", type=Path, help="CSV with a header row holding t, q, theta, tau")
     ident.add_argument("--out", type=Path, required=True, help="output folder")
@@ -272,7 +279,39 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _export(args.scenario, args.sample_time, args.out, args.name)
     if args.command == "identify":
         return _identify(args)
+    if args.command == "excite":
+        return _excite(args)
     return _reproduce(args.out)
+
+
+def _excite(args: argparse.Namespace) -> int:
+    """Design and write the identification experiment of ``args.scenario``."""
+    import numpy as np
+
+    from .analysis.excitation import design_experiment
+    from .export.c_export import check_out
+    from .report.excitation import write_experiment
+
+    check_out(args.out)
+    scenario = _link_scenario(args.scenario, "excite",
+                              "designs one joint's experiment (the identified model is a single "
+                              "link); an arm's joints are identified one at a time")
+    experiment = design_experiment(scenario, args.duration, args.amplitude)
+    written = write_experiment(experiment, args.scenario, args.out)
+    pd, ref, m = experiment.pd, experiment.reference, experiment.margins
+    run = experiment.nominal_run
+    print(f"PD kp = {pd.kp:.4g} N·m/rad, kd = {pd.kd:.4g} N·m·s/rad (bandwidth "
+          f"{experiment.bandwidth:.3g} rad/s): phase margin {m.phase_margin:.1f}° at the plant "
+          f"input, delay margin {m.delay_margin * 1e3:.0f} ms")
+    print(f"multisine: {ref.tones} tones {ref.lowest:.3g}-{ref.highest:.3g} Hz, "
+          f"{ref.amplitude:.3g} rad RMS, {ref.fade_in:g} s fade-in; on the nominal model "
+          f"|τ| <= {np.max(np.abs(run.tau)):.3g} N·m, q in [{run.q.min():.3g}, "
+          f"{run.q.max():.3g}] rad")
+    print(f"condition number of the regressor {experiment.condition_number:.3g}")
+    print(f"wrote {args.out / written[0]}, {', '.join(written[1:])}")
+    print(f"next: flexjoint simulate {args.out / 'experiment.toml'} --out run, then flexjoint "
+          "identify run/timeseries.csv --columns q=q_measured,theta=theta_measured")
+    return 0
 
 
 def _identify(args: argparse.Namespace) -> int:

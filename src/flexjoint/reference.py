@@ -7,6 +7,7 @@ closed form, never by finite differences.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -16,6 +17,7 @@ from numpy.polynomial import Polynomial
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import finite, in_range, non_negative, positive
+from .errors import ParameterError
 
 LARGEST = 1e6
 """Largest magnitude of a filtered sinusoid's coefficients, amplitude, frequency
@@ -268,3 +270,90 @@ class RestToRest(Reference):
     def peak_velocity(self) -> float:
         """Largest |q̇_d| of the move, rad/s (at mid-move, 315/128 · Δ/duration)."""
         return float(abs(self.end - self.start) * _BLEND.deriv()(0.5) / self.duration)
+
+
+MAX_TONES = 64
+"""Most tones of a :class:`Multisine`."""
+
+
+@dataclass(frozen=True)
+class Multisine(Reference):
+    """``offset + Σ a sin(2π f_k t + φ_k)``: ``tones`` sines of equal amplitude at
+    log-spaced frequencies from ``lowest`` to ``highest`` (Hz), with Schroeder's phases
+    ``φ_k = −π k (k − 1) / tones`` for a low crest factor. An identification
+    experiment's reference (``flexjoint excite``).
+
+    Parameters
+    ----------
+    amplitude : float
+        RMS of ``q_d − offset``, rad (> 0): each tone's amplitude is
+        ``amplitude · sqrt(2 / tones)``.
+    lowest, highest : float
+        Frequencies of the first and last tone, Hz (0 < lowest <= highest).
+    tones : int
+        Number of sines (1 to :data:`MAX_TONES`).
+    offset : float
+        rad.
+    fade_in : float
+        s (>= 0): the sum is multiplied by the rest-to-rest blend of
+        :class:`RestToRest` over ``[0, fade_in]``, so ``q_d`` starts at ``offset``
+        with its four derivatives zero (no jump for the controller to chase).
+    """
+
+    amplitude: float
+    lowest: float
+    highest: float
+    tones: int = 8
+    offset: float = 0.0
+    fade_in: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "amplitude", positive("reference.amplitude", self.amplitude))
+        object.__setattr__(self, "lowest", positive("reference.lowest", self.lowest))
+        object.__setattr__(self, "highest", positive("reference.highest", self.highest))
+        object.__setattr__(self, "offset", finite("reference.offset", self.offset))
+        object.__setattr__(self, "fade_in", non_negative("reference.fade_in", self.fade_in))
+        if self.highest < self.lowest:
+            raise ParameterError(
+                f"reference.highest ({self.highest:g} Hz) must be >= reference.lowest "
+                f"({self.lowest:g} Hz)"
+            )
+        if (isinstance(self.tones, bool) or not isinstance(self.tones, int)
+                or not 1 <= self.tones <= MAX_TONES):
+            raise ParameterError(f"reference.tones must be an integer in [1, {MAX_TONES}], "
+                                 f"got {self.tones!r}")
+
+    @property
+    def frequencies(self) -> NDArray[np.float64]:
+        """The tones' frequencies, Hz."""
+        return np.geomspace(self.lowest, self.highest, self.tones)
+
+    @property
+    def phases(self) -> NDArray[np.float64]:
+        """Schroeder's phases, rad."""
+        k = np.arange(1, self.tones + 1)
+        return -np.pi * k * (k - 1) / self.tones
+
+    def evaluate(self, t: ArrayLike) -> NDArray[np.float64]:
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        a = self.amplitude * np.sqrt(2.0 / self.tones)
+        w = 2.0 * np.pi * self.frequencies
+        angle = np.outer(w, times) + self.phases[:, None]
+        sines = np.empty((DERIVATIVES, times.size))
+        for k in range(DERIVATIVES):  # d^k/dt^k sin x = w^k sin(x + k pi/2)
+            sines[k] = a * (w[:, None] ** k * np.sin(angle + k * np.pi / 2)).sum(axis=0)
+        if self.fade_in > 0.0:  # Leibniz: (b m)^(k) = sum_j C(k, j) b^(j) m^(k-j)
+            fade = RestToRest(start=0.0, end=1.0, duration=self.fade_in).evaluate(times)
+            out = np.zeros_like(sines)
+            for k in range(DERIVATIVES):
+                for j in range(k + 1):
+                    out[k] += math.comb(k, j) * fade[j] * sines[k - j]
+        else:
+            out = sines
+        out[0] += self.offset
+        return out
+
+    @property
+    def rate(self) -> float:
+        """The fastest tone's angular frequency, rad/s."""
+        return float(2.0 * np.pi * self.highest)

@@ -7,7 +7,7 @@ Layout (every table optional unless marked; see the shipped presets)::
     [perturbation]   mode, m, L, I, J, K, tie_J_to_mL2
     [initial_state]  q, theta, q_dot, theta_dot
     [[disturbance.link]] / [[disturbance.motor]]   type = constant | sinusoid | viscous
-    [reference]      type = setpoint | filtered-sinusoid | rest-to-rest   (required)
+    [reference]      type = setpoint | filtered-sinusoid | rest-to-rest | multisine   (required)
     [controller]     type = "eid" (default), estimator = "tracker" (default):
                      gamma, disturbance_bandwidth, tracker_start, observer_start,
                      allow_uncertified  (required)
@@ -52,7 +52,7 @@ from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .model.sensors import SensorModel
 from .model.uncertainty import UncertaintySet
-from .reference import FilteredSinusoid, Reference, RestToRest, SetPoint
+from .reference import FilteredSinusoid, Multisine, Reference, RestToRest, SetPoint
 from .scenario import Scenario
 from .solver import SolverOptions
 from .specification import Specification
@@ -83,6 +83,7 @@ REFERENCE_CLASSES = {
     "setpoint": SetPoint,
     "filtered-sinusoid": FilteredSinusoid,
     "rest-to-rest": RestToRest,
+    "multisine": Multisine,
 }
 DIGITAL = dataclass_keys(DigitalSettings)
 """The digital-loop keys of ``[controller]``: the fields of :class:`DigitalSettings`."""

@@ -155,6 +155,25 @@ def identify(log: RigLog) -> Identification:
     )
 
 
+def regressor_condition(log: RigLog) -> float:
+    """The condition number :func:`identify` checks, of ``log`` (no fit): what an
+    experiment's excitation gives (``flexjoint excite``).
+
+    Raises
+    ------
+    ParameterError
+        As :func:`identify`, for too few samples or a parameter not excited.
+    """
+    dt = log.sample_time
+    window = max(2 * POLYNOMIAL_ORDER + 3, 2 * round(SMOOTHING / dt / 2) + 1)
+    used = slice(window // 2, log.samples - window // 2)
+    q, q1, q2 = (savgol_filter(log.q, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)[used]
+                 for d in range(3))
+    th, th1, th2 = (savgol_filter(log.theta, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)[used]
+                    for d in range(3))
+    return _linear_fit(q, q1, q2, th, th1, th2, log.tau[used])[1]
+
+
 def _linear_fit(q: Array, q1: Array, q2: Array, th: Array, th1: Array, th2: Array,
                 tau: Array) -> tuple[Array, float]:
     """Linear least squares: the motor equation, then the link equation with its K; the
