@@ -5,6 +5,7 @@ true plant. The multisine's derivatives against central differences."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tomllib
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 import flexjoint
 from flexjoint import cli
 from flexjoint.errors import ParameterError
+from flexjoint.model.params import Perturbation, PerturbationMode
 
 
 def test_multisine_derivatives_are_the_derivatives() -> None:
@@ -76,9 +78,24 @@ def test_the_experiment_identifies_the_true_plant(experiment: Path, tmp_path: Pa
     assert cli.main(["identify", str(run / "timeseries.csv"), "--columns",
                      "q=q_measured,theta=theta_measured", "--out", str(tmp_path / "id")]) == 0
     found = json.loads((tmp_path / "id" / "identification.json").read_text(encoding="utf-8"))
-    truth = flexjoint.load_scenario("position-4096").true_plant
+    rig = flexjoint.load_scenario("position-4096")
+    truth = rig.true_plant
     for name, value in (("J", truth.J), ("I", truth.I), ("K", truth.K), ("mgL", truth.mgL)):
         assert found["parameters"][name]["value"] == pytest.approx(value, rel=0.02), name
+    # the design of the identified plant.toml meets its specification on the true plant,
+    # its encoders and the rig's disturbances (an absolute perturbation: truth − model)
+    identified = flexjoint.load_scenario(tmp_path / "id" / "plant.toml")
+    model = identified.nominal
+    on_truth = dataclasses.replace(
+        identified, disturbances=rig.disturbances,
+        perturbation=Perturbation(PerturbationMode.ABSOLUTE, m=truth.m - model.m,
+                                  L=truth.L - model.L, I=truth.I - model.I,
+                                  J=truth.J - model.J, K=truth.K - model.K))
+    assert on_truth.true_plant.mgL == pytest.approx(truth.mgL, rel=1e-12)
+    result = flexjoint.simulate(on_truth)
+    metrics = result.metrics(after=on_truth.metrics_after)
+    assert result.ok and identified.specification.met_by(
+        metrics.settling_time, metrics.max_error_after, metrics.peak_torque)
 
 
 def test_excite_refuses_what_it_cannot_serve(tmp_path: Path,
