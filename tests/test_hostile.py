@@ -465,7 +465,8 @@ def test_property_any_value_at_any_key_is_refused_or_runs(path: tuple, value: ob
 
 @settings(max_examples=100, deadline=None)
 @given(
-    st.sampled_from(["scenarios", "design", "simulate", "montecarlo", "export", "tune", "x"]),
+    st.sampled_from(["scenarios", "design", "simulate", "montecarlo", "export", "tune", "excite",
+                     "identify", "x"]),
     st.lists(st.text(max_size=10), max_size=4),
 )
 def test_property_command_lines_exit_0_1_or_2_with_one_line(command: str, extra: list[str]) -> None:
@@ -474,7 +475,7 @@ def test_property_command_lines_exit_0_1_or_2_with_one_line(command: str, extra:
     the working folder's --out."""
     with tempfile.TemporaryDirectory() as tmp:
         argv = [command, *extra]
-        if command in ("montecarlo", "tune", "simulate", "export"):
+        if command in ("montecarlo", "tune", "simulate", "export", "excite", "identify"):
             argv += ["--out", "out"]
         code, _, problem = hostile_inputs.run_cli(argv, Path(tmp))
     assert problem is None, problem
