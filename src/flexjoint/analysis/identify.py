@@ -123,20 +123,7 @@ def identify(log: RigLog) -> Identification:
         :data:`CONDITION_LIMIT`, the parameter named), or a fit that leaves the
         physical range.
     """
-    dt = log.sample_time
-    window = max(2 * POLYNOMIAL_ORDER + 3, 2 * round(SMOOTHING / dt / 2) + 1)
-    trim = window // 2
-    if log.samples - 2 * trim < 4 * len(PARAMETERS):
-        raise ParameterError(
-            f"log {log.source} has {log.samples} samples: after the {SMOOTHING:g} s smoothing "
-            f"window that leaves fewer than {4 * len(PARAMETERS)}, too few for "
-            f"{len(PARAMETERS)} parameters"
-        )
-    q, q1, q2 = (savgol_filter(log.q, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)
-                 for d in range(3))
-    th, th1, th2 = (savgol_filter(log.theta, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)
-                    for d in range(3))
-    used = slice(trim, log.samples - trim)
+    used, (q, q1, q2), (th, th1, th2) = _smoothed(log)
     initial, condition = _linear_fit(q[used], q1[used], q2[used], th[used], th1[used],
                                      th2[used], log.tau[used])
     values, std, correlation, replay = _output_error(log, initial, used, q, th, q1, th1)
@@ -164,14 +151,31 @@ def regressor_condition(log: RigLog) -> float:
     ParameterError
         As :func:`identify`, for too few samples or a parameter not excited.
     """
+    used, (q, q1, q2), (th, th1, th2) = _smoothed(log)
+    return _linear_fit(q[used], q1[used], q2[used], th[used], th1[used], th2[used],
+                       log.tau[used])[1]
+
+
+def _smoothed(log: RigLog) -> tuple[slice, tuple[Array, Array, Array],
+                                    tuple[Array, Array, Array]]:
+    """The samples kept (the window's half dropped at each end) and the smoothed q, θ
+    with their first two derivatives; too few samples raise."""
     dt = log.sample_time
     window = max(2 * POLYNOMIAL_ORDER + 3, 2 * round(SMOOTHING / dt / 2) + 1)
-    used = slice(window // 2, log.samples - window // 2)
-    q, q1, q2 = (savgol_filter(log.q, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)[used]
-                 for d in range(3))
-    th, th1, th2 = (savgol_filter(log.theta, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)[used]
-                    for d in range(3))
-    return _linear_fit(q, q1, q2, th, th1, th2, log.tau[used])[1]
+    trim = window // 2
+    if log.samples - 2 * trim < 4 * len(PARAMETERS):
+        raise ParameterError(
+            f"log {log.source} has {log.samples} samples: after the {SMOOTHING:g} s smoothing "
+            f"window that leaves fewer than {4 * len(PARAMETERS)}, too few for "
+            f"{len(PARAMETERS)} parameters"
+        )
+
+    def derivatives(x: Array) -> tuple[Array, Array, Array]:
+        d0, d1, d2 = (savgol_filter(x, window, POLYNOMIAL_ORDER, deriv=d, delta=dt)
+                      for d in range(3))
+        return d0, d1, d2
+
+    return slice(trim, log.samples - trim), derivatives(log.q), derivatives(log.theta)
 
 
 def _linear_fit(q: Array, q1: Array, q2: Array, th: Array, th1: Array, th2: Array,
