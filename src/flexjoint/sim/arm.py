@@ -32,6 +32,7 @@ from .arm_kernel import (
     integrate_arm,
     integrate_arm_batch,
     plant_of,
+    stacked_plants,
 )
 from .arm_result import ArmBatch, ArmResult
 from .budget import check_memory
@@ -135,10 +136,7 @@ def simulate_arm_batch(
         raise ParameterError("every arm of a batch must have the same g")
     loop = _loop(n, controller, references, disturbances, initial, options)
     runs = len(true_arms)
-    each = [plant_of(arm) for arm in true_arms]
-    plants = ArmPlant(H=np.stack([p.H for p in each]), G=np.stack([p.G for p in each]),
-                      Ic=np.stack([p.Ic for p in each]), g=g, K=np.stack([p.K for p in each]),
-                      I=np.stack([p.I for p in each]))
+    plants = stacked_plants(true_arms)
     grid = loop.grid
     outputs = grid.steps // grid.every + 1
     check_memory(float(runs) * outputs * 3 * n, f"a batch of {runs} arm runs",

@@ -83,6 +83,14 @@ def plant_of(arm: ArmParameters) -> ArmPlant:
     return ArmPlant(H, G, Ic, arm.g, arm.stiffness, arm.rotor_inertia)
 
 
+def stacked_plants(arms: Sequence[ArmParameters]) -> ArmPlant:
+    """The batch kernels' record of ``arms`` (one ``g``): each array with a run axis."""
+    each = [plant_of(arm) for arm in arms]
+    return ArmPlant(H=np.stack([p.H for p in each]), G=np.stack([p.G for p in each]),
+                    Ic=np.stack([p.Ic for p in each]), g=arms[0].g,
+                    K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
+
+
 def disturbance_tables(disturbances: Sequence[Disturbances], times: Array) -> ArmDisturbanceTables:
     """Every joint's ε1, ε2 at ``times`` (s) and their velocity gains."""
     eps = [d.time_signals(times) for d in disturbances]

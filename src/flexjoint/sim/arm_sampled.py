@@ -27,7 +27,7 @@ from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..model.sensors import SensorModel
-from .arm_kernel import ArmDisturbanceTables, ArmPlant, disturbance_tables, plant_of
+from .arm_kernel import ArmDisturbanceTables, disturbance_tables, plant_of, stacked_plants
 from .arm_result import ArmBatch, ArmResult
 from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled, run_arm_sampled_batch
 from .budget import check_memory
@@ -237,10 +237,7 @@ def simulate_arm_sampled_batch(
     for m in np.unique(steps):
         group = np.flatnonzero(steps == m)
         setup = _setup(n, digital, disturbances, initial, options, sensor, int(m))
-        each = [plant_of(arms[int(i)]) for i in group]
-        plants = ArmPlant(H=np.stack([p.H for p in each]), G=np.stack([p.G for p in each]),
-                          Ic=np.stack([p.Ic for p in each]), g=arms[0].g,
-                          K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
+        plants = stacked_plants([arms[int(i)] for i in group])
         whole = group.size == runs  # the usual case: write into the batch's own arrays
         g_angles = angles if whole else np.zeros((group.size, N, 2 * n))
         g_tau = tau if whole else np.zeros((group.size, N, n))
