@@ -246,7 +246,8 @@ def test_engine_matches_an_independent_arm_and_controller() -> None:
     scenario = flexjoint.load_arm_scenario("two-link-position")
     controller = arm_eid_controller(scenario.design)
     duration = 1.0
-    h = scenario.output_step / _substeps(controller, scenario.output_step, None)  # automatic
+    automatic = _substeps(controller.fastest_mode, scenario.output_step, None)
+    h = scenario.output_step / automatic
     result, finer = (
         simulate_arm(scenario.true_arm, controller, scenario.references, scenario.disturbances,
                      scenario.initial_state,

@@ -20,6 +20,7 @@ from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverCertificate, ObserverEIDSettings
 from .errors import ParameterError
+from .model.actuator import DCMotor
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
 from .model.plant import InitialState
@@ -99,9 +100,12 @@ class ArmScenario:
     specification: Specification = field(default_factory=Specification)
     uncertainty: Mapping[str, float] = field(default_factory=dict)
     state_bound: float = 1e6
+    motor: DCMotor | None = None
 
     def __post_init__(self) -> None:
         n = self.nominal.n
+        if self.motor is not None and not isinstance(self.motor, DCMotor):
+            raise ParameterError(f"motor must be a DCMotor or None, got {self.motor!r}")
         if not self.disturbances:
             object.__setattr__(self, "disturbances", (Disturbances(),) * n)
         if not self.initial_state:

@@ -17,7 +17,9 @@ Layout (see the shipped ``two-link-*`` presets)::
                      derivatives = "kalman" with [controller.kalman] replaces the
                      tracker chains' tracker by Kalman filters (gamma then sets only
                      the fl baseline's tracker)
-    [actuator]       torque_limit (per joint)
+    [actuator]       torque_limit (per joint); type = "dc-motor" and the single-link
+                     motor keys: the same drive at every joint
+    [friction]       as the single-link [friction], at every joint
     [solver]         step, state_bound
     [metrics]        after, settling_band
     [specification]  settling_time, max_error_after, peak_torque (every joint)
@@ -44,8 +46,11 @@ from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .model.plant import InitialState
 from .model.sensors import SensorModel
 from .scenario_toml import (
+    MOTOR,
     controller_settings,
+    dc_motor,
     disturbances_from,
+    friction_from,
     read_with_source,
     reference_from,
 )
@@ -65,6 +70,7 @@ TOP = {
     "disturbance": Key(list),
     "controller": Key(Table, required=True),
     "actuator": Key(Table),
+    "friction": Key(Table),
     "solver": Key(Table),
     "metrics": Key(Table),
     "specification": Key(Table),
@@ -126,7 +132,17 @@ def _build(root: Table, source: str) -> ArmScenario:
     )  # fmt: skip
     solver = _optional(top, "solver").read({"step": Key(float), "state_bound": Key(float)})
     metrics = _optional(top, "metrics").read({"after": Key(float), "settling_band": Key(float)})
-    actuator = _optional(top, "actuator").read({"torque_limit": Key(float)})
+    actuator_table = _optional(top, "actuator")
+    motor = dc_motor(actuator_table)
+    actuator = Table(
+        {k: v for k, v in actuator_table.data.items() if k not in MOTOR}, actuator_table.path
+    ).read({"torque_limit": Key(float)})
+    if motor is not None:
+        fields_motor: dict[str, Any] = {"motor": motor}
+        actuator.setdefault("torque_limit", motor.stall_torque)
+    else:
+        fields_motor = {}
+    friction = friction_from(_optional(top, "friction"))
     fields: dict[str, Any] = {
         key: top[key] for key in ("description", "duration", "output_step") if key in top
     }
@@ -139,6 +155,7 @@ def _build(root: Table, source: str) -> ArmScenario:
     if "settling_band" in metrics:
         fields["settling_band"] = metrics["settling_band"]
     fields.update(actuator)
+    fields.update(fields_motor)
     if "discretization" in fields_loop:
         method = fields_loop["discretization"]
         allowed = [m.value for m in Discretization]
@@ -158,7 +175,9 @@ def _build(root: Table, source: str) -> ArmScenario:
         nominal=nominal,
         perturbation=perturbation,
         references=tuple(reference_from(t) for t in _one_each(top, "reference", n)),
-        disturbances=tuple(disturbances_from(t) for t in _one_each(top, "disturbance", n)),
+        disturbances=tuple(
+            friction.added_to(disturbances_from(t)) for t in _one_each(top, "disturbance", n)
+        ),
         initial_state=tuple(
             read_dataclass(InitialState, t) for t in _one_each(top, "initial_state", n)
         ),

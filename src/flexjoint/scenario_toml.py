@@ -6,7 +6,10 @@ Layout (every table optional unless marked; see the shipped presets)::
     [plant]          m, L, I, J, K, g              (required)
     [perturbation]   mode, m, L, I, J, K, tie_J_to_mL2
     [initial_state]  q, theta, q_dot, theta_dot
-    [[disturbance.link]] / [[disturbance.motor]]   type = constant | sinusoid | viscous
+    [[disturbance.link]] / [[disturbance.motor]]   type = constant | sinusoid | viscous |
+                     coulomb
+    [friction]       b_link, b_motor, coulomb_link, coulomb_motor, width (added to
+                     the disturbances: the design does not know it)
     [reference]      type = setpoint | filtered-sinusoid | rest-to-rest | multisine   (required)
     [controller]     type = "eid" (default), estimator = "tracker" (default):
                      gamma, disturbance_bandwidth, tracker_start, observer_start,
@@ -27,10 +30,14 @@ Layout (every table optional unless marked; see the shipped presets)::
                      computation_delay, anti_windup, measurement_bound
     [sensor]         counts_per_revolution, noise_std, bias_q, bias_theta,
                      dropout_probability, corrupt_probability, seed
-    [actuator]       torque_limit, rate_limit, time_constant
+    [actuator]       torque_limit, rate_limit, time_constant; type = "dc-motor":
+                     resistance, torque_constant, back_emf_constant, gear_ratio,
+                     gear_efficiency, motor_efficiency, voltage_limit (torque_limit
+                     defaults to the stall torque)
     [uncertainty]    mode = relative (± fractions) | absolute ([low, high]): m, L, I, J, K,
                      tie_J_to_mL2, disturbance_amplitude, disturbance_frequency,
-                     disturbance_phase (± rad | [low, high] rad)
+                     disturbance_phase (± rad | [low, high] rad), viscous_scale,
+                     coulomb_scale (factors on every viscous / Coulomb term)
     [specification]  settling_time, max_error_after, peak_torque
     [solver]         step, state_bound
     [metrics]        after, settling_band
@@ -38,6 +45,7 @@ Layout (every table optional unless marked; see the shipped presets)::
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
@@ -46,8 +54,9 @@ from ._schema import Interval, Key, Table, construct, dataclass_keys, describe, 
 from .control.digital import DigitalSettings
 from .control.registry import file_entry, read_controller
 from .errors import ParameterError, ScenarioError
-from .model.actuator import ActuatorDynamics
-from .model.disturbance import Constant, Disturbances, Sinusoid, Sum, Term, Viscous
+from .model.actuator import ActuatorDynamics, DCMotor
+from .model.disturbance import Constant, Coulomb, Disturbances, Sinusoid, Sum, Term, Viscous
+from .model.friction import Friction
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .model.sensors import SensorModel
@@ -66,6 +75,7 @@ TOP = {
     "perturbation": Key(Table),
     "initial_state": Key(Table),
     "disturbance": Key(Table),
+    "friction": Key(Table),
     "reference": Key(Table, required=True),
     "controller": Key(Table, required=True),
     "actuator": Key(Table),
@@ -78,7 +88,9 @@ TOP = {
 """Top-level keys; the scalars are :class:`Scenario` fields of the same name."""
 T = TypeVar("T")
 DISTURBANCE = {"link": Key(list), "motor": Key(list)}
-TERM_CLASSES = {"constant": Constant, "sinusoid": Sinusoid, "viscous": Viscous}
+TERM_CLASSES = {
+    "constant": Constant, "sinusoid": Sinusoid, "viscous": Viscous, "coulomb": Coulomb
+}  # fmt: skip
 REFERENCE_CLASSES = {
     "setpoint": SetPoint,
     "filtered-sinusoid": FilteredSinusoid,
@@ -89,9 +101,14 @@ DIGITAL = dataclass_keys(DigitalSettings)
 """The digital-loop keys of ``[controller]``: the fields of :class:`DigitalSettings`."""
 ACTUATOR = {"torque_limit": Key(float)}
 """``[actuator]`` keys beside :class:`ActuatorDynamics`' fields (a :class:`Scenario` field)."""
+MOTOR = {"type": Key(str), **dataclass_keys(DCMotor)}
+"""``[actuator]`` keys of a DC motor (``type = "dc-motor"``)."""
 METRICS = {"after": "metrics_after", "settling_band": "settling_band"}
 """``[metrics]`` keys and the :class:`Scenario` fields they set."""
-UNCERTAIN = ("m", "L", "I", "J", "K", "disturbance_amplitude", "disturbance_frequency")
+UNCERTAIN = (
+    "m", "L", "I", "J", "K", "disturbance_amplitude", "disturbance_frequency",
+    "viscous_scale", "coulomb_scale",
+)  # fmt: skip
 ALLOW = {"allow_uncertified": Key(bool)}
 
 
@@ -129,6 +146,9 @@ def _build(root: Table, source: str) -> Scenario:
     controller, allow = controller_settings(_without(controller_table, DIGITAL))
     actuator_table = _optional(top, "actuator", "actuator")
     torque = _only(actuator_table, ACTUATOR).read(ACTUATOR)
+    motor = dc_motor(actuator_table)
+    if motor is not None and "torque_limit" not in torque:
+        torque["torque_limit"] = motor.stall_torque
     fields: dict[str, Any] = {
         key: top[key] for key in ("description", "duration", "output_step") if key in top
     }
@@ -147,13 +167,18 @@ def _build(root: Table, source: str) -> Scenario:
         initial_state=read_dataclass(
             InitialState, _optional(top, "initial_state", "initial_state")
         ),
-        disturbances=disturbances_from(_optional(top, "disturbance", "disturbance")),
+        disturbances=friction_from(_optional(top, "friction", "friction")).added_to(
+            disturbances_from(_optional(top, "disturbance", "disturbance"))
+        ),
         reference=reference_from(top["reference"]),
         controller=controller,
         solver=read_dataclass(SolverOptions, _optional(top, "solver", "solver")),
         digital=_digital(controller_table),
         sensor=read_dataclass(SensorModel, _optional(top, "sensor", "sensor")),
-        actuator=read_dataclass(ActuatorDynamics, _without(actuator_table, ACTUATOR)),
+        actuator=dataclasses.replace(
+            read_dataclass(ActuatorDynamics, _without(actuator_table, {**ACTUATOR, **MOTOR})),
+            motor=motor,
+        ),
         specification=read_dataclass(
             Specification, _optional(top, "specification", "specification")
         ),
@@ -232,6 +257,33 @@ def _typed(table: Table, classes: Mapping[str, type], what: str) -> Any:
             f"for a {what}, got {describe(kind)}"
         )
     return read_dataclass(classes[kind], table, extra={"type": Key(str)})
+
+
+def dc_motor(table: Table) -> DCMotor | None:
+    """The DC motor of an ``[actuator]`` table with ``type = "dc-motor"`` (``None``
+    without a type; any other type is refused, naming the key)."""
+    kind = table.data.get("type")
+    if kind is None:
+        extra = [k for k in dataclass_keys(DCMotor) if k in table.data]
+        if extra:
+            raise ScenarioError(
+                f"scenario key {quote(table.key_path(extra[0]))} needs "
+                f"{quote(table.key_path('type'))} = \"dc-motor\""
+            )
+        return None
+    if kind != "dc-motor":
+        raise ScenarioError(
+            f"scenario key {quote(table.key_path('type'))} must be \"dc-motor\" (or absent for "
+            f"a torque actuator), got {describe(kind)}"
+        )
+    motor: DCMotor = read_dataclass(DCMotor, _only(table, MOTOR), extra={"type": Key(str)})
+    return motor
+
+
+def friction_from(table: Table) -> Friction:
+    """The joint friction of a ``[friction]`` table (zero without one)."""
+    friction: Friction = read_dataclass(Friction, table)
+    return friction
 
 
 def disturbances_from(table: Table) -> Disturbances:

@@ -8,7 +8,10 @@ so any composition of terms runs at compiled speed.
 Sign convention: every term is *added* to the right-hand side of (3), i.e.
 ``Ĵ q̈ + ... = ε1`` and ``Î θ̈ + ... = τ + ε2``. A :class:`Viscous` term
 ``c·q̇`` with ``c > 0`` therefore adds energy, as (54) is printed; a
-dissipative damper is ``c < 0``.
+dissipative damper is ``c < 0``. A :class:`Coulomb` term is the exception: its
+``level ≥ 0`` always opposes its side's own velocity (friction never adds energy),
+through the smoothed sign ``tanh(v/width)``; the kernels take it as two levels and
+two widths (:meth:`Disturbances.coulomb_vector`).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from typing import NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import finite, non_negative
+from .._validation import finite, non_negative, positive
 from ..errors import ParameterError
 
 
@@ -125,6 +128,40 @@ class Viscous(Term):
         return (0.0, self.coefficient)
 
 
+COULOMB_WIDTH = 0.05
+"""rad/s: the default width of Coulomb friction's smoothed sign ``tanh(v/width)``; below
+it the friction acts as a damper ``level/width`` (N·m·s/rad), which sets the
+integration step (:meth:`Disturbances.friction_rate`)."""
+
+
+@dataclass(frozen=True)
+class Coulomb(Term):
+    """Coulomb friction ``−level · tanh(v / width)`` on its side's own velocity (q̇ in
+    ε1, θ̇ in ε2).
+
+    Parameters
+    ----------
+    level : float
+        Friction torque at speed, N·m (≥ 0).
+    width : float
+        Velocity scale of the smoothed sign, rad/s (> 0; default :data:`COULOMB_WIDTH`).
+    """
+
+    level: float
+    width: float = COULOMB_WIDTH
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "level", non_negative("coulomb.level", self.level))
+        object.__setattr__(self, "width", positive("coulomb.width", self.width))
+
+    def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.zeros(np.shape(t))
+
+    def at(self, velocity: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The term at ``velocity`` (rad/s), N·m."""
+        return np.asarray(-self.level * np.tanh(np.asarray(velocity) / self.width))
+
+
 @dataclass(frozen=True)
 class Sum(Term):
     """The sum of several terms; the empty sum is zero."""
@@ -134,12 +171,14 @@ class Sum(Term):
     def __post_init__(self) -> None:
         for term in self.terms:
             if not isinstance(term, Term):
-                _raise_value("disturbance term", term, "a Constant, Sinusoid, Viscous or Sum")
+                _raise_value(
+                    "disturbance term", term, "a Constant, Sinusoid, Viscous, Coulomb or Sum"
+                )
 
     def time_signal(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         total = np.zeros(np.shape(t))
         for term in self.terms:
-            if not isinstance(term, Viscous):  # no time part: skip the zeros
+            if not isinstance(term, (Viscous, Coulomb)):  # no time part: skip the zeros
                 total += term.time_signal(t)
         return total
 
@@ -170,7 +209,39 @@ class Disturbances:
         """True if every term is one of this module's frozen value types, so that equal
         disturbances have equal time tables (the engines then reuse them)."""
         terms = (*_flat(self.link), *_flat(self.motor))
-        return all(type(term) in (Constant, Sinusoid, Viscous) for term in terms)
+        return all(type(term) in (Constant, Sinusoid, Viscous, Coulomb) for term in terms)
+
+    def coulomb_vector(self) -> NDArray[np.float64]:
+        """``[c_link, c_motor, 1/w_link, 1/w_motor]``: the kernels' Coulomb friction, ε1 +=
+        ``c_link·tanh(q̇/w_link)``, ε2 += ``c_motor·tanh(θ̇/w_motor)`` (``c = −level``
+        summed over a side's terms; all zero without friction, which the kernels skip).
+
+        Raises
+        ------
+        ParameterError
+            If one side's Coulomb terms have different widths.
+        """
+        out = np.zeros(4)
+        for side, term in enumerate((self.link, self.motor)):
+            terms = [t for t in _flat(term) if isinstance(t, Coulomb)]
+            widths = {t.width for t in terms}
+            if len(widths) > 1:
+                name = ("disturbance.link", "disturbance.motor")[side]
+                raise ParameterError(
+                    f"{name}: its Coulomb terms must share one width, got {sorted(widths)} rad/s"
+                )
+            level = sum(t.level for t in terms)
+            if terms and level > 0.0:
+                out[side] = -level
+                out[2 + side] = 1.0 / widths.pop()
+        return out
+
+    def friction_rate(self, link_inertia: float, motor_inertia: float) -> float:
+        """The fastest rate Coulomb friction sets, 1/s: ``level/(width·inertia)`` on each
+        side (the smoothed sign's slope at rest over that side's inertia, kg·m²), which
+        the integration step must resolve as it resolves the spring."""
+        c = self.coulomb_vector()
+        return max(abs(c[0]) * c[2] / link_inertia, abs(c[1]) * c[3] / motor_inertia)
 
     def max_frequency(self) -> float:
         """Highest angular frequency of a sinusoid term, rad/s (0 without one)."""

@@ -21,6 +21,7 @@ import functools
 import itertools
 from dataclasses import dataclass
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 import scipy.stats.qmc
@@ -28,7 +29,7 @@ from numpy.typing import NDArray
 
 from .._validation import finite, positive
 from ..errors import ParameterError
-from .disturbance import Disturbances, Sinusoid, Sum, Term
+from .disturbance import Coulomb, Disturbances, Sinusoid, Sum, Term, Viscous
 from .params import PlantParameters
 
 Array = NDArray[np.float64]
@@ -44,9 +45,14 @@ DIMENSION_UNITS = {
     "disturbance_amplitude": "factor",
     "disturbance_frequency": "factor",
     "disturbance_phase": "rad",
+    "viscous_scale": "factor",
+    "coulomb_scale": "factor",
 }
 """The unit of each quantity a box can draw."""
-DISTURBANCE_KEYS = ("disturbance_amplitude", "disturbance_frequency", "disturbance_phase")
+DISTURBANCE_KEYS = (
+    "disturbance_amplitude", "disturbance_frequency", "disturbance_phase",
+    "viscous_scale", "coulomb_scale",
+)  # fmt: skip
 
 
 class SamplingDesign(Enum):
@@ -98,6 +104,9 @@ class UncertaintySet:
         Factors (≥ 0) on the amplitude and frequency of every sinusoid term of ε1, ε2.
     disturbance_phase : (float, float) or None
         Offset added to the phase of every sinusoid term, rad.
+    viscous_scale, coulomb_scale : (float, float) or None
+        Factors (≥ 0) on every viscous term (friction's and (54)'s) and on every
+        Coulomb friction level of ε1, ε2.
     """
 
     m: Bounds | None = None
@@ -109,11 +118,13 @@ class UncertaintySet:
     disturbance_amplitude: Bounds | None = None
     disturbance_frequency: Bounds | None = None
     disturbance_phase: Bounds | None = None
+    viscous_scale: Bounds | None = None
+    coulomb_scale: Bounds | None = None
 
     def __post_init__(self) -> None:
         for name in PLANT_KEYS:
             self._check(name, positive)
-        for name in ("disturbance_amplitude", "disturbance_frequency"):
+        for name in ("disturbance_amplitude", "disturbance_frequency", *DISTURBANCE_KEYS[3:]):
             self._check(name, _non_negative_bound)
         self._check("disturbance_phase", finite)
         if self.tie_J_to_mL2 and self.J is not None:
@@ -171,15 +182,18 @@ class UncertaintySet:
         return PlantParameters(**values, g=nominal.g)
 
     def disturbances(self, base: Disturbances, row: dict[str, float]) -> Disturbances:
-        """``base`` with its sinusoid terms scaled and shifted by ``row``."""
+        """``base`` with its sinusoid terms scaled and shifted by ``row``, its viscous
+        and Coulomb terms scaled."""
         if not any(k in row for k in DISTURBANCE_KEYS):
             return base
-        a = row.get("disturbance_amplitude", 1.0)
-        f = row.get("disturbance_frequency", 1.0)
-        phi = row.get("disturbance_phase", 0.0)
-        return Disturbances(
-            link=_scaled(base.link, a, f, phi), motor=_scaled(base.motor, a, f, phi)
+        factors = _Factors(
+            row.get("disturbance_amplitude", 1.0),
+            row.get("disturbance_frequency", 1.0),
+            row.get("disturbance_phase", 0.0),
+            row.get("viscous_scale", 1.0),
+            row.get("coulomb_scale", 1.0),
         )
+        return Disturbances(link=_scaled(base.link, factors), motor=_scaled(base.motor, factors))
 
 
 def _non_negative_bound(name: str, value: object) -> float:
@@ -189,11 +203,26 @@ def _non_negative_bound(name: str, value: object) -> float:
     return number
 
 
-def _scaled(term: Term, a: float, f: float, phi: float) -> Term:
+class _Factors(NamedTuple):
+    amplitude: float
+    frequency: float
+    phase: float
+    viscous: float
+    coulomb: float
+
+
+def _scaled(term: Term, k: _Factors) -> Term:
     if isinstance(term, Sum):
-        return Sum(tuple(_scaled(t, a, f, phi) for t in term.terms))
+        return Sum(tuple(_scaled(t, k) for t in term.terms))
     if isinstance(term, Sinusoid):
         return dataclasses.replace(
-            term, amplitude=term.amplitude * a, frequency=term.frequency * f, phase=term.phase + phi
+            term,
+            amplitude=term.amplitude * k.amplitude,
+            frequency=term.frequency * k.frequency,
+            phase=term.phase + k.phase,
         )
+    if isinstance(term, Viscous) and k.viscous != 1.0:
+        return dataclasses.replace(term, coefficient=term.coefficient * k.viscous)
+    if isinstance(term, Coulomb) and k.coulomb != 1.0:
+        return dataclasses.replace(term, level=term.level * k.coulomb)
     return term

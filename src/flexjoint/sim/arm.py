@@ -29,6 +29,7 @@ from .arm_kernel import (
     ArmPlant,
     ArmReferenceTables,
     disturbance_tables,
+    friction_rate,
     integrate_arm,
     integrate_arm_batch,
     plant_of,
@@ -36,7 +37,7 @@ from .arm_kernel import (
 )
 from .arm_result import ArmBatch, ArmResult
 from .budget import check_memory
-from .common import divergence_message, kernel_threads
+from .common import divergence_message, kernel_threads, motor_vector
 from .integrator import STATUS_OK
 from .parts import RunOptions
 from .result import Status
@@ -79,7 +80,8 @@ def simulate_arm(
         as diverged beyond it) and ``name``; ``model`` is not used (the arm's RK4 has
         no linear part to build).
     """
-    loop = _loop(true_arm.n, controller, references, disturbances, initial, options)
+    loop = _loop(true_arm.n, controller, references, disturbances, initial, options,
+                 friction_rate([true_arm], disturbances))
     n = true_arm.n
     states, torques, status, failed = integrate_arm(
         loop.x0, loop.grid, loop.ctrl, loop.conv, plant_of(true_arm), loop.dist, loop.refs
@@ -134,7 +136,8 @@ def simulate_arm_batch(
     g = true_arms[0].g
     if any(arm.g != g for arm in true_arms):
         raise ParameterError("every arm of a batch must have the same g")
-    loop = _loop(n, controller, references, disturbances, initial, options)
+    loop = _loop(n, controller, references, disturbances, initial, options,
+                 friction_rate(true_arms, disturbances))
     runs = len(true_arms)
     plants = stacked_plants(true_arms)
     grid = loop.grid
@@ -185,8 +188,10 @@ def _loop(
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
     options: RunOptions,
+    friction: float = 0.0,
 ) -> _Loop:
-    """Validate the parts and tabulate the signals at half steps."""
+    """Validate the parts and tabulate the signals at half steps; ``friction`` (1/s) is
+    the fastest Coulomb friction rate the RK4 step must also keep stable."""
     if controller.n != n:
         raise ParameterError(
             f"the controller is designed for {controller.n} joints, the arm has {n}"
@@ -204,7 +209,7 @@ def _loop(
     torque_limit = options.torque_limit
     limit = positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
     step = options.solver.step
-    every = _substeps(controller, output_step, step)
+    every = _substeps(max(controller.fastest_mode, friction), output_step, step)
     h = output_step / every
     outputs = duration / output_step
     steps = round(outputs) * every
@@ -231,16 +236,19 @@ def _loop(
     xc0 = controller.initial_state(plant0[:, 0], plant0[:, 1], ref[:, :, 0])
     x0 = np.concatenate([plant0[:, 0], plant0[:, 1], plant0[:, 2], plant0[:, 3], xc0])
     return _Loop(
-        grid=ArmGrid(h, steps, every, limit, options.solver.state_bound),
+        grid=ArmGrid(h, steps, every, limit, options.solver.state_bound,
+                     motor_vector(options.motor)),
         x0=x0,
         ctrl=controller.kernel_parts(),
         conv=controller.converter_constants(),
-        dist=disturbance_tables(disturbances, half_times),
+        dist=disturbance_tables(disturbances, half_times),  # the drive sees the true θ̇
         refs=ArmReferenceTables(ref, np.ascontiguousarray(controller.feedforward_table(ref))),
     )
 
 
-def _substeps(controller: ArmController, output_step: float, step: float | None) -> int:
+def _substeps(fastest: float, output_step: float, step: float | None) -> int:
+    """RK4 steps per output step: ``[solver] step``'s, else ``h·fastest ≤ STABILITY_MARGIN``
+    (``fastest`` in rad/s: the controller's fastest mode or the friction's rate)."""
     if step is not None:
         return max(1, math.ceil(output_step / step - 1e-9))
-    return max(1, math.ceil(output_step * controller.fastest_mode / STABILITY_MARGIN - 1e-9))
+    return max(1, math.ceil(output_step * fastest / STABILITY_MARGIN - 1e-9))

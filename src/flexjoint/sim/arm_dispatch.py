@@ -70,6 +70,7 @@ def arm_run_options(scenario: ArmScenario, name: str | None = None) -> RunOption
         torque_limit=scenario.torque_limit,
         solver=SolverOptions(step=scenario.step, state_bound=scenario.state_bound),
         name=scenario.name if name is None else name,
+        motor=scenario.motor,
     )
 
 

@@ -36,7 +36,7 @@ from ..control.arm_law_kernel import (
 from ..model.arm import ArmParameters
 from ..model.arm_dynamics import absolute_into, inverse_dynamics_into, mass_matrix_into
 from ..model.disturbance import Disturbances
-from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
+from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, driven
 
 Array = NDArray[np.float64]
 _jit = numba.njit(cache=True, error_model="numpy")
@@ -50,7 +50,9 @@ class ArmDisturbanceTables(NamedTuple):
     eps2: Array
     """(n, ·) time part of ε2, N·m."""
     gains: Array
-    """(n, 4): ε1's gains on q̇, θ̇, then ε2's."""
+    """(n, 8): ε1's gains on q̇, θ̇, then ε2's; then the joint's Coulomb friction
+    ``[c_link, c_motor, 1/w_link, 1/w_motor]``
+    (:meth:`~flexjoint.model.disturbance.Disturbances.coulomb_vector`)."""
 
 
 class ArmReferenceTables(NamedTuple):
@@ -75,6 +77,9 @@ class ArmGrid(NamedTuple):
     """Per-joint |τ| limit, N·m."""
     bound: float
     """A run stops beyond this angle or velocity."""
+    motor: Array
+    """``[on, b, a·V_max]`` of every joint's DC-motor drive (zeros: none;
+    :func:`~flexjoint.sim.integrator.driven`)."""
 
 
 def plant_of(arm: ArmParameters) -> ArmPlant:
@@ -91,25 +96,51 @@ def stacked_plants(arms: Sequence[ArmParameters]) -> ArmPlant:
                     K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
 
 
-def disturbance_tables(disturbances: Sequence[Disturbances], times: Array) -> ArmDisturbanceTables:
-    """Every joint's ε1, ε2 at ``times`` (s) and their velocity gains."""
+def friction_rate(arms: Sequence[ArmParameters], disturbances: Sequence[Disturbances]) -> float:
+    """The fastest Coulomb friction rate over ``arms``' joints, 1/s: each joint's
+    :meth:`~flexjoint.model.disturbance.Disturbances.friction_rate` on its link's
+    ``M_ii`` of the straight arm and its rotor inertia (0 without friction)."""
+    if not any(d.coulomb_vector()[2:].any() for d in disturbances):
+        return 0.0
+    return max(
+        d.friction_rate(arm.mass_matrix(np.zeros(arm.n))[i, i], arm.rotor_inertia[i])
+        for arm in arms
+        for i, d in enumerate(disturbances)
+    )
+
+
+def disturbance_tables(
+    disturbances: Sequence[Disturbances], times: Array, back_emf: float = 0.0
+) -> ArmDisturbanceTables:
+    """Every joint's ε1, ε2 at ``times`` (s), their velocity gains and Coulomb friction;
+    ``back_emf`` (N·m·s/rad) is a held-voltage DC motor's ``−b·θ̇`` on every ε2."""
     eps = [d.time_signals(times) for d in disturbances]
+    gains = np.array(
+        [np.concatenate([d.velocity_matrix().ravel(), d.coulomb_vector()]) for d in disturbances]
+    )
+    if back_emf:
+        gains[:, 3] -= back_emf
     return ArmDisturbanceTables(
         np.ascontiguousarray(np.stack([e[0] for e in eps])),
         np.ascontiguousarray(np.stack([e[1] for e in eps])),
-        np.array([d.velocity_matrix().ravel() for d in disturbances]),
+        gains,
     )
 
 
 
 @_jit
-def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, ws, dx):  # pragma: no cover
-    """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``."""
+def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, dx):
+    # pragma: no cover - compiled
+    """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``
+    (through the DC-motor drive ``motor``, if any)."""
     work, mats, w = ws[0], ws[1], ws[2]
     n = plant.K.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     xc = x[4 * n :]
     arm_torque(xc, q, theta, col, ctrl, conv, refs.ref, refs.ff, limit, ws)
+    if motor[0] != 0.0:
+        for i in range(n):
+            work[TAU, i] = driven(work[TAU, i], x[3 * n + i], motor)
     _plant_rate(x, col, work[TAU], plant, dist, work, mats, dx)
     affine(ctrl.A, xc, ctrl.B, w, dx, 4 * n)
 
@@ -132,7 +163,7 @@ def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques)
     """RK4 on ``grid`` (:class:`ArmGrid`), writing a row every ``grid.every`` steps into
     ``states`` (the first ``states.shape[1]`` states: ``2n`` keeps q and θ only) and
     ``torques``; returns ``(rows written, status, failed step)``."""
-    h, steps, every, limit, bound = grid
+    h, steps, every, limit, bound, motor = grid
     n = plant.K.shape[0]
     ws = workspace(n, x0.shape[0])
     stages = ws[4]
@@ -143,7 +174,7 @@ def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques)
     half = 0.5 * h
     for k in range(steps + 1):
         col = 2 * k
-        arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, ws, k1)
+        arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, k1)
         if k % every == 0:
             for i in range(states.shape[1]):
                 states[row, i] = x[i]
@@ -153,13 +184,13 @@ def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques)
             break
         for i in range(x.shape[0]):
             y[i] = x[i] + half * k1[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, ws, k2)
+        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, motor, ws, k2)
         for i in range(x.shape[0]):
             y[i] = x[i] + half * k2[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, ws, k3)
+        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, motor, ws, k3)
         for i in range(x.shape[0]):
             y[i] = x[i] + h * k3[i]
-        arm_derivative(y, col + 2, ctrl, conv, plant, dist, refs, limit, ws, k4)
+        arm_derivative(y, col + 2, ctrl, conv, plant, dist, refs, limit, motor, ws, k4)
         for i in range(x.shape[0]):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         status = _status(x, n, bound)
@@ -239,6 +270,10 @@ def _plant_rate(x, col, tau, plant, dist, work, mats, dx):  # pragma: no cover -
         spring = Kt[i] * (q[i] - theta[i])
         e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]
         e2 = eps2[i, col] + gains[i, 2] * q1[i] + gains[i, 3] * theta1[i]
+        if gains[i, 6] != 0.0:
+            e1 += gains[i, 4] * np.tanh(q1[i] * gains[i, 6])
+        if gains[i, 7] != 0.0:
+            e2 += gains[i, 5] * np.tanh(theta1[i] * gains[i, 7])
         work[RHS, i] = e1 - spring - work[BIAS, i]
         dx[i] = q1[i]
         dx[n + i] = theta1[i]

@@ -27,11 +27,17 @@ from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.plant import InitialState
 from ..model.sensors import SensorModel
-from .arm_kernel import ArmDisturbanceTables, disturbance_tables, plant_of, stacked_plants
+from .arm_kernel import (
+    ArmDisturbanceTables,
+    disturbance_tables,
+    friction_rate,
+    plant_of,
+    stacked_plants,
+)
 from .arm_result import ArmBatch, ArmResult
 from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled, run_arm_sampled_batch
 from .budget import check_memory
-from .common import divergence_message, kernel_threads
+from .common import divergence_message, kernel_threads, motor_vector
 from .compilation import announce
 from .integrator import STATUS_OK
 from .parts import RunOptions
@@ -70,13 +76,13 @@ def simulate_arm_sampled(
     the loop between two calls is compiled.
     """
     setup = _setup(true_arm.n, digital, disturbances, initial, options, sensor,
-                   _substeps(true_arm, digital.sample_time))
+                   _substeps(true_arm, digital.sample_time, disturbances))
     n, samples, x = true_arm.n, setup.samples, setup.x0.copy()
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
     states = np.zeros((samples + 1, 4 * n))
     torques = np.zeros((samples + 1, n))
     plant = plant_of(true_arm)
-    seen = np.zeros((2, n))
+    seen = np.zeros((3, n))
     status, rows = STATUS_OK, 0
     for first in range(0, samples + 1, PROGRESS_EVERY):
         if progress is not None and first < samples:
@@ -109,9 +115,13 @@ def simulate_arm_sampled(
     )
 
 
-def _substeps(arm: ArmParameters, sample_time: float) -> int:
-    """Plant RK4 steps per sample: ``h ≤ PLANT_RESOLUTION/ω`` on the arm's fastest mode."""
-    return max(1, math.ceil(sample_time * arm.spring_frequency() / PLANT_RESOLUTION))
+def _substeps(
+    arm: ArmParameters, sample_time: float, disturbances: Sequence[Disturbances] = ()
+) -> int:
+    """Plant RK4 steps per sample: ``h ≤ PLANT_RESOLUTION/ω`` on the arm's fastest mode
+    (or its Coulomb friction's rate)."""
+    fastest = max(arm.spring_frequency(), friction_rate([arm], disturbances))
+    return max(1, math.ceil(sample_time * fastest / PLANT_RESOLUTION))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -157,13 +167,16 @@ def _setup(
             "[controller] sample_time or lower duration"
         )
     h = Ts / m
+    motor = options.motor
     dist = disturbance_tables(disturbances, 0.5 * h * np.arange(2 * m * samples + 1,
-                                                                dtype=np.float64))
+                                                                dtype=np.float64),
+                              0.0 if motor is None else motor.back_emf_damping)
     x0 = np.concatenate([[s.q for s in initial], [s.theta for s in initial],
                          [s.q_dot for s in initial], [s.theta_dot for s in initial]])
     readings = _Readings(sensor, n, samples + 1)
     digital.reset(*readings.first(x0[:n], x0[n : 2 * n]))
-    return _Setup(samples=samples, held_plant=HeldPlant(m, h, options.solver.state_bound),
+    return _Setup(samples=samples,
+                  held_plant=HeldPlant(m, h, options.solver.state_bound, motor_vector(motor)),
                   dist=dist, encoders=readings.arrays(), x0=x0,
                   step=digital.kernel_arguments(samples + 1))  # fmt: skip
 
@@ -233,7 +246,7 @@ def simulate_arm_sampled_batch(
     angles, tau = np.zeros((runs, N, 2 * n)), np.zeros((runs, N, n))
     rows = np.zeros(runs, dtype=np.int64)
     status = np.zeros(runs, dtype=np.int64)
-    steps = np.array([_substeps(arm, Ts) for arm in arms])
+    steps = np.array([_substeps(arm, Ts, disturbances) for arm in arms])
     for m in np.unique(steps):
         group = np.flatnonzero(steps == m)
         setup = _setup(n, digital, disturbances, initial, options, sensor, int(m))

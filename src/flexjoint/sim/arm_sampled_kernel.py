@@ -45,6 +45,10 @@ class HeldPlant(NamedTuple):
     """s."""
     bound: float
     """A run stops beyond this angle or velocity."""
+    motor: NDArray[np.float64]
+    """``[on, b, a·V_max]`` of every joint's DC-motor drive (zeros: none). Its voltage
+    is held from the backward difference of the motor readings; the back-EMF is in
+    the disturbances' gains."""
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -59,9 +63,12 @@ def run_arm_sampled(
     the acting torques, row k of ``states`` and ``torques`` is written, and the plant
     (:class:`~flexjoint.sim.arm_kernel.ArmPlant`, disturbances ``dist``) runs
     ``held_plant`` (:class:`HeldPlant`) under them (not after the run's last sample,
-    ``last == states.shape[0] − 1``). Returns ``(status, rows written)``.
+    ``last == states.shape[0] − 1``). ``readings`` (3, n) is scratch whose last row
+    keeps the previous sample's motor readings between calls. Returns ``(status, rows
+    written)``.
     """
-    m, h, bound = held_plant
+    m, h, bound, motor = held_plant
+    emf_per_reading = motor[1] / (m * h)  # b / Ts
     bias, noise, kind, corrupt, quantum = encoders
     out = step.out
     n = out.shape[0]
@@ -74,10 +81,18 @@ def run_arm_sampled(
         arm_digital_step(readings[0], readings[1], k, step.xi, step.held, step.disc, step.ctrl,
                          step.conv, step.ref, step.ff, step.limit, step.delay, step.bound,
                          step.ws, out)  # fmt: skip
+        if motor[0] != 0.0:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' difference
+            for i in range(n):
+                theta_k = step.held[1, i]
+                omega = emf_per_reading * (theta_k - readings[2, i]) if k > 0 else 0.0
+                out[i] = min(max(out[i] + omega, -motor[2]), motor[2])
+                readings[2, i] = theta_k
         for i in range(states.shape[1]):  # 4n, or 2n to keep q and θ only
             states[k, i] = x[i]
         for i in range(n):
             torques[k, i] = out[i]
+            if motor[0] != 0.0:  # the torque acting: the drive's less the back-EMF
+                torques[k, i] -= motor[1] * x[3 * n + i]
         if k == states.shape[0] - 1:
             return STATUS_OK, k + 1
         status = plant_held(x, out, 2 * m * k, m, h, plant, dist, plant_work, bound)
@@ -107,7 +122,7 @@ def run_arm_sampled_batch(
     cH, cG, cIc, cg, cK, cI = step.conv
     eps1, eps2, gains = dist
     bias, noise, kind, corrupt, quantum = encoders
-    m, h, plant_bound = held_plant
+    m, h, plant_bound, motor = held_plant
     xi0, held0, ref, ff, out0 = step.xi, step.held, step.ref, step.ff, step.out
     limit, delay, bound = step.limit, step.delay, step.bound
     ws = step.ws
@@ -127,9 +142,9 @@ def run_arm_sampled_batch(
         work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
         x = x0.copy()
         code, written = run_arm_sampled(
-            x, 0, samples - 1, HeldPlant(m, h, plant_bound), plant,
+            x, 0, samples - 1, HeldPlant(m, h, plant_bound, motor), plant,
             ArmDisturbanceTables(eps1, eps2, gains),
             ArmEncoders(bias, noise, kind, corrupt, quantum), own, work, angles[r], tau[r],
-            np.zeros((2, n)),
+            np.zeros((3, n)),
         )
         status[r], rows[r] = code, written

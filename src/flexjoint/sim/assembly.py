@@ -81,4 +81,5 @@ def run_options(scenario: Scenario) -> RunOptions:
         solver=scenario.solver,
         name=scenario.name,
         model=scenario.plant,
+        motor=scenario.actuator.motor,
     )

@@ -26,6 +26,7 @@ from .common import (
     BatchTables,
     batch_result,
     closed_loop_start,
+    fastest_plant_rate,
     kernel_controller,
     kernel_threads,
     plant_tables,
@@ -71,14 +72,16 @@ def run_batch(
     """
     shared = disturbances if isinstance(disturbances, Disturbances) else disturbances[0]
     stiffest = max(plants, key=lambda p: p.spring_frequency)
-    frequency = signal_frequency(stiffest, shared, reference)
+    frequency = max(
+        signal_frequency(stiffest, shared, reference), fastest_plant_rate(plants, disturbances)
+    )
     grid = options.solver.grid(options.output_step, frequency, options.duration)
     half_times = grid.half_step_times()
     samples, drive, zero_signals = reference_table(
         controller, reference, ("half", grid.step, grid.n_steps), half_times
     )
     tables = BatchTables(*plant_tables(plants, disturbances, half_times), samples, drive)
-    parts = kernel_controller(controller, options.torque_limit)
+    parts = kernel_controller(controller, options.torque_limit, options.motor)
     every = max(1, round(record_step / grid.step))
     x0 = closed_loop_start(initial_state, reference, controller)
     model = plants[0] if options.model is None else options.model

@@ -24,6 +24,7 @@ from .integrator import (
     STAGE_TERM_ROW,
     STAGE_TERMS_FROM,
     STATUS_OK,
+    driven,
     saturate,
     series_sum,
     state_status,
@@ -42,6 +43,7 @@ def _weights(law, x, j, W, row, work, acc, tau, runs, C, tables, ctrl, split):  
     row ``j``, and their torques ``tau`` (``C``: the lanes' coefficients, rows as in
     :class:`~flexjoint.sim.batch.BatchSplit`)."""
     plants, visc, dist, ref = tables.plants, tables.visc, tables.dist, tables.ref
+    coulomb, motor = tables.coulomb, ctrl.motor
     out_drive = tables.out_drive
     blockT, n_ctrl, n_meas = ctrl.blockT, ctrl.n_ctrl, ctrl.n_meas
     law_params, tau_limit, n_feat = ctrl.law_params, ctrl.tau_limit, ctrl.n_feat
@@ -88,12 +90,16 @@ def _weights(law, x, j, W, row, work, acc, tau, runs, C, tables, ctrl, split):  
             ref[j, 4],
             law_params,
         )
-        t = saturate(t, tau_limit)
+        t = driven(saturate(t, tau_limit), x[3, k], motor)
         tau[k] = t
         run = runs[k]
         d = run if dist.shape[0] > 1 else 0
         eps_link = dist[d, 0, j] + visc[run, 0, 0] * x[2, k] + visc[run, 0, 1] * x[3, k]
         eps_motor = dist[d, 1, j] + visc[run, 1, 0] * x[2, k] + visc[run, 1, 1] * x[3, k]
+        if coulomb[run, 2] != 0.0:  # indexed, not sliced: see _torque of the single run
+            eps_link += coulomb[run, 0] * np.tanh(x[2, k] * coulomb[run, 2])
+        if coulomb[run, 3] != 0.0:
+            eps_motor += coulomb[run, 1] * np.tanh(x[3, k] * coulomb[run, 3])
         p = plants[run]
         q_ddot, theta_ddot = _plant(q, x[1, k], t, eps_link, eps_motor, p[0], p[1], p[2], p[3])
         W[row, 0, k] = q_ddot

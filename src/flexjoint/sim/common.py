@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..errors import FlexjointWarning
+from ..model.actuator import DCMotor
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from ..model.plant import InitialState
@@ -47,6 +48,9 @@ class KernelController(NamedTuple):
     """Saturation, N·m."""
     n_feat: int
     """Features after the measurements (1 for ``sin q``, else 0)."""
+    motor: Array
+    """``[on, b, a·V_max]`` of a DC-motor drive after the limit (all 0 without one,
+    :func:`flexjoint.sim.integrator.driven`)."""
 
 
 class ContinuousGrid(NamedTuple):
@@ -66,6 +70,8 @@ class ContinuousTables(NamedTuple):
     """``[mgL, I, J, K]`` of the true plant."""
     visc: Array
     """(2, 2) viscous gains of ε1, ε2 on (q̇, θ̇)."""
+    coulomb: Array
+    """Coulomb friction ``[c_link, c_motor, 1/w_link, 1/w_motor]`` (zeros: none)."""
     dist: Array
     """(2, ·) time part of ε1, ε2."""
     ref: Array
@@ -90,6 +96,8 @@ class BatchTables(NamedTuple):
 
     plants: Array
     visc: Array
+    coulomb: Array
+    """(N, 4) Coulomb friction per run, as :attr:`ContinuousTables.coulomb`."""
     dist: Array
     ref: Array
     out_drive: Array
@@ -222,8 +230,11 @@ def _zero_columns(samples: Array) -> NDArray[np.intp]:
     return np.flatnonzero(~np.any(samples, axis=0))
 
 
-def kernel_controller(controller: Controller, torque_limit: float) -> KernelController:
-    """:class:`KernelController` of ``controller`` under ``torque_limit`` (N·m)."""
+def kernel_controller(
+    controller: Controller, torque_limit: float, motor: DCMotor | None = None
+) -> KernelController:
+    """:class:`KernelController` of ``controller`` under ``torque_limit`` (N·m), driving
+    the plant through ``motor`` if one is given."""
     return KernelController(
         controller.block_transposed,
         controller.state_size,
@@ -232,7 +243,15 @@ def kernel_controller(controller: Controller, torque_limit: float) -> KernelCont
         controller.law_params,
         float(torque_limit),
         controller.n_features,
+        motor_vector(motor),
     )
+
+
+def motor_vector(motor: DCMotor | None) -> Array:
+    """The kernels' ``[on, b, a·V_max]`` of a DC-motor drive (zeros for ``None``)."""
+    if motor is None:
+        return np.zeros(3)
+    return np.array([1.0, *motor.drive_vector()])
 
 
 def closed_loop_start(
@@ -267,8 +286,17 @@ def signal_frequency(
     plant: PlantParameters, disturbances: Disturbances, reference: Reference
 ) -> float:
     """The fastest the plant and the signals move, rad/s: the spring's frequency, the
-    disturbances' and the reference's (the automatic step's scale)."""
-    return max(plant.spring_frequency, disturbances.max_frequency(), reference.rate)
+    disturbances', the reference's and Coulomb friction's rate (the automatic step's
+    scale)."""
+    return max(
+        plant_rate(plant, disturbances), disturbances.max_frequency(), reference.rate
+    )
+
+
+def plant_rate(plant: PlantParameters, disturbances: Disturbances) -> float:
+    """The plant's fastest rate, 1/s: its spring's frequency or its Coulomb friction's
+    slope over the inertia (:meth:`~flexjoint.model.disturbance.Disturbances.friction_rate`)."""
+    return max(plant.spring_frequency, disturbances.friction_rate(plant.J, plant.I))
 
 
 def warn_unresolved(disturbances: Disturbances, reference: Reference, step: float) -> None:
@@ -307,22 +335,34 @@ def estimate_series(controller: Controller, outputs: Array) -> Array:
     return outputs[:, controller.linear.outputs.index(controller.estimate_output)]
 
 
+def fastest_plant_rate(
+    plants: Sequence[PlantParameters], disturbances: Disturbances | Sequence[Disturbances]
+) -> float:
+    """The largest :func:`plant_rate` over a batch's runs, 1/s (its common step's scale)."""
+    each = [disturbances] * len(plants) if isinstance(disturbances, Disturbances) else disturbances
+    return max(plant_rate(p, d) for p, d in zip(plants, each, strict=True))
+
+
 def plant_tables(
     plants: Sequence[PlantParameters],
     disturbances: Disturbances | Sequence[Disturbances],
     times: Array,
-) -> tuple[Array, Array, Array]:
-    """Per-run plant rows ``[mgL, I, J, K]`` and viscous matrices, and the disturbances'
-    time tables at ``times`` (one shared row when all runs have the same)."""
+) -> tuple[Array, Array, Array, Array]:
+    """Per-run plant rows ``[mgL, I, J, K]``, viscous matrices and Coulomb vectors, and
+    the disturbances' time tables at ``times`` (one shared row when all runs have the
+    same)."""
     if isinstance(disturbances, Disturbances):  # one viscous matrix, repeated per run
         each = [disturbances]
         viscous = np.repeat(disturbances.velocity_matrix()[np.newaxis], len(plants), axis=0)
+        coulomb = np.repeat(disturbances.coulomb_vector()[np.newaxis], len(plants), axis=0)
     else:
         each = list(disturbances)
         viscous = np.array([d.velocity_matrix() for d in each])
+        coulomb = np.array([d.coulomb_vector() for d in each])
     return (
         np.array([[p.mgL, p.I, p.J, p.K] for p in plants]),
         viscous,
+        coulomb,
         np.ascontiguousarray(np.stack([d.time_signals(times) for d in each])),
     )
 

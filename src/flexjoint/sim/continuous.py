@@ -120,11 +120,12 @@ def run_continuous(
     tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
+        disturbances.coulomb_vector(),
         disturbance_table(disturbances, half_key, half_times),
         reference_half,
         drive_half,
     )
-    parts = kernel_controller(controller, options.torque_limit)
+    parts = kernel_controller(controller, options.torque_limit, options.motor)
     bound = options.solver.state_bound
     steps = ContinuousGrid(grid.n_steps, bound)
     x0 = closed_loop_start(initial_state, reference, controller)

@@ -54,6 +54,31 @@ def saturate(value, limit):  # pragma: no cover - compiled
     return min(max(value, -limit), limit)
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def driven(tau, theta_dot, motor):  # pragma: no cover - compiled
+    """The torque a DC-motor drive applies for the command ``tau`` at motor velocity
+    ``theta_dot`` (known exactly here: the continuous engines' sensors are ideal):
+    ``clip(τ + b·θ̇, ±a·V_max) − b·θ̇`` with ``motor = [on, b, a·V_max]``
+    (:class:`~flexjoint.model.actuator.DCMotor`); ``tau`` itself without a motor."""
+    if motor[0] == 0.0:
+        return tau
+    emf = motor[1] * theta_dot
+    return saturate(tau + emf, motor[2]) - emf
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def coulomb_link(coulomb, q_dot):  # pragma: no cover - compiled
+    """ε1's Coulomb friction ``c·tanh(q̇/w)`` of ``coulomb = [c_link, c_motor, 1/w_link,
+    1/w_motor]`` (:meth:`~flexjoint.model.disturbance.Disturbances.coulomb_vector`)."""
+    return coulomb[0] * np.tanh(q_dot * coulomb[2])
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def coulomb_motor(coulomb, theta_dot):  # pragma: no cover - compiled
+    """ε2's Coulomb friction ``c·tanh(θ̇/w)``, as :func:`coulomb_link`."""
+    return coulomb[1] * np.tanh(theta_dot * coulomb[3])
+
+
 @numba.njit(cache=True, error_model="numpy")
 def series_sum(cheb, unscale, s, low, high, out):  # pragma: no cover - compiled
     """``out = unscale · Σ_d T_d(u) cheb[d]`` at ``u = (2s − low − high)/(high − low)``:

@@ -25,6 +25,9 @@ from .integrator import (
     STATUS_BOUND,
     STATUS_NONFINITE,
     STATUS_OK,
+    coulomb_link,
+    coulomb_motor,
+    driven,
     saturate,
     state_status,
 )
@@ -44,10 +47,16 @@ __all__ = [
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def plant_derivative(x, tau, j, plant, visc, dist_tab, out):  # pragma: no cover - compiled
-    """``out[:4] = d/dt [q, θ, q̇, θ̇]`` at state ``x``, torque ``tau``, table row ``j``."""
+def plant_derivative(x, tau, j, plant, visc, coulomb, dist_tab, out):  # pragma: no cover
+    """``out[:4] = d/dt [q, θ, q̇, θ̇]`` at state ``x``, torque ``tau``, table row ``j``;
+    ``coulomb`` as :attr:`~flexjoint.sim.common.ContinuousTables.coulomb` (its zero
+    widths skip the friction, so a plant without any computes what it always did)."""
     eps_link = dist_tab[0, j] + visc[0, 0] * x[2] + visc[0, 1] * x[3]
     eps_motor = dist_tab[1, j] + visc[1, 0] * x[2] + visc[1, 1] * x[3]
+    if coulomb[2] != 0.0:
+        eps_link += coulomb_link(coulomb, x[2])
+    if coulomb[3] != 0.0:
+        eps_motor += coulomb_motor(coulomb, x[3])
     q_ddot, theta_ddot = _plant(
         x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3]
     )
@@ -99,7 +108,7 @@ def _torque(y0, y1, y2, y3, acc, out_drive, ref, j, law, ctrl):  # pragma: no co
         ref[j, 4],
         ctrl.law_params,
     )
-    return saturate(tau, ctrl.tau_limit)
+    return driven(saturate(tau, ctrl.tau_limit), y3, ctrl.motor)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -158,7 +167,7 @@ def _weights(x, j, W, row, work, acc, rates, tables, law, ctrl, split):  # pragm
     _load(x, work, n_ctrl, n_meas, n_feat)
     _block_product(blockT, work, n_ctrl + n_meas + n_feat, n_ctrl, blockT.shape[1], acc)
     tau = _torque(x[0], x[1], x[2], x[3], acc, tables.out_drive, ref_tab, j, law, ctrl)
-    plant_derivative(x, tau, j, plant, visc, dist_tab, rates)
+    plant_derivative(x, tau, j, plant, visc, tables.coulomb, dist_tab, rates)
     W[row, 0] = rates[2] - _dot(split.L2, x, n)
     W[row, 1] = rates[3] - _dot(split.L3, x, n)
     for i in range(5):  # the weights' fixed layout, flexjoint.sim.exponential.WEIGHTS
@@ -284,7 +293,7 @@ def output_torques(law, out, n, feature, ref_out, out_drive_out, ctrl, tau):  # 
             ref_out[o, 4],
             ctrl.law_params,
         )
-        tau[o] = saturate(value, ctrl.tau_limit)
+        tau[o] = driven(saturate(value, ctrl.tau_limit), out[o, 3], ctrl.motor)
 
 
 # One compiled kernel per torque law: ``law`` is a constant inside each, so the

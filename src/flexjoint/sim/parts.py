@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ..model.actuator import DCMotor
 from ..model.params import PlantParameters
 from ..solver import SolverOptions
 
@@ -31,6 +32,9 @@ class RunOptions:
         ``K``; the motor inertia is always the true one): the design's nominal
         for a scenario, so that a batch row equals its single run. ``None``:
         the true plant (of the first run, in a batch).
+    motor : DCMotor, optional
+        A voltage-driven DC motor between the command (limited to ``torque_limit``)
+        and the plant; ``None`` applies the command as torque.
     """
 
     duration: float
@@ -39,3 +43,4 @@ class RunOptions:
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = ""
     model: PlantParameters | None = None
+    motor: DCMotor | None = None

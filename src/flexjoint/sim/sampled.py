@@ -23,7 +23,16 @@ from ..model.plant import InitialState
 from ..model.sensors import READING_OK, SensorModel
 from . import kernel
 from .budget import check_memory
-from .common import batch_result, divergence_message, kernel_threads, plant_tables, warn_unresolved
+from .common import (
+    batch_result,
+    divergence_message,
+    fastest_plant_rate,
+    kernel_threads,
+    motor_vector,
+    plant_rate,
+    plant_tables,
+    warn_unresolved,
+)
 from .compilation import announce
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult, Status
@@ -52,11 +61,14 @@ def run_digital(
     Returns the samples at the sample instants (``sample_times``), with the
     readings and commands in ``extra`` and the event counts in ``events``.
     """
-    inputs = sampled_inputs(ctrl, initial_state, options, sensor, actuator, plant.spring_frequency)
+    inputs = sampled_inputs(
+        ctrl, initial_state, options, sensor, actuator, plant_rate(plant, disturbances)
+    )
     warn_unresolved(disturbances, ctrl.reference, inputs.grid[2])
     model = (
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
-        disturbances.velocity_matrix(),
+        with_back_emf(disturbances.velocity_matrix(), options),
+        disturbances.coulomb_vector(),
         np.ascontiguousarray(disturbances.time_signals(inputs.half_times)),
     )
     announce(run_sampled, "sampled-data")
@@ -80,8 +92,9 @@ def run_digital_batch(
 ) -> BatchResult:
     """:func:`run_digital` on every plant (one sensor realisation for all), samples
     recorded every ``record_step`` s (a whole number of samples, at least one)."""
-    spring = max(p.spring_frequency for p in plants)
-    inputs = sampled_inputs(ctrl, initial_state, options, sensor, actuator, spring)
+    inputs = sampled_inputs(
+        ctrl, initial_state, options, sensor, actuator, fastest_plant_rate(plants, disturbances)
+    )
     warn_unresolved(
         disturbances if isinstance(disturbances, Disturbances) else disturbances[0],
         ctrl.reference,
@@ -93,7 +106,7 @@ def run_digital_batch(
         records = run_sampled_batch(
             inputs.x0,
             inputs.grid,
-            plant_tables(plants, disturbances, inputs.half_times),
+            _with_back_emf_rows(plant_tables(plants, disturbances, inputs.half_times), options),
             inputs.sensor,
             inputs.lag,
             ctrl.kernel_arguments(),
@@ -105,6 +118,21 @@ def run_digital_batch(
     )
 
 
+def with_back_emf(visc: np.ndarray, options: RunOptions) -> np.ndarray:
+    """The viscous gains ``visc`` (…, 2, 2) with a DC motor's back-EMF ``−b·θ̇`` added to
+    ε2 (the drive holds the voltage over a sample; the back-EMF follows θ̇)."""
+    if options.motor is None:
+        return visc
+    out = np.array(visc, dtype=float)
+    out[..., 1, 1] -= options.motor.back_emf_damping
+    return out
+
+
+def _with_back_emf_rows(tables: tuple, options: RunOptions) -> tuple:
+    plants, visc, coulomb, dist = tables
+    return plants, with_back_emf(visc, options), coulomb, dist
+
+
 @dataclass(frozen=True, eq=False)
 class SampledInputs:
     """What the compiled loop needs besides the plant: see :func:`run_sampled`."""
@@ -113,7 +141,7 @@ class SampledInputs:
     grid: tuple[int, int, float, float]
     half_times: np.ndarray
     sensor: tuple
-    lag: tuple[float, np.ndarray]
+    lag: tuple[float, np.ndarray, np.ndarray]
 
 
 def sampled_inputs(
@@ -126,7 +154,8 @@ def sampled_inputs(
 ) -> SampledInputs:
     """Grid, encoder tables and lag factors of a run; resets ``ctrl`` for it.
 
-    ``spring`` (rad/s) is the fastest plant mode the substeps must resolve.
+    ``spring`` (1/s) is the fastest plant rate the substeps must resolve (the spring's
+    frequency, or Coulomb friction's slope, :func:`~flexjoint.sim.common.plant_rate`).
     """
     Ts = ctrl.sample_time
     n_samples = max(1, round(options.duration / Ts))
@@ -153,7 +182,7 @@ def sampled_inputs(
         grid=(n_samples, n_sub, h, options.solver.state_bound),
         half_times=np.arange(2 * n_sub * n_samples + 1, dtype=np.float64) * (0.5 * h),
         sensor=(np.array([sensor.bias_q, sensor.bias_theta]), noise, kind, corrupt, sensor.quantum),
-        lag=(0.0, factors),
+        lag=(0.0, factors, motor_vector(options.motor)),
     )
 
 

@@ -4,7 +4,10 @@ Per sample k: the encoders read the true angles (bias, noise, quantisation,
 dropouts and corrupt values from pre-drawn tables); the controller's compiled
 step (the very function :meth:`DigitalController.step` calls) gives the
 command; the plant (4)-(5) is integrated over the sample by ``n_sub`` RK4
-steps with the torque held, through the motor lag if any.
+steps with the torque held, through the motor lag if any. A DC-motor drive
+turns the command into a held voltage from the backward difference of the motor
+readings, and its back-EMF acts on the plant as motor-side damping (in the
+viscous gains the engine passes).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import numpy as np
 
 from ..control.digital_layout import HELD_Q, HELD_THETA
 from ..control.digital_step import digital_step
-from .integrator import STATUS_OK, state_status
+from .integrator import STATUS_OK, saturate, state_status
 from .kernel import plant_derivative as _accelerations
 
 
@@ -35,21 +38,25 @@ def _reading(value, bias, noise, quantum, kind, corrupt):  # pragma: no cover - 
 def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover - compiled
     """Simulate ``n_samples`` samples; return the records and the status.
 
-    ``grid = (n_samples, n_sub, h, bound)``; ``model = (plant, visc, dist_tab)``
-    with ``dist_tab`` at the half steps ``j·h/2``; ``sensor = (bias (2,),
+    ``grid = (n_samples, n_sub, h, bound)``; ``model = (plant, visc, coulomb,
+    dist_tab)`` with ``dist_tab`` at the half steps ``j·h/2``; ``sensor = (bias (2,),
     noise (N+1, 2), kind (N+1, 2), corrupt (N+1, 2), quantum)``; ``lag =
-    (tau0, factors)`` with ``factors[j] = exp(−(j·h/2)/T_m)`` (all 0 without a
-    lag); ``controller`` is :meth:`DigitalController.kernel_arguments`.
+    (tau0, factors, motor)`` with ``factors[j] = exp(−(j·h/2)/T_m)`` (all 0 without a
+    lag) and ``motor = [on, b, a·V_max]`` of a DC-motor drive (zeros: none);
+    ``controller`` is :meth:`DigitalController.kernel_arguments`.
 
     Returns ``(X, TAU, XI, READ, COMMAND, status, n_valid)``: plant state, motor
-    torque just after each sample, the controller's discrete state before each
+    torque just after each sample (less the back-EMF ``b·θ̇`` with a DC motor),
+    the controller's discrete state before each
     update, the readings it used, its command, the status code and the number
     of valid samples.
     """
     n_samples, n_sub, h, bound = grid
-    plant, visc, dist_tab = model
+    plant, visc, coulomb, dist_tab = model
     bias, noise, kind, corrupt, quantum = sensor
-    tau_m, factors = lag
+    tau_m, factors, motor = lag
+    driven = motor[0] != 0.0
+    emf_per_reading = motor[1] / (n_sub * h)  # b / Ts: the drive's velocity estimate
     block, xi, scratch, tables, law, law_params, limits, memory = controller
     delay = limits[3] > 0.0
     X = np.empty((n_samples + 1, 4))
@@ -64,6 +71,7 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
     k3 = np.empty(4)
     k4 = np.empty(4)
     acting = 0.0  # command acting before the first sample (motor at rest)
+    theta_before = 0.0
     for k in range(n_samples + 1):
         for i in range(4):
             X[k, i] = x[i]
@@ -79,29 +87,39 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
         COMMAND[k] = command
         if not delay:
             acting = command
-        # motor torque over the sample: tau_m(s) = acting + (tau_m0 − acting)·factors
-        gap = tau_m - acting
-        TAU[k] = acting + gap * factors[0]
+        held = acting
+        if driven:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' backward difference
+            if k > 0:
+                held = saturate(acting + emf_per_reading * (READ[k, 1] - theta_before), motor[2])
+            else:
+                held = saturate(acting, motor[2])
+            theta_before = READ[k, 1]
+        # motor torque over the sample: tau_m(s) = held + (tau_m0 − held)·factors
+        gap = tau_m - held
+        TAU[k] = held + gap * factors[0]
+        if driven:
+            TAU[k] -= motor[1] * x[3]
         if k == n_samples:
             break
         base = 2 * n_sub * k
         for sub in range(n_sub):
             j = 2 * sub
-            _accelerations(x, acting + gap * factors[j], base + j, plant, visc, dist_tab, k1)
+            tau_start = held + gap * factors[j]
+            _accelerations(x, tau_start, base + j, plant, visc, coulomb, dist_tab, k1)
             for i in range(4):
                 tmp[i] = x[i] + 0.5 * h * k1[i]
-            tau_half = acting + gap * factors[j + 1]
-            _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k2)
+            tau_half = held + gap * factors[j + 1]
+            _accelerations(tmp, tau_half, base + j + 1, plant, visc, coulomb, dist_tab, k2)
             for i in range(4):
                 tmp[i] = x[i] + 0.5 * h * k2[i]
-            _accelerations(tmp, tau_half, base + j + 1, plant, visc, dist_tab, k3)
+            _accelerations(tmp, tau_half, base + j + 1, plant, visc, coulomb, dist_tab, k3)
             for i in range(4):
                 tmp[i] = x[i] + h * k3[i]
-            tau_end = acting + gap * factors[j + 2]
-            _accelerations(tmp, tau_end, base + j + 2, plant, visc, dist_tab, k4)
+            tau_end = held + gap * factors[j + 2]
+            _accelerations(tmp, tau_end, base + j + 2, plant, visc, coulomb, dist_tab, k4)
             for i in range(4):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-        tau_m = acting + gap * factors[2 * n_sub]
+        tau_m = held + gap * factors[2 * n_sub]
         if delay:
             acting = command
         status = state_status(x, bound)
@@ -114,11 +132,11 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
 def run_sampled_batch(x0, grid, models, sensor, lag, controller, every):  # pragma: no cover
     """:func:`run_sampled` for N plants, one thread per run; samples ``::every`` recorded.
 
-    ``models = (plants (N, 4), visc (N, 2, 2), dist (1 or N, 2, M))``; each run
+    ``models = (plants (N, 4), visc (N, 2, 2), coulomb (N, 4), dist (1 or N, 2, M))``; each run
     starts from a copy of the controller's reset state. Returns ``(Q, TH, TAU,
     status, n_valid)`` with ``n_valid`` counted in recorded samples.
     """
-    plants, visc, dist = models
+    plants, visc, coulomb, dist = models
     block, xi0, scratch0, tables, law, law_params, limits, memory0 = controller
     runs = plants.shape[0]
     n_rec = grid[0] // every + 1
@@ -132,7 +150,7 @@ def run_sampled_batch(x0, grid, models, sensor, lag, controller, every):  # prag
         d = i if dist.shape[0] > 1 else np.int64(0)
         own = (block, xi0.copy(), scratch0.copy(), tables, law, law_params, limits, memory0.copy())
         X, T, _, _, _, code, n = run_sampled(
-            x0, grid, (plants[i], visc[i], dist[d]), sensor, lag, own
+            x0, grid, (plants[i], visc[i], coulomb[i], dist[d]), sensor, lag, own
         )
         status[i] = code
         valid[i] = (n - 1) // every + 1
