@@ -16,6 +16,7 @@ import pytest
 import flexjoint
 from flexjoint import cli
 from flexjoint.errors import ParameterError
+from flexjoint.model.friction import Friction
 from flexjoint.model.params import Perturbation, PerturbationMode
 
 
@@ -72,9 +73,19 @@ def test_excite_writes_a_safe_experiment(experiment: Path) -> None:
     assert data["controller"]["sample_time"] == 1e-3  # the scenario's digital loop
 
 
+RIG_FRICTION = {"b_link": 0.3, "b_motor": 0.2, "coulomb_motor": 0.5}
+"""The rig's friction, which the engines simulate and the designs do not know."""
+
+
 def test_the_experiment_identifies_the_true_plant(experiment: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
-    assert cli.main(["simulate", str(experiment / "experiment.toml"), "--out", str(run)]) == 0
+    with_friction = tmp_path / "experiment.toml"
+    with_friction.write_text(
+        (experiment / "experiment.toml").read_text(encoding="utf-8")
+        + "\n[friction]\n" + "".join(f"{k} = {v}\n" for k, v in RIG_FRICTION.items()),
+        encoding="utf-8",
+    )
+    assert cli.main(["simulate", str(with_friction), "--out", str(run)]) == 0
     assert cli.main(["identify", str(run / "timeseries.csv"), "--columns",
                      "q=q_measured,theta=theta_measured", "--out", str(tmp_path / "id")]) == 0
     found = json.loads((tmp_path / "id" / "identification.json").read_text(encoding="utf-8"))
@@ -82,12 +93,15 @@ def test_the_experiment_identifies_the_true_plant(experiment: Path, tmp_path: Pa
     truth = rig.true_plant
     for name, value in (("J", truth.J), ("I", truth.I), ("K", truth.K), ("mgL", truth.mgL)):
         assert found["parameters"][name]["value"] == pytest.approx(value, rel=0.02), name
+    for name, value in RIG_FRICTION.items():
+        assert found["parameters"][name]["value"] == pytest.approx(value, rel=0.2), name
     # the design of the identified plant.toml meets its specification on the true plant,
-    # its encoders and the rig's disturbances (an absolute perturbation: truth − model)
+    # its encoders, friction and the rig's disturbances (an absolute perturbation:
+    # truth − model)
     identified = flexjoint.load_scenario(tmp_path / "id" / "plant.toml")
     model = identified.nominal
     on_truth = dataclasses.replace(
-        identified, disturbances=rig.disturbances,
+        identified, disturbances=Friction(**RIG_FRICTION).added_to(rig.disturbances),
         perturbation=Perturbation(PerturbationMode.ABSOLUTE, m=truth.m - model.m,
                                   L=truth.L - model.L, I=truth.I - model.I,
                                   J=truth.J - model.J, K=truth.K - model.K))

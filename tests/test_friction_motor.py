@@ -51,7 +51,7 @@ def _scenario(name: str = "position-4096", duration: float = 1.0, **tables: dict
 def _replay(scenario, result, back_emf: float = 0.0) -> np.ndarray:
     """The true plant under the run's held torques, integrated independently."""
     p = scenario.true_plant
-    mgL, I, J, K = p.m * p.g * p.L, p.I, p.J, p.K
+    mgL, I, J, K = p.m * p.g * p.L, p.I, p.J, p.K  # noqa: E741 - the paper's symbol
     f = FRICTION
     t = result.t
     held = result.tau + back_emf * result.theta_dot  # the drive's torque, before its back-EMF
@@ -183,3 +183,18 @@ def test_bad_friction_and_motor_tables_are_refused(table, key, message) -> None:
     with pytest.raises((ScenarioError, ParameterError), match=message.replace("(", r"\(")
                        .replace(")", r"\)").replace("]", r"\]").replace("[", r"\[")):
         _scenario(**{table: key})
+
+
+def test_the_box_scales_friction() -> None:
+    """``viscous_scale`` and ``coulomb_scale`` multiply every viscous term and Coulomb
+    level of a drawn run's disturbances (the relative form centres them on 1)."""
+    scenario = _scenario(friction=FRICTION, uncertainty={"viscous_scale": 0.5,
+                                                         "coulomb_scale": 0.25})
+    box = scenario.uncertainty
+    assert box.viscous_scale == (0.5, 1.5) and box.coulomb_scale == (0.75, 1.25)
+    drawn = box.disturbances(scenario.disturbances, {"viscous_scale": 1.5, "coulomb_scale": 0.8})
+    base = scenario.disturbances
+    np.testing.assert_allclose(drawn.velocity_matrix(), 1.5 * base.velocity_matrix(), rtol=1e-15)
+    c, c0 = drawn.coulomb_vector(), base.coulomb_vector()
+    np.testing.assert_allclose(c[:2], 0.8 * c0[:2], rtol=1e-15)
+    np.testing.assert_array_equal(c[2:], c0[2:])

@@ -51,8 +51,13 @@ def test_identifies_the_rig_and_writes_a_certified_scenario(rig: Path, tmp_path:
     for key, truth in (("J", TRUE["J"]), ("I", TRUE["I"]), ("K", TRUE["K"]),
                        ("m", TRUE["mgL"] / (GRAVITY * model["L"]))):
         assert abs(truth / model[key] - 1.0) <= box[key], key
-    assert plant["disturbance"]["motor"][0]["coefficient"] == pytest.approx(
-        -data["parameters"]["b_motor"]["value"])
+    assert plant["friction"]["b_motor"] == pytest.approx(data["parameters"]["b_motor"]["value"])
+    assert plant["disturbance"]["motor"][0]["value"] == pytest.approx(
+        data["parameters"]["tau_offset"]["value"])
+    # the true friction inside the written box's factors
+    for name, scale in (("b_link", "viscous_scale"), ("b_motor", "viscous_scale"),
+                        ("coulomb_motor", "coulomb_scale")):
+        assert abs(TRUE[name] / plant["friction"][name] - 1.0) <= box[scale], name
     html = (tmp_path / "report.html").read_text(encoding="utf-8")
     assert "data:image/png;base64," in html and "coulomb_motor" in html
     assert cli.main(["design", str(tmp_path / "plant.toml")]) == 0

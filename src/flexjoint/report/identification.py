@@ -12,13 +12,16 @@ import numpy as np
 import tomli_w
 
 from .._io import parse_toml
-from ..analysis.identify import PARAMETER_UNITS, PARAMETERS, Identification
+from ..analysis.identify import FRICTION_WIDTH, PARAMETER_UNITS, PARAMETERS, Identification
 from ..scenario_files import read_scenario_text
 from .html import write_html
 
 BOX_FLOOR = 0.02
 """Smallest half-width of the written uncertainty box, relative."""
 BOX_SIGMAS = 5.0
+FRICTION_FLOOR = 0.2
+"""Smallest ± fraction of the box's friction factors: friction is identified to about
+20 % (docs/identification.md), far less well than the inertias and the spring."""
 """The box's half-width in standard deviations where that is wider than the floor: the
 deviations come from white-residual statistics, and quantisation and the smoothed
 segment starts make the residuals coloured, so they are optimistic (measured 0.04 to
@@ -45,11 +48,12 @@ def plant_toml(result: Identification, like: str, gravity: float | None) -> str:
 
     m and L are not separately identifiable: the file keeps the preset's L and
     gives ``m = mgL / (g L)``, so that the model's m g L and J are the identified
-    ones. Viscous friction enters as the disturbances' velocity terms (ε = −b·velocity);
-    Coulomb friction and the torque offset are not in the simulated model and are
-    stated in comments. The preset's perturbation and disturbances are dropped (the
-    identified model is the rig), its uncertainty box is the fit's (:data:`BOX_FLOOR`,
-    :data:`BOX_SIGMAS`).
+    ones. The friction is the file's ``[friction]`` (viscous on both sides, Coulomb on
+    the motor's) and the torque offset a constant motor-side disturbance: the engines
+    simulate both, the designs do not know them. The preset's perturbation and
+    disturbances are dropped (the identified model is the rig); its uncertainty box is
+    the fit's (:data:`BOX_FLOOR`, :data:`BOX_SIGMAS`; the friction's factors at least
+    :data:`FRICTION_FLOOR`).
     """
     text, label = read_scenario_text(like)
     data: dict[str, Any] = parse_toml(text, label)
@@ -61,25 +65,29 @@ def plant_toml(result: Identification, like: str, gravity: float | None) -> str:
     data["plant"] = {"m": v["mgL"] / (g * L), "L": L, "I": v["I"], "J": v["J"], "K": v["K"],
                      "g": g}
     data.pop("perturbation", None)
-    data["disturbance"] = {
-        "link": [{"type": "viscous", "coefficient": -v["b_link"], "velocity": "q_dot"}],
-        "motor": [{"type": "viscous", "coefficient": -v["b_motor"], "velocity": "theta_dot"}],
-    }
+    data["friction"] = {"b_link": max(v["b_link"], 0.0), "b_motor": max(v["b_motor"], 0.0),
+                        "coulomb_motor": max(v["coulomb_motor"], 0.0), "width": FRICTION_WIDTH}
+    data["disturbance"] = {"motor": [{"type": "constant", "value": v["tau_offset"]}]}
 
-    def half_width(name: str) -> float:
+    def half_width(name: str, floor: float = BOX_FLOOR) -> float:
         relative = s[name] / abs(v[name]) if v[name] else math.inf
-        return float(f"{max(BOX_FLOOR, BOX_SIGMAS * relative):.3g}")
+        return float(f"{min(max(floor, BOX_SIGMAS * relative), 0.99):.3g}")
 
-    data["uncertainty"] = {"mode": "relative", "m": half_width("mgL"), "I": half_width("I"),
-                           "J": half_width("J"), "K": half_width("K")}
+    data["uncertainty"] = {
+        "mode": "relative", "m": half_width("mgL"), "I": half_width("I"), "J": half_width("J"),
+        "K": half_width("K"),
+        "viscous_scale": max(half_width("b_link", FRICTION_FLOOR),
+                             half_width("b_motor", FRICTION_FLOOR)),
+        "coulomb_scale": half_width("coulomb_motor", FRICTION_FLOOR),
+    }  # fmt: skip
     header = (
         f"# Identified by flexjoint identify from a log ({result.samples} samples), on the\n"
         f"# task of the preset {like}. m and L are not separately identifiable: L is the\n"
         f"# preset's, m = mgL / (g L), so m g L = {v['mgL']:.6g} N m and J are the\n"
-        "# identified values. Viscous friction is the disturbances' velocity terms.\n"
-        f"# Not simulated: motor Coulomb friction {v['coulomb_motor']:.4g} N m (smoothed sign,\n"
-        f"# width 0.05 rad/s) and a torque offset {v['tau_offset']:.4g} N m.\n"
-        f"# The uncertainty box: +-max({BOX_SIGMAS:g} std, {BOX_FLOOR:.0%}) of each estimate.\n"
+        "# identified values. [friction] and the torque offset (a constant motor-side\n"
+        "# disturbance) are simulated; the design does not know them.\n"
+        f"# The uncertainty box: +-max({BOX_SIGMAS:g} std, {BOX_FLOOR:.0%}) of each estimate,\n"
+        f"# the friction's factors +-max({BOX_SIGMAS:g} std, {FRICTION_FLOOR:.0%}).\n"
     )
     return header + tomli_w.dumps(data)
 
