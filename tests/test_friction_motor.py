@@ -11,8 +11,11 @@ a 1 s run, which is the tolerance used.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
+import shutil
+import subprocess
 import tomllib
 from importlib import resources
 from typing import Any
@@ -21,7 +24,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from flexjoint import load_arm_scenario, simulate
+from flexjoint import load_arm_scenario, load_scenario, simulate
 from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
 from flexjoint.errors import ParameterError, ScenarioError
 from flexjoint.model.actuator import DCMotor
@@ -102,6 +105,32 @@ def test_dc_motor_in_the_digital_engine_matches_an_independent_integration() -> 
     np.testing.assert_allclose(result.theta, reference[:, 1], rtol=0, atol=1e-6)
     # the drive's torque never asks for more than the voltage limit gives
     assert np.all(np.abs(result.tau + b * result.theta_dot) <= motor.stall_torque * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("velocity_filter", [0.0, 0.002])
+def test_the_digital_drive_holds_the_inverse_motor_model(velocity_filter: float) -> None:
+    """The held drive torque is ``clip(τ_cmd + b·ω̂, ±a·V_max)``: ω̂ the motor readings'
+    backward difference through the stated first-order low-pass, τ_cmd the command one
+    sample late (the preset's computation delay); recomputed here from the run's own
+    readings and commands."""
+    actuator = {"type": "dc-motor", **QUANSER, "gear_ratio": 700.0, "voltage_limit": 60.0,
+                "velocity_filter": velocity_filter}
+    scenario = _scenario(friction=FRICTION, actuator=actuator)
+    result = simulate(scenario)
+    motor = scenario.actuator.motor
+    b, Ts = motor.back_emf_damping, scenario.digital.sample_time
+    theta_read, command = result.extra["theta_measured"], result.extra["tau_command"]
+    alpha = Ts / (velocity_filter + Ts)
+    omega, expected = 0.0, []
+    for k in range(len(result.t)):
+        if k:
+            omega += alpha * ((theta_read[k] - theta_read[k - 1]) / Ts - omega)
+        acting = command[k - 1] if k else 0.0
+        expected.append(min(max(acting + b * omega, -motor.stall_torque), motor.stall_torque))
+    held = result.tau + b * result.theta_dot
+    # the held torque is rebuilt from τ − b·θ̇: equal to rounding of b·θ̇ (|bθ̇| ≲ 100 N·m)
+    np.testing.assert_allclose(held, expected, rtol=0, atol=1e-12)
+    assert np.any(np.abs(np.array(expected)) == motor.stall_torque)  # the limit acts
 
 
 def test_dc_motor_constants_are_the_closed_form() -> None:
@@ -198,3 +227,47 @@ def test_the_box_scales_friction() -> None:
     c, c0 = drawn.coulomb_vector(), base.coulomb_vector()
     np.testing.assert_allclose(c[:2], 0.8 * c0[:2], rtol=1e-15)
     np.testing.assert_array_equal(c[2:], c0[2:])
+
+
+DRIVE_HARNESS = """
+#include "flexjoint_drive.h"
+void drive_run(const double *theta, const double *tau, long n, double *volts)
+{
+    fj_drive d;
+    long k;
+    fj_drive_reset(&d, theta[0]);
+    for (k = 0; k < n; ++k) volts[k] = fj_drive_voltage(&d, tau[k], theta[k]);
+}
+"""
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+def test_exported_drive_gives_the_voltage_the_engine_held(tmp_path) -> None:
+    """``flexjoint_drive.h`` (C99, -Wall -Wextra -Werror) fed the run's kept motor
+    readings and acting torques returns voltages whose ``a·V`` is the engine's held
+    torque: the same operations, so equal to the rounding of ``a·(x/a)`` and of the
+    rebuilt ``τ + b·θ̇`` (1e-12 of the stall torque)."""
+    from flexjoint.export.c_export import export_c
+
+    scenario = load_scenario("quanser-rotflex")
+    export_c(scenario, tmp_path / "c")
+    (tmp_path / "c" / "harness.c").write_text(DRIVE_HARNESS, encoding="utf-8")
+    library = tmp_path / "c" / "drive.so"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-shared", "-fPIC",
+                    "-I", str(tmp_path / "c"), str(tmp_path / "c" / "harness.c"),
+                    "-o", str(library)], check=True, capture_output=True, text=True)
+    lib = ctypes.CDLL(str(library))
+    P = ctypes.POINTER(ctypes.c_double)
+    lib.drive_run.argtypes = [P, P, ctypes.c_long, P]
+    result = simulate(dataclasses.replace(scenario, duration=2.0))
+    motor = scenario.actuator.motor
+    theta = np.ascontiguousarray(result.extra["theta_measured"])
+    command = result.extra["tau_command"]
+    acting = np.ascontiguousarray(np.concatenate([[0.0], command[:-1]]))  # the delay
+    volts = np.zeros(theta.size)
+    lib.drive_run(theta.ctypes.data_as(P), acting.ctypes.data_as(P), theta.size,
+                  volts.ctypes.data_as(P))
+    held = result.tau + motor.back_emf_damping * result.theta_dot
+    np.testing.assert_allclose(motor.torque_per_volt * volts, held, rtol=0,
+                               atol=1e-12 * motor.stall_torque)
+    assert np.max(np.abs(volts)) <= motor.voltage_limit

@@ -14,9 +14,11 @@ from ..arm_scenario import ArmScenario
 from ..control.arm_digital import ArmDigitalController
 from ..control.digital import DigitalController
 from ..errors import ParameterError
+from ..model.actuator import DCMotor
 from ..sim.digital_build import digital_controller
 from .arm_c_source import arm_controller_model, arm_header, arm_source
 from .c_source import header, source
+from .drive_source import DRIVE_HEADER, drive_header
 from .model import controller_model
 
 if TYPE_CHECKING:
@@ -151,7 +153,34 @@ def export_digital_controller(
         SOURCE: source(model, prefix, HEADER),
         "README.md": provenance(scenario, model, prefix),
     }
+    files.update(_drive_files(scenario.actuator.motor, ctrl.sample_time, prefix, model.delay))
     return _write(out, files), ctrl
+
+
+def _drive_files(
+    motor: DCMotor | None, sample_time: float, prefix: str, delay: bool
+) -> dict[str, str]:
+    """The DC-motor drive's header and its note, for a scenario with one (else none)."""
+    if motor is None:
+        return {}
+    acting = f"{prefix}_previous" if delay else "tau"
+    note = "\n".join([
+        "# The DC-motor drive", "",
+        f"`{DRIVE_HEADER}` turns the torque that acts into the amplifier's voltage, as the",
+        "simulation did (the inverse motor model with the filtered velocity of the motor",
+        "readings the controller kept):", "",
+        "```c", f'#include "{DRIVE_HEADER}"',
+        f"{prefix}_drive d;  {prefix}_drive_reset(&d, theta0);",
+        f"/* each sample, after {prefix}_step (which sets c.held_theta): */",
+        f"double volts = {prefix}_drive_voltage(&d, {acting}, c.held_theta);",
+        "```", "",
+        f"With the one-sample computation delay the torque that acts is the previous step's "
+        f"(keep it in `{prefix}_previous`, 0 before the first)." if delay
+        else "Without a computation delay the torque that acts is this step's.",
+        "", f"An arm keeps one `{prefix}_drive` per joint and passes each joint's kept motor "
+        "reading.", "",
+    ])  # fmt: skip
+    return {DRIVE_HEADER: drive_header(motor, sample_time, prefix), "DRIVE.md": note}
 
 
 def _write(out: Path, files: dict[str, str]) -> list[Path]:
@@ -195,6 +224,7 @@ def _export_arm(
     ])  # fmt: skip
     files = {HEADER: arm_header(model, prefix, guard),
              SOURCE: arm_source(model, prefix, HEADER), "README.md": readme}  # fmt: skip
+    files.update(_drive_files(scenario.motor, digital.sample_time, prefix, model.delay))
     return _write(out, files), digital
 
 

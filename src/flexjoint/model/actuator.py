@@ -66,9 +66,10 @@ class DCMotor:
     A controller commands torque; the drive inverts this model,
     ``V = (τ_cmd + b·ω̂)/a`` clipped to the voltage limit, with ``ω̂`` the motor
     velocity the loop knows: the true θ̇ in the continuous engines (their sensors
-    are ideal), the backward difference of the last two motor readings in a digital
-    loop (its error is a matched disturbance the EID estimates). The voltage is held
-    over a sample; the back-EMF acts continuously.
+    are ideal); in a digital loop the backward difference of the last two motor
+    readings through a first-order low-pass of ``velocity_filter`` s (its error is a
+    matched disturbance the EID estimates). The voltage is held over a sample; the
+    back-EMF acts continuously.
 
     Parameters
     ----------
@@ -84,6 +85,9 @@ class DCMotor:
         η_g, η_m in (0, 1].
     voltage_limit : float
         |V| ≤ this, V (> 0; ``inf`` for none).
+    velocity_filter : float
+        Time constant of the digital drive's velocity estimate, s (≥ 0; 0 for the raw
+        backward difference, whose one-count steps make torque spikes of ``b·Δ/Ts``).
     """
 
     resistance: float
@@ -93,8 +97,12 @@ class DCMotor:
     gear_efficiency: float = 1.0
     motor_efficiency: float = 1.0
     voltage_limit: float = math.inf
+    velocity_filter: float = 0.0
 
     def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "velocity_filter", non_negative("actuator.velocity_filter", self.velocity_filter)
+        )
         for name in ("resistance", "torque_constant", "back_emf_constant", "gear_ratio"):
             object.__setattr__(self, name, positive(f"actuator.{name}", getattr(self, name)))
         for name in ("gear_efficiency", "motor_efficiency"):
@@ -134,14 +142,6 @@ class DCMotor:
         return max(-self.voltage_limit, min(self.voltage_limit, wanted))
 
     def drive_vector(self) -> tuple[float, float]:
-        """``(b, a·voltage_limit)``: what the kernels read (:data:`NO_DRIVE` without a motor)."""
+        """``(b, a·voltage_limit)``: what the kernels read (with :attr:`velocity_filter`)."""
         return (self.back_emf_damping, self.stall_torque)
 
-
-NO_DRIVE = (0.0, math.inf)
-"""The kernels' drive ``(b, a·V_max)`` of a torque actuator: no back-EMF, no voltage limit."""
-
-
-def drive_vector(drive: DCMotor | None) -> tuple[float, float]:
-    """The kernels' ``(b, a·V_max)`` of ``drive`` (:data:`NO_DRIVE` for ``None``)."""
-    return NO_DRIVE if drive is None else drive.drive_vector()

@@ -78,7 +78,7 @@ class ArmGrid(NamedTuple):
     bound: float
     """A run stops beyond this angle or velocity."""
     motor: Array
-    """``[on, b, a·V_max]`` of every joint's DC-motor drive (zeros: none;
+    """``[on, b, a·V_max, T_f]`` of every joint's DC-motor drive (zeros: none;
     :func:`~flexjoint.sim.integrator.driven`)."""
 
 

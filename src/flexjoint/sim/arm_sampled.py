@@ -82,7 +82,7 @@ def simulate_arm_sampled(
     states = np.zeros((samples + 1, 4 * n))
     torques = np.zeros((samples + 1, n))
     plant = plant_of(true_arm)
-    seen = np.zeros((3, n))
+    seen = np.zeros((4, n))
     status, rows = STATUS_OK, 0
     for first in range(0, samples + 1, PROGRESS_EVERY):
         if progress is not None and first < samples:

@@ -46,9 +46,9 @@ class HeldPlant(NamedTuple):
     bound: float
     """A run stops beyond this angle or velocity."""
     motor: NDArray[np.float64]
-    """``[on, b, a·V_max]`` of every joint's DC-motor drive (zeros: none). Its voltage
-    is held from the backward difference of the motor readings; the back-EMF is in
-    the disturbances' gains."""
+    """``[on, b, a·V_max, T_f]`` of every joint's DC-motor drive (zeros: none). Its
+    voltage is held from the filtered backward difference of the motor readings; the
+    back-EMF is in the disturbances' gains."""
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -63,12 +63,13 @@ def run_arm_sampled(
     the acting torques, row k of ``states`` and ``torques`` is written, and the plant
     (:class:`~flexjoint.sim.arm_kernel.ArmPlant`, disturbances ``dist``) runs
     ``held_plant`` (:class:`HeldPlant`) under them (not after the run's last sample,
-    ``last == states.shape[0] − 1``). ``readings`` (3, n) is scratch whose last row
-    keeps the previous sample's motor readings between calls. Returns ``(status, rows
-    written)``.
+    ``last == states.shape[0] − 1``). ``readings`` (4, n) is scratch whose last rows
+    keep the previous sample's motor readings and the drive's velocity estimates
+    between calls. Returns ``(status, rows written)``.
     """
     m, h, bound, motor = held_plant
-    emf_per_reading = motor[1] / (m * h)  # b / Ts
+    Ts = m * h
+    smoothing = Ts / (motor[3] + Ts)  # the drive's velocity low-pass, 1 for none
     bias, noise, kind, corrupt, quantum = encoders
     out = step.out
     n = out.shape[0]
@@ -81,11 +82,13 @@ def run_arm_sampled(
         arm_digital_step(readings[0], readings[1], k, step.xi, step.held, step.disc, step.ctrl,
                          step.conv, step.ref, step.ff, step.limit, step.delay, step.bound,
                          step.ws, out)  # fmt: skip
-        if motor[0] != 0.0:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' difference
+        if motor[0] != 0.0:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' filtered difference
             for i in range(n):
                 theta_k = step.held[1, i]
-                omega = emf_per_reading * (theta_k - readings[2, i]) if k > 0 else 0.0
-                out[i] = min(max(out[i] + omega, -motor[2]), motor[2])
+                if k > 0:
+                    readings[3, i] += smoothing * ((theta_k - readings[2, i]) / Ts
+                                                   - readings[3, i])  # fmt: skip
+                out[i] = min(max(out[i] + motor[1] * readings[3, i], -motor[2]), motor[2])
                 readings[2, i] = theta_k
         for i in range(states.shape[1]):  # 4n, or 2n to keep q and θ only
             states[k, i] = x[i]
@@ -145,6 +148,6 @@ def run_arm_sampled_batch(
             x, 0, samples - 1, HeldPlant(m, h, plant_bound, motor), plant,
             ArmDisturbanceTables(eps1, eps2, gains),
             ArmEncoders(bias, noise, kind, corrupt, quantum), own, work, angles[r], tau[r],
-            np.zeros((3, n)),
+            np.zeros((4, n)),
         )
         status[r], rows[r] = code, written

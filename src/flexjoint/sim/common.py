@@ -49,7 +49,7 @@ class KernelController(NamedTuple):
     n_feat: int
     """Features after the measurements (1 for ``sin q``, else 0)."""
     motor: Array
-    """``[on, b, a·V_max]`` of a DC-motor drive after the limit (all 0 without one,
+    """``[on, b, a·V_max, T_f]`` of a DC-motor drive after the limit (all 0 without one,
     :func:`flexjoint.sim.integrator.driven`)."""
 
 
@@ -248,10 +248,11 @@ def kernel_controller(
 
 
 def motor_vector(motor: DCMotor | None) -> Array:
-    """The kernels' ``[on, b, a·V_max]`` of a DC-motor drive (zeros for ``None``)."""
+    """The kernels' ``[on, b, a·V_max, T_f]`` of a DC-motor drive (zeros for ``None``;
+    ``T_f`` the digital drive's velocity filter, s)."""
     if motor is None:
-        return np.zeros(3)
-    return np.array([1.0, *motor.drive_vector()])
+        return np.zeros(4)
+    return np.array([1.0, *motor.drive_vector(), motor.velocity_filter])
 
 
 def closed_loop_start(

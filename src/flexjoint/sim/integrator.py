@@ -58,7 +58,7 @@ def saturate(value, limit):  # pragma: no cover - compiled
 def driven(tau, theta_dot, motor):  # pragma: no cover - compiled
     """The torque a DC-motor drive applies for the command ``tau`` at motor velocity
     ``theta_dot`` (known exactly here: the continuous engines' sensors are ideal):
-    ``clip(τ + b·θ̇, ±a·V_max) − b·θ̇`` with ``motor = [on, b, a·V_max]``
+    ``clip(τ + b·θ̇, ±a·V_max) − b·θ̇`` with ``motor = [on, b, a·V_max, T_f]``
     (:class:`~flexjoint.model.actuator.DCMotor`); ``tau`` itself without a motor."""
     if motor[0] == 0.0:
         return tau

@@ -42,7 +42,7 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
     dist_tab)`` with ``dist_tab`` at the half steps ``j·h/2``; ``sensor = (bias (2,),
     noise (N+1, 2), kind (N+1, 2), corrupt (N+1, 2), quantum)``; ``lag =
     (tau0, factors, motor)`` with ``factors[j] = exp(−(j·h/2)/T_m)`` (all 0 without a
-    lag) and ``motor = [on, b, a·V_max]`` of a DC-motor drive (zeros: none);
+    lag) and ``motor = [on, b, a·V_max, T_f]`` of a DC-motor drive (zeros: none);
     ``controller`` is :meth:`DigitalController.kernel_arguments`.
 
     Returns ``(X, TAU, XI, READ, COMMAND, status, n_valid)``: plant state, motor
@@ -56,7 +56,9 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
     bias, noise, kind, corrupt, quantum = sensor
     tau_m, factors, motor = lag
     driven = motor[0] != 0.0
-    emf_per_reading = motor[1] / (n_sub * h)  # b / Ts: the drive's velocity estimate
+    Ts = n_sub * h
+    smoothing = Ts / (motor[3] + Ts)  # the drive's velocity low-pass, 1 for none
+    omega = 0.0  # the drive's motor-velocity estimate
     block, xi, scratch, tables, law, law_params, limits, memory = controller
     delay = limits[3] > 0.0
     X = np.empty((n_samples + 1, 4))
@@ -88,11 +90,10 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
         if not delay:
             acting = command
         held = acting
-        if driven:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' backward difference
+        if driven:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' filtered difference
             if k > 0:
-                held = saturate(acting + emf_per_reading * (READ[k, 1] - theta_before), motor[2])
-            else:
-                held = saturate(acting, motor[2])
+                omega += smoothing * ((READ[k, 1] - theta_before) / Ts - omega)
+            held = saturate(acting + motor[1] * omega, motor[2])
             theta_before = READ[k, 1]
         # motor torque over the sample: tau_m(s) = held + (tau_m0 − held)·factors
         gap = tau_m - held
