@@ -400,3 +400,31 @@ def test_torque_limited_study_shows_rms_torque_not_one_bar(tmp_path: Path) -> No
     assert titles[-1] == "RMS τ, N·m\n(peak |τ| at the 50 N·m limit in 6 of 6 runs)"
     fig = histograms_figure(table, Study(flexjoint.load_scenario("paper-position"), 6, seed=1))
     assert fig.axes[-1].get_title() == "peak |τ|, N·m"  # no limit: the peak itself
+
+
+def test_a_study_with_runs_that_never_settle_reports_without_numeric_warnings(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Unsettled runs have an infinite settling time; the worst-runs figure picks its
+    threshold among them without interpolating inf − inf (it printed "invalid value
+    encountered in scalar subtract")."""
+    import tomllib
+    from importlib import resources
+
+    import tomli_w
+
+    from flexjoint import cli
+
+    text = resources.files("flexjoint.scenarios").joinpath("quanser-rotflex.toml").read_text()
+    data = tomllib.loads(text)
+    data["duration"] = 2.0
+    data["controller"]["feedback"]["bandwidth"] = 30.0  # measured: a quarter of the box unstable
+    data["controller"]["filter"]["time_constant"] = 0.01
+    path = tmp_path / "fragile.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    out = tmp_path / "study"
+    assert cli.main(["montecarlo", str(path), "--runs", "60", "--seed", "1",
+                               "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["fraction_stable"] < 1.0  # unsettled runs are there
+    assert "warning" not in capsys.readouterr().err

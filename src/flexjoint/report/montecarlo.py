@@ -185,7 +185,8 @@ def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
     limit = getattr(spec, name)
     metric = table[name].to_numpy(dtype=float)
     score = np.where(np.isfinite(metric), metric, np.inf)
-    worst = score >= np.quantile(score, 1 - WORST_FRACTION)
+    # "higher": an element of score, never inf − inf interpolated between unsettled runs
+    worst = score >= np.quantile(score, 1 - WORST_FRACTION, method="higher")
     fig = Figure(figsize=(3 * len(dims), 3.2))
     axes = fig.subplots(1, len(dims), sharey=True, squeeze=False)
     finite = metric[np.isfinite(metric)]
