@@ -154,3 +154,22 @@ def test_analyze_of_an_arm_gives_each_joints_margins(tmp_path: Path, capsys) -> 
     assert np.max(np.linalg.eigvals(P.A + P.B @ P.C).real) < 0.0
     for name in ("margins.png", "poles.png", "analysis.md", "report.html"):
         assert (out / name).stat().st_size > 0
+
+
+def test_crossings_on_imaginary_axis_poles_are_not_gain_margins() -> None:
+    """quanser-rotflex's free link (g = 0) and undamped nominal spring put open-loop
+    poles at ω = 0 and ±35 rad/s: python-control finds phase crossings there with
+    ``1/|L|`` of about 1e-14 (an unbounded |L|), which is no margin; the phase margin
+    is python-control's own."""
+    import control
+
+    from flexjoint.analysis.margins import balanced, input_margins, scenario_loop
+
+    scenario = flexjoint.load_scenario("quanser-rotflex")
+    loop, _ = scenario_loop(scenario)
+    gms, _, _, w180, _, _ = control.stability_margins(balanced(loop), returnall=True)
+    assert len(gms) >= 1 and np.all(np.asarray(gms) < 1e-8)
+    margins = input_margins(scenario)
+    assert margins.gain_margin == np.inf and np.isnan(margins.phase_crossover)
+    _, pm, _, _, _, _ = control.stability_margins(balanced(loop))
+    assert margins.phase_margin == pytest.approx(pm, abs=1e-6)

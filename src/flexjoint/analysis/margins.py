@@ -183,6 +183,10 @@ def balanced(system: control.StateSpace) -> control.StateSpace:
                       inputs=system.input_labels, outputs=system.output_labels)  # fmt: skip
 
 
+UNBOUNDED_GAIN = 1e-8
+"""A "gain margin" below this is ``1/|L|`` at an open-loop pole on the imaginary axis."""
+
+
 def margins_of(loop: control.StateSpace, angle: float) -> InputMargins:
     """:class:`InputMargins` of ``loop`` (balanced).
 
@@ -191,11 +195,19 @@ def margins_of(loop: control.StateSpace, angle: float) -> InputMargins:
     ``|L(jω)| = 1`` (:func:`gain_crossovers`), so that an arm's loop of 30 states
     does not depend on the transfer function's polynomials (python-control's
     ``poly`` method, which loses digits, and may overflow, at that order); the phase
-    margin is the crossover of least ``|PM|``, as python-control reports.
+    margin is the crossover of least ``|PM|``, as python-control reports. A phase
+    crossing where ``|L| > 1/`` :data:`UNBOUNDED_GAIN` is not a margin: it sits on an
+    open-loop pole on the imaginary axis (the undamped spring of a model without
+    friction, or ω = 0 for a link without gravity under the estimate's integral
+    action), where python-control reports a gain margin of about 1e-14. Of the other
+    crossings the one nearest 1 in log scale is kept, as python-control keeps it.
     """
     system = balanced(loop)
     with np.errstate(over="ignore", invalid="ignore"):  # the polynomials; not the margins used
-        gm, _, _, wpc, _, _ = control.stability_margins(system)
+        gms, _, _, w180, _, _ = control.stability_margins(system, returnall=True)
+    kept = [(g, w) for g, w in zip(np.atleast_1d(gms), np.atleast_1d(w180), strict=True)
+            if g >= UNBOUNDED_GAIN]  # fmt: skip
+    gm, wpc = min(kept, key=lambda c: abs(math.log(c[0]))) if kept else (math.inf, math.nan)
     crossings = [(w, _phase_margin(system, w)) for w in gain_crossovers(system)]
     if crossings:
         wgc, pm = min(crossings, key=lambda c: abs(c[1]))
