@@ -167,7 +167,7 @@ def test_crossings_on_imaginary_axis_poles_are_not_gain_margins() -> None:
 
     scenario = flexjoint.load_scenario("quanser-rotflex")
     loop, _ = scenario_loop(scenario)
-    gms, _, _, w180, _, _ = control.stability_margins(balanced(loop), returnall=True)
+    gms, _, _, _, _, _ = control.stability_margins(balanced(loop), returnall=True)
     assert len(gms) >= 1 and np.all(np.asarray(gms) < 1e-8)
     margins = input_margins(scenario)
     assert margins.gain_margin == np.inf and np.isnan(margins.phase_crossover)
