@@ -386,11 +386,43 @@ def design_summary(scenario_name: str) -> dict[str, object]:
         counts = scenario.sensor.counts_per_revolution
         lsb = None if counts is None else 2.0 * math.pi / counts
         out["noise_rms_torque"] = None if lsb is None else out["noise_gain"] * lsb  # type: ignore[operator]
+        out["robust_margin"] = _robust_margin(scenario)
         return out
+    out["robust_margin"] = None
+    out["robust_margin_reason"] = (
+        "robust_margin is the linearised loop of a Kalman-estimator design ([controller] "
+        "estimator = \"observer\") over the box; the tracker design's certificate is "
+        "(45)-(47) on the error system, where a box plant's mismatch is part of delta "
+        "(flexjoint montecarlo measures that box)"
+    )
     out["estimator"] = "tracker"
     out["Kl"] = design.Kl.tolist()
     out["gamma"] = design.settings.gamma
     return out
+
+
+def _robust_margin(scenario: Scenario) -> dict[str, object] | None:
+    """The design's :class:`~flexjoint.design.robust_margin.RobustMargin` over the
+    scenario's box (``None`` without one, or a box of disturbances only)."""
+    from .design.robust_margin import robust_margin
+
+    box = scenario.uncertainty
+    if box is None or not any(getattr(box, k) is not None for k in ("m", "L", "I", "J", "K")):
+        return None
+    return robust_margin(scenario.design, scenario.loop_check, box).as_dict()  # type: ignore[arg-type]
+
+
+def _print_robust(summary: dict[str, object]) -> None:
+    margin = summary.get("robust_margin")
+    if not isinstance(margin, dict):
+        return
+    def where(plant: object, angle: object) -> str:
+        assert isinstance(plant, dict)
+        return ", ".join(f"{k} = {v:.4g}" for k, v in plant.items()) + f"; q = {angle:.4g} rad"
+    print(f"robust margin       {margin['measure']} {margin['corners']:.6f} over the box's "
+          f"corners (worst {where(margin['corner'], margin['corner_angle'])})")
+    print(f"                    {margin['worst']:.6f} the worst found in "
+          f"{margin['evaluated']} plants ({where(margin['worst_plant'], margin['worst_angle'])})")
 
 
 def _print_poles(summary: dict[str, object], key: str) -> None:
@@ -423,6 +455,7 @@ def _design(scenario_name: str, as_json: bool) -> int:
         if summary["noise_rms_torque"] is not None:
             print(f"noise torque        {summary['noise_rms_torque']:.4g} N·m RMS at this encoder")
         print(f"verdict             {verdict} (estimator, feedback and sampled loop stable)")
+        _print_robust(summary)
         return EXIT_OK
     for key in ("observer_poles", "feedback_poles"):
         _print_poles(summary, key)
