@@ -236,3 +236,79 @@ def test_tune_refuses_a_scenario_it_cannot_search_in_one_line(
     assert main(["tune", str(source), "--budget", "2"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "tuning needs an EID controller" in err
+
+
+def _wide_position(duration: float = 8.0) -> flexjoint.Scenario:
+    """position-4096 with its box widened to ±30 % (issue 31's study)."""
+    from flexjoint.model.uncertainty import UncertaintySet
+
+    scenario = flexjoint.load_scenario("position-4096")
+    return dataclasses.replace(scenario, duration=duration,
+                               uncertainty=UncertaintySet.relative(scenario.nominal, 0.3))
+
+
+def test_robust_scoring_adds_the_corners_and_takes_the_worst() -> None:
+    from flexjoint.design.robust_margin import robust_margin
+
+    scenario = _wide_position()
+    plain = tuning_plants(scenario, 4, 1)
+    robust = tuning_plants(scenario, 4, 1, robust=True)
+    assert len(robust) == len(plain) + 2**5
+    assert robust[2:34] == scenario.uncertainty.plant_corners(scenario.nominal)
+    options = TuneOptions(plants=4, seed=1, robust=True)
+    peaks = np.full(len(robust), np.inf)
+    # the scenario's own design has a corner whose sampled loop is unstable (its
+    # robust margin says which): refused, naming it
+    refused = evaluate(scenario, scenario.controller, robust, options, peaks)
+    margin = robust_margin(scenario.design, scenario.loop_check, scenario.uncertainty)
+    assert margin.corners > 1.0 and "unstable at the box corner" in refused.refused
+    assert f"{margin.corners:.6g}" in refused.refused
+    # inside the ±20 % box the same design passes, and its worst case bounds its mean
+    inside = dataclasses.replace(scenario, uncertainty=flexjoint.load_scenario(
+        "position-4096").uncertainty)
+    plants = tuning_plants(inside, 4, 1, robust=True)
+    worst = evaluate(inside, inside.controller, plants, options, np.full(len(plants), np.inf))
+    mean = evaluate(inside, inside.controller, plants, dataclasses.replace(options, robust=False),
+                    np.full(len(plants), np.inf))
+    assert worst.feasible and worst.mean_settling >= mean.mean_settling
+    assert 0 <= worst.worst_plant < len(plants)
+
+
+def test_robust_tuning_refuses_what_it_cannot_score(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    text, _ = read_scenario_text("position-4096")
+    head, _, tail = text.partition("[uncertainty]")
+    _, _, rest = tail.partition("[specification]")
+    source = tmp_path / "disturbances-only.toml"
+    source.write_text(head + "[uncertainty]\ndisturbance_amplitude = 0.2\n\n[specification]"
+                      + rest, encoding="utf-8")
+    assert main(["tune", str(source), "--robust", "--budget", "40"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bounds none of m, L, I, J, K" in err
+    assert main(["tune", "two-link-4096", "--robust", "--budget", "40"]) == 2
+    assert "is an arm" in capsys.readouterr().err
+
+
+def test_robust_tune_command_reports_the_worst_plant(tmp_path: Path) -> None:
+    import tomllib
+
+    import tomli_w
+
+    text, _ = read_scenario_text("position-4096")
+    data = tomllib.loads(text)
+    data["duration"] = 8.0
+    source = tmp_path / "short.toml"
+    source.write_text(tomli_w.dumps(data), encoding="utf-8")
+    out = tmp_path / "tuned"
+    assert main(["tune", str(source), "--robust", "--budget", "40", "--seed", "1",
+                 "--out", str(out)]) == 0
+    report = json.loads((out / "tune.json").read_text(encoding="utf-8"))
+    assert report["options"]["robust"] is True
+    worst = report["designs"]["tuned"]["worst_plant"]
+    box = flexjoint.load_scenario(str(source)).uncertainty
+    for key in ("m", "L", "I", "J", "K"):  # a plant of the box
+        low, high = getattr(box, key)
+        assert low * (1 - 1e-12) <= worst[key] <= high * (1 + 1e-12)
+    assert (out / "worst.png").stat().st_size > 0
+    assert "worst plant" in (out / "report.md").read_text(encoding="utf-8")

@@ -138,6 +138,11 @@ def _parser() -> argparse.ArgumentParser:
         default=0.0,
         help="allowed excess of peak torque over the scenario's design, a fraction",
     )
+    tune.add_argument(
+        "--robust",
+        action="store_true",
+        help="score the worst plant (the box's corners too) instead of the mean",
+    )
     mc = _command(sub, "montecarlo", "simulate many plants from the scenario's [uncertainty] box")
     mc.add_argument("scenario", help="preset name or path to a scenario TOML file")
     mc.add_argument("--runs", type=int, required=True, help="number of runs")
@@ -272,7 +277,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "analyze":
         return _analyze(args.scenario, args.out)
     if args.command == "tune":
-        return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance)
+        return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance,
+                     args.robust)
     if args.command == "montecarlo":
         return _montecarlo(args)
     if args.command == "export":
@@ -795,7 +801,9 @@ def _tune_arm(
     return EXIT_OK
 
 
-def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: float) -> int:
+def _tune(
+    scenario_name: str, budget: int, seed: int, out: Path, tolerance: float, robust: bool = False
+) -> int:
     from tqdm import tqdm
 
     from ._validation import positive_int
@@ -820,9 +828,15 @@ def _tune(scenario_name: str, budget: int, seed: int, out: Path, tolerance: floa
     text, _ = read_scenario_text(scenario_name)
     scenario = load_scenario(scenario_name)
     if not isinstance(scenario, Scenario):
+        if robust:
+            raise FlexjointError(
+                f"--robust scores a single link's worst plant over its box's corners; "
+                f"{scenario.name} is an arm, whose tuner scores its box arms by their mean "
+                "(flexjoint tune without --robust)"
+            )
         return _tune_arm(scenario, text, budget, seed, out, tolerance)
-    check_tunable(scenario)  # a refusal is the only line: before the budget's note
-    options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance)
+    check_tunable(scenario, robust)  # a refusal is the only line: before the budget's note
+    options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance, robust=robust)
     evaluations = search_evaluations(scenario.controller, budget)
     if evaluations != budget:
         print(

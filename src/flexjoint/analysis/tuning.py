@@ -30,6 +30,13 @@ intensities, q2, ω and T (:data:`OBSERVER_BOUNDS`), and a candidate is
 refused unless its loop check (:class:`~flexjoint.design.observer_eid.ObserverCertificate`,
 at the scenario's sample time) passes.
 
+With ``robust`` (``flexjoint tune --robust``) a candidate is scored by its worst
+case rather than its mean: the plants are also the 2^d corners of the box's plant
+parameters, the cost is the worst settling time (plus the worst overshoot's
+excess) or the worst max |e| over all of them, and a Kalman-estimator candidate
+is refused unless its linearised sampled loop is stable at every corner too
+(:mod:`flexjoint.design.robust_margin`).
+
 The search is :func:`scipy.optimize.differential_evolution`, seeded, one
 process, no polishing: the same seed gives the same design.
 """
@@ -48,8 +55,9 @@ from threadpoolctl import threadpool_limits
 
 from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
+from ..design.robust_margin import loop_margin, thinned
 from ..errors import DesignError, ScenarioError
-from ..model.uncertainty import SamplingDesign
+from ..model.uncertainty import PLANT_KEYS, SamplingDesign
 from ..reference import SetPoint
 from ..sim.assembly import controller_of
 from ..sim.dispatch import simulate_batch
@@ -93,6 +101,7 @@ class TuneOptions:
     after: float = 3.0
     overshoot_limit: float = 2.0
     torque_tolerance: float = 0.0
+    robust: bool = False
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,8 @@ class Evaluation:
     worst_overshoot: float
     worst_peak_torque: float
     refused: str = ""
+    worst_plant: int = -1
+    """Index into the scored plants of the one with the largest cost (−1: not run)."""
 
     @property
     def feasible(self) -> bool:
@@ -123,6 +134,8 @@ class TuneResult:
     paper_peaks: tuple[float, ...]
     evaluations: int
     history: tuple[float, ...]
+    plants: tuple[PlantParameters, ...] = ()
+    """The plants every candidate was scored on."""
 
 
 def bounds_for(settings: object) -> dict[str, tuple[float, float]]:
@@ -157,8 +170,11 @@ def search_evaluations(settings: object, budget: int) -> int:
     return max(1, budget // per_generation) * per_generation
 
 
-def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParameters]:
-    """The nominal plant, the scenario's true plant and ``count`` Latin-hypercube draws."""
+def tuning_plants(
+    scenario: Scenario, count: int, seed: int, robust: bool = False
+) -> list[PlantParameters]:
+    """The nominal plant, the scenario's true plant, with ``robust`` the box's plant
+    corners, and ``count`` Latin-hypercube draws."""
     box = scenario.uncertainty
     if box is None or box.is_empty:
         raise ScenarioError(
@@ -166,7 +182,8 @@ def tuning_plants(scenario: Scenario, count: int, seed: int) -> list[PlantParame
         )
     values = box.draw(SamplingDesign.LHS, count, seed, 0, count)
     drawn = [box.plant(scenario.nominal, dict(zip(box.dimensions, v, strict=True))) for v in values]
-    return [scenario.nominal, scenario.true_plant, *drawn]
+    corners = box.plant_corners(scenario.nominal) if robust else []
+    return [scenario.nominal, scenario.true_plant, *corners, *drawn]
 
 
 def evaluate(
@@ -189,6 +206,11 @@ def evaluate(
                 return Evaluation(
                     settings, REFUSED + min(score, 10.0), nan, nan, nan, nan, nan, why
                 )
+            if options.robust:
+                corner = _unstable_corner(variant, design)
+                if corner is not None:
+                    return Evaluation(settings, REFUSED + min(corner[0], 10.0), nan, nan, nan,
+                                      nan, nan, corner[1])  # fmt: skip
         else:
             cert = design.certificate
             score = cert.gf_hinf
@@ -207,26 +229,49 @@ def evaluate(
         batch.metrics(i, after=options.after, band=scenario.settling_band)
         for i in range(len(plants))
     ]
-    error = float(np.mean([m.max_error_after for m in metrics]))
-    settling = float(np.mean([min(m.settling_time, 1e2) for m in metrics]))
+    errors = np.array([m.max_error_after for m in metrics])
+    settlings = np.array([min(m.settling_time, 1e2) for m in metrics])
+    aggregate = np.max if options.robust else np.mean
+    error, settling = float(aggregate(errors)), float(aggregate(settlings))
     overshoot = max((m.overshoot for m in metrics if math.isfinite(m.overshoot)), default=nan)
     peaks = np.array([m.peak_torque for m in metrics])
     peak = float(peaks.max())
     if math.isfinite(overshoot):  # a set-point
         cost = settling + max(0.0, overshoot - options.overshoot_limit)
+        each = settlings + np.maximum(0.0, np.array([m.overshoot for m in metrics])
+                                      - options.overshoot_limit)  # fmt: skip
     else:
-        cost = error
+        cost, each = error, errors
+    worst = int(np.nanargmax(each))
     excess = float(np.max(peaks / peak_limits)) - 1.0 - options.torque_tolerance
     if excess > 0.0:
         why = f"peak torque {excess:.2e} beyond the scenario design's (+ tolerance)"
         cost += TORQUE_PENALTY * excess
-        return Evaluation(settings, cost, gf, error, settling, overshoot, peak, why)
-    return Evaluation(settings, cost, gf, error, settling, overshoot, peak)
+        return Evaluation(settings, cost, gf, error, settling, overshoot, peak, why, worst)
+    return Evaluation(settings, cost, gf, error, settling, overshoot, peak, worst_plant=worst)
 
 
-def check_tunable(scenario: Scenario) -> None:
+def _unstable_corner(scenario: Scenario, design: ObserverEIDDesign) -> tuple[float, str] | None:
+    """The worst box corner whose linearised loop is unstable under ``design``, as
+    ``(margin, why)``; ``None`` if every corner's loop is stable."""
+    box = scenario.uncertainty
+    assert box is not None  # check_tunable's
+    check = scenario.loop_check
+    bound = 1.0 if check.sample_time is not None else 0.0
+    worst: tuple[float, str] | None = None
+    for plant in box.plant_corners(scenario.nominal):
+        value = max(loop_margin(design, check, plant, a) for a in thinned(check.angles))
+        if value >= bound and (worst is None or value > worst[0]):
+            worst = (value, f"the linearised loop is unstable at the box corner m = {plant.m:.4g}, "
+                            f"L = {plant.L:.4g}, I = {plant.I:.4g}, J = {plant.J:.4g}, "
+                            f"K = {plant.K:.4g} (margin {value:.6g}, needs < {bound:g})")
+    return worst
+
+
+def check_tunable(scenario: Scenario, robust: bool = False) -> None:
     """Refuse, naming the key, a scenario :func:`tune` cannot search: its controller is
-    not EID, or it has no ``[uncertainty]`` box to draw the scoring plants from."""
+    not EID, or it has no ``[uncertainty]`` box to draw the scoring plants from (with
+    ``robust``, none that bounds a plant parameter)."""
     if not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
         raise ScenarioError(
             f"{scenario.name}: tuning needs an EID controller ([controller] type = \"eid\"), "
@@ -237,18 +282,29 @@ def check_tunable(scenario: Scenario) -> None:
         raise ScenarioError(
             f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning plants from"
         )
+    if robust and not any(getattr(box, k) is not None for k in PLANT_KEYS):
+        raise ScenarioError(
+            f"scenario key 'uncertainty' of {scenario.name!r} bounds none of m, L, I, J, K: "
+            "--robust scores the worst plant of that box"
+        )
 
 
 def cost_meaning(scenario: Scenario, options: TuneOptions) -> tuple[str, str]:
     """What :func:`tune`'s cost measures on ``scenario``, in words, and its unit."""
-    plants = f"{options.plants + 2} plants"
+    corners = 0
+    if options.robust and scenario.uncertainty is not None:
+        corners = len(scenario.uncertainty.plant_corners(scenario.nominal))
+    plants = f"{options.plants + 2 + corners} plants" + (
+        f" ({corners} of them the box's corners)" if corners else ""
+    )
+    how = "worst" if options.robust else "mean"
     if isinstance(scenario.reference, SetPoint):  # its overshoot is defined (Metrics)
         return (
-            f"mean {scenario.settling_band * 100:g} % settling time over {plants}, plus 1 s per % "
-            f"of overshoot beyond {options.overshoot_limit:g} %",
+            f"{how} {scenario.settling_band * 100:g} % settling time over {plants}, plus 1 s per "
+            f"% of overshoot beyond {options.overshoot_limit:g} %",
             "s",
         )
-    return f"mean max |e| after {options.after:g} s over {plants}", "rad"
+    return f"{how} max |e| after {options.after:g} s over {plants}", "rad"
 
 
 def tune(
@@ -257,10 +313,10 @@ def tune(
     progress: Callable[[Evaluation], None] | None = None,
 ) -> TuneResult:
     """Search the EID design of ``scenario`` (module docstring); deterministic in the seed."""
-    check_tunable(scenario)
+    check_tunable(scenario, options.robust)
     base = scenario.controller
     assert isinstance(base, (EIDSettings, ObserverEIDSettings))  # check_tunable's
-    plants = tuning_plants(scenario, options.plants, options.seed)
+    plants = tuning_plants(scenario, options.plants, options.seed, options.robust)
     peaks = _peaks(scenario, base, plants, options)
     paper = evaluate(scenario, base, plants, options, peaks)
     history: list[float] = []
@@ -292,7 +348,8 @@ def tune(
             tol=0.0,
             x0=np.array([math.log10(v) for v in current_values(base)]),
         )
-    return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history))
+    return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history),
+                      tuple(plants))
 
 
 def _peaks(

@@ -90,7 +90,7 @@ def robust_margin(
         raise ValueError("the uncertainty box bounds none of m, L, I, J, K")
     low = np.array([getattr(box, k)[0] for k in keys])
     high = np.array([getattr(box, k)[1] for k in keys])
-    angles = _thinned(check.angles)
+    angles = thinned(check.angles)
     evaluated = 0
 
     def margin(x: np.ndarray) -> tuple[float, float]:
@@ -98,7 +98,7 @@ def robust_margin(
         evaluated += 1
         row = dict(zip(keys, np.clip(x, low, high), strict=True))
         plant = box.plant(nominal, row)
-        values = [_loop_margin(design, check, plant, a) for a in angles]
+        values = [loop_margin(design, check, plant, a) for a in angles]
         k = int(np.argmax(values))
         return values[k], angles[k]
 
@@ -126,9 +126,11 @@ def robust_margin(
     )  # fmt: skip
 
 
-def _loop_margin(
+def loop_margin(
     design: ObserverEIDDesign, check: LoopCheck, plant: PlantParameters, angle: float
 ) -> float:
+    """The loop's spectral radius (sampled) or largest real part (continuous, 1/s) with
+    the true ``plant`` linearised at ``angle`` (rad)."""
     linear = linearized_plant(plant, angle)
     if check.sample_time is None:
         A = continuous_loop(linear, design.linear_controller, angle)
@@ -139,7 +141,8 @@ def _loop_margin(
     return loop.spectral_radius
 
 
-def _thinned(angles: tuple[float, ...]) -> list[float]:
+def thinned(angles: tuple[float, ...]) -> list[float]:
+    """``angles`` thinned evenly to at most :data:`MOST_ANGLES`."""
     if len(angles) <= MOST_ANGLES:
         return list(angles)
     picks = np.linspace(0, len(angles) - 1, MOST_ANGLES).round().astype(int)

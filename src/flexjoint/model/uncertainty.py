@@ -181,6 +181,15 @@ class UncertaintySet:
             values["J"] = values["m"] * values["L"] ** 2
         return PlantParameters(**values, g=nominal.g)
 
+    def plant_corners(self, nominal: PlantParameters) -> list[PlantParameters]:
+        """The true plants at the 2^d corners of the box's plant parameters (binary
+        order; the nominal alone if it bounds none of them)."""
+        keys = [k for k in PLANT_KEYS if getattr(self, k) is not None]
+        return [
+            self.plant(nominal, dict(zip(keys, corner, strict=True)))
+            for corner in itertools.product(*(getattr(self, k) for k in keys))
+        ]
+
     def disturbances(self, base: Disturbances, row: dict[str, float]) -> Disturbances:
         """``base`` with its sinusoid terms scaled and shifted by ``row``, its viscous
         and Coulomb terms scaled."""

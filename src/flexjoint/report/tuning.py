@@ -25,11 +25,12 @@ from ..analysis.tuning import (
 )
 from ..design.observer_eid import ObserverEIDSettings
 from ..model.uncertainty import SamplingDesign
-from ..sim.dispatch import simulate
+from ..sim.dispatch import simulate, simulate_plant
 from ..sim.result import SimulationResult
 from .html import write_html
 
 if TYPE_CHECKING:
+    from ..model.params import PlantParameters
     from ..scenario import Scenario
 
 CHECK_RUNS = 1000
@@ -122,6 +123,10 @@ def write_tuning(
             },
             "box": robustness(variant, options.seed),
         }
+        if options.robust and result.plants and evaluation.worst_plant >= 0:
+            checks[name]["worst_plant"] = _worst_plant(
+                variant, result.plants[evaluation.worst_plant], options
+            )
     data: dict[str, object] = {
         "scenario": scenario.name,
         "units": {
@@ -148,15 +153,50 @@ def write_tuning(
         json.dumps(_json_ready(data), indent=2, allow_nan=False) + "\n", encoding="utf-8"
     )
     _figure(scenario.name, result, runs).savefig(out / "tuning.png", dpi=120)
+    if options.robust and result.plants and result.best.worst_plant >= 0:
+        worst = result.plants[result.best.worst_plant]
+        worst_runs = {name: simulate_plant(tuned_scenario(scenario, e.settings), worst)
+                      for name, e in designs.items()}  # fmt: skip
+        _worst_figure(scenario.name, worst, worst_runs).savefig(out / "worst.png", dpi=120)
     (out / "report.md").write_text(_markdown(data, options), encoding="utf-8")
     write_html(out / "report.md")
     return data
+
+
+def _worst_plant(variant: Scenario, plant: PlantParameters, options: TuneOptions) -> dict:
+    """The plant a design scored worst on, and that design's metrics there."""
+    run = simulate_plant(variant, plant)
+    m = run.metrics(after=options.after, band=variant.settling_band)
+    return {"m": plant.m, "L": plant.L, "I": plant.I, "J": plant.J, "K": plant.K,
+            "status": run.status.value, "settling_time": m.settling_time,
+            "overshoot": m.overshoot, f"max_error_after_{options.after:g}s": m.max_error_after,
+            "peak_torque": m.peak_torque}  # fmt: skip
+
+
+def _worst_figure(name: str, plant: PlantParameters, runs: dict[str, SimulationResult]) -> Figure:
+    """Both designs on the plant the tuned design scored worst on."""
+    fig = Figure(figsize=(11, 3.8), layout="constrained")
+    err_ax, tau_ax = fig.subplots(1, 2)
+    for (label, run), colour in zip(runs.items(), ("C0", "C3"), strict=True):
+        shown = "scenario's design" if label == "paper" else label
+        err_ax.plot(run.t, run.q - run.q_ref, color=colour, lw=1.0, label=shown)
+        tau_ax.plot(run.t, run.tau, color=colour, lw=1.0, label=shown)
+    err_ax.set_ylabel(r"error $q - q_d$ (rad)")
+    tau_ax.set_ylabel(r"torque $\tau$ (N·m)")
+    for axis in (err_ax, tau_ax):
+        axis.set_xlabel("time (s)")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    fig.suptitle(f"{name}: the tuned design's worst plant, m = {plant.m:.4g}, L = {plant.L:.4g}, "
+                 f"I = {plant.I:.4g}, J = {plant.J:.4g}, K = {plant.K:.4g}")  # fmt: skip
+    return fig
 
 
 def _markdown(data: dict[str, object], options: TuneOptions) -> str:
     designs = data["designs"]
     assert isinstance(designs, dict)
     observer = "link_disturbance" in designs["paper"]
+    how = "worst" if options.robust else "mean"
     searched = (
         [
             ("link_disturbance", "Kalman intensity of d̈1", "(rad/s⁴)²·s"),
@@ -178,9 +218,11 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
         f"# Tuning of {data['scenario']}",
         "",
         f"Differential evolution, budget {options.budget}, seed {options.seed}; cost on the "
-        f"nominal plant, the scenario's plant and {options.plants} plants from the box "
-        "(see `flexjoint.analysis.tuning`): the mean settling time plus the overshoot beyond "
-        "its limit for a set-point (s), the mean max |e| after the window for a moving "
+        f"nominal plant, the scenario's plant, "
+        + ("the box's corners " if options.robust else "")
+        + f"and {options.plants} plants from the box "
+        f"(see `flexjoint.analysis.tuning`): the {how} settling time plus the overshoot beyond "
+        f"its limit for a set-point (s), the {how} max |e| after the window for a moving "
         "reference (rad); peak torque no higher than the scenario's design "
         f"on any of them (tolerance {options.torque_tolerance:.2%}); certificate: "
         + ("the loop check of the Kalman estimator." if observer else f"‖GF‖∞ ≤ {options.margin}."),
@@ -211,6 +253,11 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
             f"| {100 * row[1]:.1f} |"
         )
     lines += ["", "![the search and both designs on the scenario's plant](tuning.png)"]
+    worst = designs["tuned"].get("worst_plant")
+    if isinstance(worst, dict):
+        plant = ", ".join(f"{k} = {worst[k]:.4g}" for k in ("m", "L", "I", "J", "K"))
+        lines += ["", f"The tuned design's worst plant: {plant}.", "",
+                  "![both designs on it](worst.png)"]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
