@@ -30,7 +30,7 @@ from timing import median_time
 import flexjoint
 from flexjoint.control.arm_digital import ArmDigitalController
 from flexjoint.control.arm_law_kernel import WORK_ROWS
-from flexjoint.sim.arm_kernel import ArmDisturbanceTables, plant_held, plant_of
+from flexjoint.sim.arm_kernel import plant_held, plant_of, quiet_disturbances
 from flexjoint.sim.arm_result import ArmBatch, ArmResult
 from flexjoint.sim.arm_sampled import PLANT_RESOLUTION, simulate_arm_sampled
 from flexjoint.sim.parts import RunOptions
@@ -62,8 +62,7 @@ def python_loop(scenario: flexjoint.ArmScenario, digital: object) -> np.ndarray:
     m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
     samples = round(scenario.duration / Ts)
     plant = plant_of(arm)
-    zero = np.zeros((n, 2 * m * samples + 1))
-    quiet = ArmDisturbanceTables(zero, zero, np.zeros((n, 4)))
+    quiet = quiet_disturbances(n, 2 * m * samples + 1)
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
     x = np.concatenate([[s.q for s in scenario.initial_state],
                         [s.theta for s in scenario.initial_state], np.zeros(2 * n)])

@@ -57,14 +57,15 @@ class Metrics:
     ----------
     settling_time : float
         First time after which ``|e| ≤ band`` for the rest of the run, s
-        (``inf`` if never). Band: ``settling_band · |q_d(0) − q(0)|`` (for a
-        zero initial error, ``settling_band`` rad). Defined only for a
+        (``inf`` if never). Band: ``settling_band · |q_d(end) − q(0)|``, the move
+        (for no move, ``settling_band`` rad). Defined only for a
         reference that comes to rest (constant over the final window of
         ``steady_state_error``); NaN for a reference still moving at the end,
         where "settling" has no meaning.
     overshoot : float
-        Largest excursion beyond the set-point in the direction of the move,
-        in % of the move (set-points only, else NaN).
+        Largest excursion beyond the final reference in the direction of the move,
+        in % of the move (a set-point, or a monotone move that comes to rest such as
+        a rest-to-rest reference; else NaN).
     steady_state_error : float
         ``|mean(e)|`` over the last second (or the last 10 % if shorter), rad.
     max_error_after : float
@@ -283,15 +284,18 @@ def _metric_columns(
     (at least two samples, one shared ``t`` and ``q_ref``)."""
     # few whole-array temporaries (e, |e|, e², q − θ): a chunk's arrays are megabytes
     e = q - q_ref
-    move = q_ref[0] - q[:, 0]
+    # the move: from the start to where the reference comes to rest (a set-point's value)
+    move = q_ref[-1] - q[:, 0]
     scale = np.where(move != 0.0, np.abs(move), 1.0)
     overshoot = np.full(q.shape[0], math.nan)
-    if np.ptp(q_ref) == 0.0:
-        moving = move != 0.0
-        peak = np.where(move > 0.0, e.max(axis=1), -e.min(axis=1)) / scale
-        overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
     # t is increasing: the windows are suffixes, taken as views rather than copies
     final = int(np.searchsorted(t, t[-1] - min(1.0, 0.1 * (t[-1] - t[0])), side="left"))
+    if np.ptp(q_ref[final:]) == 0.0 and np.all(np.diff(q_ref) * np.sign(q_ref[-1] - q_ref[0])
+                                               >= 0.0):  # a set-point, or a monotone move
+        beyond = e if np.ptp(q_ref) == 0.0 else q - q_ref[-1]
+        moving = move != 0.0
+        peak = np.where(move > 0.0, beyond.max(axis=1), -beyond.min(axis=1)) / scale
+        overshoot = np.where(moving, np.maximum(0.0, peak * 100.0), math.nan)
     window = int(np.searchsorted(t, after, side="left"))
     abs_e = np.abs(e)
     squared_e = np.square(e)

@@ -35,7 +35,8 @@ case rather than its mean: the plants are also the 2^d corners of the box's plan
 parameters, the cost is the worst settling time (plus the worst overshoot's
 excess) or the worst max |e| over all of them, and a Kalman-estimator candidate
 is refused unless its linearised sampled loop is stable at every corner too
-(:mod:`flexjoint.design.robust_margin`).
+(:mod:`flexjoint.design.robust_margin`). The torque bound is then the actuator's
+limit where the scenario has one, not the scenario design's peaks.
 
 The search is :func:`scipy.optimize.differential_evolution`, seeded, one
 process, no polishing: the same seed gives the same design.
@@ -355,7 +356,11 @@ def tune(
 def _peaks(
     scenario: Scenario, settings: Settings, plants: list[PlantParameters], options: TuneOptions
 ) -> np.ndarray:
-    """Peak |τ| of the scenario's own design on each plant, N·m (the torque limits)."""
+    """Peak |τ| of the scenario's own design on each plant, N·m (the torque limits).
+    With ``robust`` and a finite ``[actuator] torque_limit``, that limit instead: the
+    scenario's design may itself fail on a corner, so its peaks there bound nothing."""
+    if options.robust and math.isfinite(scenario.torque_limit):
+        return np.full(len(plants), scenario.torque_limit)
     batch = simulate_batch(tuned_scenario(scenario, settings), plants)
     return np.array([batch.metrics(i, after=options.after).peak_torque for i in range(len(plants))])
 

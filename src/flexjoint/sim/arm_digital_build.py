@@ -40,7 +40,7 @@ from ..control.arm_loop_check import (
 from ..control.discretize import Discretization
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
-from .arm_kernel import ArmDisturbanceTables, plant_held, plant_of
+from .arm_kernel import plant_held, plant_of, quiet_disturbances
 from .arm_sampled import PLANT_RESOLUTION
 
 Array = NDArray[np.float64]
@@ -106,8 +106,7 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
     Ts = d.sample_time
     m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
     plant = plant_of(arm)
-    quiet = ArmDisturbanceTables(np.zeros((n, 2 * m + 1)), np.zeros((n, 2 * m + 1)),
-                                 np.zeros((n, 4)))
+    quiet = quiet_disturbances(n, 2 * m + 1)
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
 
     def one_sample(X: Array) -> Array:

@@ -96,6 +96,17 @@ def stacked_plants(arms: Sequence[ArmParameters]) -> ArmPlant:
                     K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
 
 
+GAIN_COLUMNS = 8
+"""Columns of :attr:`ArmDisturbanceTables.gains`: four viscous gains, four Coulomb entries."""
+
+
+def quiet_disturbances(n: int, columns: int) -> ArmDisturbanceTables:
+    """No disturbance on ``n`` joints over ``columns`` half-step columns (every table
+    the kernels read, at its full width: the kernels do not check bounds)."""
+    zero = np.zeros((n, columns))
+    return ArmDisturbanceTables(zero, zero, np.zeros((n, GAIN_COLUMNS)))
+
+
 def friction_rate(arms: Sequence[ArmParameters], disturbances: Sequence[Disturbances]) -> float:
     """The fastest Coulomb friction rate over ``arms``' joints, 1/s: each joint's
     :meth:`~flexjoint.model.disturbance.Disturbances.friction_rate` on its link's
