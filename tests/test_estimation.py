@@ -394,3 +394,23 @@ def test_tuner_searches_the_observer_weights(tmp_path, tracking4096: flexjoint.S
     assert isinstance(tuned, ObserverEIDSettings)
     assert tuned.kalman.link_disturbance == first.best.settings.kalman.link_disturbance  # type: ignore[union-attr]
     assert tuned.feedback.bandwidth == first.best.settings.feedback.bandwidth
+
+
+def test_the_robust_preset_meets_its_targets_on_its_plant_and_box() -> None:
+    """position-4096-robust against issue 31's targets on its own plant (overshoot
+    ≤ 5 %, 2 % settling ≤ 2.5 s, max |e| after 6 s ≤ 0.005 rad, std τ over the last 10 s
+    ≤ 3 N·m, |τ| ≤ 50 N·m), its sampled loop stable at every corner of its ±30 % box,
+    and 100 Latin-hypercube plants of that box all stable and settled to 1 % by 6 s."""
+    from flexjoint.analysis.montecarlo import Study, run_chunk
+    from flexjoint.design.robust_margin import robust_margin
+    from flexjoint.model.uncertainty import SamplingDesign
+
+    scenario = flexjoint.load_scenario("position-4096-robust")
+    run = flexjoint.simulate(scenario)
+    m = run.metrics(after=6.0, band=0.02)
+    assert m.overshoot <= 5.0 and m.settling_time <= 2.5 and m.max_error_after <= 0.005
+    assert np.std(run.tau[run.t >= 10.0]) <= 3.0 and m.peak_torque <= 50.0
+    margin = robust_margin(scenario.design, scenario.loop_check, scenario.uncertainty)
+    assert margin.corners < 1.0 and margin.stable
+    table, _ = run_chunk(Study(scenario, 100, seed=1, design=SamplingDesign.LHS, chunk_size=100), 0)
+    assert table["stable"].all() and table["meets_spec"].all()

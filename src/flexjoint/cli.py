@@ -143,6 +143,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="score the worst plant (the box's corners too) instead of the mean",
     )
+    tune.add_argument(
+        "--torque-noise",
+        type=float,
+        default=math.inf,
+        help="largest std of the torque over the last 10 s on the scenario's plant, N·m",
+    )
     mc = _command(sub, "montecarlo", "simulate many plants from the scenario's [uncertainty] box")
     mc.add_argument("scenario", help="preset name or path to a scenario TOML file")
     mc.add_argument("--runs", type=int, required=True, help="number of runs")
@@ -278,7 +284,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _analyze(args.scenario, args.out)
     if args.command == "tune":
         return _tune(args.scenario, args.budget, args.seed, args.out, args.torque_tolerance,
-                     args.robust)
+                     args.robust, args.torque_noise)
     if args.command == "montecarlo":
         return _montecarlo(args)
     if args.command == "export":
@@ -802,7 +808,8 @@ def _tune_arm(
 
 
 def _tune(
-    scenario_name: str, budget: int, seed: int, out: Path, tolerance: float, robust: bool = False
+    scenario_name: str, budget: int, seed: int, out: Path, tolerance: float,
+    robust: bool = False, torque_noise: float = math.inf,
 ) -> int:
     from tqdm import tqdm
 
@@ -823,20 +830,23 @@ def _tune(
         raise FlexjointError(f"--seed must be >= 0, got {seed}")
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
+    if not torque_noise > 0.0:
+        raise FlexjointError(f"--torque-noise must be > 0 N·m (inf for none), got {torque_noise}")
     from .scenario import Scenario
 
     text, _ = read_scenario_text(scenario_name)
     scenario = load_scenario(scenario_name)
     if not isinstance(scenario, Scenario):
-        if robust:
+        if robust or math.isfinite(torque_noise):
             raise FlexjointError(
-                f"--robust scores a single link's worst plant over its box's corners; "
+                f"--robust and --torque-noise score a single link's plants; "
                 f"{scenario.name} is an arm, whose tuner scores its box arms by their mean "
-                "(flexjoint tune without --robust)"
+                "(flexjoint tune without them)"
             )
         return _tune_arm(scenario, text, budget, seed, out, tolerance)
     check_tunable(scenario, robust)  # a refusal is the only line: before the budget's note
-    options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance, robust=robust)
+    options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance, robust=robust,
+                          torque_noise=torque_noise)
     evaluations = search_evaluations(scenario.controller, budget)
     if evaluations != budget:
         print(

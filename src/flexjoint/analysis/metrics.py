@@ -290,8 +290,11 @@ def _metric_columns(
     overshoot = np.full(q.shape[0], math.nan)
     # t is increasing: the windows are suffixes, taken as views rather than copies
     final = int(np.searchsorted(t, t[-1] - min(1.0, 0.1 * (t[-1] - t[0])), side="left"))
-    if np.ptp(q_ref[final:]) == 0.0 and np.all(np.diff(q_ref) * np.sign(q_ref[-1] - q_ref[0])
-                                               >= 0.0):  # a set-point, or a monotone move
+    travel = q_ref[-1] - q_ref[0]
+    # a set-point, or a monotone move (to rounding: a polynomial's flat ends wobble by ulps)
+    if np.ptp(q_ref[final:]) == 0.0 and np.all(
+        np.diff(q_ref) * np.sign(travel) >= -1e-12 * abs(travel)
+    ):
         beyond = e if np.ptp(q_ref) == 0.0 else q - q_ref[-1]
         moving = move != 0.0
         peak = np.where(move > 0.0, beyond.max(axis=1), -beyond.min(axis=1)) / scale

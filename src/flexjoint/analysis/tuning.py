@@ -59,7 +59,7 @@ from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observ
 from ..design.robust_margin import loop_margin, thinned
 from ..errors import DesignError, ScenarioError
 from ..model.uncertainty import PLANT_KEYS, SamplingDesign
-from ..reference import SetPoint
+from ..reference import RestToRest, SetPoint
 from ..sim.assembly import controller_of
 from ..sim.dispatch import simulate_batch
 from .compare import comparison_solver
@@ -87,6 +87,8 @@ OBSERVER_BOUNDS = {
 Settings = EIDSettings | ObserverEIDSettings
 REFUSED = 1e3
 TORQUE_PENALTY = 10.0
+NOISE_WINDOW = 10.0
+"""s: the end of a run whose torque's standard deviation ``torque_noise`` bounds."""
 POPULATION = 8
 """Differential-evolution population per searched parameter."""
 
@@ -103,6 +105,10 @@ class TuneOptions:
     overshoot_limit: float = 2.0
     torque_tolerance: float = 0.0
     robust: bool = False
+    torque_noise: float = math.inf
+    """Largest standard deviation of τ over the last :data:`NOISE_WINDOW` s on the
+    scenario's own plant, N·m (``inf``: none); beyond it the excess ratio costs
+    ``TORQUE_PENALTY`` (a box corner may need a busier torque than the rig does)."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,9 @@ class Evaluation:
     worst_peak_torque: float
     refused: str = ""
     worst_plant: int = -1
+    worst_torque_noise: float = math.nan
+    """Standard deviation of τ over the last :data:`NOISE_WINDOW` s on the scenario's
+    plant, N·m."""
     """Index into the scored plants of the one with the largest cost (−1: not run)."""
 
     @property
@@ -244,12 +253,18 @@ def evaluate(
     else:
         cost, each = error, errors
     worst = int(np.nanargmax(each))
+    late = batch.t >= batch.t[-1] - NOISE_WINDOW
+    noise = float(np.std(batch.tau[1, late]))  # plants[1]: the scenario's own
     excess = float(np.max(peaks / peak_limits)) - 1.0 - options.torque_tolerance
+    why = ""
     if excess > 0.0:
         why = f"peak torque {excess:.2e} beyond the scenario design's (+ tolerance)"
         cost += TORQUE_PENALTY * excess
-        return Evaluation(settings, cost, gf, error, settling, overshoot, peak, why, worst)
-    return Evaluation(settings, cost, gf, error, settling, overshoot, peak, worst_plant=worst)
+    if noise > options.torque_noise:
+        why = "; ".join(filter(None, [why, f"torque noise {noise:.3g} N·m beyond "
+                                             f"{options.torque_noise:g} N·m"]))  # fmt: skip
+        cost += TORQUE_PENALTY * (noise / options.torque_noise - 1.0)
+    return Evaluation(settings, cost, gf, error, settling, overshoot, peak, why, worst, noise)
 
 
 def _unstable_corner(scenario: Scenario, design: ObserverEIDDesign) -> tuple[float, str] | None:
@@ -299,7 +314,7 @@ def cost_meaning(scenario: Scenario, options: TuneOptions) -> tuple[str, str]:
         f" ({corners} of them the box's corners)" if corners else ""
     )
     how = "worst" if options.robust else "mean"
-    if isinstance(scenario.reference, SetPoint):  # its overshoot is defined (Metrics)
+    if isinstance(scenario.reference, (SetPoint, RestToRest)):  # overshoot defined (Metrics)
         return (
             f"{how} {scenario.settling_band * 100:g} % settling time over {plants}, plus 1 s per "
             f"% of overshoot beyond {options.overshoot_limit:g} %",

@@ -90,6 +90,7 @@ def _row(evaluation: Evaluation) -> dict[str, object]:
         "mean_settling_time": evaluation.mean_settling,
         "worst_overshoot": evaluation.worst_overshoot,
         "worst_peak_torque": evaluation.worst_peak_torque,
+        "worst_torque_noise": evaluation.worst_torque_noise,
     }
 
 
@@ -139,6 +140,7 @@ def write_tuning(
             "gf_hinf": "1",
             "cost": "s (set-point) or rad (moving)",
             "worst_peak_torque": "N·m",
+            "worst_torque_noise": "N·m",
             "paper_peak_torques": "N·m",
             "max_error_after_*": "rad",
             "fraction_*": "1",
@@ -213,6 +215,7 @@ def _markdown(data: dict[str, object], options: TuneOptions) -> str:
         *([] if observer else [("gf_hinf", "‖GF‖∞", "1")]),
         ("cost", "cost (tuning plants)", "s or rad"),
         ("worst_peak_torque", "largest peak \\|τ\\| (tuning plants)", "N·m"),
+        ("worst_torque_noise", "std of τ over the last 10 s (scenario's plant)", "N·m"),
     ]
     lines = [
         f"# Tuning of {data['scenario']}",
