@@ -7,7 +7,7 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import tomli_w
@@ -175,16 +175,21 @@ def _worst_plant(variant: Scenario, plant: PlantParameters, options: TuneOptions
             "peak_torque": m.peak_torque}  # fmt: skip
 
 
-def _worst_figure(name: str, plant: PlantParameters, runs: dict[str, SimulationResult]) -> Figure:
-    """Both designs on the plant the tuned design scored worst on."""
-    fig = Figure(figsize=(11, 3.8), layout="constrained")
-    err_ax, tau_ax = fig.subplots(1, 2)
+def _error_and_torque(err_ax: Any, tau_ax: Any, runs: dict[str, SimulationResult]) -> None:
+    """Both designs' error and torque, the scenario's in C0, the tuned in C3."""
     for (label, run), colour in zip(runs.items(), ("C0", "C3"), strict=True):
         shown = "scenario's design" if label == "paper" else label
         err_ax.plot(run.t, run.q - run.q_ref, color=colour, lw=1.0, label=shown)
         tau_ax.plot(run.t, run.tau, color=colour, lw=1.0, label=shown)
     err_ax.set_ylabel(r"error $q - q_d$ (rad)")
     tau_ax.set_ylabel(r"torque $\tau$ (N·m)")
+
+
+def _worst_figure(name: str, plant: PlantParameters, runs: dict[str, SimulationResult]) -> Figure:
+    """Both designs on the plant the tuned design scored worst on."""
+    fig = Figure(figsize=(11, 3.8), layout="constrained")
+    err_ax, tau_ax = fig.subplots(1, 2)
+    _error_and_torque(err_ax, tau_ax, runs)
     for axis in (err_ax, tau_ax):
         axis.set_xlabel("time (s)")
         axis.grid(alpha=0.3)
@@ -281,12 +286,7 @@ def _figure(name: str, result: TuneResult, runs: dict[str, SimulationResult]) ->
     ax.set_title(f"(a) {name}: differential evolution", loc="left")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     err_ax, tau_ax = bottom.subplots(1, 2)
-    for (label, run), colour in zip(runs.items(), ("C0", "C3"), strict=True):
-        shown = "scenario's design" if label == "paper" else label
-        err_ax.plot(run.t, run.q - run.q_ref, color=colour, lw=1.0, label=shown)
-        tau_ax.plot(run.t, run.tau, color=colour, lw=1.0, label=shown)
-    err_ax.set_ylabel(r"error $q - q_d$ (rad)")
-    tau_ax.set_ylabel(r"torque $\tau$ (N·m)")
+    _error_and_torque(err_ax, tau_ax, runs)
     for axis, title in ((err_ax, "(b) error"), (tau_ax, "(c) torque")):
         axis.set_xlabel("time (s)")
         axis.set_title(f"{title} on the scenario's plant", loc="left")
