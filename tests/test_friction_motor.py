@@ -271,3 +271,18 @@ def test_exported_drive_gives_the_voltage_the_engine_held(tmp_path) -> None:
     np.testing.assert_allclose(motor.torque_per_volt * volts, held, rtol=0,
                                atol=1e-12 * motor.stall_torque)
     assert np.max(np.abs(volts)) <= motor.voltage_limit
+
+
+def test_an_arm_with_a_dc_motor_exports_its_drive(tmp_path) -> None:
+    from flexjoint.export.c_export import export_digital_controller
+
+    data = _preset("two-link-4096")
+    data["actuator"] = {**data.get("actuator", {}), "type": "dc-motor", **QUANSER,
+                        "gear_ratio": 700.0, "voltage_limit": 400.0}
+    scenario = arm_scenario_from_mapping(data, source="two-link-4096")
+    paths, _ = export_digital_controller(scenario, tmp_path / "c")
+    assert {p.name for p in paths} >= {"flexjoint_drive.h", "DRIVE.md"}
+    note = (tmp_path / "c" / "DRIVE.md").read_text(encoding="utf-8")
+    assert "c.held[1][i]" in note and "d[FJ_JOINTS]" in note
+    header = (tmp_path / "c" / "flexjoint_drive.h").read_text(encoding="utf-8")
+    assert f"#define FJ_DRIVE_B {scenario.motor.back_emf_damping!r}" in header

@@ -158,21 +158,28 @@ def export_digital_controller(
 
 
 def _drive_files(
-    motor: DCMotor | None, sample_time: float, prefix: str, delay: bool
+    motor: DCMotor | None, sample_time: float, prefix: str, delay: bool, arm: bool = False
 ) -> dict[str, str]:
     """The DC-motor drive's header and its note, for a scenario with one (else none)."""
     if motor is None:
         return {}
     acting = f"{prefix}_previous" if delay else "tau"
+    kept, sets = ("c.held[1][i]", "c.held[1]") if arm else ("c.held_theta", "c.held_theta")
+    reset = (f"/* {prefix}_drive_reset(&d[i], theta0[i]) for each joint */" if arm
+             else f"{prefix}_drive_reset(&d, theta0);")  # fmt: skip
+    drive, each = (
+        (f"d[{prefix.upper()}_JOINTS]", f"&d[i], {acting}[i]") if arm else ("d", f"&d, {acting}")
+    )
     note = "\n".join([
         "# The DC-motor drive", "",
         f"`{DRIVE_HEADER}` turns the torque that acts into the amplifier's voltage, as the",
         "simulation did (the inverse motor model with the filtered velocity of the motor",
         "readings the controller kept):", "",
         "```c", f'#include "{DRIVE_HEADER}"',
-        f"{prefix}_drive d;  {prefix}_drive_reset(&d, theta0);",
-        f"/* each sample, after {prefix}_step (which sets c.held_theta): */",
-        f"double volts = {prefix}_drive_voltage(&d, {acting}, c.held_theta);",
+        f"{prefix}_drive {drive};  " + reset,
+        f"/* each sample, after {prefix}_step (which sets {sets})"
+        + (", for each joint i: */" if arm else ": */"),
+        f"double volts = {prefix}_drive_voltage({each}, {kept});",
         "```", "",
         f"With the one-sample computation delay the torque that acts is the previous step's "
         f"(keep it in `{prefix}_previous`, 0 before the first)." if delay
@@ -224,7 +231,8 @@ def _export_arm(
     ])  # fmt: skip
     files = {HEADER: arm_header(model, prefix, guard),
              SOURCE: arm_source(model, prefix, HEADER), "README.md": readme}  # fmt: skip
-    files.update(_drive_files(scenario.motor, digital.sample_time, prefix, model.delay))
+    files.update(_drive_files(scenario.motor, digital.sample_time, prefix, model.delay,
+                              arm=True))
     return _write(out, files), digital
 
 
