@@ -66,7 +66,8 @@ def test_tuning_an_arm_keeps_the_best_certified_design_and_writes_it(
     tuned, own = data["designs"]["tuned"], data["designs"]["scenario"]
     assert data["evaluations"] == budget and tuned["certified"]
     assert tuned["cost"] <= own["cost"]
-    assert f"-> {tuned['cost']:.4g} rad (tuned)" in printed  # moving references: max |e|
+    # a rest-to-rest move comes to rest: the cost is the settling time plus overshoot
+    assert f"-> {tuned['cost']:.4g} s (tuned)" in printed
     written = flexjoint.load_scenario(out / "tuned.toml")
     options = ARM_OPTIONS.__class__(**{**data["options"]})
     arms = tuning_arms(scenario, options.plants, options.seed)

@@ -11,7 +11,8 @@ Cost of a candidate over the nominal arm, the scenario's true arm and
 ``plants`` Latin-hypercube draws from its ``[uncertainty]`` box, on the engine
 the scenario runs (continuous, or its digital loop on its encoders): for
 moving references the mean over the arms of the worst joint's max |e| after
-``after`` s (rad); for set-points the mean of the worst joint's 2 % settling
+``after`` s (rad); for references that come to rest (set-points, rest-to-rest
+moves: their overshoot is defined) the mean of the worst joint's 2 % settling
 time (s) plus 1 s per % of overshoot beyond ``overshoot_limit``. Refusals and
 the torque rule are those of :mod:`flexjoint.analysis.tuning`: a refused design
 (a chain uncertified or with ‖GF‖∞ above ``margin``, the coupled loop

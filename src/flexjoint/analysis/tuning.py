@@ -12,8 +12,9 @@ hypercube, ``seed``), never on the one true plant alone:
 
 * a moving reference: the mean, over those plants, of max |e| after
   ``after`` s (rad);
-* a set-point: the mean 2 % settling time (s), plus 1 s per % of the worst
-  overshoot beyond ``overshoot_limit``;
+* a set-point or a rest-to-rest move (a reference that comes to rest): the mean
+  2 % settling time (s), plus 1 s per % of the worst overshoot beyond
+  ``overshoot_limit``;
 
 A candidate is refused (cost :data:`REFUSED` plus a measure of how far off)
 if its certificate fails (‖GF‖∞ > ``margin`` or a non-Hurwitz matrix), its
