@@ -286,3 +286,19 @@ def test_an_arm_with_a_dc_motor_exports_its_drive(tmp_path) -> None:
     assert "c.held[1][i]" in note and "d[FJ_JOINTS]" in note
     header = (tmp_path / "c" / "flexjoint_drive.h").read_text(encoding="utf-8")
     assert f"#define FJ_DRIVE_B {scenario.motor.back_emf_damping!r}" in header
+
+
+def test_the_continuous_arm_keeps_each_drive_within_its_voltage() -> None:
+    data = _preset("two-link-position")
+    data["duration"] = 2.0
+    # 12 V: a stall torque of 15.4 N·m, below the 19 N·m the move asks of joint 1
+    data["actuator"] = {"type": "dc-motor", **QUANSER, "gear_ratio": 700.0,
+                        "voltage_limit": 12.0}
+    data["friction"] = FRICTION
+    scenario = arm_scenario_from_mapping(data, source="two-link-position")
+    motor = scenario.motor
+    result = simulate(scenario, allow_uncertified=True)
+    assert result.ok
+    drive = np.asarray(result.tau) + motor.back_emf_damping * np.asarray(result.theta_dot)
+    assert np.max(np.abs(drive)) <= motor.stall_torque * (1 + 1e-9)
+    assert np.max(np.abs(drive)) >= motor.stall_torque * (1 - 1e-9)  # it does saturate

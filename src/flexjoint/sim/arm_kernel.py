@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from ..control.arm_kernel_records import ArmPlant
 from ..control.arm_law_kernel import (
     BIAS,
+    INPUTS,
     PHI,
     QDD,
     RHS,
@@ -149,9 +150,10 @@ def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, dx):
     q, theta = x[:n], x[n : 2 * n]
     xc = x[4 * n :]
     arm_torque(xc, q, theta, col, ctrl, conv, refs.ref, refs.ff, limit, ws)
-    if motor[0] != 0.0:
+    if motor[0] != 0.0:  # the controller reads the torque applied, as a single link's does
         for i in range(n):
             work[TAU, i] = driven(work[TAU, i], x[3 * n + i], motor)
+            w[INPUTS * i + 2] = work[TAU, i]
     _plant_rate(x, col, work[TAU], plant, dist, work, mats, dx)
     affine(ctrl.A, xc, ctrl.B, w, dx, 4 * n)
 
