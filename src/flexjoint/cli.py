@@ -124,6 +124,18 @@ def _parser() -> argparse.ArgumentParser:
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
+    cmp.add_argument(
+        "--tune-baselines",
+        action="store_true",
+        help="tune each baseline with EID's tuner (flexjoint tune's cost, plants and "
+        "constraints) before comparing",
+    )
+    cmp.add_argument(
+        "--budget", type=int, default=200, help="evaluations per baseline (--tune-baselines)"
+    )
+    cmp.add_argument(
+        "--seed", type=int, default=0, help="seed of the baselines' search (--tune-baselines)"
+    )
     ana = _command(sub, "analyze", "figures of why the EID design works (GF, poles, ...)")
     ana.add_argument("scenario", help="preset name or path to a scenario TOML file")
     ana.add_argument("--out", type=Path, default=Path("results/analysis"), help="output folder")
@@ -279,7 +291,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             args.after,
         )
     if args.command == "compare":
-        return _compare(args.scenario, args.controllers, args.json, args.out)
+        return _compare(args)
     if args.command == "analyze":
         return _analyze(args.scenario, args.out)
     if args.command == "tune":
@@ -644,30 +656,75 @@ def _number(value: object, unit: str) -> str:
     return f"{value:.4g} {unit}" if isinstance(value, float) else "n/a"
 
 
-def _compare(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:
+def _compare(args: argparse.Namespace) -> int:
     """Exit 0 even if a controller diverges: that is a finding, shown in its status."""
     from .analysis.compare import compare, parse_controllers
     from .report.compare import markdown_table, refusals, summary, write_comparison
+    from .report.tuned_baselines import tuning_lines, tuning_summary
     from .scenario_files import is_arm_scenario
 
+    scenario_name, as_json, out = args.scenario, args.json, args.out
+    tuning_given = args.tune_baselines or args.budget != 200 or args.seed != 0
+    if tuning_given and not args.tune_baselines:
+        raise FlexjointError("--budget and --seed apply with --tune-baselines only")
     if is_arm_scenario(scenario_name):
-        return _compare_arm(scenario_name, controllers, as_json, out)
-    names = parse_controllers(controllers)
+        if args.tune_baselines:
+            raise FlexjointError(
+                f"--tune-baselines searches a single link's baselines; {scenario_name} is an "
+                "arm, whose tuner searches EID's per-joint weights (flexjoint tune)"
+            )
+        return _compare_arm(scenario_name, args.controllers, as_json, out)
+    names = parse_controllers(args.controllers)
     scenario = _link_scenario(scenario_name, "compare", "compares an arm as an arm")
-    runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr))
+    tuned = _tuned_baselines(scenario, names, args) if args.tune_baselines else None
+    settings = None if tuned is None else {n: t.settings for n, t in tuned.items() if t.result}
+    runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr),
+                   settings=settings)  # fmt: skip
+    tuning = None if tuned is None else tuning_summary(scenario, tuned, args.budget, args.seed)
     if out is not None:
-        data = write_comparison(runs, out, scenario.name, scenario.metrics_after)
+        data = write_comparison(runs, out, scenario.name, scenario.metrics_after, tuning)
     else:
         data = summary(runs)
+        if tuning is not None:
+            data["tuning"] = tuning
     if as_json:
         print(json.dumps(data))
     else:
         print(markdown_table(runs, scenario.metrics_after), end="")
         for line in refusals(runs):
             print(printable(line))
+        for line in tuning_lines(tuning):
+            print(printable(line))
         if out is not None:
             print(f"wrote {out / 'comparison.md'}, .csv, .json, comparison.png and report.html")
     return EXIT_OK
+
+
+def _tuned_baselines(scenario: Any, names: tuple[str, ...], args: argparse.Namespace) -> dict:
+    """Each baseline of ``names`` tuned (``compare --tune-baselines``), with a bar."""
+    from tqdm import tqdm
+
+    from ._validation import positive_int
+    from .analysis.baseline_tuning import check_budget, tune_baselines, tuned_names
+    from .analysis.tuning import TuneOptions, search_evaluations
+    from .control.registry import settings_for
+
+    positive_int("--budget", args.budget)
+    if args.seed < 0:
+        raise FlexjointError(f"--seed must be >= 0, got {args.seed}")
+    check_budget(scenario, names, args.budget)  # before any run
+    searched = [n for n, why in tuned_names(scenario, names).items() if not why]
+    total = sum(search_evaluations(settings_for(n, scenario.controller), args.budget)
+                for n in searched)  # fmt: skip
+    options = TuneOptions(budget=args.budget, seed=args.seed)
+    with tqdm(total=total, unit="design", desc=f"tuning baselines of {scenario.name}",
+              file=sys.stderr) as bar:  # fmt: skip
+
+        def progress(name: str, evaluation: object) -> None:
+            bar.set_postfix(controller=name, refresh=False)
+            bar.update()
+
+        return tune_baselines(scenario, names, options, progress)
 
 
 def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:

@@ -3,21 +3,24 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from ..control.base import Controller
+from ..control.digital import Discretization
 from ..control.registry import (
     CONTROLLER_NAMES,
     controller_names,
     entry_named,
     settings_for,
 )
-from ..errors import ScenarioError
+from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.disturbance import Disturbances
 from ..model.params import Perturbation
 from ..scenario import Scenario
 from ..sim.assembly import controller_of
+from ..sim.digital_build import digital_controller
 from ..sim.dispatch import run_controller, simulate
 from ..sim.result import SimulationResult
 from ..solver import SolverOptions
@@ -75,10 +78,15 @@ def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptio
     return dataclasses.replace(scenario.solver, step=step)
 
 
-def run_one(scenario: Scenario, name: str) -> SimulationResult:
+def run_one(scenario: Scenario, name: str, settings: Any = None) -> SimulationResult:
     """Registered controller ``name`` (:func:`~flexjoint.control.registry.controller_names`)
-    on ``scenario``."""
-    variant = dataclasses.replace(scenario, controller=settings_for(name, scenario.controller))
+    on ``scenario``, with ``settings`` (default: :func:`settings_for` the scenario's).
+
+    On a digital loop a baseline runs with the first discretisation whose sampled loop
+    works (:func:`workable_discretization`): the scenario's was chosen for its own design.
+    """
+    own = settings_for(name, scenario.controller) if settings is None else settings
+    variant = dataclasses.replace(scenario, controller=own)
     controller = controller_of(variant)
     variant = dataclasses.replace(variant, solver=comparison_solver(variant, controller))
     if variant.digital is not None:  # every controller through the same digital loop
@@ -87,18 +95,54 @@ def run_one(scenario: Scenario, name: str) -> SimulationResult:
                 f"{name} reads velocities; the scenario's digital loop reads encoders only",
                 name=variant.name,
             )
+        if not entry_named(name).certified:
+            try:
+                variant = workable_discretization(variant)
+            except DesignError as exc:
+                return SimulationResult.refused(str(exc), name=variant.name)
         return simulate(variant)
     if entry_named(name).certified:
         return simulate(variant)  # checks the certificate
     return run_controller(variant, controller)
 
 
+def workable_discretization(variant: Scenario) -> Scenario:
+    """``variant`` (a digital loop) with the first of its own discretisation, then zoh,
+    foh and tustin, whose sampled loop works on the nominal plant at its sample time.
+
+    Raises
+    ------
+    DesignError
+        If none does: the refusal of the variant's own discretisation.
+    """
+    digital = variant.digital
+    assert digital is not None, "a digital loop's variant"
+    methods = dict.fromkeys((digital.discretization, *Discretization))
+    first: DesignError | None = None
+    for method in methods:
+        trial = dataclasses.replace(
+            variant, digital=dataclasses.replace(digital, discretization=method)
+        )
+        try:
+            digital_controller(trial)
+        except DesignError as exc:
+            first = first or exc
+            continue
+        except ParameterError:  # tustin with held inputs
+            continue
+        return trial
+    assert first is not None
+    raise first
+
+
 def compare(
     scenario: Scenario,
     names: Sequence[str] = CONTROLLER_NAMES,
     progress: Callable[[str], None] | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> list[ComparisonRun]:
-    """Run every controller in ``names`` on the perturbed and the nominal plant.
+    """Run every controller in ``names`` on the perturbed and the nominal plant, each with
+    its ``settings[name]`` where given (tuned ones), else :func:`settings_for`'s.
 
     Returns
     -------
@@ -111,7 +155,7 @@ def compare(
             if progress is not None:
                 progress(f"{name} on the {plant} plant")
             target = scenario if plant == "perturbed" else nominal_plant(scenario)
-            result = run_one(target, name)
+            result = run_one(target, name, (settings or {}).get(name))
             metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
             runs.append(ComparisonRun(name, plant, result, metrics))
     return runs

@@ -49,7 +49,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.optimize
@@ -63,29 +63,17 @@ from ..model.uncertainty import PLANT_KEYS, SamplingDesign
 from ..reference import RestToRest, SetPoint
 from ..sim.assembly import controller_of
 from ..sim.dispatch import simulate_batch
-from .compare import comparison_solver
+from .compare import comparison_solver, workable_discretization
+from .search_space import BOUNDS, OBSERVER_BOUNDS, space_for
+
+__all__ = ["BOUNDS", "OBSERVER_BOUNDS", "Evaluation", "TuneOptions", "TuneResult", "tune"]
 
 if TYPE_CHECKING:
     from ..model.params import PlantParameters
     from ..scenario import Scenario
 
-BOUNDS = {
-    "rho": (1e3, 1e8),
-    "time_constant": (2e-3, 0.2),
-    "q2": (10.0, 1e5),
-    "gamma": (100.0, 3000.0),
-    "bandwidth": (0.5, 10.0),
-}
-"""Search ranges of the tracker design (all searched in log10)."""
-OBSERVER_BOUNDS = {
-    "link_disturbance": (1.0, 1e6),
-    "motor_disturbance": (0.1, 1e5),
-    "q2": (0.1, 1e4),
-    "bandwidth": (1.0, 15.0),
-    "time_constant": (5e-3, 0.5),
-}
-"""Search ranges of the Kalman-estimator design (all searched in log10)."""
-Settings = EIDSettings | ObserverEIDSettings
+Settings = Any
+"""A controller's settings with a search space (:func:`.search_space.space_for`)."""
 REFUSED = 1e3
 TORQUE_PENALTY = 10.0
 NOISE_WINDOW = 10.0
@@ -150,28 +138,20 @@ class TuneResult:
 
 
 def bounds_for(settings: object) -> dict[str, tuple[float, float]]:
-    """The search ranges of ``settings``' structure."""
-    return OBSERVER_BOUNDS if isinstance(settings, ObserverEIDSettings) else BOUNDS
+    """The search ranges of ``settings``' controller (:mod:`.search_space`)."""
+    return _space(settings).bounds
+
+
+def _space(settings: object) -> Any:
+    space = space_for(settings)
+    if space is None:
+        raise ScenarioError(f"tuning has no search space for {type(settings).__name__}")
+    return space
 
 
 def settings_at(base: Settings, x: np.ndarray) -> Settings:
     """``base`` with the searched parameters at ``10**x`` (order of :func:`bounds_for`)."""
-    if isinstance(base, ObserverEIDSettings):
-        link, motor, q2_o, omega_o, T_o = (float(10.0**v) for v in x)
-        return dataclasses.replace(
-            base,
-            kalman=dataclasses.replace(base.kalman, link_disturbance=link, motor_disturbance=motor),
-            feedback=dataclasses.replace(base.feedback, q2=q2_o, bandwidth=omega_o),
-            lowpass=dataclasses.replace(base.lowpass, time_constant=T_o),
-        )
-    rho, T, q2, gamma, omega = (float(10.0**v) for v in x)
-    return dataclasses.replace(
-        base,
-        gamma=gamma,
-        observer=dataclasses.replace(base.observer, rho=rho),
-        feedback=dataclasses.replace(base.feedback, q2=q2, bandwidth=omega),
-        lowpass=dataclasses.replace(base.lowpass, time_constant=T),
-    )
+    return _space(base).at(base, tuple(float(10.0**v) for v in x))
 
 
 def search_evaluations(settings: object, budget: int) -> int:
@@ -208,7 +188,8 @@ def evaluate(
     nan = math.nan
     try:
         variant = tuned_scenario(scenario, settings)
-        design = variant.design
+        eid = isinstance(settings, (EIDSettings, ObserverEIDSettings))
+        design = variant.design if eid else None
         if isinstance(design, ObserverEIDDesign):
             loop = observer_certificate(design, variant.loop_check)
             score = loop.loop_margin if loop.sampled else 1.0 + loop.loop_margin
@@ -222,6 +203,8 @@ def evaluate(
                 if corner is not None:
                     return Evaluation(settings, REFUSED + min(corner[0], 10.0), nan, nan, nan,
                                       nan, nan, corner[1])  # fmt: skip
+        elif design is None:  # a baseline: its sampled loop was checked (tuned_scenario)
+            score = math.nan
         else:
             cert = design.certificate
             score = cert.gf_hinf
@@ -235,7 +218,8 @@ def evaluate(
     gf = score if isinstance(design, EIDDesign) else nan
     batch = simulate_batch(variant, plants)
     if not batch.ok.all():
-        return Evaluation(settings, REFUSED + min(score, 10.0), gf, nan, nan, nan, nan, "diverged")
+        penalty = REFUSED + (min(score, 10.0) if math.isfinite(score) else 5.0)
+        return Evaluation(settings, penalty, gf, nan, nan, nan, nan, "diverged")
     metrics = [
         batch.metrics(i, after=options.after, band=scenario.settling_band)
         for i in range(len(plants))
@@ -285,11 +269,14 @@ def _unstable_corner(scenario: Scenario, design: ObserverEIDDesign) -> tuple[flo
     return worst
 
 
-def check_tunable(scenario: Scenario, robust: bool = False) -> None:
+def check_tunable(scenario: Scenario, robust: bool = False, start: Settings = None) -> None:
     """Refuse, naming the key, a scenario :func:`tune` cannot search: its controller is
-    not EID, or it has no ``[uncertainty]`` box to draw the scoring plants from (with
-    ``robust``, none that bounds a plant parameter)."""
-    if not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
+    not EID (or ``start``, another controller's settings, has no search space), or it has
+    no ``[uncertainty]`` box to draw the scoring plants from (with ``robust``, none that
+    bounds a plant parameter)."""
+    if start is not None:
+        _space(start)
+    elif not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
         raise ScenarioError(
             f"{scenario.name}: tuning needs an EID controller ([controller] type = \"eid\"), "
             f"the scenario has {scenario.controller.type!r}"
@@ -328,13 +315,18 @@ def tune(
     scenario: Scenario,
     options: TuneOptions = TuneOptions(),
     progress: Callable[[Evaluation], None] | None = None,
+    start: Settings = None,
 ) -> TuneResult:
-    """Search the EID design of ``scenario`` (module docstring); deterministic in the seed."""
-    check_tunable(scenario, options.robust)
-    base = scenario.controller
-    assert isinstance(base, (EIDSettings, ObserverEIDSettings))  # check_tunable's
+    """Search the EID design of ``scenario`` (module docstring); deterministic in the seed.
+
+    ``start``: another controller's settings to search from instead (``flexjoint compare
+    --tune-baselines``), under the same cost, plants and torque bound, which come from
+    the scenario's own design. ``paper`` of the result is then ``start`` evaluated.
+    """
+    check_tunable(scenario, options.robust, start)
+    base = scenario.controller if start is None else start
     plants = tuning_plants(scenario, options.plants, options.seed, options.robust)
-    peaks = _peaks(scenario, base, plants, options)
+    peaks = _peaks(scenario, scenario.controller, plants, options)
     paper = evaluate(scenario, base, plants, options, peaks)
     history: list[float] = []
     best: list[Evaluation] = [paper]
@@ -386,30 +378,19 @@ def tuned_scenario(scenario: Scenario, settings: Settings) -> Scenario:
 
     ``allow_uncertified``: the tuner checks the certificate with its own margin.
     The design is computed once per value (:mod:`flexjoint.design.cache`), so the
-    variant reuses the one the tuner has checked.
+    variant reuses the one the tuner has checked. A baseline on a digital loop gets
+    :func:`~flexjoint.analysis.compare.workable_discretization` (``DesignError`` if none).
     """
-    variant = dataclasses.replace(scenario, controller=settings, allow_uncertified=True)
+    eid = isinstance(settings, (EIDSettings, ObserverEIDSettings))
+    variant = dataclasses.replace(scenario, controller=settings, allow_uncertified=eid)
     solver = comparison_solver(variant, controller_of(variant))
-    return dataclasses.replace(variant, solver=solver)
+    variant = dataclasses.replace(variant, solver=solver)
+    if eid or variant.digital is None:
+        return variant
+    # a baseline: the first discretisation whose sampled loop works, checked once
+    return dataclasses.replace(workable_discretization(variant), allow_uncertified=True)
 
 
 def current_values(settings: Settings) -> tuple[float, ...]:
     """The searched parameters of ``settings``, clipped into :func:`bounds_for`."""
-    if isinstance(settings, ObserverEIDSettings):
-        values: tuple[float, ...] = (
-            settings.kalman.link_disturbance,
-            settings.kalman.motor_disturbance,
-            settings.feedback.q2,
-            settings.feedback.bandwidth or 1.0,
-            settings.lowpass.time_constant,
-        )
-    else:
-        values = (
-            settings.observer.rho,
-            settings.lowpass.time_constant,
-            settings.feedback.q2,
-            settings.gamma,
-            settings.feedback.bandwidth or 1.0,  # Q2 = q2·I is ω = 1
-        )
-    ranges = bounds_for(settings).values()
-    return tuple(min(max(v, lo), hi) for v, (lo, hi) in zip(values, ranges, strict=True))
+    return tuple(_space(settings).clipped(settings))

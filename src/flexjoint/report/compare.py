@@ -14,6 +14,7 @@ from ..analysis.compare import PLANTS, ComparisonRun
 from ..analysis.metrics import METRIC_UNITS, NOISE_WINDOW, torque_noise
 from ..sim.result import Status
 from .html import write_html
+from .tuned_baselines import tuning_lines
 
 TABLE_METRICS = (
     ("settling_time", "settling (s)"),
@@ -165,10 +166,15 @@ def _limit_torque_axis(ax: object, runs: list[ComparisonRun]) -> None:
     ax.set_ylim(low - pad, high + pad)  # type: ignore[attr-defined]
 
 
-def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: float) -> dict:
-    """Write ``comparison.md``, ``comparison.csv``, ``comparison.json``, ``comparison.png``."""
+def write_comparison(
+    runs: list[ComparisonRun], out: Path, name: str, after: float, tuning: dict | None = None
+) -> dict:
+    """Write ``comparison.md``, ``comparison.csv``, ``comparison.json``, ``comparison.png``;
+    ``tuning`` (``compare --tune-baselines``) goes under ``"tuning"`` and below the table."""
     out.mkdir(parents=True, exist_ok=True)
-    data = summary(runs)
+    data: dict = summary(runs)
+    if tuning is not None:
+        data["tuning"] = tuning
     (out / "comparison.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     write_csv(runs, out / "comparison.csv")
     table = markdown_table(runs, after)
@@ -177,7 +183,8 @@ def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: flo
         f"# {name}: controllers compared\n\n"
         "Perturbed: the scenario's true plant and disturbances. Nominal: the design model\n"
         "(no perturbation, no disturbance). Metrics as in `flexjoint simulate`.\n\n"
-        f"{table}\n" + (f"{refused}\n" if refused else "") + "![comparison](comparison.png)\n"
+        f"{table}\n" + (f"{refused}\n" if refused else "") + _tuning_section(tuning)
+        + "![comparison](comparison.png)\n"
     )
     comparison_figure(runs, f"{name}: controllers compared").savefig(
         out / "comparison.png", dpi=120
@@ -185,3 +192,11 @@ def write_comparison(runs: list[ComparisonRun], out: Path, name: str, after: flo
     (out / "comparison.md").write_text(text, encoding="utf-8")
     write_html(out / "comparison.md")
     return data
+
+
+def _tuning_section(tuning: dict | None) -> str:
+    lines = tuning_lines(tuning)
+    if not lines:
+        return ""
+    items = "".join(f"- {x}\n" for x in lines[1:])
+    return f"## Tuned baselines\n\n{lines[0]}.\n\n{items}\n"
