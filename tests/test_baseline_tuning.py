@@ -14,7 +14,7 @@ import pytest
 
 import flexjoint
 from flexjoint.analysis.baseline_tuning import check_budget, tune_baselines, tuned_names
-from flexjoint.analysis.compare import run_one, workable_discretization
+from flexjoint.analysis.compare import comparison_solver, run_one, workable_discretization
 from flexjoint.analysis.search_space import space_for
 from flexjoint.analysis.tuning import (
     POPULATION,
@@ -34,6 +34,7 @@ from flexjoint.control.baselines import (
 )
 from flexjoint.control.digital import Discretization
 from flexjoint.errors import ScenarioError
+from flexjoint.sim.assembly import controller_of
 from flexjoint.sim.dispatch import simulate_batch
 from flexjoint.sim.result import Status
 
@@ -142,11 +143,31 @@ def test_compare_reports_the_budget_the_cost_and_the_tuned_settings(tmp_path: Pa
     eso = tuning["controllers"]["eso"]
     assert eso["tuned"] and eso["evaluations"] == POPULATION * 2
     assert set(eso["settings"]) == {"observer_bandwidth", "controller_bandwidth"}
-    assert not tuning["controllers"]["eid"]["tuned"]
-    # the comparison ran the reported settings: eso's row is a run with them
+    eid = tuning["controllers"]["eid"]
+    assert not eid["tuned"] and eid["refused"] == ""
+    # EID's cost is its own design's under the tuner's cost, rebuilt here from its runs:
+    # mean 2 % settling time over the plants plus the worst overshoot beyond 2 %
     scenario = flexjoint.load_scenario("paper-position")
+    plants = tuning_plants(scenario, TuneOptions().plants, 1)
+    solver = comparison_solver(scenario, controller_of(scenario))
+    variant = dataclasses.replace(scenario, solver=solver)
+    batch = simulate_batch(variant, plants)
+    metrics = [batch.metrics(i, after=3.0, band=scenario.settling_band) for i in range(len(plants))]
+    settling = np.mean([min(m.settling_time, 1e2) for m in metrics])
+    overshoot = max(m.overshoot for m in metrics)
+    assert eid["cost"] == pytest.approx(settling + max(0.0, overshoot - 2.0), rel=1e-12)
+    # the comparison ran the reported settings: eso's row is a run with them
     ran = run_one(scenario, "eso", ESOSettings(**eso["settings"]))
     m = ran.metrics(scenario.metrics_after, scenario.settling_band)
     assert math.isclose(data["eso"]["iae"], m.iae, rel_tol=1e-12)
     md = (tmp_path / "comparison.md").read_text(encoding="utf-8")
     assert "## Tuned baselines" in md and f"budget {POPULATION * 2} evaluations" in md
+
+
+def test_a_torque_noise_bound_on_a_moving_reference_is_refused(capsys) -> None:  # type: ignore[no-untyped-def]
+    """On a tracking reference the torque's deviation over the last 10 s is the tracking
+    torque, so a bound on it would refuse every design: refused in one line."""
+    assert main(["tune", "tracking-4096", "--torque-noise", "3", "--budget", "40"]) == 2
+    err = capsys.readouterr().err
+    assert "moving reference (FilteredSinusoid): --torque-noise" in err
+    assert "tuning" not in err  # before the search's bar

@@ -901,7 +901,8 @@ def _tune(
                 "(flexjoint tune without them)"
             )
         return _tune_arm(scenario, text, budget, seed, out, tolerance)
-    check_tunable(scenario, robust)  # a refusal is the only line: before the budget's note
+    # a refusal is the only line: before the budget's note
+    check_tunable(scenario, robust, torque_noise=torque_noise)
     options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance, robust=robust,
                           torque_noise=torque_noise)
     evaluations = search_evaluations(scenario.controller, budget)

@@ -26,6 +26,7 @@ from .tuning import (
     TuneResult,
     bounds_for,
     check_tunable,
+    own_evaluation,
     tune,
 )
 
@@ -40,6 +41,8 @@ class TunedBaseline:
     name: str
     result: TuneResult | None = None
     skipped: str = ""
+    own: Evaluation | None = None
+    """EID's entry: the scenario's own design scored by the same cost (not searched)."""
 
     @property
     def settings(self) -> Any:
@@ -97,7 +100,8 @@ def tune_baselines(
     out: dict[str, TunedBaseline] = {}
     for name, why in tuned_names(scenario, names).items():
         if why:
-            out[name] = TunedBaseline(name, skipped=why)
+            own = own_evaluation(scenario, options) if entry_named(name).certified else None
+            out[name] = TunedBaseline(name, skipped=why, own=own)
             continue
         start = settings_for(name, scenario.controller)
 

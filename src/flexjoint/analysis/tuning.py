@@ -269,11 +269,21 @@ def _unstable_corner(scenario: Scenario, design: ObserverEIDDesign) -> tuple[flo
     return worst
 
 
-def check_tunable(scenario: Scenario, robust: bool = False, start: Settings = None) -> None:
+def check_tunable(
+    scenario: Scenario, robust: bool = False, start: Settings = None, torque_noise: float = math.inf
+) -> None:
     """Refuse, naming the key, a scenario :func:`tune` cannot search: its controller is
-    not EID (or ``start``, another controller's settings, has no search space), or it has
+    not EID (or ``start``, another controller's settings, has no search space), it has
     no ``[uncertainty]`` box to draw the scoring plants from (with ``robust``, none that
-    bounds a plant parameter)."""
+    bounds a plant parameter), or a finite ``torque_noise`` bound on a reference that
+    does not come to rest (the torque's deviation there is the tracking torque itself)."""
+    if math.isfinite(torque_noise) and not isinstance(scenario.reference, (SetPoint, RestToRest)):
+        raise ScenarioError(
+            f"scenario key 'reference' of {scenario.name!r} is a moving reference "
+            f"({type(scenario.reference).__name__}): --torque-noise bounds the standard "
+            f"deviation of τ over the last {NOISE_WINDOW:g} s, which there is the tracking "
+            "torque, not its noise"
+        )
     if start is not None:
         _space(start)
     elif not isinstance(scenario.controller, (EIDSettings, ObserverEIDSettings)):
@@ -323,7 +333,7 @@ def tune(
     --tune-baselines``), under the same cost, plants and torque bound, which come from
     the scenario's own design. ``paper`` of the result is then ``start`` evaluated.
     """
-    check_tunable(scenario, options.robust, start)
+    check_tunable(scenario, options.robust, start, options.torque_noise)
     base = scenario.controller if start is None else start
     plants = tuning_plants(scenario, options.plants, options.seed, options.robust)
     peaks = _peaks(scenario, scenario.controller, plants, options)
@@ -359,6 +369,15 @@ def tune(
         )
     return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history),
                       tuple(plants))
+
+
+def own_evaluation(scenario: Scenario, options: TuneOptions) -> Evaluation:
+    """The scenario's own design scored as :func:`tune` scores a candidate (its cost on
+    the same plants, under the same constraints)."""
+    check_tunable(scenario, options.robust)
+    plants = tuning_plants(scenario, options.plants, options.seed, options.robust)
+    peaks = _peaks(scenario, scenario.controller, plants, options)
+    return evaluate(scenario, scenario.controller, plants, options, peaks)
 
 
 def _peaks(

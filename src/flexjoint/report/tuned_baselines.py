@@ -46,6 +46,9 @@ def tuning_summary(
     for name, entry in tuned.items():
         if entry.result is None:
             controllers[name] = {"tuned": False, "reason": entry.skipped}
+            if entry.own is not None:
+                controllers[name]["cost"] = _number(entry.own.cost)
+                controllers[name]["refused"] = entry.own.refused
             continue
         best, start = entry.result.best, entry.result.paper
         found = best is not start
@@ -85,7 +88,11 @@ def tuning_lines(tuning: dict[str, Any] | None) -> list[str]:
     ]
     for name, entry in tuning["controllers"].items():
         if not entry["tuned"]:
-            lines.append(f"{name}: not tuned, {entry['reason']}")
+            cost = entry.get("cost")
+            scored = "" if cost is None else f", cost {cost:.4g} {unit}"
+            if entry.get("refused"):
+                scored += f" (beyond a constraint: {entry['refused']})"
+            lines.append(f"{name}: not tuned, {entry['reason']}{scored}")
         elif not entry["feasible"]:
             lines.append(f"{name}: {entry['note']}")
         else:
