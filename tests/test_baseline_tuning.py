@@ -66,8 +66,8 @@ def test_a_budget_below_one_generation_is_refused_before_any_run(capsys) -> None
     least = POPULATION * 4
     with pytest.raises(ScenarioError, match=f"--budget {least - 1} is below one generation.*"
                                             f"at least {least} evaluations"):  # fmt: skip
-        check_budget(scenario, ["eid", "pd", "smc"], least - 1)
-    check_budget(scenario, ["eid", "pd", "smc"], least)
+        check_budget(scenario, ["eid", "pd", "smc"], TuneOptions(budget=least - 1))
+    check_budget(scenario, ["eid", "pd", "smc"], TuneOptions(budget=least))
     argv = ["compare", "paper-position", "--tune-baselines", "--budget", "5"]
     assert main(argv) == 2
     err = capsys.readouterr()
@@ -76,7 +76,8 @@ def test_a_budget_below_one_generation_is_refused_before_any_run(capsys) -> None
 
 def test_tuning_options_need_tune_baselines_and_a_single_link(capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["compare", "paper-position", "--budget", "40"]) == 2
-    assert "--budget and --seed apply with --tune-baselines only" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--budget, --seed, --robust and --torque-noise apply with --tune-baselines only" in err
     assert main(["compare", "two-link-position", "--tune-baselines"]) == 2
     assert "is an arm" in capsys.readouterr().err
 

@@ -136,6 +136,10 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument(
         "--seed", type=int, default=0, help="seed of the baselines' search (--tune-baselines)"
     )
+    cmp.add_argument("--robust", action="store_true",
+                     help="score the worst plant, as tune --robust (--tune-baselines)")  # fmt: skip
+    cmp.add_argument("--torque-noise", type=float, default=math.inf,
+                     help="as tune --torque-noise, N·m (--tune-baselines)")  # fmt: skip
     ana = _command(sub, "analyze", "figures of why the EID design works (GF, poles, ...)")
     ana.add_argument("scenario", help="preset name or path to a scenario TOML file")
     ana.add_argument("--out", type=Path, default=Path("results/analysis"), help="output folder")
@@ -664,9 +668,12 @@ def _compare(args: argparse.Namespace) -> int:
     from .scenario_files import is_arm_scenario
 
     scenario_name, as_json, out = args.scenario, args.json, args.out
-    tuning_given = args.tune_baselines or args.budget != 200 or args.seed != 0
+    tuning_given = (args.budget != 200 or args.seed != 0 or args.robust
+                    or math.isfinite(args.torque_noise))  # fmt: skip
     if tuning_given and not args.tune_baselines:
-        raise FlexjointError("--budget and --seed apply with --tune-baselines only")
+        raise FlexjointError(
+            "--budget, --seed, --robust and --torque-noise apply with --tune-baselines only"
+        )
     if is_arm_scenario(scenario_name):
         if args.tune_baselines:
             raise FlexjointError(
@@ -680,7 +687,7 @@ def _compare(args: argparse.Namespace) -> int:
     settings = None if tuned is None else {n: t.settings for n, t in tuned.items() if t.result}
     runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr),
                    settings=settings)  # fmt: skip
-    tuning = None if tuned is None else tuning_summary(scenario, tuned, args.budget, args.seed)
+    tuning = None if tuned is None else tuning_summary(scenario, tuned, _tune_options(args))
     if out is not None:
         data = write_comparison(runs, out, scenario.name, scenario.metrics_after, tuning)
     else:
@@ -700,23 +707,33 @@ def _compare(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _tune_options(args: argparse.Namespace) -> Any:
+    from .analysis.tuning import TuneOptions
+
+    return TuneOptions(budget=args.budget, seed=args.seed, robust=args.robust,
+                       torque_noise=args.torque_noise)  # fmt: skip
+
+
 def _tuned_baselines(scenario: Any, names: tuple[str, ...], args: argparse.Namespace) -> dict:
     """Each baseline of ``names`` tuned (``compare --tune-baselines``), with a bar."""
     from tqdm import tqdm
 
     from ._validation import positive_int
     from .analysis.baseline_tuning import check_budget, tune_baselines, tuned_names
-    from .analysis.tuning import TuneOptions, search_evaluations
+    from .analysis.tuning import search_evaluations
     from .control.registry import settings_for
 
     positive_int("--budget", args.budget)
     if args.seed < 0:
         raise FlexjointError(f"--seed must be >= 0, got {args.seed}")
-    check_budget(scenario, names, args.budget)  # before any run
+    if not args.torque_noise > 0.0:
+        raise FlexjointError(f"--torque-noise must be > 0 N·m (inf for none), got "
+                             f"{args.torque_noise}")  # fmt: skip
+    options = _tune_options(args)
+    check_budget(scenario, names, options)  # before any run
     searched = [n for n, why in tuned_names(scenario, names).items() if not why]
     total = sum(search_evaluations(settings_for(n, scenario.controller), args.budget)
                 for n in searched)  # fmt: skip
-    options = TuneOptions(budget=args.budget, seed=args.seed)
     with tqdm(total=total, unit="design", desc=f"tuning baselines of {scenario.name}",
               file=sys.stderr) as bar:  # fmt: skip
 

@@ -72,14 +72,15 @@ def generation(scenario: Scenario, name: str) -> int:
     return POPULATION * len(bounds_for(settings_for(name, scenario.controller)))
 
 
-def check_budget(scenario: Scenario, names: Sequence[str], budget: int) -> None:
-    """Refuse, before any run, a ``budget`` below one generation of a tuned baseline's
-    search, or a scenario without the ``[uncertainty]`` box that the scoring plants
-    come from."""
+def check_budget(scenario: Scenario, names: Sequence[str], options: TuneOptions) -> None:
+    """Refuse, before any run, a budget below one generation of a tuned baseline's
+    search, or a scenario the options cannot score (:func:`.tuning.check_tunable`)."""
+    budget = options.budget
     tuned = [n for n, why in tuned_names(scenario, names).items() if not why]
     if not tuned:
         return
-    check_tunable(scenario, start=settings_for(tuned[0], scenario.controller))
+    check_tunable(scenario, options.robust, settings_for(tuned[0], scenario.controller),
+                  options.torque_noise)  # fmt: skip
     least = max(generation(scenario, n) for n in tuned)
     if budget < least:
         needs = ", ".join(f"{n} {generation(scenario, n)}" for n in tuned)
@@ -96,7 +97,7 @@ def tune_baselines(
     progress: Callable[[str, Evaluation], None] | None = None,
 ) -> dict[str, TunedBaseline]:
     """Tune every baseline of ``names`` (module docstring); deterministic in the seed."""
-    check_budget(scenario, names, options.budget)
+    check_budget(scenario, names, options)
     out: dict[str, TunedBaseline] = {}
     for name, why in tuned_names(scenario, names).items():
         if why:

@@ -37,10 +37,9 @@ def _number(value: float) -> float | None:
 
 
 def tuning_summary(
-    scenario: Scenario, tuned: dict[str, TunedBaseline], budget: int, seed: int
+    scenario: Scenario, tuned: dict[str, TunedBaseline], options: TuneOptions
 ) -> dict[str, Any]:
     """The ``tuning`` object of ``comparison.json``."""
-    options = TuneOptions(budget=budget, seed=seed)
     meaning, unit = cost_meaning(scenario, options)
     controllers: dict[str, Any] = {}
     for name, entry in tuned.items():
@@ -66,12 +65,19 @@ def tuning_summary(
                 f"its defaults, which fail them ({start.refused})"
             ),
         }
+    constraints = CONSTRAINTS
+    if options.robust:
+        constraints = constraints.replace("the scenario's own design's", "the torque limit")
+    if math.isfinite(options.torque_noise):
+        constraints += (f", and a standard deviation of τ over the last 10 s on the scenario's "
+                        f"plant of at most {options.torque_noise:g} N·m")  # fmt: skip
     return {
-        "budget": budget,
-        "seed": seed,
+        "budget": options.budget,
+        "seed": options.seed,
+        "robust": options.robust,
         "cost": meaning,
         "cost_unit": unit,
-        "constraints": CONSTRAINTS,
+        "constraints": constraints,
         "eid": "the scenario's own design, not tuned here",
         "controllers": controllers,
     }
