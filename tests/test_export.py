@@ -96,6 +96,12 @@ def _cases() -> dict[str, flexjoint.Scenario]:
             cases[f"{baseline} {label}"] = dataclasses.replace(
                 base, controller=settings_for(baseline, base.controller), digital=foh
             )
+    # on the encoder presets fl and smc read EID's Kalman filter (TorqueLaw.ESTIMATED)
+    for baseline, name in (("fl", "position-4096"), ("smc", "tracking-4096")):
+        base = flexjoint.load_scenario(name)
+        cases[f"{baseline} kalman {name}"] = dataclasses.replace(
+            base, controller=settings_for(baseline, base.controller)
+        )
     return cases
 
 

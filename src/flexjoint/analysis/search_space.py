@@ -41,13 +41,16 @@ for a 4096-count encoder, up to the fastest EID range."""
 PD_BOUNDS = {"kp": (0.1, 1e3), "kd": (0.1, 1e3), "derivative_time_constant": (1e-3, 0.1)}
 ESO_BOUNDS = {"observer_bandwidth": (5.0, 1e3), "controller_bandwidth": (0.3, 30.0)}
 FL_BOUNDS = {"q2": (10.0, 1e8), "bandwidth": (0.5, 10.0), "gamma": TRACKER_GAMMA}
-FL_ORACLE_BOUNDS = {"q2": (10.0, 1e8), "bandwidth": (0.5, 10.0)}
+FL_STATE_BOUNDS = {"q2": (10.0, 1e8), "bandwidth": (0.5, 10.0)}
+"""fl on a full state (measured, or a Kalman filter's): no tracker γ."""
 SMC_BOUNDS = {
     "surface_pole": (0.3, 30.0),
     "switching_gain": (1.0, 5e3),
     "boundary_layer": (1e-2, 1e2),
     "gamma": TRACKER_GAMMA,
 }
+SMC_KALMAN_BOUNDS = {k: v for k, v in SMC_BOUNDS.items() if k != "gamma"}
+"""On Kalman derivatives the filter is EID's own (not searched) and there is no γ."""
 
 
 @dataclass(frozen=True)
@@ -119,19 +122,20 @@ def _fields_of(names: tuple[str, ...]) -> Callable[[Any], tuple[float, ...]]:
 
 def _fl_at(base: FLSettings, v: tuple[float, ...]) -> FLSettings:
     feedback = dataclasses.replace(base.feedback, q2=v[0], bandwidth=v[1])
-    if base.measurement is FLMeasurement.ORACLE:
+    if base.measurement is not FLMeasurement.TRACKER:
         return dataclasses.replace(base, feedback=feedback)
     return dataclasses.replace(base, feedback=feedback, gamma=v[2])
 
 
 def _fl_values(s: FLSettings) -> tuple[float, ...]:
     head = (s.feedback.q2, s.feedback.bandwidth or 1.0)
-    return head if s.measurement is FLMeasurement.ORACLE else (*head, s.gamma)
+    return head if s.measurement is not FLMeasurement.TRACKER else (*head, s.gamma)
 
 
 _PD = tuple(PD_BOUNDS)
 _ESO = tuple(ESO_BOUNDS)
 _SMC = tuple(SMC_BOUNDS)
+_SMC_KALMAN = tuple(SMC_KALMAN_BOUNDS)
 
 
 def space_for(settings: object) -> SearchSpace | None:
@@ -145,8 +149,10 @@ def space_for(settings: object) -> SearchSpace | None:
     if isinstance(settings, ESOSettings):
         return SearchSpace(ESO_BOUNDS, _fields_at(_ESO), _fields_of(_ESO))
     if isinstance(settings, SMCSettings):
+        if settings.measurement is FLMeasurement.KALMAN:
+            return SearchSpace(SMC_KALMAN_BOUNDS, _fields_at(_SMC_KALMAN), _fields_of(_SMC_KALMAN))
         return SearchSpace(SMC_BOUNDS, _fields_at(_SMC), _fields_of(_SMC))
     if isinstance(settings, FLSettings):
-        oracle = settings.measurement is FLMeasurement.ORACLE
-        return SearchSpace(FL_ORACLE_BOUNDS if oracle else FL_BOUNDS, _fl_at, _fl_values)
+        tracker = settings.measurement is FLMeasurement.TRACKER
+        return SearchSpace(FL_BOUNDS if tracker else FL_STATE_BOUNDS, _fl_at, _fl_values)
     return None

@@ -39,6 +39,13 @@ def torque_law(law, v0, v1, v2, v3, q, theta, q_dot, theta_dot, r0, r1, r2, r3, 
     z3 = v2
     if law == 2:
         u_e -= p[4] * min(max(v3 / p[5], -1.0), 1.0)
+    elif law == 4:  # the flat chain of a Kalman estimate, its gravity rate added here
+        z3 = v2
+        q_dddot = v3 - p[8] * np.cos(v0) * v1
+        e0, e1, e2, e3 = v0 - r0, v1 - r1, v2 - r2, q_dddot - r3
+        u_e = p[4] * e0 + p[5] * e1 + p[6] * e2 + p[7] * e3
+        s = p[12] * e0 + p[13] * e1 + p[14] * e2 + p[15] * e3
+        u_e -= p[10] * min(max(s / p[11], -1.0), 1.0)
     elif law == 3:
         z2 = q_dot
         z3 = -p[9] * (q - theta) - p[8] * np.sin(q)

@@ -33,6 +33,7 @@ from ..model.params import PlantParameters
 from .base import Controller, motor_reference
 from .digital import DigitalController
 from .law_kernel import torque_law
+from .laws import operating_outputs
 
 Array = NDArray[np.float64]
 CHECK_POINTS = 51
@@ -108,7 +109,8 @@ def _radius(ctrl: DigitalController, nominal: PlantParameters, r: Array) -> floa
     # measured inputs [q, θ, sin q][:m] linearised: y = M x_p
     rows = [[1.0, 0, 0, 0], [0, 1.0, 0, 0]][: c.n_meas] + [[math.cos(q), 0, 0, 0]] * c.n_features
     M = np.array(rows, dtype=float).reshape(m, 4)
-    J_v, J_q, J_theta = _law_jacobian(c, np.array([0.0, r[1], r[2], 0.0]), q, theta, r)
+    at = np.array(operating_outputs(int(c.law), r, c.law_params), dtype=float)
+    J_v, J_q, J_theta = _law_jacobian(c, at, q, theta, r)
     c_x = J_v @ block[n : n + 4, n : n + m] @ M
     c_x[0] += J_q
     c_x[1] += J_theta

@@ -252,6 +252,7 @@ def _arm_pd_settings(own: Any) -> PDSettings:
 def _arm_fl(arm: ArmParameters, settings: FLSettings) -> ArmController:
     from .arm_baselines import arm_fl_controller
 
+    _arm_tracker_only("fl", settings.measurement)
     return arm_fl_controller(arm, settings)
 
 
@@ -264,7 +265,34 @@ def _arm_eso(arm: ArmParameters, settings: ESOSettings) -> ArmController:
 def _arm_smc(arm: ArmParameters, settings: SMCSettings) -> ArmController:
     from .arm_baselines import arm_smc_controller
 
+    _arm_tracker_only("smc", settings.measurement)
     return arm_smc_controller(arm, settings)
+
+
+def _arm_tracker_only(name: str, measurement: FLMeasurement) -> None:
+    if measurement is not FLMeasurement.TRACKER:
+        raise ScenarioError(
+            f"{name} on an arm reads each joint's derivatives from the tracker (13); "
+            f'controller.measurement = "{measurement.value}" is a single link\'s'
+        )
+
+
+def _kalman_of(own: Any) -> dict[str, Any]:
+    """fl's and smc's derivatives where a scenario's EID design uses the Kalman
+    estimator: the same filter (``measurement = "kalman"``), else the tracker's."""
+    if isinstance(own, ObserverEIDSettings):
+        return {"measurement": FLMeasurement.KALMAN, "kalman": own.kalman}
+    return {}
+
+
+def _fl_build(nominal: PlantParameters, settings: FLSettings, context: DesignContext) -> Controller:
+    return fl_controller(nominal, settings, context.noise_sample_time)
+
+
+def _smc_build(
+    nominal: PlantParameters, settings: SMCSettings, context: DesignContext
+) -> Controller:
+    return smc_controller(nominal, settings, context.noise_sample_time)
 
 
 def _arm_smc_settings(own: Any) -> SMCSettings:
@@ -360,10 +388,10 @@ for _entry in (
     ControllerEntry(
         name="fl",
         settings_type=FLSettings,
-        build=on_nominal(fl_controller),
-        defaults=lambda own: FLSettings(),
-        matches=lambda c: c.measurement is FLMeasurement.TRACKER,
-        summary="feedback linearisation on the tracker's derivatives",
+        build=_fl_build,
+        defaults=lambda own: FLSettings(**_kalman_of(own)),
+        matches=lambda c: c.measurement is not FLMeasurement.ORACLE,
+        summary="feedback linearisation on the tracker's (or EID's Kalman filter's) derivatives",
         build_arm=_arm_fl,
         arm_defaults=lambda own: FLSettings(
             feedback=own[0].feedback, gamma=getattr(own[0], "gamma", FLSettings().gamma)
@@ -372,7 +400,7 @@ for _entry in (
     ControllerEntry(
         name="fl-oracle",
         settings_type=FLSettings,
-        build=on_nominal(fl_controller),
+        build=_fl_build,
         defaults=lambda own: FLSettings(
             feedback=FeedbackWeights(q2=ORACLE_Q2), measurement=FLMeasurement.ORACLE
         ),
@@ -394,9 +422,10 @@ for _entry in (
     ControllerEntry(
         name="smc",
         settings_type=SMCSettings,
-        build=on_nominal(smc_controller),
-        defaults=lambda own: SMCSettings(),
-        summary="sliding mode on the tracker's derivatives, boundary layer",
+        build=_smc_build,
+        defaults=lambda own: SMCSettings(**_kalman_of(own)),
+        summary="sliding mode, boundary layer, on the tracker's (or EID's Kalman filter's) "
+        "derivatives",
         build_arm=_arm_smc,
         arm_defaults=_arm_smc_settings,
     ),

@@ -204,6 +204,20 @@ def _law_source(model: ControllerModel) -> str:
     p = model.law_params
     if model.law == 0:
         body = "    (void)q; (void)theta; (void)r;\n    return v[0];"
+    elif model.law == 4:  # TorqueLaw.ESTIMATED, as flexjoint.control.law_kernel
+        n = _num
+        body = f"""    double z2 = v[1], z3 = v[2], q3 = v[3] - {n(p[8])} * cos(v[0]) * v[1];
+    double e0 = v[0] - r[0], e1 = z2 - r[1], e2 = z3 - r[2], e3 = q3 - r[3];
+    double u_e = {n(p[4])} * e0 + {n(p[5])} * e1 + {n(p[6])} * e2 + {n(p[7])} * e3;
+    double ratio = ({n(p[12])} * e0 + {n(p[13])} * e1 + {n(p[14])} * e2 + {n(p[15])} * e3)
+        / {n(p[11])}, xi_s;
+    if (ratio > 1.0) ratio = 1.0;
+    if (ratio < -1.0) ratio = -1.0;
+    u_e -= {n(p[10])} * ratio;
+    /* the converter (15) with the nominal [IJ/K, K, I, mgL/J] */
+    xi_s = {n(p[3])} * (z2 * z2 * sin(q) - z3 * cos(q));
+    return {n(p[0])} * (u_e + r[4] - xi_s) - {n(p[1])} * (q - theta)
+        + {n(p[2])} * r[2];"""
     else:
         sliding = ""
         if model.law == 2:

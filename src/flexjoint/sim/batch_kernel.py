@@ -299,5 +299,11 @@ def batch_oracle(X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
     return _batch(3, X0, grid, tables, ctrl, split)
 
 
-BATCH_KERNELS = (batch_linear, batch_converter, batch_sliding, batch_oracle)
+@numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def batch_estimated(X0, grid, tables, ctrl, split):  # pragma: no cover - compiled
+    """:func:`_batch` for :attr:`TorqueLaw.ESTIMATED`."""
+    return _batch(4, X0, grid, tables, ctrl, split)
+
+
+BATCH_KERNELS = (batch_linear, batch_converter, batch_sliding, batch_oracle, batch_estimated)
 """The batch kernel of each :class:`~flexjoint.control.laws.TorqueLaw`, by value."""

@@ -322,5 +322,13 @@ def integrate_oracle(x0, grid, tables, controller, split):  # pragma: no cover -
     return _integrate(3, x0, grid, tables, controller, split)
 
 
-KERNELS = (integrate_linear, integrate_converter, integrate_sliding, integrate_oracle)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_estimated(x0, grid, tables, controller, split):  # pragma: no cover - compiled
+    """:func:`_integrate` for :attr:`TorqueLaw.ESTIMATED`."""
+    return _integrate(4, x0, grid, tables, controller, split)
+
+
+KERNELS = (
+    integrate_linear, integrate_converter, integrate_sliding, integrate_oracle, integrate_estimated
+)
 """The kernel of each :class:`~flexjoint.control.laws.TorqueLaw`, by value."""

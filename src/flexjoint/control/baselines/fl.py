@@ -15,7 +15,10 @@ observer and the EID estimate. It needs q̇, q̈, q⁽³⁾:
   position-only; the best any model-based controller can do without
   disturbance estimation);
 - ``measurement = "tracker"`` takes them from the time-derivative tracker
-  (13), the same one EID uses (position-only).
+  (13), the same one EID uses (position-only);
+- ``measurement = "kalman"`` computes them, as the oracle does, from the q̂, θ̂,
+  q̇̂, θ̇̂ of the Kalman filter EID's ``estimator = "observer"`` uses
+  (:mod:`.kalman_derivatives`; position-only, made for coarse encoders).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import numpy as np
 from ..._validation import positive
 from ...design.error_system import ErrorSystem
 from ...design.gains import FeedbackWeights, feedback_gain
+from ...design.kalman import KalmanWeights
 from ...errors import ParameterError
 from ...model.params import PlantParameters
 from ..base import Controller, controller_inputs
@@ -36,6 +40,7 @@ from ..eid import converter_constants
 from ..laws import TorqueLaw
 from ..linear import LinearPart
 from ..tracker import tracker_error_maps, tracker_matrices, tracker_start
+from .kalman_derivatives import estimated_controller
 
 ORACLE_Q2 = 1e4
 """Q2 scale of the full-state variant: the best of the same grid."""
@@ -48,6 +53,8 @@ class FLMeasurement(Enum):
     """The tracker (13) on the measured q: position-only."""
     ORACLE = "oracle"
     """The nominal model on measured q, θ, q̇, θ̇: full state."""
+    KALMAN = "kalman"
+    """The nominal model on a Kalman filter's estimates from q and θ: position-only."""
 
 
 @dataclass(frozen=True)
@@ -62,14 +69,17 @@ class FLSettings:
     feedback : FeedbackWeights
         Q2, R2 of the LQR (42).
     gamma : float
-        Tracker bandwidth γ of (13), rad/s (> 0); unused by the oracle.
+        Tracker bandwidth γ of (13), rad/s (> 0); read by ``measurement = "tracker"``.
     measurement : FLMeasurement
+    kalman : KalmanWeights, optional
+        ``[controller.kalman]``: the filter of ``measurement = "kalman"`` (required there).
     """
 
     type: ClassVar[str] = "fl"
     feedback: FeedbackWeights = field(default_factory=lambda: FeedbackWeights(q2=31.6))
     gamma: float = 300.0
     measurement: FLMeasurement = FLMeasurement.TRACKER
+    kalman: KalmanWeights | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gamma", positive("controller.gamma", self.gamma))
@@ -78,13 +88,29 @@ class FLSettings:
             raise ParameterError(
                 f"controller.measurement must be one of {allowed}, got {self.measurement!r}"
             )
+        needs_kalman(self.measurement, self.kalman)
 
 
-def fl_controller(nominal: PlantParameters, settings: FLSettings) -> Controller:
-    """The feedback-linearising baseline for the ``nominal`` model."""
+def needs_kalman(measurement: FLMeasurement, kalman: object) -> None:
+    """Refuse ``measurement = "kalman"`` without a ``[controller.kalman]`` table."""
+    if measurement is FLMeasurement.KALMAN and not isinstance(kalman, KalmanWeights):
+        raise ParameterError(
+            "controller.kalman must be given (measurement_noise, link_disturbance, "
+            'motor_disturbance) with measurement = "kalman"'
+        )
+
+
+def fl_controller(
+    nominal: PlantParameters, settings: FLSettings, sample_time: float | None = None
+) -> Controller:
+    """The feedback-linearising baseline for the ``nominal`` model; ``sample_time`` (s)
+    is the period of the readings' noise a Kalman filter is designed for."""
     system = ErrorSystem.from_nominal(nominal)
     Kf = feedback_gain(system, settings.feedback)[0]
     conv = converter_constants(nominal)
+    if settings.measurement is FLMeasurement.KALMAN:
+        assert settings.kalman is not None  # FLSettings' check
+        return estimated_controller("fl", nominal, settings.kalman, sample_time, np.ravel(Kf))
     if settings.measurement is FLMeasurement.ORACLE:
         inputs = controller_inputs(4)
         empty = LinearPart(
