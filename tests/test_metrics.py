@@ -179,3 +179,18 @@ def test_times_that_do_not_increase_are_refused_by_name() -> None:
     t = np.array([0.0, 1.0, 1.0, 2.0])
     with pytest.raises(ParameterError, match="t must be a 1-D array of increasing times"):
         metrics_from_series(t, t, t, t, t)
+
+
+def test_torque_noise_is_the_sample_rate_part_of_the_torque() -> None:
+    """τ = 10 sin t + (±1 alternating at the 1 kHz sample rate): the 50-sample moving
+    average cancels the alternation exactly (an even width) and passes the sine but for
+    A(ωW)²/24 ≈ 1e-4 N·m and its half-sample offset (an even window is not centred),
+    A·ω·Δt/2 = 5e-3 N·m in amplitude, 3.5e-3 RMS; the truncated window at the start
+    touches 25 of 20,001 samples by at most 1/50 each. So the noise is 1 N·m to 1e-4,
+    and the sine alone leaves less than 5e-3 N·m."""
+    from flexjoint.analysis.metrics import torque_noise
+
+    t = np.arange(20001) * 1e-3
+    tau = 10.0 * np.sin(t) + np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
+    assert torque_noise(t, tau, 0.0) == pytest.approx(1.0, rel=1e-4)
+    assert torque_noise(t, 10.0 * np.sin(t), 0.0) < 5e-3  # the task's torque is not noise

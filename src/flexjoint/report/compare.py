@@ -36,17 +36,28 @@ def summary(runs: list[ComparisonRun]) -> dict[str, dict[str, object]]:
     under ``"units"``."""
     out: dict[str, dict[str, object]] = {}
     for run in runs:
+        noise = run_noise(run)
         entry: dict[str, object] = {
             "status": run.result.status.value,
             "message": run.result.message,
             **run.metrics.as_dict(),
+            "torque_noise": None if math.isnan(noise) else noise,
         }
         if run.plant == "perturbed":
-            entry["units"] = dict(METRIC_UNITS)
+            entry["units"] = {**METRIC_UNITS, "torque_noise": "N·m"}
             out.setdefault(run.controller, {}).update(entry)
         else:
             out.setdefault(run.controller, {})["nominal"] = entry
     return out
+
+
+def run_noise(run: ComparisonRun) -> float:
+    """Torque noise of a run, N·m: the RMS of τ minus its 50 ms moving average over the
+    whole run (:func:`~flexjoint.analysis.metrics.torque_noise`); NaN if it did not run."""
+    t = run.result.t
+    if t.size < 2 or t[-1] <= NOISE_WINDOW:
+        return math.nan
+    return torque_noise(t, run.result.tau, 0.0)
 
 
 def _cell(value: float) -> str:
@@ -67,10 +78,10 @@ def markdown_table(runs: list[ComparisonRun], after: float) -> str:
     ]
     head = ["controller", "plant", "status"] + [
         label.replace("after", f"after {after:g} s").replace("|", "\\|") for _, label in shown
-    ]
+    ] + ["τ noise (N·m)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for run in runs:
-        values = [_cell(getattr(run.metrics, key)) for key, _ in shown]
+        values = [_cell(getattr(run.metrics, key)) for key, _ in shown] + [_cell(run_noise(run))]
         lines.append(
             "| " + " | ".join([run.controller, run.plant, run.result.status.value, *values]) + " |"
         )
@@ -91,9 +102,10 @@ def write_csv(runs: list[ComparisonRun], path: Path) -> None:
     """The table as CSV (empty cells for undefined metrics, ``inf`` for never)."""
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["controller", "plant", "status", *(key for key, _ in TABLE_METRICS)])
+        keys = [key for key, _ in TABLE_METRICS]
+        writer.writerow(["controller", "plant", "status", *keys, "torque_noise"])
         for run in runs:
-            values = [getattr(run.metrics, key) for key, _ in TABLE_METRICS]
+            values = [getattr(run.metrics, key) for key in keys] + [run_noise(run)]
             writer.writerow(
                 [run.controller, run.plant, run.result.status.value]
                 + ["" if math.isnan(v) else repr(v) for v in values]
@@ -132,9 +144,10 @@ def comparison_figure(runs: list[ComparisonRun], title: str) -> Figure:
                 t, values = run.result.t, getattr(run.result, signal)
                 if signal == "tau":
                     values = _moving_average(t, values)
-                noise = torque_noise(t, run.result.tau, 0.0) if t[-1] > NOISE_WINDOW else 0.0
+                noise = run_noise(run)
+                shown_noise = "—" if math.isnan(noise) else f"{noise:.2g}"
                 ax.plot(t, values, lw=1.2, color=f"C{i}", zorder=2 + len(chosen) - i,
-                        label=f"{run.controller} (τ noise {noise:.2g} N·m)")  # fmt: skip
+                        label=f"{run.controller} (τ noise {shown_noise} N·m)")  # fmt: skip
             ax.grid(True, alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
