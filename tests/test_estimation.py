@@ -414,3 +414,20 @@ def test_the_robust_preset_meets_its_targets_on_its_plant_and_box() -> None:
     assert margin.corners < 1.0 and margin.stable
     table, _ = run_chunk(Study(scenario, 100, seed=1, design=SamplingDesign.LHS, chunk_size=100), 0)
     assert table["stable"].all() and table["meets_spec"].all()
+
+
+def test_the_robust_tracking_preset_on_its_plant_and_box() -> None:
+    """tracking-4096-robust against issue 31's targets: max |e| after 3 s ≤ 0.005 rad on
+    its own plant (measured 0.0019), and over 200 Latin-hypercube plants of its ±30 %
+    box every run stable; the specification (max |e| after 5 s ≤ 0.01 rad) is met on
+    92.3 % of 1,000 plants, short of the 99 % target (docs/estimation.md), so here at
+    least 85 % of 200: 92.3 % less three standard errors of a 200-run fraction (1.9 %)."""
+    from flexjoint.analysis.montecarlo import Study, run_chunk
+    from flexjoint.model.uncertainty import SamplingDesign
+
+    scenario = flexjoint.load_scenario("tracking-4096-robust")
+    run = flexjoint.simulate(scenario)
+    assert run.metrics(after=3.0).max_error_after <= 0.005
+    table, _ = run_chunk(Study(scenario, 200, seed=1, design=SamplingDesign.LHS, chunk_size=200), 0)
+    assert table["stable"].all()
+    assert table["meets_spec"].mean() >= 0.85
