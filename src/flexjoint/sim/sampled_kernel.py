@@ -6,8 +6,9 @@ step (the very function :meth:`DigitalController.step` calls) gives the
 command; the plant (4)-(5) is integrated over the sample by ``n_sub`` RK4
 steps with the torque held, through the motor lag if any. A DC-motor drive
 turns the command into a held voltage from the backward difference of the motor
-readings, and its back-EMF acts on the plant as motor-side damping (in the
-viscous gains the engine passes).
+readings, smoothed by the first-order low-pass of ``[actuator] velocity_filter``,
+and its back-EMF acts on the plant as motor-side damping (in the viscous gains the
+engine passes).
 """
 
 from __future__ import annotations
