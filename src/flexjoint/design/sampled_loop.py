@@ -12,7 +12,7 @@ torque that white reading noise causes (the noise gain).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -32,6 +32,15 @@ class LinearController:
     b_tau: Array
     c: Array
     d_y: Array
+    _held: dict[float, tuple[Array, Array]] = field(default_factory=dict, repr=False)
+
+    def held(self, sample_time: float) -> tuple[Array, Array]:
+        """``(Φ_c, Γ_c)`` with ``[y, τ]`` held over ``sample_time`` s: the same for every
+        plant a robustness search closes the loop with, so computed once per Ts."""
+        if sample_time not in self._held:
+            inputs = np.column_stack([self.B_y, self.b_tau])
+            self._held[sample_time] = zoh(self.A, inputs, sample_time)
+        return self._held[sample_time]
 
 
 def zoh(A: Array, B: Array, Ts: float) -> tuple[Array, Array]:
@@ -93,7 +102,7 @@ def sampled_loop(
     A_p, b_p = plant
     Phi_p, Gam_p = zoh(A_p, b_p[:, None], sample_time)
     ctrl = controller
-    Phi_c, Gam_c = zoh(ctrl.A, np.column_stack([ctrl.B_y, ctrl.b_tau]), sample_time)
+    Phi_c, Gam_c = ctrl.held(sample_time)
     cos = math.cos(angle)
     M_y = np.zeros((3, 4))  # y = [q, θ, sin q] linearised at the angle
     M_y[0, 0], M_y[1, 1], M_y[2, 0] = 1.0, 1.0, cos
