@@ -172,3 +172,18 @@ def test_a_torque_noise_bound_on_a_moving_reference_is_refused(capsys) -> None: 
     err = capsys.readouterr().err
     assert "moving reference (FilteredSinusoid): --torque-noise" in err
     assert "tuning" not in err  # before the search's bar
+
+
+def test_robust_tuning_of_the_baselines_states_its_cost_and_bounds(capsys) -> None:  # type: ignore[no-untyped-def]
+    """--robust scores the worst plant, the box's 32 corners among them; the torque bound
+    is then the actuator's limit, and --torque-noise adds its bound."""
+    argv = ["compare", "paper-position", "--controllers", "eid,eso", "--tune-baselines",
+            "--budget", str(POPULATION * 2), "--robust", "--torque-noise", "3",
+            "--json"]  # fmt: skip
+    assert main(argv) == 0
+    tuning = json.loads(capsys.readouterr().out)["tuning"]
+    assert tuning["robust"] is True
+    assert tuning["cost"].startswith("worst") and "(32 of them the box's corners)" in tuning["cost"]
+    assert "no larger than the torque limit" in tuning["constraints"]
+    assert "at most 3 N·m" in tuning["constraints"]
+    assert tuning["controllers"]["eso"]["evaluations"] == POPULATION * 2
