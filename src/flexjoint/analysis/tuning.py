@@ -64,7 +64,7 @@ from ..reference import RestToRest, SetPoint
 from ..sim.assembly import controller_of
 from ..sim.dispatch import simulate_batch
 from .compare import comparison_solver, workable_discretization
-from .search_space import BOUNDS, OBSERVER_BOUNDS, space_for
+from .search_space import BOUNDS, OBSERVER_BOUNDS, SearchSpace, space_for
 
 __all__ = ["BOUNDS", "OBSERVER_BOUNDS", "Evaluation", "TuneOptions", "TuneResult", "tune"]
 
@@ -142,7 +142,7 @@ def bounds_for(settings: object) -> dict[str, tuple[float, float]]:
     return _space(settings).bounds
 
 
-def _space(settings: object) -> Any:
+def _space(settings: object) -> SearchSpace:
     space = space_for(settings)
     if space is None:
         raise ScenarioError(f"tuning has no search space for {type(settings).__name__}")

@@ -139,3 +139,8 @@ def kalman_gain(model: ObserverModel, weights: KalmanWeights, sample_time: float
             "motor_disturbance closer together"
         )
     return L
+
+
+def filter_part(model: ObserverModel, L: Array) -> tuple[Array, Array]:
+    """The filter ``ẋ̂ = (A − L C) x̂ + [L, B] [q, θ, sin q, τ]`` as ``(A − L C, [L, B])``."""
+    return model.A - L @ model.C, np.hstack([L, model.B])

@@ -44,7 +44,7 @@ from ..model.params import PlantParameters
 from .certificate import pole_pairs
 from .filters import LowPassFilter
 from .gains import FeedbackWeights
-from .kalman import OBSERVER_STATES, KalmanWeights, ObserverModel, kalman_gain
+from .kalman import OBSERVER_STATES, KalmanWeights, ObserverModel, filter_part, kalman_gain
 from .sampled_loop import LinearController, continuous_loop, sampled_loop
 
 Array = NDArray[np.float64]
@@ -242,9 +242,7 @@ class ObserverEIDDesign:
         m = self.model
         A = np.zeros((n, n))
         B = np.zeros((n, len(CONTROLLER_INPUTS)))
-        A[:7, :7] = m.A - self.L @ m.C
-        B[:7, 0:2] = self.L
-        B[:7, 2:4] = m.B
+        A[:7, :7], B[:7, :4] = filter_part(m, self.L)
         f1, f2, f3 = (slice(7 + i * nf, 7 + (i + 1) * nf) for i in range(3))
         for channel, source in ((f1, 4), (f2, 6), (f3, 5)):  # d1, d2, ḋ1
             A[channel, channel] = Af

@@ -16,8 +16,8 @@ observer and the EID estimate. It needs q̇, q̈, q⁽³⁾:
   disturbance estimation);
 - ``measurement = "tracker"`` takes them from the time-derivative tracker
   (13), the same one EID uses (position-only);
-- ``measurement = "kalman"`` computes them, as the oracle does, from the q̂, θ̂,
-  q̇̂, θ̇̂ of the Kalman filter EID's ``estimator = "observer"`` uses
+- ``measurement = "kalman"`` computes them, as the oracle does, from the
+  estimates of the Kalman filter EID's ``estimator = "observer"`` uses
   (:mod:`.kalman_derivatives`; position-only, made for coarse encoders).
 """
 

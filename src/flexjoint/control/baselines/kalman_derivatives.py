@@ -14,7 +14,7 @@ model of :mod:`flexjoint.design.kalman` gives
 whatever moves the link, d1 too; these do as well. The disturbance is not cancelled
 in the torque: that is EID's addition.
 
-and the law is :attr:`~flexjoint.control.laws.TorqueLaw.ESTIMATED`: a linear
+The law is :attr:`~flexjoint.control.laws.TorqueLaw.ESTIMATED`: a linear
 feedback on the flat error ``e = ξ̂ − ξ_d`` minus a sliding term, then the
 converter (15). fl is the LQR gain with no sliding term; smc is the equivalent
 control ``−c A e`` with ``k sat(c·e/φ)``.
@@ -25,7 +25,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ...design.kalman import OBSERVER_STATES, KalmanWeights, ObserverModel, kalman_gain
+from ...design.kalman import (
+    OBSERVER_STATES,
+    KalmanWeights,
+    ObserverModel,
+    filter_part,
+    kalman_gain,
+)
 from ...errors import ScenarioError
 from ...model.params import PlantParameters
 from ..base import FEATURES, Controller, controller_inputs
@@ -74,12 +80,11 @@ def estimated_controller(
             "'controller.kalman.sample_time' or a digital loop's 'controller.sample_time'"
         )
     model = ObserverModel.from_nominal(nominal)
-    L = kalman_gain(model, kalman, Ts)
+    A, B_io = filter_part(model, kalman_gain(model, kalman, Ts))
     inputs = controller_inputs(2, FEATURES[:1])  # q, θ, sin q, τ, reference
     n = len(OBSERVER_STATES)
     B = np.zeros((n, len(inputs)))
-    B[:, 0:2] = L
-    B[:, 2:4] = model.B
+    B[:, :4] = B_io
     # states q̂, θ̂, q̇̂, θ̇̂, d̂1, ḋ̂1, d̂2; inputs q, θ, sin q, τ
     K, J = nominal.K, nominal.J
     C = np.zeros((len(OUTPUTS), n))
@@ -99,7 +104,7 @@ def estimated_controller(
 
     return Controller(
         name=name,
-        linear=LinearPart(model.A - L @ model.C, B, C, OBSERVER_STATES, inputs, OUTPUTS, D),
+        linear=LinearPart(A, B, C, OBSERVER_STATES, inputs, OUTPUTS, D),
         law=TorqueLaw.ESTIMATED,
         law_params=params,
         start=start,
