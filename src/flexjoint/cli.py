@@ -31,6 +31,8 @@ if TYPE_CHECKING:
 BUILT_IN_CONTROLLERS = "eid,pd,fl,fl-oracle,eso,smc"
 """The help's list of ``compare``'s default controllers (a test checks it against the
 registry, which ``--help`` does not import)."""
+BASELINE_TUNING = {"budget": 200, "seed": 0}
+"""``compare --tune-baselines``' defaults: evaluations per baseline, seed."""
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -120,7 +122,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument(
         "--controllers",
         default=BUILT_IN_CONTROLLERS,
-        help=f"comma-separated registered controllers (default {BUILT_IN_CONTROLLERS})",
+        help="comma-separated registered controllers",
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
@@ -130,15 +132,14 @@ def _parser() -> argparse.ArgumentParser:
         help="tune each baseline with EID's tuner (flexjoint tune's cost, plants and "
         "constraints) before comparing",
     )
-    cmp.add_argument(
-        "--budget", type=int, default=200, help="evaluations per baseline (--tune-baselines)"
-    )
-    cmp.add_argument(
-        "--seed", type=int, default=0, help="seed of the baselines' search (--tune-baselines)"
-    )
+    # None: not given (refused without --tune-baselines); the defaults are BASELINE_TUNING's
+    cmp.add_argument("--budget", type=int, help="evaluations per baseline (--tune-baselines; "
+                     f"default {BASELINE_TUNING['budget']})")  # fmt: skip
+    cmp.add_argument("--seed", type=int, help="seed of the baselines' search (--tune-baselines; "
+                     f"default {BASELINE_TUNING['seed']})")  # fmt: skip
     cmp.add_argument("--robust", action="store_true",
                      help="score the worst plant, as tune --robust (--tune-baselines)")  # fmt: skip
-    cmp.add_argument("--torque-noise", type=float, default=math.inf,
+    cmp.add_argument("--torque-noise", type=float,
                      help="as tune --torque-noise, N·m (--tune-baselines)")  # fmt: skip
     ana = _command(sub, "analyze", "figures of why the EID design works (GF, poles, ...)")
     ana.add_argument("scenario", help="preset name or path to a scenario TOML file")
@@ -668,9 +669,8 @@ def _compare(args: argparse.Namespace) -> int:
     from .scenario_files import is_arm_scenario
 
     scenario_name, as_json, out = args.scenario, args.json, args.out
-    tuning_given = (args.budget != 200 or args.seed != 0 or args.robust
-                    or math.isfinite(args.torque_noise))  # fmt: skip
-    if tuning_given and not args.tune_baselines:
+    given = (args.budget, args.seed, args.torque_noise)
+    if (args.robust or any(v is not None for v in given)) and not args.tune_baselines:
         raise FlexjointError(
             "--budget, --seed, --robust and --torque-noise apply with --tune-baselines only"
         )
@@ -708,31 +708,39 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _tune_options(args: argparse.Namespace) -> Any:
+    """``compare --tune-baselines``' options, checked as ``tune`` checks its own."""
     from .analysis.tuning import TuneOptions
 
-    return TuneOptions(budget=args.budget, seed=args.seed, robust=args.robust,
-                       torque_noise=args.torque_noise)  # fmt: skip
+    budget = BASELINE_TUNING["budget"] if args.budget is None else args.budget
+    seed = BASELINE_TUNING["seed"] if args.seed is None else args.seed
+    noise = math.inf if args.torque_noise is None else args.torque_noise
+    _check_search(budget, seed, noise)
+    return TuneOptions(budget=budget, seed=seed, robust=args.robust, torque_noise=noise)
+
+
+def _check_search(budget: int, seed: int, torque_noise: float) -> None:
+    """Refuse a search's bad ``--budget``, ``--seed`` or ``--torque-noise``."""
+    from ._validation import positive_int
+
+    positive_int("--budget", budget)
+    if seed < 0:
+        raise FlexjointError(f"--seed must be >= 0, got {seed}")
+    if not torque_noise > 0.0:
+        raise FlexjointError(f"--torque-noise must be > 0 N·m (inf for none), got {torque_noise}")
 
 
 def _tuned_baselines(scenario: Any, names: tuple[str, ...], args: argparse.Namespace) -> dict:
     """Each baseline of ``names`` tuned (``compare --tune-baselines``), with a bar."""
     from tqdm import tqdm
 
-    from ._validation import positive_int
     from .analysis.baseline_tuning import check_budget, tune_baselines, tuned_names
     from .analysis.tuning import search_evaluations
     from .control.registry import settings_for
 
-    positive_int("--budget", args.budget)
-    if args.seed < 0:
-        raise FlexjointError(f"--seed must be >= 0, got {args.seed}")
-    if not args.torque_noise > 0.0:
-        raise FlexjointError(f"--torque-noise must be > 0 N·m (inf for none), got "
-                             f"{args.torque_noise}")  # fmt: skip
     options = _tune_options(args)
     check_budget(scenario, names, options)  # before any run
     searched = [n for n, why in tuned_names(scenario, names).items() if not why]
-    total = sum(search_evaluations(settings_for(n, scenario.controller), args.budget)
+    total = sum(search_evaluations(settings_for(n, scenario.controller), options.budget)
                 for n in searched)  # fmt: skip
     with tqdm(total=total, unit="design", desc=f"tuning baselines of {scenario.name}",
               file=sys.stderr) as bar:  # fmt: skip
@@ -887,7 +895,6 @@ def _tune(
 ) -> int:
     from tqdm import tqdm
 
-    from ._validation import positive_int
     from .analysis.tuning import (
         Evaluation,
         TuneOptions,
@@ -899,13 +906,9 @@ def _tune(
     from .report.tuning import write_tuning
     from .scenario_files import read_scenario_text
 
-    positive_int("--budget", budget)
-    if seed < 0:
-        raise FlexjointError(f"--seed must be >= 0, got {seed}")
+    _check_search(budget, seed, torque_noise)
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
-    if not torque_noise > 0.0:
-        raise FlexjointError(f"--torque-noise must be > 0 N·m (inf for none), got {torque_noise}")
     from .scenario import Scenario
 
     text, _ = read_scenario_text(scenario_name)
