@@ -164,3 +164,16 @@ def test_bad_kalman_derivative_settings_are_refused() -> None:
     continuous = _scenario(FLSettings(measurement=FLMeasurement.KALMAN, kalman=untimed))
     with pytest.raises(flexjoint.ScenarioError, match="period of the readings' noise"):
         flexjoint.simulate(continuous)
+
+
+def test_an_arm_reads_the_tracker_and_says_so() -> None:
+    from flexjoint.control.registry import entry_named
+    from flexjoint.scenario_files import load_arm_scenario
+
+    arm = load_arm_scenario("two-link-position").nominal
+    kalman = {"measurement": FLMeasurement.KALMAN, "kalman": KALMAN}
+    for name, settings in (("fl", FLSettings(**kalman)), ("smc", SMCSettings(**kalman))):
+        build = entry_named(name).build_arm
+        assert build is not None
+        with pytest.raises(flexjoint.ScenarioError, match=f"{name} on an arm reads each joint's"):
+            build(arm, settings)
