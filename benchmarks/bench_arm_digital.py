@@ -31,9 +31,9 @@ import flexjoint
 from flexjoint.control.arm_digital import ArmDigitalController
 from flexjoint.control.arm_law_kernel import WORK_ROWS
 from flexjoint.sim.arm_kernel import plant_held, plant_of, quiet_disturbances
-from flexjoint.sim.arm_result import ArmBatch, ArmResult
 from flexjoint.sim.arm_sampled import PLANT_RESOLUTION, simulate_arm_sampled
 from flexjoint.sim.parts import RunOptions
+from flexjoint.sim.result import BatchResult, SimulationResult
 
 
 def numpy_step(digital: object) -> object:
@@ -120,10 +120,10 @@ def batch_against_singles(scenario: flexjoint.ArmScenario, digital: ArmDigitalCo
     options = RunOptions(scenario.duration)
     parts = (scenario.disturbances, scenario.initial_state, options)
 
-    def batch() -> ArmBatch:
+    def batch() -> BatchResult:
         return simulate_arm_sampled_batch(arms, digital, *parts, sensor=scenario.sensor)
 
-    def singles() -> list[ArmResult]:
+    def singles() -> list[SimulationResult]:
         return [simulate_arm_sampled(arm, digital, *parts, sensor=scenario.sensor)
                 for arm in arms]
 

@@ -77,7 +77,7 @@ def test_one_link_arm_reproduces_the_paper_presets(preset: str, printed: dict) -
     # two independent integrators (exponential RK vs RK4 at |λ|h <= 1); the single-run
     # engine is within 5e-8 rad of DOP853, so 1e-6 is the accuracy bar
     assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
-    metrics = arm.metrics()[0]
+    metrics = arm.metrics()
     for key, value in printed.items():
         digits = len(str(value).split(".")[1])
         assert round(getattr(metrics, key), digits) == value, key
@@ -97,8 +97,8 @@ def test_two_link_position_settles_both_joints_by_6_s() -> None:
 def test_two_link_tracking_estimate_cuts_the_error_fivefold() -> None:
     # the claim: the EID estimate cuts max |e| after 5 s by at least 5x per joint
     scenario = flexjoint.load_arm_scenario("two-link-tracking")
-    with_estimate = flexjoint.simulate_arm_scenario(scenario).metrics()
-    without = flexjoint.simulate_arm_scenario(scenario, use_estimate=False).metrics()
+    with_estimate = flexjoint.simulate_arm_scenario(scenario).joint_metrics()
+    without = flexjoint.simulate_arm_scenario(scenario, use_estimate=False).joint_metrics()
     for a, b in zip(with_estimate, without, strict=True):
         assert b.max_error_after >= 5.0 * a.max_error_after
 
@@ -218,7 +218,7 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
     single = simulate_arm(drawn_arm(scenario, fractions), controller, scenario.references,
                           scenario.disturbances, scenario.initial_state,
                           arm_run_options(scenario))  # fmt: skip
-    for j, m in enumerate(single.metrics(scenario.metrics_after, scenario.settling_band)):
+    for j, m in enumerate(single.joint_metrics(scenario.metrics_after, scenario.settling_band)):
         assert row[f"max_error_after_{j + 1}"] == pytest.approx(m.max_error_after, rel=1e-9)
         assert row[f"peak_torque_{j + 1}"] == pytest.approx(m.peak_torque, rel=1e-9)
         assert row[f"settling_time_{j + 1}"] == m.settling_time
@@ -323,7 +323,7 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     # EID's perturbed row is the scenario's own run (the same engine, step and
     # controller): per joint, the metrics of simulate_arm_scenario, to the last bit
     scenario = flexjoint.load_arm_scenario("two-link-position")
-    own = flexjoint.simulate_arm_scenario(scenario).metrics(scenario.metrics_after)
+    own = flexjoint.simulate_arm_scenario(scenario).joint_metrics(scenario.metrics_after)
     for joint, m in zip(data["eid"]["joints"], own, strict=True):
         assert joint == m.as_dict()
     # a registered controller without an arm builder is listed, refused with its reason;
@@ -372,7 +372,7 @@ def test_arm_loop_check_agrees_with_the_sampled_run() -> None:
     accepted = arm_digital_controller(scenario, 4e-3, Discretization.FOH)
     run = simulate_arm_sampled(scenario.nominal, accepted, quiet, scenario.initial_state,
                                arm_run_options(scenario))
-    assert run.ok and max(m.max_error_after for m in run.metrics()) < 0.01
+    assert run.ok and max(m.max_error_after for m in run.joint_metrics()) < 0.01
 
 
 def test_one_link_digital_arm_equals_the_single_link_digital_controller() -> None:
@@ -470,11 +470,12 @@ def test_coupled_loop_check_refuses_what_the_chains_alone_would_pass() -> None:
     refused = flexjoint.simulate_arm_scenario(scenario)
     assert refused.status is flexjoint.Status.REFUSED and not refused.t.size
     forced = flexjoint.simulate_arm_scenario(scenario, allow_uncertified=True)
-    assert max(m.max_error_after for m in forced.metrics()) > 1.0
+    assert max(m.max_error_after for m in forced.joint_metrics()) > 1.0
     data["links"][1].update(mass=0.01, inertia=0.01 / 12)
     light = arm_scenario_from_mapping(data, "test")
     assert light.refusal is None
-    assert max(m.max_error_after for m in flexjoint.simulate_arm_scenario(light).metrics()) < 0.05
+    light_run = flexjoint.simulate_arm_scenario(light)
+    assert max(m.max_error_after for m in light_run.joint_metrics()) < 0.05
 
 
 @pytest.mark.parametrize("preset", ["two-link-position", "two-link-tracking"])

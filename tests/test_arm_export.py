@@ -48,7 +48,7 @@ def _compile(directory: Path) -> ctypes.CDLL:
     return lib
 
 
-def _readings(scenario: flexjoint.ArmScenario, result: flexjoint.ArmResult) -> tuple:
+def _readings(scenario: flexjoint.ArmScenario, result: flexjoint.SimulationResult) -> tuple:
     """Joint i's encoders (seed + i, as the run reads them) on the run's true angles, with
     NaN, ±inf and out-of-bound readings spliced in."""
     q, theta = np.empty_like(result.q), np.empty_like(result.theta)

@@ -74,8 +74,8 @@ def test_preset_tracks_and_the_estimate_cuts_the_error() -> None:
         scenario.initial_state,
         RunOptions(scenario.duration, scenario.output_step),
     )
-    with_estimate = [m.max_error_after for m in result.metrics()]
-    no_estimate = [m.max_error_after for m in without.metrics()]
+    with_estimate = [m.max_error_after for m in result.joint_metrics()]
+    no_estimate = [m.max_error_after for m in without.joint_metrics()]
     assert max(with_estimate) < 0.03
     assert all(b >= 5.0 * a for a, b in zip(with_estimate, no_estimate, strict=True))
     assert np.max(np.abs(result.tau)) < 30.0
@@ -367,7 +367,7 @@ def test_compare_runs_every_controller_through_the_digital_loop(
     scenario = flexjoint.load_scenario(path)
     own = flexjoint.simulate(scenario)
     assert own.t.size == 1001  # the digital loop: one row per 1 ms sample
-    for joint, m in zip(data["eid"]["joints"], own.metrics(0.5), strict=True):
+    for joint, m in zip(data["eid"]["joints"], own.joint_metrics(0.5), strict=True):
         assert joint == m.as_dict()
     assert data["pd"]["status"] == "ok" and len(data["pd"]["joints"]) == 2
     assert data["pd"]["nominal"]["status"] == "ok"
@@ -392,7 +392,7 @@ def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) 
         arm = drawn_arm(scenario, {(k, i): row[f"{k}_{i + 1}"] for k, i in dims})
         run = simulate_arm_sampled(arm, digital, scenario.disturbances, scenario.initial_state,
                                    arm_run_options(scenario), sensor=scenario.sensor)
-        for j, m in enumerate(run.metrics(0.25)):
+        for j, m in enumerate(run.joint_metrics(0.25)):
             assert row[f"max_error_after_{j + 1}"] == m.max_error_after
             assert row[f"peak_torque_{j + 1}"] == m.peak_torque
 

@@ -32,7 +32,7 @@ def test_batch_rows_equal_single_runs_on_encoders() -> None:
     for r, arm in enumerate(arms):
         single = simulate_arm_sampled(arm, digital, scenario.disturbances,
                                       scenario.initial_state, options, sensor=scenario.sensor)
-        assert batch.rows[r] == single.t.size and batch.status[r] is single.status
+        assert batch.n_valid[r] == single.t.size and batch.statuses[r] is single.status
         np.testing.assert_array_equal(batch.q[r], single.q)
         np.testing.assert_array_equal(batch.theta[r], single.theta)
         np.testing.assert_array_equal(batch.tau[r], single.tau)
@@ -53,8 +53,9 @@ def test_a_diverging_row_stops_alone() -> None:
     assert not single.ok
     batch = simulate_arm_sampled_batch([scenario.nominal] * 2, forced, quiet,
                                        scenario.initial_state, options)
-    assert batch.status == (single.status,) * 2
-    assert list(batch.rows) == [single.t.size] * 2
+    assert batch.statuses == (single.status,) * 2
+    assert batch.messages == (single.message,) * 2
+    assert list(batch.n_valid) == [single.t.size] * 2
     np.testing.assert_array_equal(batch.q[0, : single.t.size], single.q)
 
 

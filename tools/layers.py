@@ -27,7 +27,6 @@ LAYERS = (
 LEAVES = (
     "flexjoint.analysis.metrics",
     "flexjoint.report.figures",
-    "flexjoint.report.arm_figures",
 )
 """Modules that import only the ground: any layer may call them (a result its metrics
 and its figure)."""

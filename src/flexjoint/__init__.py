@@ -84,7 +84,6 @@ if TYPE_CHECKING:
     from .scenario_files import preset_names as preset_names
     from .sim.arm import simulate_arm as simulate_arm
     from .sim.arm_dispatch import simulate_arm_scenario as simulate_arm_scenario
-    from .sim.arm_result import ArmResult as ArmResult
     from .sim.digital_build import digital_controller as digital_controller
     from .sim.dispatch import simulate as simulate
     from .sim.dispatch import simulate_sampled as simulate_sampled
@@ -103,7 +102,6 @@ _EXPORTS = {
     "ArmEIDDesign": ".design.arm_eid",
     "ArmController": ".control.arm_base",
     "arm_eid_controller": ".control.arm_eid",
-    "ArmResult": ".sim.arm_result",
     "simulate_arm": ".sim.arm",
     "simulate_arm_scenario": ".sim.arm_dispatch",
     "Metrics": ".analysis.metrics",
@@ -193,7 +191,6 @@ __all__ = [
     "ArmEIDDesign",
     "ArmParameters",
     "ArmPerturbation",
-    "ArmResult",
     "ArmScenario",
     "Constant",
     "Controller",

@@ -30,8 +30,8 @@ from ..model.disturbance import Disturbances
 from ..sim.arm import simulate_arm
 from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import arm_run_options, check_sensor_loop
-from ..sim.arm_result import ArmResult
 from ..sim.arm_sampled import Progress, simulate_arm_sampled
+from ..sim.result import SimulationResult
 
 
 def arm_controller_names() -> tuple[str, ...]:
@@ -80,8 +80,8 @@ class ArmComparisonRun:
     """One controller on the perturbed arm and on the nominal arm without disturbances."""
 
     name: str
-    perturbed: ArmResult
-    nominal: ArmResult
+    perturbed: SimulationResult
+    nominal: SimulationResult
 
 
 def compare_arm(
@@ -102,7 +102,7 @@ def compare_arm(
         try:
             controller = arm_controller(name, scenario)
         except ScenarioError as exc:
-            refused = ArmResult.refused(str(exc), scenario.n, name)
+            refused = SimulationResult.refused(str(exc), name, joints=scenario.n)
             runs.append(ArmComparisonRun(name, refused, refused))
             continue
         if scenario.sample_time is not None:
@@ -123,14 +123,14 @@ def _digital_run(
     """``controller`` as ``scenario``'s digital loop on its encoders, perturbed and nominal."""
     assert scenario.sample_time is not None
     if name.startswith("eid") and scenario.refusal is not None:
-        refused = ArmResult.refused(f"refused: {scenario.refusal}", scenario.n, name)
+        refused = SimulationResult.refused(f"refused: {scenario.refusal}", name, joints=scenario.n)
         return ArmComparisonRun(name, refused, refused)
     try:
         digital = arm_digital_controller(scenario, scenario.sample_time,
                                          computation_delay=scenario.computation_delay,
                                          controller=controller)  # fmt: skip
     except DesignError as exc:
-        refused = ArmResult.refused(str(exc), scenario.n, name)
+        refused = SimulationResult.refused(str(exc), name, joints=scenario.n)
         return ArmComparisonRun(name, refused, refused)
     quiet = (Disturbances(),) * scenario.n
     perturbed, nominal = (

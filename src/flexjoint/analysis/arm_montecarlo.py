@@ -34,9 +34,8 @@ from ..model.uncertainty import SamplingDesign, unit_cube
 from ..sim.arm import simulate_arm_batch
 from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import arm_run_options, check_sensor_loop
-from ..sim.arm_result import ArmBatch
 from ..sim.arm_sampled import simulate_arm_sampled_batch
-from ..sim.result import Status
+from ..sim.result import BatchResult, Status
 from .arm_compare import arm_controller
 from .montecarlo import chunk_count, chunk_range
 
@@ -225,9 +224,9 @@ class ArmPlan:
         draws = -width + 2.0 * width * unit
         arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
         batch = self._batch(arms, threads, done)
-        metrics = [batch.metrics(j, scenario.metrics_after, scenario.settling_band)
+        metrics = [batch.all_metrics(scenario.metrics_after, scenario.settling_band, joint=j)
                    for j in range(scenario.n)]  # fmt: skip
-        error = batch.q - batch.reference[:, 0, :].T[None]
+        error = batch.q - batch.q_ref[None]
         rows: list[dict[str, object]] = []
         outliers: list[Array] = []
         meeting = np.zeros(len(arms), dtype=bool)
@@ -235,7 +234,7 @@ class ArmPlan:
             entry: dict[str, object] = {"run": runs.start + r}
             entry.update({f"{key}_{i + 1}": float(u) for (key, i), u in zip(dims, row,
                                                                              strict=True)})
-            entry["status"] = batch.status[r].value
+            entry["status"] = batch.statuses[r].value
             meets = bool(batch.ok[r])
             for j in range(scenario.n):
                 m = metrics[j][r]
@@ -259,7 +258,7 @@ class ArmPlan:
         return pd.DataFrame(rows, columns=self.columns()), envelope
 
     def _batch(self, arms: list[ArmParameters], threads: int | None,
-               done: Callable[[], None] | None) -> ArmBatch:
+               done: Callable[[], None] | None) -> BatchResult:
         scenario = self.scenario
         law = arm_controller(self.controller, scenario)
         if scenario.sample_time is not None:

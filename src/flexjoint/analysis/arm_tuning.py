@@ -41,8 +41,8 @@ from ..model.arm import ArmParameters
 from ..sim.arm import simulate_arm_batch
 from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import arm_run_options
-from ..sim.arm_result import ArmBatch
 from ..sim.arm_sampled import simulate_arm_sampled_batch
+from ..sim.result import BatchResult
 from .arm_montecarlo import box_dimensions, draw_unit, drawn_arm
 from .tuning import (
     POPULATION,
@@ -130,7 +130,7 @@ def tuning_arms(scenario: ArmScenario, count: int, seed: int) -> list[ArmParamet
     return [scenario.nominal, scenario.true_arm, *drawn]
 
 
-def _runs(variant: ArmScenario, arms: list[ArmParameters]) -> ArmBatch:
+def _runs(variant: ArmScenario, arms: list[ArmParameters]) -> BatchResult:
     """``variant``'s design on ``arms``, on the engine the scenario runs."""
     if variant.sample_time is not None:
         digital = arm_digital_controller(variant, variant.sample_time,
@@ -172,7 +172,7 @@ def evaluate_arm(
         return Evaluation(first, REFUSED + 10.0, nan, nan, nan, nan, nan, str(exc)), none
     if not batch.ok.all():
         return Evaluation(first, REFUSED + 5.0, gf, nan, nan, nan, nan, "diverged"), none
-    per_joint = [batch.metrics(j, after=options.after, band=scenario.settling_band)
+    per_joint = [batch.all_metrics(options.after, scenario.settling_band, joint=j)
                  for j in range(scenario.n)]  # fmt: skip
     error = float(np.mean([max(m[r].max_error_after for m in per_joint)
                            for r in range(len(arms))]))  # fmt: skip

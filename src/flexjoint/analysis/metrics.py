@@ -178,8 +178,10 @@ def _settling_rows(
     return np.where(~outside.any(axis=1), t[0], np.where(last == t.size - 1, math.inf, after_last))
 
 
-def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 0.02) -> Metrics:
-    """Metrics of ``result``; see :class:`Metrics` for definitions and units.
+def compute_metrics(
+    result: SimulationResult, after: float = 5.0, band: float = 0.02, joint: int | None = None
+) -> Metrics:
+    """Metrics of one joint of ``result``; see :class:`Metrics` for definitions and units.
 
     Parameters
     ----------
@@ -189,9 +191,24 @@ def compute_metrics(result: SimulationResult, after: float = 5.0, band: float = 
         Start of the window for ``max_error_after`` and ``rms_error``, s (>= 0).
     band : float
         Relative settling band in (0, 1), e.g. 0.02 for 2 %.
+    joint : int, optional
+        Which joint of an arm's result (0-based); a single link's is its only one.
+
+    Raises
+    ------
+    ParameterError
+        If ``result`` is an arm's and ``joint`` is not given or not one of its joints.
     """
+    if joint is None:
+        if result.joints > 1:
+            raise ParameterError(
+                f"the result holds {result.joints} joints: give joint (0 to "
+                f"{result.joints - 1}), or use joint_metrics() for every joint"
+            )
+        joint = 0
+    one = result.joint(joint)
     return metrics_from_series(
-        result.t, result.q, result.theta, result.tau, result.q_ref, after=after, band=band
+        one.t, one.q, one.theta, one.tau, one.q_ref, after=after, band=band
     )
 
 

@@ -7,17 +7,15 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from matplotlib.figure import Figure
-
 from ..analysis.arm_compare import ArmComparisonRun
-from ..sim.arm_result import ArmResult
-from ..sim.result import Status
+from ..sim.result import SimulationResult, Status
+from .figures import plot_joint_errors
 
 
-def _joints(result: ArmResult, after: float, band: float) -> list[dict[str, float | None]]:
+def _joints(result: SimulationResult, after: float, band: float) -> list[dict[str, float | None]]:
     if not result.ok:
         return []
-    return [m.as_dict() for m in result.metrics(after, band)]
+    return [m.as_dict() for m in result.joint_metrics(after, band)]
 
 
 def arm_comparison_summary(
@@ -25,7 +23,7 @@ def arm_comparison_summary(
 ) -> dict[str, object]:
     """Per controller: ``status``, ``message``, ``joints`` (metrics per joint) and the same
     under ``"nominal"``."""
-    def entry(result: ArmResult) -> dict[str, object]:
+    def entry(result: SimulationResult) -> dict[str, object]:
         return {"status": result.status.value, "message": result.message,
                 "joints": _joints(result, after, band)}
 
@@ -47,7 +45,7 @@ def arm_markdown_table(runs: Sequence[ArmComparisonRun], after: float = 5.0) -> 
     for run in runs:
         perturbed = _joints(run.perturbed, after, 0.02)
         nominal = _joints(run.nominal, after, 0.02)
-        for j in range(run.perturbed.n):
+        for j in range(run.perturbed.joints):
             p = perturbed[j] if perturbed else {}
             q = nominal[j] if nominal else {}
             status = "" if run.perturbed.ok else f" ({run.perturbed.status.value})"
@@ -64,26 +62,6 @@ def arm_refusals(runs: Sequence[ArmComparisonRun]) -> list[str]:
             for run in runs if run.perturbed.status is Status.REFUSED]
 
 
-def arm_comparison_figure(runs: Sequence[ArmComparisonRun], title: str) -> Figure:
-    """Per joint, every controller's error on the perturbed arm."""
-    n = runs[0].perturbed.n
-    fig = Figure(figsize=(5.0 * n + 1.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, n, squeeze=False)[0]
-    for j, ax in enumerate(axes):
-        for run in runs:
-            result = run.perturbed
-            if result.t.size:
-                ax.plot(result.t, result.error[:, j], lw=1.0, label=run.name)
-        ax.axhline(0.0, color="0.5", lw=0.6)
-        ax.set_title(f"joint {j + 1}: error q − q_d, perturbed arm", loc="left", fontsize=10)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("rad")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, frameon=False)
-    fig.suptitle(title)
-    return fig
-
-
 def write_arm_comparison(
     runs: Sequence[ArmComparisonRun], out: Path, title: str, after: float = 5.0
 ) -> dict[str, object]:
@@ -97,5 +75,6 @@ def write_arm_comparison(
         f"# {title}\n\n{table}\n{refused + chr(10) if refused else ''}"
         "![errors](comparison.png)\n", encoding="utf-8"
     )
-    arm_comparison_figure(runs, title).savefig(out / "comparison.png", dpi=120)
+    errors = {run.name: run.perturbed for run in runs}
+    plot_joint_errors(errors, title, "perturbed arm").savefig(out / "comparison.png", dpi=120)
     return data

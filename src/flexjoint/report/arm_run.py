@@ -11,12 +11,12 @@ from pathlib import Path
 from ..analysis.metrics import NOISE_WINDOW, torque_noise
 from ..arm_scenario import ArmScenario
 from ..sim.arm_dispatch import run_arm_digital, simulate_arm_scenario
-from ..sim.arm_result import ArmResult
 from ..sim.arm_sampled import Progress
+from ..sim.result import SimulationResult
 
 
 def arm_summary(
-    scenario: ArmScenario, result: ArmResult, baseline: ArmResult | None = None
+    scenario: ArmScenario, result: SimulationResult, baseline: SimulationResult | None = None
 ) -> dict[str, object]:
     """The JSON object of ``flexjoint simulate`` on an arm scenario.
 
@@ -27,9 +27,13 @@ def arm_summary(
     and the ratio.
     """
     joints = []
-    metrics = result.metrics(scenario.metrics_after, scenario.settling_band) if result.ok else ()
+    metrics = (
+        result.joint_metrics(scenario.metrics_after, scenario.settling_band)
+        if result.ok
+        else ()
+    )
     other = (
-        baseline.metrics(scenario.metrics_after, scenario.settling_band)
+        baseline.joint_metrics(scenario.metrics_after, scenario.settling_band)
         if baseline is not None and baseline.ok
         else ()
     )
@@ -62,7 +66,7 @@ def arm_summary(
 def sampled_arm_run(
     scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
     progress: Progress | None = None,
-) -> tuple[ArmResult, dict[str, object]]:
+) -> tuple[SimulationResult, dict[str, object]]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
     ``[sensor]``, and its summary (with ``sample_time``, ``discretization``,
     ``computation_delay``, ``counts_per_revolution``, ``replaced_readings`` and per joint
@@ -87,7 +91,7 @@ def sampled_arm_run(
 def arm_run(
     scenario: ArmScenario, sample_time: float | None = None, allow_uncertified: bool = False,
     progress: Progress | None = None,
-) -> tuple[ArmResult, ArmResult | None, dict[str, object]]:
+) -> tuple[SimulationResult, SimulationResult | None, dict[str, object]]:
     """``(result, baseline, summary)``: continuous with and (tracker estimator) without
     the EID estimate, or with ``sample_time`` (or the scenario's) its digital controller
     (no baseline); ``progress(done, total)`` follows a digital run's samples.
@@ -115,16 +119,16 @@ def arm_run(
 def write_arm_run(
     scenario: ArmScenario, out: Path, sample_time: float | None = None,
     allow_uncertified: bool = False, progress: Progress | None = None,
-) -> tuple[ArmResult, dict[str, object]]:
+) -> tuple[SimulationResult, dict[str, object]]:
     """:func:`arm_run`, writing ``timeseries.csv``, ``metrics.json`` and ``response.png``
     into ``out``."""
     result, baseline, summary = arm_run(scenario, sample_time, allow_uncertified, progress)
     out.mkdir(parents=True, exist_ok=True)
-    result.to_pandas().to_csv(out / "timeseries.csv")
+    result.to_csv(out / "timeseries.csv")
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 90))
-    from .arm_figures import plot_arm_result
+    from .figures import plot_joints
 
     if result.t.size:
-        plot_arm_result(result, baseline, title=title).savefig(out / "response.png", dpi=120)
+        plot_joints(result, baseline, title=title).savefig(out / "response.png", dpi=120)
     return result, summary

@@ -10,7 +10,6 @@ import tomllib
 from pathlib import Path
 
 import tomli_w
-from matplotlib.figure import Figure
 
 from ..analysis.arm_montecarlo import run_arm_study
 from ..analysis.arm_tuning import ArmTuneResult, ChainSettings, searched
@@ -18,7 +17,8 @@ from ..analysis.tuning import TuneOptions
 from ..arm_scenario import ArmScenario
 from ..design.observer_eid import ObserverEIDSettings
 from ..sim.arm_dispatch import simulate_arm_scenario
-from ..sim.arm_result import ArmResult
+from ..sim.result import SimulationResult
+from .figures import plot_joint_errors
 from .html import write_html
 
 CHECK_ARMS = 200
@@ -62,7 +62,7 @@ def write_arm_tuning(
     designs = {"scenario": (result.paper, tuned.paper_settings),
                "tuned": (result.best, tuned.best_settings)}  # fmt: skip
     checks: dict[str, dict[str, object]] = {}
-    runs: dict[str, ArmResult] = {}
+    runs: dict[str, SimulationResult] = {}
     for name, (evaluation, settings) in designs.items():
         variant = dataclasses.replace(scenario, controller=settings)
         run = runs[name] = simulate_arm_scenario(variant)
@@ -74,7 +74,7 @@ def write_arm_tuning(
             "certified": variant.refusal is None,
             "scenario_arm": {
                 "status": run.status.value,
-                "joints": [m.as_dict() for m in run.metrics(scenario.metrics_after,
+                "joints": [m.as_dict() for m in run.joint_metrics(scenario.metrics_after,
                                                              scenario.settling_band)],
             },
             "box": {"runs": CHECK_ARMS, "fraction_stable": study.fraction_stable,
@@ -91,7 +91,8 @@ def write_arm_tuning(
         "designs": checks,
     }  # fmt: skip
     (out / "tune.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    _figure(scenario, runs).savefig(out / "tuning.png", dpi=120)
+    title = f"{scenario.name}: the scenario's design and the tuned one"
+    plot_joint_errors(runs, title, "the scenario's arm").savefig(out / "tuning.png", dpi=120)
     rows = []
     for name, check in checks.items():
         joints = check["scenario_arm"]["joints"]  # type: ignore[index]
@@ -114,21 +115,3 @@ def write_arm_tuning(
     (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
     write_html(out / "report.md")
     return data
-
-
-def _figure(scenario: ArmScenario, runs: dict[str, ArmResult]) -> Figure:
-    fig = Figure(figsize=(5.0 * scenario.n + 1.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, scenario.n, squeeze=False)[0]
-    for j, ax in enumerate(axes):
-        for name, run in runs.items():
-            if run.t.size:
-                ax.plot(run.t, run.error[:, j], lw=1.0, label=name)
-        ax.axhline(0.0, color="0.5", lw=0.6)
-        ax.set_title(f"joint {j + 1}: error q − q_d on the scenario's arm", loc="left",
-                     fontsize=10)  # fmt: skip
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("rad")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, frameon=False)
-    fig.suptitle(f"{scenario.name}: the scenario's design and the tuned one")
-    return fig

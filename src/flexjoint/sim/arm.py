@@ -35,12 +35,11 @@ from .arm_kernel import (
     plant_of,
     stacked_plants,
 )
-from .arm_result import ArmBatch, ArmResult
 from .budget import check_memory
 from .common import divergence_message, kernel_threads, motor_vector
 from .integrator import STATUS_OK
 from .parts import RunOptions
-from .result import Status
+from .result import BatchResult, SimulationResult, Status
 
 Array = NDArray[np.float64]
 STABILITY_MARGIN = 1.0
@@ -61,7 +60,7 @@ def simulate_arm(
     disturbances: Sequence[Disturbances],
     initial: Sequence[InitialState],
     options: RunOptions,
-) -> ArmResult:
+) -> SimulationResult:
     """Simulate the arm's closed loop, RK4 with a fixed step.
 
     Parameters
@@ -95,22 +94,33 @@ def simulate_arm(
         else np.full((rows, n), np.nan)
     )
     bound = options.solver.state_bound
-    return ArmResult(
+    return SimulationResult(
         t=np.arange(rows) * options.output_step,
         q=states[:, :n],
         theta=states[:, n : 2 * n],
         q_dot=states[:, 2 * n : 3 * n],
         theta_dot=states[:, 3 * n : 4 * n],
         tau=torques,
-        reference=loop.output_reference(rows),
-        delta_tilde=np.ascontiguousarray(delta),
+        reference=np.moveaxis(loop.output_reference(rows), 0, -1),
         controller_states=xc,
+        controller_labels=state_labels(controller),
+        delta_tilde=np.ascontiguousarray(delta),
         status=Status.OK if status == STATUS_OK else Status.DIVERGED,
         message=(
             "" if status == STATUS_OK
             else divergence_message(status, failed * loop.grid.h, bound)
         ),
+        failure_time=None if status == STATUS_OK else float(failed * loop.grid.h),
         name=options.name,
+    )
+
+
+def state_labels(controller: ArmController) -> tuple[str, ...]:
+    """The stacked controller's state labels: each joint's, ``_i`` appended (1-based)."""
+    return tuple(
+        f"{label}_{i + 1}"
+        for i, chain in enumerate(controller.chains)
+        for label in chain.linear.states
     )
 
 
@@ -122,7 +132,7 @@ def simulate_arm_batch(
     initial: Sequence[InitialState],
     options: RunOptions,
     threads: int | None = None,
-) -> ArmBatch:
+) -> BatchResult:
     """:func:`simulate_arm` for many true arms at once, on numba's threads.
 
     Every row is the single run of its arm (the same compiled step); only q, θ
@@ -152,15 +162,19 @@ def simulate_arm_batch(
     with kernel_threads(threads):
         integrate_arm_batch(loop.x0, grid, loop.ctrl, loop.conv, plants, loop.dist, loop.refs,
                             angles, torques, rows, status, failed)  # fmt: skip
-    return ArmBatch(
+    bound = options.solver.state_bound
+    return BatchResult(
         t=np.arange(outputs, dtype=np.float64) * options.output_step,
         q=angles[:, :, :n],
         theta=angles[:, :, n:],
         tau=torques,
-        reference=loop.output_reference(outputs),
-        rows=rows,
-        status=tuple(Status.OK if s == STATUS_OK else Status.DIVERGED for s in status),
-        failure_time=failed.astype(np.float64) * grid.h,
+        q_ref=loop.output_reference(outputs)[:, 0, :].T,
+        status=status,
+        n_valid=rows,
+        messages=tuple(
+            "" if code == STATUS_OK else divergence_message(int(code), k * grid.h, bound)
+            for code, k in zip(status, failed, strict=True)
+        ),
     )
 
 

@@ -9,14 +9,14 @@ from ..errors import ParameterError
 from ..solver import SolverOptions
 from .arm import simulate_arm
 from .arm_digital_build import arm_digital_controller
-from .arm_result import ArmResult
 from .arm_sampled import Progress, simulate_arm_sampled
 from .parts import RunOptions
+from .result import SimulationResult
 
 
 def simulate_arm_scenario(
     scenario: ArmScenario, use_estimate: bool = True, allow_uncertified: bool = False
-) -> ArmResult:
+) -> SimulationResult:
     """Simulate ``scenario``'s true arm under its EID controller.
 
     ``use_estimate=False`` runs the same controller without the EID estimate
@@ -37,12 +37,12 @@ def simulate_arm_scenario(
     --------
     >>> from flexjoint import load_arm_scenario
     >>> result = simulate_arm_scenario(load_arm_scenario("two-link-position"))
-    >>> result.ok, result.n
+    >>> result.ok, result.joints
     (True, 2)
     """
     refusal = scenario.refusal
     if refusal is not None and not allow_uncertified:
-        return ArmResult.refused(refusal, scenario.n, scenario.name)
+        return SimulationResult.refused(refusal, scenario.name, joints=scenario.n)
     if scenario.sample_time is not None:
         if not use_estimate:
             raise ParameterError(
@@ -77,7 +77,7 @@ def arm_run_options(scenario: ArmScenario, name: str | None = None) -> RunOption
 def run_arm_digital(
     scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
     progress: Progress | None = None,
-) -> tuple[ArmResult, ArmDigitalController]:
+) -> tuple[SimulationResult, ArmDigitalController]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
     ``[sensor]``, with the scenario's computation delay; the controller too, for its
     discretisation and replaced-reading count. ``progress(done, total)`` follows the

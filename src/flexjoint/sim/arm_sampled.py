@@ -34,14 +34,13 @@ from .arm_kernel import (
     plant_of,
     stacked_plants,
 )
-from .arm_result import ArmBatch, ArmResult
 from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled, run_arm_sampled_batch
 from .budget import check_memory
 from .common import divergence_message, kernel_threads, motor_vector
 from .compilation import announce
 from .integrator import STATUS_OK
 from .parts import RunOptions
-from .result import Status
+from .result import BatchResult, SimulationResult, Status
 
 Array = NDArray[np.float64]
 PLANT_RESOLUTION = 0.05
@@ -62,7 +61,7 @@ def simulate_arm_sampled(
     options: RunOptions,
     sensor: SensorModel | None = None,
     progress: Progress | None = None,
-) -> ArmResult:
+) -> SimulationResult:
     """Run ``digital`` on ``true_arm`` for ``options.duration`` s; outputs at the samples.
 
     ``tau`` is the torque that acts from each sample on; ``delta_tilde`` is NaN
@@ -99,19 +98,22 @@ def simulate_arm_sampled(
     times = np.arange(rows, dtype=np.float64) * Ts
     reference = np.stack([r.evaluate(times) for r in digital.references])
     bound = options.solver.state_bound
-    return ArmResult(
+    return SimulationResult(
         t=times,
         q=states[:rows, :n],
         theta=states[:rows, n : 2 * n],
         q_dot=states[:rows, 2 * n : 3 * n],
         theta_dot=states[:rows, 3 * n :],
         tau=torques[:rows],
-        reference=reference,
-        delta_tilde=np.full((rows, n), np.nan),
+        reference=np.moveaxis(reference, 0, -1),
         controller_states=np.zeros((rows, 0)),
+        controller_labels=(),
+        delta_tilde=np.full((rows, n), np.nan),
         status=Status.OK if status == STATUS_OK else Status.DIVERGED,
         message="" if status == STATUS_OK else divergence_message(status, rows * Ts, bound),
+        failure_time=None if status == STATUS_OK else float(rows * Ts),
         name=options.name,
+        sample_times=times,
     )
 
 
@@ -224,10 +226,10 @@ def simulate_arm_sampled_batch(
     sensor: SensorModel | None = None,
     done: Callable[[], None] | None = None,
     threads: int | None = None,
-) -> ArmBatch:
+) -> BatchResult:
     """:func:`simulate_arm_sampled` of ``digital`` on each of ``arms``, compiled and
     threaded across the runs (``threads`` caps them), stacked on the sample grid as
-    the continuous batch engine's :class:`~flexjoint.sim.arm_result.ArmBatch`.
+    the continuous batch engine's :class:`~flexjoint.sim.result.BatchResult`.
 
     Every run reads the same encoder realisation (``sensor``), as a single-link digital
     batch does, and each row equals its arm's single run bit for bit: arms are run in
@@ -267,10 +269,13 @@ def simulate_arm_sampled_batch(
             for _ in group:
                 done()
     t = np.arange(N, dtype=np.float64) * Ts
-    return ArmBatch(
+    bound = options.solver.state_bound
+    return BatchResult(
         t=t, q=angles[:, :, :n], theta=angles[:, :, n:], tau=tau,
-        reference=np.stack([ref.evaluate(t) for ref in digital.references]),
-        rows=rows,
-        status=tuple(Status.OK if s == STATUS_OK else Status.DIVERGED for s in status),
-        failure_time=np.where(status != STATUS_OK, (rows - 1) * Ts, 0.0),
+        q_ref=np.stack([ref.evaluate(t)[0] for ref in digital.references], axis=-1),
+        status=status, n_valid=rows,
+        messages=tuple(
+            "" if code == STATUS_OK else divergence_message(int(code), k * Ts, bound)
+            for code, k in zip(status, rows, strict=True)
+        ),
     )  # fmt: skip

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, overload
+from typing import TYPE_CHECKING
 
 from ..control.base import Controller
 from ..control.digital import DigitalController
@@ -28,26 +28,16 @@ from .sampled_kernel import run_sampled_batch
 if TYPE_CHECKING:
     from ..arm_scenario import ArmScenario
     from ..scenario import Scenario
-    from .arm_result import ArmResult
-
-
-@overload
-def simulate(scenario: Scenario, *, allow_uncertified: bool | None = None) -> SimulationResult: ...
-
-
-@overload
-def simulate(scenario: ArmScenario, *, allow_uncertified: bool | None = None) -> ArmResult: ...
 
 
 def simulate(
     scenario: Scenario | ArmScenario, *, allow_uncertified: bool | None = None
-) -> SimulationResult | ArmResult:
+) -> SimulationResult:
     """Simulate ``scenario``: its true plant under its controller, designed from the nominal.
 
-    A single link gives a :class:`SimulationResult`; an n-link
-    :class:`~flexjoint.arm_scenario.ArmScenario` an
-    :class:`~flexjoint.sim.arm_result.ArmResult` with a joint axis
-    (:func:`~flexjoint.sim.arm_dispatch.simulate_arm_scenario`).
+    A single link gives a :class:`SimulationResult` of 1-D series; an n-link
+    :class:`~flexjoint.arm_scenario.ArmScenario` the same type with a joint axis,
+    one column a joint (:func:`~flexjoint.sim.arm_dispatch.simulate_arm_scenario`).
 
     An EID design is checked against its certificate first; the baselines
     have none and run as designed. A scenario with ``digital`` (``[controller]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._html import html_table
+from ..errors import ParameterError
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -39,24 +40,31 @@ REFERENCE_LABELS = ("q_ref", "q_ref_d1", "q_ref_d2", "q_ref_d3", "q_ref_d4")
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """Time series of one closed-loop run.
+    """Time series of one closed-loop run, of one joint or of an arm of n joints.
+
+    One joint's series are 1-D; an arm's carry a joint axis last, one column a
+    joint (as python-control squeezes a SISO response and keeps a MIMO one's
+    axes). :attr:`joints` says which; :meth:`joint` gives one joint's series as a
+    one-joint result.
 
     Attributes
     ----------
-    t : ndarray
+    t : ndarray, shape (N,)
         Sample times, s.
-    q, theta : ndarray
+    q, theta : ndarray, shape (N,) or (N, n)
         Link and motor angles, rad.
-    q_dot, theta_dot : ndarray
+    q_dot, theta_dot : ndarray, shape (N,) or (N, n)
         Link and motor velocities, rad/s (plant truth; the controller never sees them).
-    tau : ndarray
+    tau : ndarray, shape (N,) or (N, n)
         Applied motor torque, N·m.
-    reference : ndarray, shape (5, n)
+    reference : ndarray, shape (5, N) or (5, N, n)
         ``q_d`` and its first four derivatives.
-    controller_states : ndarray, shape (n, n_c)
-        Tracker z, observer ê and filter states, labelled by ``controller_labels``.
-    delta_tilde : ndarray
-        Filtered EID estimate δ̃ of (33), rad/s⁴.
+    controller_states : ndarray, shape (N, n_c)
+        Tracker z, observer ê and filter states, labelled by ``controller_labels``
+        (an arm's: each joint's labels with ``_i`` appended, joint by joint).
+    delta_tilde : ndarray, shape (N,) or (N, n)
+        Filtered EID estimate δ̃ of (33), rad/s⁴ (NaN where the controller has none
+        or the engine does not record it).
     status : Status
     message : str
         Why the run ended (empty when OK).
@@ -96,23 +104,50 @@ class SimulationResult:
     events: dict[str, int] = field(default_factory=dict)
 
     @classmethod
-    def refused(cls, message: str, name: str = "") -> SimulationResult:
-        """An empty result carrying the reason a design was refused."""
-        empty = np.zeros(0)
+    def refused(cls, message: str, name: str = "", joints: int = 1) -> SimulationResult:
+        """An empty result carrying the reason a design was refused (``joints`` sets
+        the shapes: 1-D for one joint, a joint axis for more)."""
+        series = np.zeros(0) if joints == 1 else np.zeros((0, joints))
         return cls(
-            t=empty,
-            q=empty,
-            theta=empty,
-            q_dot=empty,
-            theta_dot=empty,
-            tau=empty,
-            reference=np.zeros((5, 0)),
+            t=np.zeros(0),
+            q=series,
+            theta=series,
+            q_dot=series,
+            theta_dot=series,
+            tau=series,
+            reference=np.zeros((5, *series.shape)),
             controller_states=np.zeros((0, 0)),
             controller_labels=(),
-            delta_tilde=empty,
+            delta_tilde=series,
             status=Status.REFUSED,
             message=message,
             name=name,
+        )
+
+    @property
+    def joints(self) -> int:
+        """Number of joints: 1 for a single link (1-D series), n for an arm."""
+        return 1 if self.q.ndim == 1 else int(self.q.shape[1])
+
+    def joint(self, i: int) -> SimulationResult:
+        """Joint ``i``'s series (0-based) as a one-joint result, views of these arrays;
+        the controller's states and the events stay whole. A single link's joint 0 is
+        the result itself."""
+        n = self.joints
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+            raise ParameterError(f"joint must be an integer in [0, {n - 1}], got {i!r}")
+        if self.q.ndim == 1:
+            return self
+        return replace(
+            self,
+            q=self.q[:, i],
+            theta=self.theta[:, i],
+            q_dot=self.q_dot[:, i],
+            theta_dot=self.theta_dot[:, i],
+            tau=self.tau[:, i],
+            reference=self.reference[:, :, i],
+            delta_tilde=self.delta_tilde[:, i],
+            extra={},
         )
 
     @property
@@ -136,22 +171,35 @@ class SimulationResult:
         return self.q - self.q_ref
 
     def signals(self) -> dict[str, NDArray[np.float64]]:
-        """All series by label, in the column order of :meth:`to_csv`."""
-        out = {
-            "t": self.t,
+        """All series by label, in the column order of :meth:`to_csv`; an arm's per-joint
+        series are one column a joint, the joint's number appended (``q1``, ``q2``)."""
+        series = {
             "q": self.q,
             "theta": self.theta,
             "q_dot": self.q_dot,
             "theta_dot": self.theta_dot,
             "tau": self.tau,
+            **dict(zip(REFERENCE_LABELS, self.reference, strict=True)),
+            "error": self.error,
         }
-        out.update(zip(REFERENCE_LABELS, self.reference, strict=True))
-        out["error"] = self.error
+        out = {"t": self.t, **self._columns(series)}
         for k, label in enumerate(self.controller_labels):
             out[label] = self.controller_states[:, k]
-        out["delta_tilde"] = self.delta_tilde
+        out.update(self._columns({"delta_tilde": self.delta_tilde}))
         out.update(self.extra)
         return out
+
+    def _columns(
+        self, series: dict[str, NDArray[np.float64]]
+    ) -> dict[str, NDArray[np.float64]]:
+        """One column per series, or per series and joint for an arm."""
+        if self.q.ndim == 1:
+            return series
+        return {
+            f"{label}{i + 1}": values[:, i]
+            for label, values in series.items()
+            for i in range(self.joints)
+        }
 
     def to_pandas(self) -> pd.DataFrame:
         """The series as a DataFrame indexed by nothing, one column per label."""
@@ -168,26 +216,48 @@ class SimulationResult:
         return path
 
     def _repr_html_(self) -> str:
-        """Status, samples and the metrics (window from 5 s, 2 % band), for notebooks."""
+        """Status, samples and the metrics (window from 5 s, 2 % band), for notebooks;
+        an arm's metrics one column a joint."""
         span = "none"
         if self.t.size:
             span = f"{self.t[0]:g} to {self.t[-1]:g} s, {self.t.size} samples"
         rows = [("status", self.status.value), ("samples", span)]
+        if self.joints > 1:
+            rows.append(("joints", str(self.joints)))
         if self.message:
             rows.append(("message", self.message))
-        if self.sample_times is not None:
+        if self.events:
             rows.append(("events", ", ".join(f"{k} {v}" for k, v in self.events.items())))
         table = html_table(f"simulation {self.name}".strip(), rows)
-        return table + (self.metrics()._repr_html_() if self.t.size >= 2 else "")
+        if self.t.size < 2:
+            return table
+        if self.joints == 1:
+            return table + self.metrics()._repr_html_()
+        per_joint = [m.table_rows() for m in self.joint_metrics()]
+        columns = [
+            (label.replace("\\|", "|"), *(joint[k][3] for joint in per_joint), unit)
+            for k, (_, label, unit, _) in enumerate(per_joint[0])
+        ]
+        names = [f"joint {i + 1}" for i in range(self.joints)]
+        return table + html_table("metrics per joint", columns, ("", *names, "unit"))
 
-    def metrics(self, after: float = 5.0, band: float = 0.02) -> Metrics:
-        """Performance metrics; see :func:`flexjoint.analysis.compute_metrics`."""
+    def metrics(self, after: float = 5.0, band: float = 0.02, joint: int | None = None) -> Metrics:
+        """Performance metrics of one joint; see :func:`flexjoint.analysis.compute_metrics`.
+
+        ``joint`` (0-based) may be left out for a single link; an arm needs it, or
+        :meth:`joint_metrics` for every joint.
+        """
         from ..analysis.metrics import compute_metrics
 
-        return compute_metrics(self, after=after, band=band)
+        return compute_metrics(self, after=after, band=band, joint=joint)
+
+    def joint_metrics(self, after: float = 5.0, band: float = 0.02) -> tuple[Metrics, ...]:
+        """:meth:`metrics` of every joint, in joint order (one entry for a single link)."""
+        return tuple(self.metrics(after, band, joint=i) for i in range(self.joints))
 
     def plot(self, velocities: bool | None = None, title: str | None = None) -> Figure:
-        """Angles, error(s) and torque against time (:mod:`flexjoint.report.figures`)."""
+        """Angles, error(s) and torque against time (:mod:`flexjoint.report.figures`);
+        an arm's one column a joint."""
         from ..report.figures import plot_result
 
         return plot_result(self, velocities=velocities, title=title)
@@ -199,12 +269,14 @@ KERNEL_STATUS = (Status.OK, Status.DIVERGED, Status.DIVERGED)
 
 @dataclass(frozen=True, eq=False)
 class BatchResult:
-    """Node series of N runs (rows), as the batch engines record them.
+    """Node series of R runs (rows), as the batch engines record them, of one joint or
+    of an arm of n joints.
 
-    ``q``, ``theta`` (rad) and ``tau`` (N·m) are (N, n_t) at times ``t`` (s);
-    a diverged run's row is valid up to ``n_valid[i]``, its kernel ``status``
-    code is non-zero and ``messages[i]`` says when and why. :attr:`statuses`
-    gives the same as :class:`Status`, the single run's enum.
+    ``q``, ``theta`` (rad) and ``tau`` (N·m) are (R, N) at times ``t`` (s), with a
+    joint axis last for an arm, (R, N, n); ``q_ref`` is (N,) or (N, n). A diverged
+    run's row is valid up to ``n_valid[i]``, its kernel ``status`` code is non-zero
+    and ``messages[i]`` says when and why. :attr:`statuses` gives the same as
+    :class:`Status`, the single run's enum.
     """
 
     t: NDArray[np.float64]
@@ -226,37 +298,70 @@ class BatchResult:
         """How each run ended, as a :class:`Status`."""
         return tuple(KERNEL_STATUS[int(code)] for code in self.status)
 
-    def metrics(self, i: int, after: float = 5.0, band: float = 0.02) -> Metrics:
-        """Metrics of run ``i`` over its valid samples (as :func:`compute_metrics`)."""
+    @property
+    def joints(self) -> int:
+        """Number of joints: 1 for a single link, n for an arm."""
+        return 1 if self.q.ndim == 2 else int(self.q.shape[2])
+
+    def joint(self, j: int) -> BatchResult:
+        """Joint ``j``'s series (0-based) of every run, views of these arrays; a single
+        link's joint 0 is the batch itself."""
+        n = self.joints
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < n:
+            raise ParameterError(f"joint must be an integer in [0, {n - 1}], got {j!r}")
+        if self.q.ndim == 2:
+            return self
+        return replace(self, q=self.q[:, :, j], theta=self.theta[:, :, j],
+                       tau=self.tau[:, :, j], q_ref=self.q_ref[:, j])  # fmt: skip
+
+    def _one(self, joint: int | None) -> BatchResult:
+        if joint is None and self.joints > 1:
+            raise ParameterError(
+                f"the batch holds {self.joints} joints: give joint (0 to {self.joints - 1})"
+            )
+        return self.joint(0 if joint is None else joint)
+
+    def metrics(
+        self, i: int, after: float = 5.0, band: float = 0.02, joint: int | None = None
+    ) -> Metrics:
+        """Metrics of run ``i`` over its valid samples (as :func:`compute_metrics`); an
+        arm's of ``joint`` (0-based)."""
         from ..analysis.metrics import metrics_from_series
 
-        n = int(self.n_valid[i])
+        one = self._one(joint)
+        n = int(one.n_valid[i])
         return metrics_from_series(
-            self.t[:n], self.q[i, :n], self.theta[i, :n], self.tau[i, :n], self.q_ref[:n],
+            one.t[:n], one.q[i, :n], one.theta[i, :n], one.tau[i, :n], one.q_ref[:n],
             after=after, band=band,
         )  # fmt: skip
 
     def metric_columns(
-        self, after: float = 5.0, band: float = 0.02
+        self, after: float = 5.0, band: float = 0.02, joint: int | None = None
     ) -> dict[str, NDArray[np.float64]]:
         """:meth:`all_metrics` as one array per :class:`Metrics` field, in run order."""
         from ..analysis.metrics import metric_columns_of_rows
 
+        one = self._one(joint)
         return metric_columns_of_rows(
-            self.t, self.q, self.theta, self.tau, self.q_ref, self.n_valid, after, band
+            one.t, one.q, one.theta, one.tau, one.q_ref, one.n_valid, after, band
         )
 
-    def all_metrics(self, after: float = 5.0, band: float = 0.02) -> list[Metrics]:
-        """:meth:`metrics` of every run, computed along the runs at once."""
+    def all_metrics(
+        self, after: float = 5.0, band: float = 0.02, joint: int | None = None
+    ) -> list[Metrics]:
+        """:meth:`metrics` of every run, computed along the runs at once; an arm's of
+        ``joint`` (0-based)."""
         from ..analysis.metrics import metrics_of_rows
 
+        one = self._one(joint)
         return metrics_of_rows(
-            self.t, self.q, self.theta, self.tau, self.q_ref, self.n_valid, after, band
+            one.t, one.q, one.theta, one.tau, one.q_ref, one.n_valid, after, band
         )
 
     def plot(self, runs: Sequence[int] | None = None, title: str = "") -> Figure:
         """Angle, error and torque of ``runs`` (all by default), as
-        :meth:`SimulationResult.plot` draws one run (:mod:`flexjoint.report.figures`)."""
+        :meth:`SimulationResult.plot` draws one run, one column a joint
+        (:mod:`flexjoint.report.figures`)."""
         from ..report.figures import plot_batch
 
         return plot_batch(self, runs, title)
