@@ -222,7 +222,10 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
         assert row[f"max_error_after_{j + 1}"] == pytest.approx(m.max_error_after, rel=1e-9)
         assert row[f"peak_torque_{j + 1}"] == pytest.approx(m.peak_torque, rel=1e-9)
         assert row[f"settling_time_{j + 1}"] == m.settling_time
-    assert (tmp_path / "envelope.png").stat().st_size > 0
+    for name in ("envelope.png", "histograms.png", "worst.png", "report.html"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    report = (tmp_path / "report.md").read_text()
+    assert "histograms.png" in report and "worst.png" in report
     assert "runs/s" in capsys.readouterr().out
     # a complete study resumed: nothing to compute, the same table
     assert cli.main(["montecarlo", "two-link-position", "--runs", "12", "--seed", "1",

@@ -1093,7 +1093,8 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
         f"meeting the spec {data['fraction_meeting_spec']:.1%}, "
         f"{data['runs_per_second']:.3g} runs/s"
     )
-    print(f"wrote {args.out}/results.parquet, summary.json, envelope.png, report.md")
+    print(f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, "
+          "worst.png, report.md, report.html")
     return EXIT_OK
 
 

@@ -1,4 +1,7 @@
-"""Files of an arm Monte Carlo study: the runs' table, a summary, the error envelope."""
+"""Files of an arm Monte Carlo study: the runs' table, a summary, the error envelope, the
+per-joint histograms, the drawn quantities against the worst joint's metric, and
+``report.md`` / ``report.html``, as a single link's study writes them
+(:mod:`flexjoint.report.montecarlo`, whose panels these reuse)."""
 
 from __future__ import annotations
 
@@ -6,9 +9,19 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from ..analysis.arm_montecarlo import ArmStudy, box_dimensions
+from .html import write_html
+from .montecarlo import histogram_panel, worst_figure
+
+METRICS = {
+    "settling_time": "settling time, s",
+    "max_error_after": "max |e| after {after}, rad",
+    "peak_torque": "peak |τ|, N·m",
+}
+"""The per-joint metrics a histogram shows, with their axis labels."""
 
 
 def arm_study_summary(study: ArmStudy) -> dict[str, object]:
@@ -65,13 +78,65 @@ def envelope_figure(study: ArmStudy) -> Figure:
     return fig
 
 
+def _labels(study: ArmStudy) -> dict[str, str]:
+    scenario = study.scenario
+    return {name: label.format(after=f"{scenario.metrics_after:g} s").replace(
+        "settling", f"{scenario.settling_band:.0%} settling")
+        for name, label in METRICS.items()}  # fmt: skip
+
+
+def histograms_figure(study: ArmStudy) -> Figure:
+    """One row per joint: histograms of its settling time (set-points), max |e| after the
+    window and peak |τ| over the runs, with the specification's limits."""
+    table, n = study.table, study.scenario.n
+    labels = {
+        name: label for name, label in _labels(study).items()
+        if not table[[f"{name}_{j + 1}" for j in range(n)]].isna().all().all()
+    }  # fmt: skip
+    fig = Figure(figsize=(4 * len(labels), 3.2 * n))
+    axes = fig.subplots(n, len(labels), squeeze=False)
+    spec = study.scenario.specification
+    for j in range(n):
+        for ax, (name, label) in zip(axes[j], labels.items(), strict=True):
+            values = table[f"{name}_{j + 1}"].to_numpy(dtype=float)
+            histogram_panel(ax, values, f"joint {j + 1}: {label}", getattr(spec, name))
+        axes[j, 0].set_ylabel("runs")
+    fig.tight_layout()
+    return fig
+
+
+def worst_metric(study: ArmStudy) -> tuple[str, np.ndarray]:
+    """The metric the specification limits (settling time for a set-point one, else max
+    |e| after the window) and, per run, its worst value over the joints."""
+    spec = study.scenario.specification
+    name = "settling_time" if spec.settling_time is not None else "max_error_after"
+    columns = [f"{name}_{j + 1}" for j in range(study.scenario.n)]
+    values = study.table[columns].to_numpy(dtype=float)
+    values = np.where(np.isnan(values), np.inf, values)  # never settled counts as worst
+    return name, values.max(axis=1)
+
+
+def worst_runs_figure(study: ArmStudy) -> Figure:
+    """Each drawn quantity against the worst joint's specified metric, the worst 5 %
+    highlighted (:func:`flexjoint.report.montecarlo.worst_figure`)."""
+    name, metric = worst_metric(study)
+    drawn = {f"drawn {key} {i + 1}, relative": study.table[f"{key}_{i + 1}"].to_numpy()
+             for key, i in box_dimensions(study.scenario)}  # fmt: skip
+    label = f"worst joint: {_labels(study)[name]}"
+    return worst_figure(drawn, metric, label, getattr(study.scenario.specification, name))
+
+
 def write_arm_study(study: ArmStudy, out: Path) -> dict[str, object]:
-    """Write ``results.parquet``, ``summary.json``, ``envelope.png`` and ``report.md``."""
+    """Write ``results.parquet``, ``summary.json``, ``envelope.png``, ``histograms.png``,
+    ``worst.png``, ``report.md`` and ``report.html``."""
     out.mkdir(parents=True, exist_ok=True)
     study.table.to_parquet(out / "results.parquet", index=False)
     summary = arm_study_summary(study)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     envelope_figure(study).savefig(out / "envelope.png", dpi=120)
+    histograms_figure(study).savefig(out / "histograms.png", dpi=120)
+    if box_dimensions(study.scenario):
+        worst_runs_figure(study).savefig(out / "worst.png", dpi=120)
     lines = [
         f"# Monte Carlo: {study.scenario.name}",
         "",
@@ -90,8 +155,12 @@ def write_arm_study(study: ArmStudy, out: Path) -> dict[str, object]:
                      f"{study.scenario.metrics_after:g} s (rad) | "
                      f"{_number(joint['max_error_after_median'])} / "
                      f"{_number(joint['max_error_after_worst'])} |")
-    lines += ["", "![envelope](envelope.png)", ""]
+    lines += ["", "![envelope](envelope.png)", "",
+              "![histograms of each joint's metrics](histograms.png)", ""]
+    if box_dimensions(study.scenario):
+        lines += ["![each drawn quantity against the worst joint's metric](worst.png)", ""]
     (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    write_html(out / "report.md")
     return summary
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -17,6 +18,8 @@ from ..model.uncertainty import DIMENSION_UNITS
 from .html import write_html
 
 WORST_FRACTION = 0.05
+WORST_COLUMNS = 6
+"""Panels a row of the drawn-quantity figure."""
 
 
 def write_report(directory: StudyDirectory) -> dict[str, object]:
@@ -152,21 +155,27 @@ def histograms_figure(table: pd.DataFrame, study: Study) -> Figure:
             title = f"RMS τ, N·m\n(peak |τ| at the {study.scenario.torque_limit:g} N·m limit " \
                 f"in {at_limit} of {finite.size} runs)"  # fmt: skip
             values = table["rms_torque"].to_numpy(dtype=float)
-            finite = values[np.isfinite(values)]
             name = "rms_torque"
-        if finite.size:
-            ax.hist(finite, bins=40)
-        limit = getattr(spec, name, None)
-        if limit is not None:
-            ax.axvline(limit, color="C3", ls="--", lw=1.2, label=f"specification {limit:g}")
-            ax.legend(fontsize=8)
-        never = values.size - finite.size
-        ax.set_title(title + (f" ({never} never/undefined)" if never else ""), fontsize=10)
-        ax.set_xlabel(title.split("\n")[0])
-        ax.xaxis.set_major_locator(MaxNLocator(5))  # long tick labels must not overlap
+        histogram_panel(ax, values, title, getattr(spec, name, None))
     axes[0].set_ylabel("runs")
     fig.tight_layout()
     return fig
+
+
+def histogram_panel(ax: Axes, values: np.ndarray, title: str, limit: float | None) -> None:
+    """One metric's histogram over the runs (40 bins of the finite values), the
+    specification's limit dashed, the title counting the runs without a value (never
+    settled, undefined); the x label is the title's first line."""
+    finite = values[np.isfinite(values)]
+    if finite.size:
+        ax.hist(finite, bins=40)
+    if limit is not None:
+        ax.axvline(limit, color="C3", ls="--", lw=1.2, label=f"specification {limit:g}")
+        ax.legend(fontsize=8)
+    never = values.size - finite.size
+    ax.set_title(title + (f" ({never} never/undefined)" if never else ""), fontsize=10)
+    ax.set_xlabel(title.split("\n")[0])
+    ax.xaxis.set_major_locator(MaxNLocator(5))  # long tick labels must not overlap
 
 
 def _runs_at_the_torque_limit(peaks: np.ndarray, study: Study) -> int:
@@ -184,22 +193,38 @@ def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
     name = "settling_time" if spec.settling_time is not None else "max_error_after"
     limit = getattr(spec, name)
     metric = table[name].to_numpy(dtype=float)
+    fig = worst_figure(
+        {f"drawn {dim}, {DIMENSION_UNITS[dim]}": table[f"drawn_{dim}"].to_numpy() for dim in dims},
+        metric, _labels(study)[name], limit,
+    )  # fmt: skip
+    fig.savefig(path, dpi=120)
+
+
+def worst_figure(
+    drawn: dict[str, np.ndarray], metric: np.ndarray, label: str, limit: float | None
+) -> Figure:
+    """Each drawn quantity (x label → values) against ``metric`` (one value a run), the
+    worst :data:`WORST_FRACTION` highlighted and "never" (inf) drawn at the top."""
     score = np.where(np.isfinite(metric), metric, np.inf)
     # "higher": an element of score, never inf − inf interpolated between unsettled runs
     worst = score >= np.quantile(score, 1 - WORST_FRACTION, method="higher")
-    fig = Figure(figsize=(3 * len(dims), 3.2))
-    axes = fig.subplots(1, len(dims), sharey=True, squeeze=False)
+    columns = min(len(drawn), WORST_COLUMNS)
+    rows = -(-len(drawn) // columns)
+    fig = Figure(figsize=(3 * columns, 3.2 * rows))
+    axes = fig.subplots(rows, columns, sharey=True, squeeze=False)
+    for ax in axes.flat[len(drawn):]:
+        ax.set_visible(False)
     finite = metric[np.isfinite(metric)]
     ceiling = float(np.max(finite, initial=1.0))
-    shown = np.where(np.isfinite(metric), metric, ceiling)  # "never" drawn at the top
-    for ax, dim in zip(axes[0], dims, strict=True):
-        x = table[f"drawn_{dim}"].to_numpy()
+    shown = np.where(np.isfinite(metric), metric, ceiling)
+    for ax, (xlabel, x) in zip(axes.flat, drawn.items(), strict=False):
         ax.scatter(x[~worst], shown[~worst], s=4, alpha=0.4, label="others")
         ax.scatter(x[worst], shown[worst], s=10, color="C3", label=f"worst {WORST_FRACTION:.0%}")
         if limit is not None:
             ax.axhline(limit, color="k", ls="--", lw=0.8, label="specification")
-        ax.set_xlabel(f"drawn {dim}, {DIMENSION_UNITS[dim]}")
-    axes[0, 0].set_ylabel(_labels(study)[name])
+        ax.set_xlabel(xlabel)
+    for row in axes:
+        row[0].set_ylabel(label)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    return fig
