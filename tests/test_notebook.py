@@ -34,7 +34,7 @@ def test_the_tour_runs_and_shows_tables(executed: object) -> None:
     assert captions[1] == ["simulation paper-position", "metrics"]
     assert captions[3] == ["Kalman-estimator EID certificate"]
     assert captions[4] == ["metrics"]
-    assert captions[6] == ["arm simulation two-link-position", "metrics per joint"]
+    assert captions[6] == ["simulation two-link-position", "metrics per joint"]  # one result type
     assert any("image/png" in out.get("data", {}) for out in cells[2].outputs)
 
 
