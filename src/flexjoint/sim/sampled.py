@@ -38,8 +38,15 @@ from .parts import RunOptions
 from .result import BatchResult, SimulationResult, Status
 from .sampled_kernel import run_sampled, run_sampled_batch
 
-MIN_SUBSTEPS = 4
-"""Fewest RK4 plant steps per sample."""
+MIN_SUBSTEPS = 1
+"""Fewest RK4 plant steps per sample without Coulomb friction: ``h·ω ≤``
+:data:`SPRING_STEP` alone decides. On the digital presets one step a sample (h = 1 ms)
+is within 1.9e-10 rad (position) and 1.3e-8 rad (tracking) of sixteen: the continuous
+engine's accuracy (5e-8 rad against DOP853), 1e5 below one 4096-count step."""
+COULOMB_SUBSTEPS = 4
+"""Fewest with Coulomb friction: its smoothed sign bends sharply at each velocity
+reversal, which the slope criterion does not see; measured against DOP853
+(``tests/test_friction_motor.py``), 1.1e-6 rad at one step a sample, 4e-9 at four."""
 SPRING_STEP = 0.05
 """Plant step bound ``h · ω_spring``: RK4's local error is then ~3e-9 of a swing."""
 
@@ -62,7 +69,8 @@ def run_digital(
     readings and commands in ``extra`` and the event counts in ``events``.
     """
     inputs = sampled_inputs(
-        ctrl, initial_state, options, sensor, actuator, plant_rate(plant, disturbances)
+        ctrl, initial_state, options, sensor, actuator, plant_rate(plant, disturbances),
+        has_coulomb([disturbances]),
     )
     warn_unresolved(disturbances, ctrl.reference, inputs.grid[2])
     model = (
@@ -93,7 +101,8 @@ def run_digital_batch(
     """:func:`run_digital` on every plant (one sensor realisation for all), samples
     recorded every ``record_step`` s (a whole number of samples, at least one)."""
     inputs = sampled_inputs(
-        ctrl, initial_state, options, sensor, actuator, fastest_plant_rate(plants, disturbances)
+        ctrl, initial_state, options, sensor, actuator, fastest_plant_rate(plants, disturbances),
+        has_coulomb([disturbances] if isinstance(disturbances, Disturbances) else disturbances),
     )
     warn_unresolved(
         disturbances if isinstance(disturbances, Disturbances) else disturbances[0],
@@ -116,6 +125,11 @@ def run_digital_batch(
     return batch_result(
         records, every * ctrl.sample_time, q_ref, options.duration, options.solver.state_bound
     )
+
+
+def has_coulomb(disturbances: Sequence[Disturbances]) -> bool:
+    """Whether any of ``disturbances`` has Coulomb friction on either side."""
+    return any(bool(np.any(d.coulomb_vector()[:2] != 0.0)) for d in disturbances)
 
 
 def with_back_emf(visc: np.ndarray, options: RunOptions) -> np.ndarray:
@@ -151,15 +165,18 @@ def sampled_inputs(
     sensor: SensorModel,
     actuator: ActuatorDynamics,
     spring: float,
+    coulomb: bool = False,
 ) -> SampledInputs:
     """Grid, encoder tables and lag factors of a run; resets ``ctrl`` for it.
 
     ``spring`` (1/s) is the fastest plant rate the substeps must resolve (the spring's
-    frequency, or Coulomb friction's slope, :func:`~flexjoint.sim.common.plant_rate`).
+    frequency, or Coulomb friction's slope, :func:`~flexjoint.sim.common.plant_rate`);
+    ``coulomb``: a run has Coulomb friction (at least :data:`COULOMB_SUBSTEPS` a sample).
     """
     Ts = ctrl.sample_time
     n_samples = max(1, round(options.duration / Ts))
-    n_sub = max(MIN_SUBSTEPS, math.ceil(Ts * spring / SPRING_STEP))
+    least = COULOMB_SUBSTEPS if coulomb else MIN_SUBSTEPS
+    n_sub = max(least, math.ceil(Ts * spring / SPRING_STEP))
     n_c = ctrl.controller.state_size
     check_memory(
         (n_samples + 1) * (20 + 2 * n_c) + 3 * (2 * n_sub * n_samples + 1),
