@@ -51,11 +51,13 @@ def _scenario(name: str = "position-4096", duration: float = 1.0, **tables: dict
     return scenario_from_mapping(data, source=name)
 
 
-def _replay(scenario, result, back_emf: float = 0.0) -> np.ndarray:
+def _replay(
+    scenario, result, back_emf: float = 0.0, friction: dict[str, float] = FRICTION
+) -> np.ndarray:
     """The true plant under the run's held torques, integrated independently."""
     p = scenario.true_plant
     mgL, I, J, K = p.m * p.g * p.L, p.I, p.J, p.K  # noqa: E741 - the paper's symbol
-    f = FRICTION
+    f = friction
     t = result.t
     held = result.tau + back_emf * result.theta_dot  # the drive's torque, before its back-EMF
 
@@ -89,6 +91,24 @@ def test_friction_in_the_digital_engine_matches_an_independent_integration() -> 
     # and the friction acts: without it the run differs by far more than the tolerance
     plain = simulate(_scenario())
     assert np.max(np.abs(plain.theta - result.theta)) > 1e-3
+
+
+def test_one_plant_step_a_sample_without_coulomb_friction() -> None:
+    # the spring criterion alone allows one RK4 step a sample (h = 1 ms, h·ω = 0.005): the
+    # same 1e-6 rad bar against DOP853 (measured 3.5e-11 rad with viscous friction)
+    from flexjoint.sim.sampled import COULOMB_SUBSTEPS, MIN_SUBSTEPS, has_coulomb
+
+    scenario = _scenario()
+    viscous = _scenario(friction={**FRICTION, "coulomb_link": 0.0, "coulomb_motor": 0.0})
+    assert not has_coulomb([scenario.disturbances]) and not has_coulomb([viscous.disturbances])
+    assert has_coulomb([_scenario(friction=FRICTION).disturbances])
+    assert MIN_SUBSTEPS == 1 < COULOMB_SUBSTEPS
+    result = simulate(viscous)
+    assert result.ok
+    no_coulomb = {**FRICTION, "coulomb_link": 0.0, "coulomb_motor": 0.0}
+    reference = _replay(viscous, result, friction=no_coulomb)
+    np.testing.assert_allclose(result.q, reference[:, 0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(result.theta, reference[:, 1], rtol=0, atol=1e-6)
 
 
 def test_dc_motor_in_the_digital_engine_matches_an_independent_integration() -> None:
