@@ -9,6 +9,7 @@ import pytest
 import flexjoint
 from flexjoint.analysis.metrics import metrics_from_series
 from flexjoint.errors import ParameterError
+from flexjoint.sim.dispatch import simulate_batch, simulate_plant
 from flexjoint.sim.result import BatchResult, SimulationResult
 
 
@@ -139,3 +140,44 @@ def test_an_arm_study_report_draws_each_joint_and_its_worst() -> None:
     assert figure.axes[3].get_title().startswith("joint 2: 2% settling time")
     # joint 1's settling histogram counts the run that never settled
     assert "(1 never/undefined)" in figure.axes[0].get_title()
+
+
+@pytest.mark.parametrize("preset", ["two-link-position", "two-link-4096"])
+def test_simulate_batch_and_simulate_plant_take_an_arm(preset: str) -> None:
+    # the public batch entry runs an arm on the scenario's own engine (continuous, or the
+    # digital loop on its encoders); each row is simulate_plant's single run, bit for bit
+    import dataclasses
+
+    from flexjoint.analysis.arm_montecarlo import drawn_arm
+
+    scenario = dataclasses.replace(flexjoint.load_scenario(preset), duration=1.0)
+    arms = [drawn_arm(scenario, {}), drawn_arm(scenario, {("stiffness", 0): -0.2})]
+    step = scenario.sample_time or scenario.output_step
+    batch = simulate_batch(scenario, arms, record_step=step)
+    assert batch.joints == 2 and batch.ok.all()
+    for r, arm in enumerate(arms):
+        single = simulate_plant(scenario, arm)
+        assert int(batch.n_valid[r]) == single.t.size
+        np.testing.assert_array_equal(batch.q[r], single.q)
+        np.testing.assert_array_equal(batch.tau[r], single.tau)
+    np.testing.assert_array_equal(batch.q_ref, single.q_ref)
+    # recorded every fifth node: the same values at those nodes
+    coarse = simulate_batch(scenario, arms, record_step=5 * step)
+    np.testing.assert_array_equal(coarse.q, batch.q[:, ::5])
+    np.testing.assert_array_equal(coarse.t, batch.t[::5])
+    assert list(coarse.n_valid) == [(int(v) - 1) // 5 + 1 for v in batch.n_valid]
+
+
+def test_batch_entries_refuse_plants_of_the_other_kind() -> None:
+    arm = flexjoint.load_scenario("two-link-position")
+    link = flexjoint.load_scenario("paper-position")
+    with pytest.raises(ParameterError, match="ArmParameters of 2 links"):
+        simulate_batch(arm, [link.plant])
+    with pytest.raises(ParameterError, match="per-joint disturbances on every arm"):
+        simulate_batch(arm, [arm.nominal], [flexjoint.Disturbances()])
+    with pytest.raises(ParameterError, match="at least one plant"):
+        simulate_batch(arm, [])
+    with pytest.raises(ParameterError, match="PlantParameters for a single-link scenario"):
+        simulate_batch(link, [arm.nominal])
+    with pytest.raises(ParameterError, match="PlantParameters for a single-link scenario"):
+        simulate_plant(link, arm.nominal)

@@ -31,10 +31,7 @@ from ..arm_scenario import ArmScenario
 from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
 from ..model.uncertainty import SamplingDesign, unit_cube
-from ..sim.arm import simulate_arm_batch
-from ..sim.arm_digital_build import arm_digital_controller
-from ..sim.arm_dispatch import arm_run_options, check_sensor_loop
-from ..sim.arm_sampled import simulate_arm_sampled_batch
+from ..sim.arm_dispatch import check_sensor_loop, run_arm_batch
 from ..sim.result import BatchResult, Status
 from .arm_compare import arm_controller
 from .montecarlo import chunk_count, chunk_range
@@ -259,18 +256,8 @@ class ArmPlan:
 
     def _batch(self, arms: list[ArmParameters], threads: int | None,
                done: Callable[[], None] | None) -> BatchResult:
-        scenario = self.scenario
-        law = arm_controller(self.controller, scenario)
-        if scenario.sample_time is not None:
-            digital = arm_digital_controller(scenario, scenario.sample_time, controller=law)
-            return simulate_arm_sampled_batch(
-                arms, digital, scenario.disturbances, scenario.initial_state,
-                arm_run_options(scenario), sensor=scenario.sensor, done=done, threads=threads,
-            )
-        return simulate_arm_batch(
-            arms, law, scenario.references, scenario.disturbances, scenario.initial_state,
-            arm_run_options(scenario), threads=threads,
-        )
+        law = arm_controller(self.controller, self.scenario)
+        return run_arm_batch(self.scenario, arms, law, threads=threads, done=done)
 
 
 def merge_envelopes(parts: list[dict[str, Array]]) -> dict[str, Array]:

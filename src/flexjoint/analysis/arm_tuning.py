@@ -38,10 +38,7 @@ from ..design.eid import EIDSettings
 from ..design.observer_eid import ObserverEIDSettings
 from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.arm import ArmParameters
-from ..sim.arm import simulate_arm_batch
-from ..sim.arm_digital_build import arm_digital_controller
-from ..sim.arm_dispatch import arm_run_options
-from ..sim.arm_sampled import simulate_arm_sampled_batch
+from ..sim.arm_dispatch import run_arm_batch
 from ..sim.result import BatchResult
 from .arm_montecarlo import box_dimensions, draw_unit, drawn_arm
 from .tuning import (
@@ -132,16 +129,7 @@ def tuning_arms(scenario: ArmScenario, count: int, seed: int) -> list[ArmParamet
 
 def _runs(variant: ArmScenario, arms: list[ArmParameters]) -> BatchResult:
     """``variant``'s design on ``arms``, on the engine the scenario runs."""
-    if variant.sample_time is not None:
-        digital = arm_digital_controller(variant, variant.sample_time,
-                                         computation_delay=variant.computation_delay)
-        return simulate_arm_sampled_batch(arms, digital, variant.disturbances,
-                                          variant.initial_state, arm_run_options(variant),
-                                          sensor=variant.sensor)
-    return simulate_arm_batch(
-        arms, arm_eid_controller(variant.design), variant.references, variant.disturbances,
-        variant.initial_state, arm_run_options(variant),
-    )
+    return run_arm_batch(variant, arms, arm_eid_controller(variant.design))
 
 
 def evaluate_arm(

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
 from ..arm_scenario import ArmScenario
+from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
-from ..errors import ParameterError
+from ..errors import DesignError, ParameterError
+from ..model.arm import ArmParameters
 from ..solver import SolverOptions
-from .arm import simulate_arm
+from .arm import simulate_arm, simulate_arm_batch
 from .arm_digital_build import arm_digital_controller
-from .arm_sampled import Progress, simulate_arm_sampled
+from .arm_sampled import Progress, simulate_arm_sampled, simulate_arm_sampled_batch
 from .parts import RunOptions
-from .result import SimulationResult
+from .result import BatchResult, SimulationResult
 
 
 def simulate_arm_scenario(
@@ -106,3 +110,60 @@ def check_sensor_loop(scenario: ArmScenario) -> None:
             f"{scenario.name}: [sensor] models the encoders a digital loop reads; give "
             "[controller] sample_time or --sample-time"
         )
+
+
+def run_arm_batch(
+    scenario: ArmScenario,
+    arms: Sequence[ArmParameters],
+    controller: ArmController | None = None,
+    *,
+    threads: int | None = None,
+    done: Callable[[], None] | None = None,
+) -> BatchResult:
+    """``controller`` on each of ``arms`` (the true arms), on the engine ``scenario`` runs:
+    its digital loop on its encoders, with its sample time, delay and discretisation
+    (one encoder realisation for all runs), or the continuous loop. Each row equals
+    the single run of its arm bit for bit (tests).
+
+    ``controller`` defaults to the scenario's EID design; ``threads`` caps numba's
+    threads; ``done()`` is called once per digital run as it ends.
+
+    Raises
+    ------
+    DesignError
+        If the scenario's own design is refused (:attr:`ArmScenario.refusal`) or its
+        sampled loop cannot work.
+    ParameterError
+        For encoders (``[sensor]``) without a digital loop.
+    """
+    check_sensor_loop(scenario)
+    if controller is None:
+        if scenario.refusal is not None:
+            raise DesignError(f"refused: {scenario.refusal}")
+        controller = arm_eid_controller(scenario.design)
+    options = arm_run_options(scenario)
+    if scenario.sample_time is not None:
+        digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller)
+        return simulate_arm_sampled_batch(
+            arms, digital, scenario.disturbances, scenario.initial_state, options,
+            sensor=scenario.sensor, done=done, threads=threads,
+        )  # fmt: skip
+    return simulate_arm_batch(arms, controller, scenario.references, scenario.disturbances,
+                              scenario.initial_state, options, threads=threads)  # fmt: skip
+
+
+def simulate_arm_plant(scenario: ArmScenario, arm: ArmParameters) -> SimulationResult:
+    """``scenario``'s EID design on the true arm ``arm``: the single run that a row of
+    :func:`run_arm_batch` given ``arm`` equals (refused as :func:`simulate_arm_scenario`
+    refuses)."""
+    if scenario.refusal is not None:
+        return SimulationResult.refused(scenario.refusal, scenario.name, joints=scenario.n)
+    check_sensor_loop(scenario)
+    controller = arm_eid_controller(scenario.design)
+    options = arm_run_options(scenario)
+    if scenario.sample_time is not None:
+        digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller)
+        return simulate_arm_sampled(arm, digital, scenario.disturbances, scenario.initial_state,
+                                    options, sensor=scenario.sensor)  # fmt: skip
+    return simulate_arm(arm, controller, scenario.references, scenario.disturbances,
+                        scenario.initial_state, options)  # fmt: skip

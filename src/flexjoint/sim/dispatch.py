@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 from ..control.base import Controller
 from ..control.digital import DigitalController
 from ..errors import DesignError, ParameterError, ScenarioError
+from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
 from ..model.params import PlantParameters
 from .assembly import require_scenario, run_options, scenario_controller
@@ -146,11 +147,23 @@ def run_digital_controller(
 
 
 def simulate_plant(
-    scenario: Scenario, plant: PlantParameters, disturbances: Disturbances | None = None
+    scenario: Scenario | ArmScenario,
+    plant: PlantParameters | ArmParameters,
+    disturbances: Disturbances | None = None,
 ) -> SimulationResult:
     """:func:`simulate` with ``plant`` (and ``disturbances``) as the true plant: the
-    single run that row ``i`` of :func:`simulate_batch` given ``plants[i]`` equals."""
+    single run that row ``i`` of :func:`simulate_batch` given ``plants[i]`` equals. An
+    arm scenario takes an :class:`~flexjoint.model.arm.ArmParameters` and its own
+    per-joint disturbances."""
+    from ..arm_scenario import ArmScenario
+
+    if isinstance(scenario, ArmScenario):
+        from .arm_dispatch import simulate_arm_plant
+
+        _refuse_per_run_disturbances(disturbances is not None, "simulate_plant")
+        return simulate_arm_plant(scenario, _arm_of(scenario, plant, "plant"))
     require_scenario(scenario, "simulate_plant")
+    plant = _link_of(plant, "plant")
     if disturbances is not None:
         scenario = dataclasses.replace(scenario, disturbances=disturbances)
     if scenario.digital is not None:
@@ -162,8 +175,8 @@ def simulate_plant(
 
 
 def simulate_batch(
-    scenario: Scenario,
-    plants: Sequence[PlantParameters],
+    scenario: Scenario | ArmScenario,
+    plants: Sequence[PlantParameters] | Sequence[ArmParameters],
     disturbances: Sequence[Disturbances] | None = None,
     *,
     record_step: float = RECORD_STEP,
@@ -173,27 +186,47 @@ def simulate_batch(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or ArmScenario
         Design (from its nominal model), reference, initial state, duration,
         solver and torque limit; its own true plant is not used. A digital loop
         runs in the sampled-data batch engine, one sensor realisation for all.
-    plants : sequence of PlantParameters
+    plants : sequence of PlantParameters, or of ArmParameters for an arm
         The true plant of each run.
     disturbances : sequence of Disturbances, optional
-        One per run; default ``scenario.disturbances`` for all.
+        One per run; default ``scenario.disturbances`` for all (an arm runs its
+        per-joint disturbances on every arm).
     record_step : float
-        Spacing of the recorded nodes, s (a whole number of steps, at least one).
+        Spacing of the recorded nodes, s (a whole number of steps, at least one; an
+        arm's of its output step or sample time).
     threads : int, optional
         Threads of the compiled kernel (default: numba's, one per core). The
         result does not depend on it.
+
+    Returns
+    -------
+    BatchResult
+        For an arm with a joint axis: ``q`` is (runs, N, n).
 
     Raises
     ------
     DesignError
         For an EID design refused by its certificate (unless the scenario allows it).
     """
+    from ..arm_scenario import ArmScenario
+
+    if isinstance(scenario, ArmScenario):
+        from .arm_dispatch import run_arm_batch
+
+        _refuse_per_run_disturbances(disturbances is not None, "simulate_batch")
+        arms = [_arm_of(scenario, plant, "plants[i]") for plant in plants]
+        if not arms:
+            raise ParameterError("simulate_batch needs at least one plant")
+        step = scenario.sample_time or scenario.output_step
+        return every_nth(run_arm_batch(scenario, arms, threads=threads),
+                         max(1, round(record_step / step)))  # fmt: skip
     require_scenario(scenario, "simulate_batch")
-    if not plants:
+    links = [_link_of(plant, "plants[i]") for plant in plants]
+    if not links:
         raise ParameterError("simulate_batch needs at least one plant")
     if disturbances is not None and len(disturbances) != len(plants):
         raise ParameterError(
@@ -212,7 +245,7 @@ def simulate_batch(
     options = run_options(scenario)
     if scenario.digital is not None:
         return run_digital_batch(
-            plants,
+            links,
             shared,
             digital_controller(scenario),
             scenario.initial_state,
@@ -223,7 +256,7 @@ def simulate_batch(
             threads=threads,
         )
     return run_batch(
-        plants,
+        links,
         shared,
         scenario.reference,
         controller,
@@ -232,6 +265,46 @@ def simulate_batch(
         record_step=record_step,
         threads=threads,
     )
+
+
+def every_nth(batch: BatchResult, every: int) -> BatchResult:
+    """``batch`` recorded at every ``every``-th node (views; a row's valid nodes counted
+    again)."""
+    if every == 1:
+        return batch
+    return dataclasses.replace(
+        batch, t=batch.t[::every], q=batch.q[:, ::every], theta=batch.theta[:, ::every],
+        tau=batch.tau[:, ::every], q_ref=batch.q_ref[::every],
+        n_valid=(batch.n_valid - 1) // every + 1,
+    )  # fmt: skip
+
+
+def _arm_of(scenario: ArmScenario, plant: object, name: str) -> ArmParameters:
+    """``plant`` as one of ``scenario``'s arms, or a one-line refusal naming ``name``."""
+    if not isinstance(plant, ArmParameters) or plant.n != scenario.n:
+        raise ParameterError(
+            f"{name} must be an ArmParameters of {scenario.n} links for the arm "
+            f"{scenario.name!r}, got {type(plant).__name__}"
+        )
+    return plant
+
+
+def _link_of(plant: object, name: str) -> PlantParameters:
+    """``plant`` as a single link's, or a one-line refusal naming ``name``."""
+    if not isinstance(plant, PlantParameters):
+        raise ParameterError(
+            f"{name} must be PlantParameters for a single-link scenario, got "
+            f"{type(plant).__name__}"
+        )
+    return plant
+
+
+def _refuse_per_run_disturbances(given: bool, what: str) -> None:
+    if given:
+        raise ParameterError(
+            f"{what}: an arm runs its scenario's per-joint disturbances on every arm; "
+            "disturbances per run are for a single link"
+        )
 
 
 def batch_needs_compiling(scenario: Scenario) -> bool:
