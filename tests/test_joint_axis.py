@@ -63,11 +63,11 @@ def test_a_single_link_keeps_its_shapes() -> None:
 def test_an_arm_writes_one_column_a_joint(arm_run: SimulationResult, tmp_path) -> None:
     path = arm_run.to_csv(tmp_path / "arm.csv")
     header = path.read_text().splitlines()[0].split(",")
-    assert header[:5] == ["t", "q1", "q2", "theta1", "theta2"]
-    assert {"tau1", "tau2", "q_ref1", "q_ref2", "error1", "error2", "delta_tilde1"} <= set(header)
+    assert header[:5] == ["t", "q_1", "q_2", "theta_1", "theta_2"]
+    assert {"tau_1", "tau_2", "q_ref_1", "q_ref_d4_2", "error_2", "delta_tilde_1"} <= set(header)
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     # written with 10 significant digits
-    np.testing.assert_allclose(data[:, header.index("q2")], arm_run.q[:, 1], rtol=1e-9,
+    np.testing.assert_allclose(data[:, header.index("q_2")], arm_run.q[:, 1], rtol=1e-9,
                                atol=1e-300)
     frame = arm_run.to_pandas()
     assert list(frame.columns) == header

@@ -172,7 +172,8 @@ class SimulationResult:
 
     def signals(self) -> dict[str, NDArray[np.float64]]:
         """All series by label, in the column order of :meth:`to_csv`; an arm's per-joint
-        series are one column a joint, the joint's number appended (``q1``, ``q2``)."""
+        series are one column a joint, ``_`` and the joint's number appended (``q_1``,
+        ``q_ref_d2_1``), as its controller states and a study's columns are."""
         series = {
             "q": self.q,
             "theta": self.theta,
@@ -196,7 +197,7 @@ class SimulationResult:
         if self.q.ndim == 1:
             return series
         return {
-            f"{label}{i + 1}": values[:, i]
+            f"{label}_{i + 1}": values[:, i]
             for label, values in series.items()
             for i in range(self.joints)
         }
