@@ -80,12 +80,13 @@ def arm_run_options(scenario: ArmScenario, name: str | None = None) -> RunOption
 
 def run_arm_digital(
     scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
-    progress: Progress | None = None,
+    progress: Progress | None = None, arm: ArmParameters | None = None,
 ) -> tuple[SimulationResult, ArmDigitalController]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
     ``[sensor]``, with the scenario's computation delay; the controller too, for its
     discretisation and replaced-reading count. ``progress(done, total)`` follows the
-    samples (:func:`~flexjoint.sim.arm_sampled.simulate_arm_sampled`).
+    samples (:func:`~flexjoint.sim.arm_sampled.simulate_arm_sampled`); ``arm`` replaces
+    the scenario's true arm.
 
     Raises
     ------
@@ -97,7 +98,8 @@ def run_arm_digital(
         scenario, sample_time, computation_delay=scenario.computation_delay,
         allow_unworkable=allow_uncertified,
     )  # fmt: skip
-    result = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
+    true_arm = scenario.true_arm if arm is None else arm
+    result = simulate_arm_sampled(true_arm, digital, scenario.disturbances,
                                   scenario.initial_state, arm_run_options(scenario),
                                   sensor=scenario.sensor, progress=progress)
     return result, digital
@@ -158,12 +160,9 @@ def simulate_arm_plant(scenario: ArmScenario, arm: ArmParameters) -> SimulationR
     refuses)."""
     if scenario.refusal is not None:
         return SimulationResult.refused(scenario.refusal, scenario.name, joints=scenario.n)
-    check_sensor_loop(scenario)
-    controller = arm_eid_controller(scenario.design)
-    options = arm_run_options(scenario)
     if scenario.sample_time is not None:
-        digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller)
-        return simulate_arm_sampled(arm, digital, scenario.disturbances, scenario.initial_state,
-                                    options, sensor=scenario.sensor)  # fmt: skip
-    return simulate_arm(arm, controller, scenario.references, scenario.disturbances,
-                        scenario.initial_state, options)  # fmt: skip
+        return run_arm_digital(scenario, scenario.sample_time, arm=arm)[0]
+    check_sensor_loop(scenario)
+    return simulate_arm(arm, arm_eid_controller(scenario.design), scenario.references,
+                        scenario.disturbances, scenario.initial_state,
+                        arm_run_options(scenario))  # fmt: skip
