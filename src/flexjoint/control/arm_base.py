@@ -59,7 +59,7 @@ from ..model.arm_dynamics import (
     mass_matrix,
     static_rate,
 )
-from .arm_kernel_records import ArmLawParts, ArmPlant
+from .arm_kernel_records import ArmLawParts, ArmPlant, sparse_rows
 from .base import FEATURES, controller_inputs
 from .linear import LinearPart
 
@@ -184,7 +184,8 @@ class ArmController:
         """The compiled law's ``ctrl`` (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)."""
         scale = np.zeros(self.n) if self.gravity_scale is None else self.gravity_scale
         sliding = np.zeros((self.n, 2)) if self.sliding is None else self.sliding
-        return ArmLawParts(self.A, self.B, self.C, self.D, self.chain_states, int(self.law),
+        A, B, C, D = (sparse_rows(m) for m in (self.A, self.B, self.C, self.D))
+        return ArmLawParts(A, B, C, D, self.chain_states, int(self.law),
                            np.ascontiguousarray(scale, dtype=np.float64),
                            np.ascontiguousarray(sliding, dtype=np.float64),
                            np.ascontiguousarray(self.decoupling, dtype=np.float64))

@@ -42,7 +42,7 @@ from .arm_base import (
     arm_converter,
 )
 from .arm_digital_step import arm_digital_step, arm_start_state
-from .arm_kernel_records import ArmDiscreteParts, ArmStepArguments
+from .arm_kernel_records import ArmDiscreteParts, ArmStepArguments, sparse_rows
 from .arm_law_kernel import workspace
 from .discretize import DiscreteLinearPart, Discretization, discretize
 from .reference_form import packed, reference_model, reference_table
@@ -117,9 +117,10 @@ class ArmDigitalController:
         self._ff = np.zeros((n, 0))
         self._table_first = 0
         d = self.discrete
-        self._disc = ArmDiscreteParts(*(np.ascontiguousarray(a) for a in (
+        self._disc = ArmDiscreteParts(*(sparse_rows(a) for a in (
             d.Phi, d.Gamma_s, d.Gamma_h, d.M, d.S)))
         self._ctrl = controller.kernel_parts()
+        self._start_S = np.ascontiguousarray(d.S)
         self._ws = (*workspace(n, controller.state_size), np.zeros(len(sampled)),
                     np.zeros(controller.state_size), np.zeros(d.Gamma_h.shape[1]))  # fmt: skip
         self._out = np.zeros(n)
@@ -191,7 +192,7 @@ class ArmDigitalController:
         r0 = self._reference(0)
         z = np.concatenate([q, theta, r0.ravel(), [1.0]])
         self._xi = np.zeros(self.controller.state_size)
-        arm_start_state(self.start_map, z, self._disc.S, self.sampled(q, theta, r0),
+        arm_start_state(self.start_map, z, self._start_S, self.sampled(q, theta, r0),
                         self.start_inverse, self._xi)  # fmt: skip
         self._held[:] = 0.0
         self._held[0], self._held[1] = q, theta

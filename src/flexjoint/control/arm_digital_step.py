@@ -16,9 +16,21 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..model.arm_dynamics import absolute_into, inverse_dynamics_into
+from .._compiled import leaf_jit
+from ..model.arm_dynamics import inverse_dynamics_into
 from .arm_base import ACCELERATION, JERK
-from .arm_law_kernel import INPUTS, PHI, SCRATCH, TAU, ZERO, any_nonzero, arm_torque
+from .arm_kernel_records import ArmDiscreteParts, SparseRows
+from .arm_law_kernel import (
+    INPUTS,
+    SCRATCH,
+    TAU,
+    ZERO,
+    any_nonzero,
+    arm_torque,
+    fill_trig,
+    row_dot,
+    trig_tables,
+)
 
 SAMPLED_PER_JOINT = 8
 """``[q, θ, r0..r4, g̃]`` per joint: :data:`flexjoint.control.arm_digital.SAMPLED`."""
@@ -26,7 +38,7 @@ BAD_Q, BAD_THETA = 0, 1
 """Counters of replaced readings."""
 
 
-@numba.njit(cache=True, error_model="numpy")
+@leaf_jit
 def arm_digital_step(
     q_in, theta_in, col, xi, held, disc, ctrl, conv, ref, ff, limit, delay, bound, ws, out
 ):  # pragma: no cover - compiled
@@ -71,9 +83,12 @@ def arm_digital_step(
             held[3, BAD_THETA] += 1.0
     q, theta = held[0], held[1]
     gravity = any_nonzero(scale)
+    ready = gravity or ctrl.law != 0
+    if ready:  # the law reads the same q: one table
+        fill_trig(q, work, ws[1])
     if gravity:
-        absolute_into(q, work[PHI])
-        inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], conv.H, conv.G, conv.Ic,
+        sc, pairs = trig_tables(work, ws[1])
+        inverse_dynamics_into(sc, pairs, work[ZERO], work[ZERO], conv.H, conv.G, conv.Ic,
                               conv.g, work[SCRATCH])  # fmt: skip
     for i in range(n):
         s[SAMPLED_PER_JOINT * i] = q[i]
@@ -82,13 +97,8 @@ def arm_digital_step(
             s[SAMPLED_PER_JOINT * i + 2 + d] = ref[i, d, col]
         s[SAMPLED_PER_JOINT * i + 7] = work[SCRATCH, i] * scale[i] if gravity else 0.0
     for r in range(x.shape[0]):
-        total = 0.0
-        for c in range(x.shape[0]):
-            total += M[r, c] * xi[c]
-        for c in range(s.shape[0]):
-            total += S[r, c] * s[c]
-        x[r] = total
-    arm_torque(x, q, theta, col, ctrl, conv, ref, ff, limit, ws)
+        x[r] = row_dot(S, r, s, row_dot(M, r, xi, 0.0))
+    arm_torque(x, q, theta, col, ctrl, conv, ref, ff, limit, ws, ready)
     for i in range(n):
         out[i] = held[2, i] if delay else work[TAU, i]
         h[i] = out[i]
@@ -98,16 +108,28 @@ def arm_digital_step(
             h[n + i] = w[INPUTS * i + ACCELERATION]
             h[2 * n + i] = w[INPUTS * i + JERK]
     for r in range(xi.shape[0]):
-        total = 0.0
-        for c in range(xi.shape[0]):
-            total += Phi[r, c] * xi[c]
-        for c in range(s.shape[0]):
-            total += Gs[r, c] * s[c]
-        for c in range(h.shape[0]):
-            total += Gh[r, c] * h[c]
-        x[r] = total
+        x[r] = row_dot(Gh, r, h, row_dot(Gs, r, s, row_dot(Phi, r, xi, 0.0)))
     for r in range(xi.shape[0]):
         xi[r] = x[r]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def flat_disc(disc):  # pragma: no cover - compiled
+    """``disc`` (:class:`~flexjoint.control.arm_kernel_records.ArmDiscreteParts`) as a
+    flat tuple, for numba's parallel loops; :func:`disc_of` rebuilds it."""
+    return (disc.Phi.start, disc.Phi.column, disc.Phi.value, disc.Gamma_s.start,
+            disc.Gamma_s.column, disc.Gamma_s.value, disc.Gamma_h.start, disc.Gamma_h.column,
+            disc.Gamma_h.value, disc.M.start, disc.M.column, disc.M.value, disc.S.start,
+            disc.S.column, disc.S.value)  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def disc_of(f):  # pragma: no cover - compiled
+    """The :class:`~flexjoint.control.arm_kernel_records.ArmDiscreteParts` of
+    :func:`flat_disc`'s tuple."""
+    return ArmDiscreteParts(SparseRows(f[0], f[1], f[2]), SparseRows(f[3], f[4], f[5]),
+                            SparseRows(f[6], f[7], f[8]), SparseRows(f[9], f[10], f[11]),
+                            SparseRows(f[12], f[13], f[14]))  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -13,6 +13,35 @@ import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+Indices = NDArray[np.int64]
+
+
+class SparseRows(NamedTuple):
+    """A matrix's nonzero entries row by row (compressed sparse rows).
+
+    Row ``r``'s entries are ``value[start[r]:start[r + 1]]`` in columns
+    ``column[...]``, in increasing column order. An arm controller's matrices are
+    block diagonal per joint and mostly zero within a block (two-link EID: 84 of
+    324 entries of ``A``, none of ``D``); a product over the nonzero entries in
+    column order sums the same terms in the same order as the dense loop (the
+    skipped terms are exact zeros), so it gives the same numbers.
+    """
+
+    start: Indices
+    """(rows + 1,) offsets of each row's entries."""
+    column: Indices
+    """Column of each entry."""
+    value: Array
+    """Value of each entry."""
+
+
+def sparse_rows(matrix: Array) -> SparseRows:
+    """The nonzero entries of a 2-D ``matrix``, row by row (:class:`SparseRows`)."""
+    dense = np.asarray(matrix, dtype=np.float64)
+    rows, columns = np.nonzero(dense)  # row-major: each row's columns ascending
+    start = np.searchsorted(rows, np.arange(dense.shape[0] + 1))
+    return SparseRows(start.astype(np.int64), columns.astype(np.int64),
+                      np.ascontiguousarray(dense[rows, columns]))
 
 
 class ArmLawParts(NamedTuple):
@@ -20,13 +49,13 @@ class ArmLawParts(NamedTuple):
     :func:`~flexjoint.control.arm_law_kernel.arm_torque`; its ``conv`` is the nominal
     :class:`ArmPlant`)."""
 
-    A: Array
+    A: SparseRows
     """State matrix of every chain, block diagonal."""
-    B: Array
+    B: SparseRows
     """Input matrix on the per-joint inputs ``[q, θ, τ, r0..r4, g̃, a, j]``."""
-    C: Array
+    C: SparseRows
     """Output matrix: four outputs per joint."""
-    D: Array
+    D: SparseRows
     """Feedthrough of the inputs to the outputs."""
     chain_states: int
     """States per joint."""
@@ -60,13 +89,14 @@ class ArmPlant(NamedTuple):
 
 
 class ArmDiscreteParts(NamedTuple):
-    """The discretised linear part, ``ξ⁺ = Φ ξ + Γ_s s + Γ_h h``, ``x = M ξ + S s``."""
+    """The discretised linear part, ``ξ⁺ = Φ ξ + Γ_s s + Γ_h h``, ``x = M ξ + S s``
+    (block diagonal per joint, as the continuous part)."""
 
-    Phi: Array
-    Gamma_s: Array
-    Gamma_h: Array
-    M: Array
-    S: Array
+    Phi: SparseRows
+    Gamma_s: SparseRows
+    Gamma_h: SparseRows
+    M: SparseRows
+    S: SparseRows
 
 
 class ArmStepArguments(NamedTuple):

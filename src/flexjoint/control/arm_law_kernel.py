@@ -3,53 +3,80 @@
 One source for every user: the continuous arm engine (:mod:`flexjoint.sim.arm_kernel`)
 evaluates it inside its RK4 stages, the arm's digital controller
 (:mod:`flexjoint.control.arm_digital_step`) once per sample, and the C export
-writes the same operations in the same order. The model's functions of
-:mod:`flexjoint.model.arm_dynamics` are called in their ``*_into`` forms on
-preallocated buffers, with a small Cholesky solve written out, since numba's
-``np.linalg.solve`` allocates and calls LAPACK on 2 × 2 systems (measured: 4 µs
-an evaluation with allocating calls, well under 1 µs without).
+writes the same arithmetic (it calls sin and cos per entry, which the tables below
+equal). The model's functions of :mod:`flexjoint.model.arm_dynamics` are called in
+their ``*_into`` forms on preallocated buffers, with a small Cholesky solve written
+out, since numba's ``np.linalg.solve`` allocates and calls LAPACK on 2 × 2 systems
+(measured: 4 µs an evaluation with allocating calls, well under 1 µs without).
+
+Three things keep an evaluation short (two links: 2.9 µs → 1.1 µs for the whole
+closed-loop derivative): the functions compile without numba's reference counting
+(:data:`flexjoint._compiled.leaf_jit`), which was most of the time; the sines and
+cosines of the angles are tabulated once per evaluation and shared by the law and,
+in the continuous engine, the plant (:func:`fill_trig`); and the linear part's
+matrices are multiplied by their nonzero entries only
+(:class:`~flexjoint.control.arm_kernel_records.SparseRows`).
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from .._compiled import jit, leaf_jit
 from ..model.arm_dynamics import (
     absolute_into,
     inverse_dynamics_into,
     jerk_terms_into,
     mass_matrix_into,
     static_rate_into,
+    trig_into,
 )
 from .arm_base import ACCELERATION, CHAIN_INPUTS, D1_RATE, GRAVITY, Q_DOT, THETA_DOT
 from .arm_base import JERK as JERK_IN
-
-_jit = numba.njit(cache=True, error_model="numpy")
+from .arm_kernel_records import ArmLawParts, SparseRows
 
 INPUTS = CHAIN_INPUTS
 """Per joint ``[q, θ, τ, r0..r4, g̃, a, j]``, as :data:`flexjoint.control.arm_base.CHAIN_INPUTS`."""
 FEATURE = GRAVITY
 
 # rows of the per-run work array (n columns each)
-PHI, W, ACC, JERK, XI, REST, TAU, BIAS, ZERO, RHS, QDD, SCRATCH = range(12)
-WORK_ROWS = 12
+PHI, W, ACC, JERK, XI, REST, TAU, BIAS, ZERO, RHS, QDD, SCRATCH, SIN, COS = range(14)
+WORK_ROWS = 14
+# the n × n matrices: the law's M(q), the plant's M, a Cholesky factor, then the
+# sines and cosines of the angle differences (model.arm_dynamics.trig_into)
+LAW_M, PLANT_M, FACTOR, PAIRS = 0, 1, 2, 3
+MATRICES = 5
 
 
-@_jit
+@leaf_jit
+def trig_tables(work, mats):  # pragma: no cover - compiled
+    """The views ``(sc, pairs)`` of :func:`~flexjoint.model.arm_dynamics.trig_into`
+    inside a workspace's rows ``SIN, COS`` and matrices ``PAIRS, PAIRS + 1``."""
+    return work[SIN : COS + 1], mats[PAIRS : PAIRS + 2]
+
+
+@leaf_jit
+def fill_trig(q, work, mats):  # pragma: no cover - compiled
+    """The workspace's trigonometric tables at joint angles ``q`` (rad)."""
+    sc, pairs = trig_tables(work, mats)
+    absolute_into(q, work[PHI])
+    trig_into(work[PHI], sc, pairs)
+
+
+@jit
 def workspace(n, states):  # pragma: no cover - compiled
-    """Buffers of one run: work rows, three n × n matrices, the inputs w, the outputs v
+    """Buffers of one run: work rows, the n × n matrices, the inputs w, the outputs v
     and the four RK stages."""
     return (
         np.zeros((WORK_ROWS, n)),
-        np.zeros((3, n, n)),
+        np.zeros((MATRICES, n, n)),
         np.zeros(INPUTS * n),
         np.zeros(4 * n),
         np.zeros((5, states)),
     )
 
 
-@_jit
+@leaf_jit
 def any_nonzero(a):  # pragma: no cover - compiled
     """Whether an entry of ``a`` is not 0 (a loop: ``np.any(a != 0)`` allocates per call)."""
     for i in range(a.shape[0]):  # noqa: SIM110 - a generator is not compiled by numba here
@@ -58,7 +85,7 @@ def any_nonzero(a):  # pragma: no cover - compiled
     return False
 
 
-@_jit
+@leaf_jit
 def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
     """``out = M⁻¹ b`` for a symmetric positive definite ``M`` (n small), ``L`` scratch.
 
@@ -85,21 +112,47 @@ def cholesky_solve(M, b, L, out):  # pragma: no cover - compiled
         out[i] = s / L[i, i]
 
 
-@_jit
+@jit
+def flat_law(ctrl):  # pragma: no cover - compiled
+    """``ctrl`` (:class:`~flexjoint.control.arm_kernel_records.ArmLawParts`) as a flat
+    tuple: numba's parallel loops take no nested records; :func:`law_of` rebuilds it."""
+    A, B, C, D = ctrl.A, ctrl.B, ctrl.C, ctrl.D
+    return (A.start, A.column, A.value, B.start, B.column, B.value, C.start, C.column,
+            C.value, D.start, D.column, D.value, ctrl.chain_states, ctrl.law,
+            ctrl.gravity_scale, ctrl.sliding, ctrl.decoupling)  # fmt: skip
+
+
+@jit
+def law_of(f):  # pragma: no cover - compiled
+    """The :class:`~flexjoint.control.arm_kernel_records.ArmLawParts` of
+    :func:`flat_law`'s tuple."""
+    return ArmLawParts(SparseRows(f[0], f[1], f[2]), SparseRows(f[3], f[4], f[5]),
+                       SparseRows(f[6], f[7], f[8]), SparseRows(f[9], f[10], f[11]),
+                       f[12], f[13], f[14], f[15], f[16])  # fmt: skip
+
+
+@leaf_jit
+def row_dot(P, r, x, total):  # pragma: no cover - compiled
+    """``total + P[r] x`` for :class:`~flexjoint.control.arm_kernel_records.SparseRows`
+    ``P``, summed in column order as a dense loop would."""
+    for e in range(P.start[r], P.start[r + 1]):
+        total += P.value[e] * x[P.column[e]]
+    return total
+
+
+@leaf_jit
 def affine(P, x, Q, u, out, offset):  # pragma: no cover - compiled
-    """``out[offset:offset + rows] = P x + Q u`` (loops: the matrices are small)."""
-    for r in range(P.shape[0]):
-        total = 0.0
-        for c in range(x.shape[0]):
-            total += P[r, c] * x[c]
-        for c in range(u.shape[0]):
-            total += Q[r, c] * u[c]
-        out[offset + r] = total
+    """``out[offset:offset + rows] = P x + Q u`` for sparse rows ``P``, ``Q``."""
+    for r in range(P.start.shape[0] - 1):
+        out[offset + r] = row_dot(Q, r, u, row_dot(P, r, x, 0.0))
 
 
-@_jit
-def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no cover
+@leaf_jit
+def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws, ready):  # pragma: no cover
     """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
+
+    ``ready``: the workspace's trigonometric tables (:func:`fill_trig`) already hold
+    ``q``'s; else the law fills them where it reads them.
 
     ``ctrl`` is an :class:`~flexjoint.control.arm_kernel_records.ArmLawParts`: law 0 is
     ``τ = v0 + ff``, law 1 the converter, law 2 the converter on Kalman derivatives, law
@@ -110,16 +163,19 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
     H, G, Ic, g, K, I = conv  # noqa: E741 - the model's symbol
     Dd = ctrl.decoupling
     work, mats, w, v = ws[0], ws[1], ws[2], ws[3]
+    sc, pairs = trig_tables(work, mats)
     n = q.shape[0]
+    gravity = any_nonzero(scale)
+    if not ready and (gravity or law != 0):
+        fill_trig(q, work, mats)
     for i in range(n):
         w[INPUTS * i] = q[i]
         w[INPUTS * i + 1] = theta[i]
         w[INPUTS * i + 2] = 0.0
         for d in range(5):
             w[INPUTS * i + 3 + d] = ref[i, d, col]
-    if any_nonzero(scale):
-        absolute_into(q, work[PHI])
-        inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
+    if gravity:
+        inverse_dynamics_into(sc, pairs, work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
         for i in range(n):
             w[INPUTS * i + FEATURE] = work[SCRATCH, i] * scale[i]
     if law == 2:
@@ -143,14 +199,13 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
             work[RHS, i] = w[INPUTS * i + JERK_IN] + xc[cs * i + D1_RATE] * Dd[i] / K[i]
         else:
             work[RHS, i] = xc[cs * i + 3]
-    absolute_into(q, work[PHI])
     absolute_into(work[SCRATCH], work[W])
     absolute_into(work[REST], work[ACC])
     absolute_into(work[RHS], work[JERK])
-    M = mats[0]
+    M = mats[LAW_M]
     if law != 2:  # law 2: link_features_into left M(q) there
-        mass_matrix_into(work[PHI], H, Ic, M)
-    jerk_terms_into(work[PHI], work[W], work[ACC], work[JERK], H, G, g, work[XI])
+        mass_matrix_into(pairs, H, Ic, M)
+    jerk_terms_into(sc, pairs, work[W], work[ACC], work[JERK], H, G, g, work[XI])
     for i in range(n):
         work[REST, i] = v[4 * i + 2] - ref[i, 2, col]  # ë estimate
     for i in range(n):
@@ -163,26 +218,27 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws):  # pragma: no
         w[INPUTS * i + 2] = tau
 
 
-@_jit
+@leaf_jit
 def link_features_into(xc, q, theta, cs, H, G, Ic, g, K, work, mats, w):  # pragma: no cover
     """``a = M⁻¹(K(θ − q) − g(q))`` and its rate ``j`` along the Kalman chains' velocity
-    estimates into the inputs ``w`` (:data:`flexjoint.control.arm_base.ARM_FEATURES`)."""
+    estimates into the inputs ``w`` (:data:`flexjoint.control.arm_base.ARM_FEATURES`); the
+    workspace's trigonometric tables hold ``q``'s."""
     n = q.shape[0]
-    M = mats[0]
-    absolute_into(q, work[PHI])
-    mass_matrix_into(work[PHI], H, Ic, M)
-    inverse_dynamics_into(work[PHI], work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
+    M = mats[LAW_M]
+    sc, pairs = trig_tables(work, mats)
+    mass_matrix_into(pairs, H, Ic, M)
+    inverse_dynamics_into(sc, pairs, work[ZERO], work[ZERO], H, G, Ic, g, work[SCRATCH])
     for i in range(n):
         work[RHS, i] = K[i] * (theta[i] - q[i]) - work[SCRATCH, i]
-    cholesky_solve(M, work[RHS], mats[2], work[ACC])
+    cholesky_solve(M, work[RHS], mats[FACTOR], work[ACC])
     for i in range(n):
         w[INPUTS * i + ACCELERATION] = work[ACC, i]
         work[SCRATCH, i] = xc[cs * i + Q_DOT]
     absolute_into(work[SCRATCH], work[W])
     absolute_into(work[ACC], work[JERK])
-    static_rate_into(work[PHI], work[W], work[JERK], H, G, g, work[REST])
+    static_rate_into(sc, pairs, work[W], work[JERK], H, G, g, work[REST])
     for i in range(n):
         work[RHS, i] = K[i] * (xc[cs * i + THETA_DOT] - xc[cs * i + Q_DOT]) - work[REST, i]
-    cholesky_solve(M, work[RHS], mats[2], work[QDD])
+    cholesky_solve(M, work[RHS], mats[FACTOR], work[QDD])
     for i in range(n):
         w[INPUTS * i + JERK_IN] = work[QDD, i]

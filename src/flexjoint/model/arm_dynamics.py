@@ -16,15 +16,15 @@ Euler–Lagrange derivation in the tests.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._compiled import jit, leaf_jit
+
 Array = NDArray[np.float64]
-_jit = numba.njit(cache=True, error_model="numpy")
 
 
-@_jit
+@leaf_jit
 def absolute_into(q: Array, out: Array) -> None:
     """``out = S q``: absolute link angles from relative joint angles (cumulative sum)."""
     total = 0.0
@@ -33,7 +33,7 @@ def absolute_into(q: Array, out: Array) -> None:
         out[k] = total
 
 
-@_jit
+@jit
 def absolute(q: Array) -> Array:
     """``φ = S q``: absolute link angles from relative joint angles (cumulative sum)."""
     out = np.empty_like(q)
@@ -41,7 +41,7 @@ def absolute(q: Array) -> Array:
     return out
 
 
-@_jit
+@leaf_jit
 def to_joints_inplace(Q: Array) -> None:
     """``Q ← Sᵀ Q``: generalised forces on absolute angles to joint torques."""
     total = 0.0
@@ -50,7 +50,7 @@ def to_joints_inplace(Q: Array) -> None:
         Q[k] = total
 
 
-@_jit
+@jit
 def to_joints(Q: Array) -> Array:
     """``Sᵀ Q``: generalised forces on absolute angles to joint torques (reverse cumulative sum)."""
     out = Q.copy()
@@ -58,14 +58,51 @@ def to_joints(Q: Array) -> Array:
     return out
 
 
-@_jit
-def mass_matrix_into(phi: Array, H: Array, Ic: Array, out: Array) -> None:
-    """``out = M = Sᵀ M_φ S``, kg·m², at absolute angles ``phi``, with
-    ``M_φ,kn = H_kn cos(φ_k − φ_n) + δ_kn Ic_k``."""
+@leaf_jit
+def trig_into(phi: Array, sc: Array, pairs: Array) -> None:
+    """The sines and cosines the dynamics read, at absolute angles ``phi``:
+    ``sc[0] = sin φ``, ``sc[1] = cos φ``, ``pairs[0, k, m] = sin(φ_k − φ_m)``,
+    ``pairs[1, k, m] = cos(φ_k − φ_m)``.
+
+    Each pair is evaluated once, for ``k > m``, and mirrored: ``φ_m − φ_k`` is exactly
+    ``−(φ_k − φ_m)`` in floating point and libm's sine and cosine are odd and even to
+    the bit, so the table holds what a call per entry would return (the tests compare
+    with direct evaluation). For n links: ``2n + n(n − 1)`` calls instead of up to
+    ``2n + 2n²`` per function."""
     n = phi.shape[0]
     for k in range(n):
+        sc[0, k] = np.sin(phi[k])
+        sc[1, k] = np.cos(phi[k])
+        pairs[0, k, k] = 0.0
+        pairs[1, k, k] = 1.0
+        for m in range(k):
+            d = phi[k] - phi[m]
+            sd, cd = np.sin(d), np.cos(d)
+            pairs[0, k, m] = sd
+            pairs[0, m, k] = -sd
+            pairs[1, k, m] = cd
+            pairs[1, m, k] = cd
+
+
+@jit
+def trig(q: Array) -> tuple[Array, Array]:
+    """:func:`trig_into`'s tables at joint angles ``q`` (rad): ``(sc, pairs)``."""
+    n = q.shape[0]
+    sc = np.empty((2, n))
+    pairs = np.empty((2, n, n))
+    trig_into(absolute(q), sc, pairs)
+    return sc, pairs
+
+
+@leaf_jit
+def mass_matrix_into(pairs: Array, H: Array, Ic: Array, out: Array) -> None:
+    """``out = M = Sᵀ M_φ S``, kg·m², with ``M_φ,kn = H_kn cos(φ_k − φ_n) + δ_kn Ic_k``
+    (``pairs`` of :func:`trig_into`)."""
+    n = pairs.shape[1]
+    cd = pairs[1]
+    for k in range(n):
         for m in range(n):
-            out[k, m] = H[k, m] * np.cos(phi[k] - phi[m])
+            out[k, m] = H[k, m] * cd[k, m]
         out[k, k] += Ic[k]
     # Sᵀ X S: reverse cumulative sums along both axes
     for k in range(n - 2, -1, -1):
@@ -79,53 +116,56 @@ def mass_matrix_into(phi: Array, H: Array, Ic: Array, out: Array) -> None:
             out[k, m] = out[m, k]
 
 
-@_jit
+@jit
 def mass_matrix(q: Array, H: Array, Ic: Array) -> Array:
     """``M(q)``, kg·m², at joint angles ``q`` (rad)."""
     n = q.shape[0]
     out = np.empty((n, n))
-    mass_matrix_into(absolute(q), H, Ic, out)
+    mass_matrix_into(trig(q)[1], H, Ic, out)
     return out
 
 
-@_jit
+@leaf_jit
 def inverse_dynamics_into(
-    phi: Array, w: Array, a: Array, H: Array, G: Array, Ic: Array, g: float, out: Array
+    sc: Array, pairs: Array, w: Array, a: Array, H: Array, G: Array, Ic: Array, g: float,
+    out: Array,
 ) -> None:
-    """``out = h``, N·m, from absolute angles, velocities and accelerations ``φ, φ̇, φ̈``."""
-    n = phi.shape[0]
+    """``out = h``, N·m, from the trigonometric tables of the absolute angles
+    (:func:`trig_into`) and the absolute velocities and accelerations ``φ̇, φ̈``."""
+    n = w.shape[0]
+    sd, cd = pairs[0], pairs[1]
     for k in range(n):
-        total = Ic[k] * a[k] + g * G[k] * np.sin(phi[k])
+        total = Ic[k] * a[k] + g * G[k] * sc[0, k]
         for m in range(n):
-            d = phi[k] - phi[m]
-            total += H[k, m] * (np.cos(d) * a[m] + np.sin(d) * w[m] * w[m])
+            total += H[k, m] * (cd[k, m] * a[m] + sd[k, m] * w[m] * w[m])
         out[k] = total
     to_joints_inplace(out)
 
 
-@_jit
+@jit
 def inverse_dynamics(
     q: Array, q1: Array, q2: Array, H: Array, G: Array, Ic: Array, g: float
 ) -> Array:
     """``h = M(q) q̈ + c(q, q̇) + g(q)``, N·m: joint torques that produce ``q̈``."""
     out = np.empty_like(q)
-    inverse_dynamics_into(absolute(q), absolute(q1), absolute(q2), H, G, Ic, g, out)
+    sc, pairs = trig(q)
+    inverse_dynamics_into(sc, pairs, absolute(q1), absolute(q2), H, G, Ic, g, out)
     return out
 
 
-@_jit
+@leaf_jit
 def inverse_dynamics_rate_into(
-    phi: Array, w: Array, a: Array, j: Array, H: Array, G: Array, Ic: Array, g: float,
-    out: Array,
+    sc: Array, pairs: Array, w: Array, a: Array, j: Array, H: Array, G: Array, Ic: Array,
+    g: float, out: Array,
 ) -> None:
-    """``out = dh/dt``, N·m/s, from the absolute angles and their first three derivatives."""
-    n = phi.shape[0]
+    """``out = dh/dt``, N·m/s, from the tables of the absolute angles and their first
+    three derivatives."""
+    n = w.shape[0]
     for k in range(n):
-        total = Ic[k] * j[k] + g * G[k] * np.cos(phi[k]) * w[k]
+        total = Ic[k] * j[k] + g * G[k] * sc[1, k] * w[k]
         for m in range(n):
-            d = phi[k] - phi[m]
             d1 = w[k] - w[m]
-            sd, cd = np.sin(d), np.cos(d)
+            sd, cd = pairs[0, k, m], pairs[1, k, m]
             total += H[k, m] * (
                 -sd * d1 * a[m] + cd * j[m] + cd * d1 * w[m] * w[m] + 2.0 * sd * w[m] * a[m]
             )
@@ -133,56 +173,61 @@ def inverse_dynamics_rate_into(
     to_joints_inplace(out)
 
 
-@_jit
+@jit
 def inverse_dynamics_rate(
     q: Array, q1: Array, q2: Array, q3: Array, H: Array, G: Array, Ic: Array, g: float
 ) -> Array:
     """``dh/dt``, N·m/s, along a motion with derivatives ``q̇, q̈, q⁽³⁾``: what the
     motor-angle feed-forward ``θ̇_d = q̇_d + K⁻¹ ḣ`` needs."""
     out = np.empty_like(q)
-    inverse_dynamics_rate_into(absolute(q), absolute(q1), absolute(q2), absolute(q3), H, G, Ic,
+    sc, pairs = trig(q)
+    inverse_dynamics_rate_into(sc, pairs, absolute(q1), absolute(q2), absolute(q3), H, G, Ic,
                                g, out)
     return out
 
 
-@_jit
+@leaf_jit
 def static_rate_into(
-    phi: Array, w: Array, a: Array, H: Array, G: Array, g: float, out: Array
+    sc: Array, pairs: Array, w: Array, a: Array, H: Array, G: Array, g: float, out: Array
 ) -> None:
     """``out = d/dt [M(q) q̈ + g(q)]`` along ``φ̇ = w`` with the accelerations ``a`` held,
-    N·m/s, from absolute angles, velocities and accelerations (no Coriolis terms)."""
-    n = phi.shape[0]
+    N·m/s, from the tables of the absolute angles, the absolute velocities and
+    accelerations (no Coriolis terms)."""
+    n = w.shape[0]
+    sd = pairs[0]
     for k in range(n):
-        total = g * G[k] * np.cos(phi[k]) * w[k]
+        total = g * G[k] * sc[1, k] * w[k]
         for m in range(n):
-            total -= H[k, m] * np.sin(phi[k] - phi[m]) * (w[k] - w[m]) * a[m]
+            total -= H[k, m] * sd[k, m] * (w[k] - w[m]) * a[m]
         out[k] = total
     to_joints_inplace(out)
 
 
-@_jit
+@jit
 def static_rate(q: Array, q1: Array, q2: Array, H: Array, G: Array, g: float) -> Array:
     """``d/dt [M(q) q̈ + g(q)]`` at joint angles ``q``, velocities ``q̇`` and accelerations
     ``q̈`` held fixed, N·m/s: what the rate of ``M⁻¹(K(θ − q) − g)`` needs."""
     out = np.empty_like(q)
-    static_rate_into(absolute(q), absolute(q1), absolute(q2), H, G, g, out)
+    sc, pairs = trig(q)
+    static_rate_into(sc, pairs, absolute(q1), absolute(q2), H, G, g, out)
     return out
 
 
-@_jit
+@leaf_jit
 def jerk_terms_into(
-    phi: Array, w: Array, a: Array, j: Array, H: Array, G: Array, g: float, out: Array
+    sc: Array, pairs: Array, w: Array, a: Array, j: Array, H: Array, G: Array, g: float,
+    out: Array,
 ) -> None:
-    """``out = Ξ``, N·m, from the absolute angles and their first three derivatives."""
-    n = phi.shape[0]
+    """``out = Ξ``, N·m, from the tables of the absolute angles and their first three
+    derivatives."""
+    n = w.shape[0]
     for k in range(n):
-        s, c = np.sin(phi[k]), np.cos(phi[k])
+        s, c = sc[0, k], sc[1, k]
         total = g * G[k] * (c * a[k] - s * w[k] * w[k])
         for m in range(n):
-            d = phi[k] - phi[m]
             d1 = w[k] - w[m]
             d2 = a[k] - a[m]
-            sd, cd = np.sin(d), np.cos(d)
+            sd, cd = pairs[0, k, m], pairs[1, k, m]
             c1 = -sd * d1
             c2 = -cd * d1 * d1 - sd * d2
             s1 = cd * d1
@@ -198,7 +243,7 @@ def jerk_terms_into(
     to_joints_inplace(out)
 
 
-@_jit
+@jit
 def jerk_terms(
     q: Array, q1: Array, q2: Array, q3: Array, H: Array, G: Array, g: float
 ) -> Array:
@@ -208,11 +253,12 @@ def jerk_terms(
     ``mgL(q̈ cos q − q̇² sin q)``. Needs q̇, q̈ and q⁽³⁾ (the tracker's z2..z4).
     """
     out = np.empty_like(q)
-    jerk_terms_into(absolute(q), absolute(q1), absolute(q2), absolute(q3), H, G, g, out)
+    sc, pairs = trig(q)
+    jerk_terms_into(sc, pairs, absolute(q1), absolute(q2), absolute(q3), H, G, g, out)
     return out
 
 
-@_jit
+@jit
 def link_accelerations(
     q: Array, q1: Array, link_torque: Array, H: Array, G: Array, Ic: Array, g: float
 ) -> Array:

@@ -30,7 +30,7 @@ from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
-from ..control.arm_law_kernel import WORK_ROWS
+from ..control.arm_law_kernel import MATRICES, WORK_ROWS
 from ..control.arm_loop_check import (
     FrozenPointVerdict,
     central_jacobian,
@@ -86,7 +86,7 @@ def _loop_key(digital: ArmDigitalController, nominal: ArmParameters,
               duration: float) -> tuple[object, ...]:
     c = digital.controller
     law = c.kernel_parts()
-    arrays = (law.A, law.B, law.C, law.D, law.gravity_scale, law.sliding, law.decoupling,
+    arrays = (c.A, c.B, c.C, c.D, law.gravity_scale, law.sliding, law.decoupling,
               *(() if c.feedforward is None else (c.feedforward,)))
     return (c.name, int(c.law), c.nominal, tuple(a.tobytes() for a in arrays),
             tuple(a.shape for a in arrays), digital.references, digital.sample_time,
@@ -107,7 +107,7 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
     m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
     plant = plant_of(arm)
     quiet = quiet_disturbances(n, 2 * m + 1)
-    work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
+    work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((MATRICES, n, n)))
 
     def one_sample(X: Array) -> Array:
         x, xi = X[: 4 * n].copy(), X[4 * n : 4 * n + c.state_size]

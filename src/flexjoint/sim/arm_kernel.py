@@ -19,11 +19,13 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._compiled import jit, leaf_jit
 from ..control.arm_kernel_records import ArmPlant
 from ..control.arm_law_kernel import (
     BIAS,
+    FACTOR,
     INPUTS,
-    PHI,
+    PLANT_M,
     QDD,
     RHS,
     TAU,
@@ -32,6 +34,10 @@ from ..control.arm_law_kernel import (
     affine,
     arm_torque,
     cholesky_solve,
+    fill_trig,
+    flat_law,
+    law_of,
+    trig_tables,
     workspace,
 )
 from ..model.arm import ArmParameters
@@ -40,7 +46,6 @@ from ..model.disturbance import Disturbances
 from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, driven
 
 Array = NDArray[np.float64]
-_jit = numba.njit(cache=True, error_model="numpy")
 
 
 class ArmDisturbanceTables(NamedTuple):
@@ -140,7 +145,7 @@ def disturbance_tables(
 
 
 
-@_jit
+@leaf_jit
 def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, dx):
     # pragma: no cover - compiled
     """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``
@@ -149,16 +154,17 @@ def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, dx):
     n = plant.K.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     xc = x[4 * n :]
-    arm_torque(xc, q, theta, col, ctrl, conv, refs.ref, refs.ff, limit, ws)
+    fill_trig(q, work, mats)  # the law reads the true q: one table for both
+    arm_torque(xc, q, theta, col, ctrl, conv, refs.ref, refs.ff, limit, ws, True)
     if motor[0] != 0.0:  # the controller reads the torque applied, as a single link's does
         for i in range(n):
             work[TAU, i] = driven(work[TAU, i], x[3 * n + i], motor)
             w[INPUTS * i + 2] = work[TAU, i]
-    _plant_rate(x, col, work[TAU], plant, dist, work, mats, dx)
+    _plant_rate(x, col, work[TAU], plant, dist, work, mats, dx, True)
     affine(ctrl.A, xc, ctrl.B, w, dx, 4 * n)
 
 
-@_jit
+@leaf_jit
 def _status(x, n, bound):  # pragma: no cover - compiled
     status = STATUS_OK
     for i in range(x.shape[0]):
@@ -170,7 +176,7 @@ def _status(x, n, bound):  # pragma: no cover - compiled
     return status
 
 
-@_jit
+@jit
 def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques):
     # pragma: no cover - compiled
     """RK4 on ``grid`` (:class:`ArmGrid`), writing a row every ``grid.every`` steps into
@@ -212,7 +218,7 @@ def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques)
     return row, STATUS_OK, steps
 
 
-@_jit
+@jit
 def integrate_arm(x0, grid, ctrl, conv, plant, dist, refs):  # pragma: no cover - compiled
     """:func:`integrate_arm_into` with its own output arrays; returns
     ``(states, torques, status, failed_step)`` up to the last finite sample."""
@@ -233,15 +239,16 @@ def integrate_arm_batch(
     """:func:`integrate_arm_into` for many true arms (``plants``: an :class:`ArmPlant`
     whose arrays have a leading run axis, one ``g``) on numba's threads; q and θ into
     ``angles[r]``."""
+    law = flat_law(ctrl)
     for r in numba.prange(plants.H.shape[0]):
         plant = ArmPlant(plants.H[r], plants.G[r], plants.Ic[r], plants.g, plants.K[r],
                          plants.I[r])  # fmt: skip
         rows[r], status[r], failed[r] = integrate_arm_into(
-            x0, grid, ctrl, conv, plant, dist, refs, angles[r], torques[r]
+            x0, grid, law_of(law), conv, plant, dist, refs, angles[r], torques[r]
         )
 
 
-@_jit
+@leaf_jit
 def plant_held(x, tau, first, m, h, plant, dist, work, bound):  # pragma: no cover - compiled
     """``m`` RK4 steps of ``h`` s of the plant alone (``x = [q, θ, q̇, θ̇]``, in place) under
     the held torques ``tau``, from half-step table column ``first`` of ``dist``
@@ -252,33 +259,37 @@ def plant_held(x, tau, first, m, h, plant, dist, work, bound):  # pragma: no cov
     k1, k2, k3, k4, y = stages[0], stages[1], stages[2], stages[3], stages[4]
     for step in range(m):
         col = first + 2 * step
-        _plant_rate(x, col, tau, plant, dist, rows, mats, k1)
+        _plant_rate(x, col, tau, plant, dist, rows, mats, k1, False)
         for i in range(4 * n):
             y[i] = x[i] + 0.5 * h * k1[i]
-        _plant_rate(y, col + 1, tau, plant, dist, rows, mats, k2)
+        _plant_rate(y, col + 1, tau, plant, dist, rows, mats, k2, False)
         for i in range(4 * n):
             y[i] = x[i] + 0.5 * h * k2[i]
-        _plant_rate(y, col + 1, tau, plant, dist, rows, mats, k3)
+        _plant_rate(y, col + 1, tau, plant, dist, rows, mats, k3, False)
         for i in range(4 * n):
             y[i] = x[i] + h * k3[i]
-        _plant_rate(y, col + 2, tau, plant, dist, rows, mats, k4)
+        _plant_rate(y, col + 2, tau, plant, dist, rows, mats, k4, False)
         for i in range(4 * n):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return _status(x, n, bound)
 
 
-@_jit
-def _plant_rate(x, col, tau, plant, dist, work, mats, dx):  # pragma: no cover - compiled
+@leaf_jit
+def _plant_rate(x, col, tau, plant, dist, work, mats, dx, ready):  # pragma: no cover
+    """``dx`` of the plant under the torques ``tau``; ``ready``: the workspace's
+    trigonometric tables already hold ``q``'s (:func:`fill_trig`)."""
     Kt, It = plant.K, plant.I
     eps1, eps2, gains = dist
     n = Kt.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
-    absolute_into(q, work[PHI])
+    if not ready:
+        fill_trig(q, work, mats)
+    sc, pairs = trig_tables(work, mats)
     absolute_into(q1, work[W])
-    inverse_dynamics_into(work[PHI], work[W], work[ZERO], plant.H, plant.G, plant.Ic, plant.g,
+    inverse_dynamics_into(sc, pairs, work[W], work[ZERO], plant.H, plant.G, plant.Ic, plant.g,
                           work[BIAS])  # fmt: skip
-    mass_matrix_into(work[PHI], plant.H, plant.Ic, mats[1])
+    mass_matrix_into(pairs, plant.H, plant.Ic, mats[PLANT_M])
     for i in range(n):
         spring = Kt[i] * (q[i] - theta[i])
         e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]
@@ -291,6 +302,6 @@ def _plant_rate(x, col, tau, plant, dist, work, mats, dx):  # pragma: no cover -
         dx[i] = q1[i]
         dx[n + i] = theta1[i]
         dx[3 * n + i] = (spring + tau[i] + e2) / It[i]
-    cholesky_solve(mats[1], work[RHS], mats[2], work[QDD])
+    cholesky_solve(mats[PLANT_M], work[RHS], mats[FACTOR], work[QDD])
     for i in range(n):
         dx[2 * n + i] = work[QDD, i]

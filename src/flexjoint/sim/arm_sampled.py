@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from .._validation import positive
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_kernel_records import ArmStepArguments
-from ..control.arm_law_kernel import WORK_ROWS
+from ..control.arm_law_kernel import MATRICES, WORK_ROWS
 from ..errors import ParameterError
 from ..model.arm import ArmParameters
 from ..model.disturbance import Disturbances
@@ -77,7 +77,7 @@ def simulate_arm_sampled(
     setup = _setup(true_arm.n, digital, disturbances, initial, options, sensor,
                    _substeps(true_arm, digital.sample_time, disturbances))
     n, samples, x = true_arm.n, setup.samples, setup.x0.copy()
-    work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
+    work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((MATRICES, n, n)))
     states = np.zeros((samples + 1, 4 * n))
     torques = np.zeros((samples + 1, n))
     plant = plant_of(true_arm)

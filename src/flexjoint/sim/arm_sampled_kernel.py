@@ -9,14 +9,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.arm_digital_step import arm_digital_step
-from ..control.arm_kernel_records import (
-    ArmDiscreteParts,
-    ArmLawParts,
-    ArmPlant,
-    ArmStepArguments,
-)
-from ..control.arm_law_kernel import WORK_ROWS
+from .._compiled import leaf_jit
+from ..control.arm_digital_step import arm_digital_step, disc_of, flat_disc
+from ..control.arm_kernel_records import ArmPlant, ArmStepArguments
+from ..control.arm_law_kernel import MATRICES, WORK_ROWS, flat_law, law_of
 from .arm_kernel import ArmDisturbanceTables, plant_held
 from .integrator import STATUS_OK
 from .sampled_kernel import _reading
@@ -51,7 +47,7 @@ class HeldPlant(NamedTuple):
     back-EMF is in the disturbances' gains."""
 
 
-@numba.njit(cache=True, error_model="numpy")
+@leaf_jit
 def run_arm_sampled(
     x, first, last, held_plant, plant, dist, encoders, step, plant_work, states, torques,
     readings,
@@ -120,8 +116,7 @@ def run_arm_sampled_batch(
     samples = angles.shape[1]
     # numba's parallel loop takes arrays and scalars, not records: every record is taken
     # apart here and built again inside it
-    Phi, Gs, Gh, M, S = step.disc
-    A, B, C, D, chain_states, law, scale, sliding, decoupling = step.ctrl
+    disc, law = flat_disc(step.disc), flat_law(step.ctrl)
     cH, cG, cIc, cg, cK, cI = step.conv
     eps1, eps2, gains = dist
     bias, noise, kind, corrupt, quantum = encoders
@@ -137,12 +132,11 @@ def run_arm_sampled_batch(
         own_ws = (ws0.copy(), ws1.copy(), ws2.copy(), ws3.copy(), ws4.copy(), ws5.copy(),
                   ws6.copy(), ws7.copy())  # fmt: skip
         own = ArmStepArguments(
-            xi0.copy(), held0.copy(), ArmDiscreteParts(Phi, Gs, Gh, M, S),
-            ArmLawParts(A, B, C, D, chain_states, law, scale, sliding, decoupling),
+            xi0.copy(), held0.copy(), disc_of(disc), law_of(law),
             ArmPlant(cH, cG, cIc, cg, cK, cI), ref, ff, limit, delay, bound,
             own_ws, out0.copy(),
         )
-        work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
+        work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((MATRICES, n, n)))
         x = x0.copy()
         code, written = run_arm_sampled(
             x, 0, samples - 1, HeldPlant(m, h, plant_bound, motor), plant,
