@@ -13,7 +13,8 @@ from flexjoint.sim.engines import ENGINE_MODULES
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS = (
-    ("ground", ("_io", "_validation", "_schema", "_compiled", "errors", "_version", "_html")),
+    ("ground", ("_io", "_validation", "_schema", "_compiled", "_blas", "errors", "_version",
+                "_html")),
     ("parts", ("model", "reference", "specification", "solver")),
     ("design", ("design",)),
     ("control", ("control",)),

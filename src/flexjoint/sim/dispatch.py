@@ -8,6 +8,7 @@ import dataclasses
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+from .._blas import with_one_blas_thread
 from ..control.base import Controller
 from ..control.digital import DigitalController
 from ..errors import DesignError, ParameterError, ScenarioError
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 
+@with_one_blas_thread
 def simulate(
     scenario: Scenario | ArmScenario, *, allow_uncertified: bool | None = None
 ) -> SimulationResult:
@@ -146,6 +148,7 @@ def run_digital_controller(
     )
 
 
+@with_one_blas_thread
 def simulate_plant(
     scenario: Scenario | ArmScenario,
     plant: PlantParameters | ArmParameters,
@@ -174,6 +177,7 @@ def simulate_plant(
     return run_controller(scenario, controller, plant)
 
 
+@with_one_blas_thread
 def simulate_batch(
     scenario: Scenario | ArmScenario,
     plants: Sequence[PlantParameters] | Sequence[ArmParameters],
