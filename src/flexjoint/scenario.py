@@ -17,7 +17,7 @@ from ._schema import describe
 from ._validation import non_negative, positive
 from .control.digital import DigitalSettings
 from .control.registry import DesignContext, controller_names, eid_observer_design, entry_for
-from .design.cache import eid_design
+from .design.cache import eid_design, loop_certificate
 from .design.certificate import StabilityCertificate
 from .design.eid import EIDDesign, EIDSettings
 from .design.observer_eid import (
@@ -25,7 +25,6 @@ from .design.observer_eid import (
     ObserverCertificate,
     ObserverEIDDesign,
     ObserverEIDSettings,
-    observer_certificate,
 )
 from .errors import ScenarioError
 from .model.actuator import ActuatorDynamics
@@ -227,7 +226,7 @@ class Scenario:
         at the scenario's sample time for the Kalman estimator."""
         design = self.design
         if isinstance(design, ObserverEIDDesign):
-            return observer_certificate(design, self.loop_check)
+            return loop_certificate(design, self.loop_check)
         return design.certificate
 
     @property

@@ -55,8 +55,9 @@ import numpy as np
 import scipy.optimize
 from threadpoolctl import threadpool_limits
 
+from ..design.cache import loop_certificate
 from ..design.eid import EIDDesign, EIDSettings
-from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings, observer_certificate
+from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
 from ..design.robust_margin import loop_margin, thinned
 from ..errors import DesignError, ScenarioError
 from ..model.uncertainty import PLANT_KEYS, SamplingDesign
@@ -191,7 +192,7 @@ def evaluate(
         eid = isinstance(settings, (EIDSettings, ObserverEIDSettings))
         design = variant.design if eid else None
         if isinstance(design, ObserverEIDDesign):
-            loop = observer_certificate(design, variant.loop_check)
+            loop = loop_certificate(design, variant.loop_check)
             score = loop.loop_margin if loop.sampled else 1.0 + loop.loop_margin
             if not loop.certified:
                 why = "; ".join(loop.failures())

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 from ..control.base import Controller
 from ..control.eid import eid_controller
+from ..control.eid_observer import observer_eid_controller
 from ..control.registry import build_controller
 from ..design.eid import EIDSettings
 from ..design.observer_eid import (
@@ -51,18 +52,24 @@ def scenario_controller(
     if not certificate.certified and not override:
         reasons = "; ".join(certificate.failures())
         return None, f"design refused: {reasons} (pass allow_uncertified to simulate anyway)"
-    if isinstance(design, ObserverEIDDesign):
-        return controller_of(scenario), ""
     return cached_eid_controller(design), ""
 
 
-_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign, Controller] = weakref.WeakKeyDictionary()
+_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign | ObserverEIDDesign, Controller] = (
+    weakref.WeakKeyDictionary()
+)
 
 
-def cached_eid_controller(design: EIDDesign) -> Controller:
-    """The EID controller of ``design``, built once per design object."""
+def cached_eid_controller(design: EIDDesign | ObserverEIDDesign) -> Controller:
+    """The EID controller of ``design`` (the tracker's or the Kalman estimator's), built
+    once per design object. The engines cache their integrator's coefficients per
+    controller object, so a new controller each run recomputed them: 90 ms of each
+    ``tracking-observer`` run."""
     if design not in _CONTROLLERS:
-        _CONTROLLERS[design] = eid_controller(design)
+        _CONTROLLERS[design] = (
+            observer_eid_controller(design) if isinstance(design, ObserverEIDDesign)
+            else eid_controller(design)
+        )
     return _CONTROLLERS[design]
 
 
