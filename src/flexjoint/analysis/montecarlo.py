@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 import pandas as pd
 
+from .._blas import with_one_blas_thread
 from .._io import parse_json, quote, read_text
 from .._validation import positive_int
 from .._version import __version__
@@ -142,6 +143,7 @@ class Study:
         }
 
 
+@with_one_blas_thread
 def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.DataFrame, dict]:
     """Rows and envelope of chunk ``index``: a pure function of the study and the index.
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from .._blas import with_one_blas_thread
 from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
@@ -114,6 +115,7 @@ def check_sensor_loop(scenario: ArmScenario) -> None:
         )
 
 
+@with_one_blas_thread
 def run_arm_batch(
     scenario: ArmScenario,
     arms: Sequence[ArmParameters],
