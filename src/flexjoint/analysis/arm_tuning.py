@@ -30,8 +30,8 @@ from collections.abc import Callable
 
 import numpy as np
 import scipy.optimize
-from threadpoolctl import threadpool_limits
 
+from .._blas import one_blas_thread
 from ..arm_scenario import ArmScenario
 from ..control.arm_eid import arm_eid_controller
 from ..design.eid import EIDSettings
@@ -235,7 +235,7 @@ def tune_arm(
             del values[GAMMA]
         start += values
     per_generation = POPULATION * len(bounds)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         scipy.optimize.differential_evolution(
             cost, bounds, maxiter=max(0, options.budget // per_generation - 1),
             popsize=POPULATION, rng=np.random.default_rng(options.seed), polish=False,

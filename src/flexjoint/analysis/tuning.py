@@ -53,8 +53,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.optimize
-from threadpoolctl import threadpool_limits
 
+from .._blas import one_blas_thread
 from ..design.cache import loop_certificate
 from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
@@ -355,7 +355,7 @@ def tune(
     per_generation = POPULATION * len(bounds)
     # one BLAS thread: the designs' matrices are small, and BLAS threads left spinning
     # after them take the second core from the batch kernel (measured 2x slower)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         scipy.optimize.differential_evolution(
             cost,
             bounds,

@@ -83,10 +83,8 @@ def arm_digital_step(
             held[3, BAD_THETA] += 1.0
     q, theta = held[0], held[1]
     gravity = any_nonzero(scale)
-    ready = gravity or ctrl.law != 0
-    if ready:  # the law reads the same q: one table
+    if gravity:  # the law reads the same q: it reuses the table
         fill_trig(q, work, ws[1])
-    if gravity:
         sc, pairs = trig_tables(work, ws[1])
         inverse_dynamics_into(sc, pairs, work[ZERO], work[ZERO], conv.H, conv.G, conv.Ic,
                               conv.g, work[SCRATCH])  # fmt: skip
@@ -98,7 +96,7 @@ def arm_digital_step(
         s[SAMPLED_PER_JOINT * i + 7] = work[SCRATCH, i] * scale[i] if gravity else 0.0
     for r in range(x.shape[0]):
         x[r] = row_dot(S, r, s, row_dot(M, r, xi, 0.0))
-    arm_torque(x, q, theta, col, ctrl, conv, ref, ff, limit, ws, ready)
+    arm_torque(x, q, theta, col, ctrl, conv, ref, ff, limit, ws, gravity)
     for i in range(n):
         out[i] = held[2, i] if delay else work[TAU, i]
         h[i] = out[i]
