@@ -79,12 +79,16 @@ def coulomb_motor(coulomb, theta_dot):  # pragma: no cover - compiled
     return coulomb[1] * np.tanh(theta_dot * coulomb[3])
 
 
-@numba.njit(cache=True, error_model="numpy")
+# fastmath=False said explicitly: numba compiles a callee with its caller's fast-math
+# flags unless the callee sets its own, so the batch kernel's contract flag would give
+# it fused multiply-adds, and whichever caller compiled it first would decide the
+# single run's numbers too (measured: q of paper-position 1.4e-12 rad apart)
+@numba.njit(cache=True, error_model="numpy", fastmath=False)
 def series_sum(cheb, unscale, s, low, high, out):  # pragma: no cover - compiled
     """``out = unscale · Σ_d T_d(u) cheb[d]`` at ``u = (2s − low − high)/(high − low)``:
     the step coefficients at ``s`` from their Chebyshev series. One compiled source
-    (no fast-math) for the single run and every batch lane, so both read the same
-    numbers to the last bit."""
+    (no fast-math, whoever calls it first) for the single run and every batch lane, so
+    both read the same numbers to the last bit."""
     terms, size = cheb.shape
     u = 0.0 if high <= low else (2.0 * s - low - high) / (high - low)
     t_prev, t = 1.0, u
