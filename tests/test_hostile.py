@@ -375,12 +375,12 @@ def test_loops_whose_coefficients_overflow_are_refused(position: flexjoint.Scena
     """The engines' own guard, for a controller built by hand: gains that overflow stop
     the continuous split and the sampled loop with a ParameterError, not deep inside
     scipy or numpy."""
+    from flexjoint.control.registry import design_controller
     from flexjoint.design.sampled_loop import SampledLoop
-    from flexjoint.sim.assembly import cached_eid_controller
     from flexjoint.sim.common import closed_loop_start
     from flexjoint.sim.exponential import closed_loop_split
 
-    controller = cached_eid_controller(position.design)
+    controller = design_controller(position.design)
     broken = dataclasses.replace(controller, law_params=np.full_like(controller.law_params, 1e308))
     x0 = closed_loop_start(position.initial_state, position.reference, broken)
     with pytest.raises(ParameterError, match="overflows"):

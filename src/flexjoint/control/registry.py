@@ -14,6 +14,7 @@ call (``docs/architecture.md`` has a worked example).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 from .._io import quote
 from .._schema import Key, Table, describe, read_dataclass
 from ..design.cache import eid_design, observer_design
-from ..design.eid import EIDSettings
+from ..design.eid import EIDDesign, EIDSettings
 from ..design.filters import LowPassFilter
 from ..design.gains import FeedbackWeights, ObserverWeights
 from ..design.observer_eid import ObserverEIDDesign, ObserverEIDSettings
@@ -337,8 +338,26 @@ def _build_eid(
     nominal: PlantParameters, settings: EIDSettings | ObserverEIDSettings, context: DesignContext
 ) -> Controller:
     if isinstance(settings, ObserverEIDSettings):
-        return observer_eid_controller(eid_observer_design(nominal, settings, context))
-    return eid_controller(eid_design(nominal, settings))
+        return design_controller(eid_observer_design(nominal, settings, context))
+    return design_controller(eid_design(nominal, settings))
+
+
+_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign | ObserverEIDDesign, Controller] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def design_controller(design: EIDDesign | ObserverEIDDesign) -> Controller:
+    """The EID controller of ``design`` (the tracker's or the Kalman estimator's), built
+    once per design object (the design cache makes one object per value). The engines
+    cache their integrator's coefficients per controller object, so a new controller
+    each run recomputed them: 90 ms of each ``tracking-observer`` run."""
+    if design not in _CONTROLLERS:
+        _CONTROLLERS[design] = (
+            observer_eid_controller(design) if isinstance(design, ObserverEIDDesign)
+            else eid_controller(design)
+        )
+    return _CONTROLLERS[design]
 
 
 def eid_observer_design(

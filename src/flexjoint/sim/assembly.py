@@ -3,23 +3,18 @@ run options. No engine is imported here."""
 
 from __future__ import annotations
 
-import weakref
 from typing import TYPE_CHECKING
 
 from ..control.base import Controller
-from ..control.eid import eid_controller
-from ..control.eid_observer import observer_eid_controller
-from ..control.registry import build_controller
+from ..control.registry import build_controller, design_controller
 from ..design.eid import EIDSettings
 from ..design.observer_eid import (
-    ObserverEIDDesign,
     ObserverEIDSettings,
 )
 from ..errors import ParameterError
 from .parts import RunOptions
 
 if TYPE_CHECKING:
-    from ..design.eid import EIDDesign
     from ..scenario import Scenario
 
 
@@ -52,25 +47,9 @@ def scenario_controller(
     if not certificate.certified and not override:
         reasons = "; ".join(certificate.failures())
         return None, f"design refused: {reasons} (pass allow_uncertified to simulate anyway)"
-    return cached_eid_controller(design), ""
+    return design_controller(design), ""
 
 
-_CONTROLLERS: weakref.WeakKeyDictionary[EIDDesign | ObserverEIDDesign, Controller] = (
-    weakref.WeakKeyDictionary()
-)
-
-
-def cached_eid_controller(design: EIDDesign | ObserverEIDDesign) -> Controller:
-    """The EID controller of ``design`` (the tracker's or the Kalman estimator's), built
-    once per design object. The engines cache their integrator's coefficients per
-    controller object, so a new controller each run recomputed them: 90 ms of each
-    ``tracking-observer`` run."""
-    if design not in _CONTROLLERS:
-        _CONTROLLERS[design] = (
-            observer_eid_controller(design) if isinstance(design, ObserverEIDDesign)
-            else eid_controller(design)
-        )
-    return _CONTROLLERS[design]
 
 
 def controller_of(scenario: Scenario) -> Controller:
