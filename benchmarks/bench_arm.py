@@ -35,10 +35,10 @@ from flexjoint.sim.parts import RunOptions
 
 
 def main() -> None:
-    scenario = flexjoint.load_arm_scenario("two-link-position")
-    controller = arm_eid_controller(scenario.design)
+    scenario = flexjoint.load_scenario("two-link-position")
+    controller = arm_eid_controller(scenario.arm_design)
     arm, n = scenario.true_arm, scenario.n
-    parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state)
+    parts = (controller, scenario.references, scenario.joint_disturbances, scenario.initial_states)
     rhs = closed_loop_rhs(scenario, controller)
 
     second = RunOptions(1.0, scenario.output_step)
@@ -58,7 +58,7 @@ def main() -> None:
 
     dims = box_dimensions(scenario)
     unit = draw_unit(400, len(dims), seed=0, design="lhs")
-    width = np.array([scenario.uncertainty[k] for k, _ in dims])
+    width = np.array([scenario.arm_box[k] for k, _ in dims])
     arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
             for row in unit]
     full = (RunOptions(scenario.duration, scenario.output_step),)
@@ -72,8 +72,8 @@ def main() -> None:
     times: dict[str, list[float]] = {"two-link-tracking": [], "two-link-kalman": []}
     runs = {}
     for name in times:
-        preset = flexjoint.load_arm_scenario(name)
-        runs[name] = (preset.true_arm, arm_eid_controller(preset.design), preset.references,
+        preset = flexjoint.load_scenario(name)
+        runs[name] = (preset.true_arm, arm_eid_controller(preset.arm_design), preset.references,
                       preset.disturbances, preset.initial_state,
                       RunOptions(preset.duration, preset.output_step))
         simulate_arm(*runs[name])  # compile or load

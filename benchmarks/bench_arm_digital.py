@@ -56,7 +56,7 @@ def numpy_step(digital: object) -> object:
                                   "sample_time": digital.sample_time})()  # type: ignore[attr-defined]
 
 
-def python_loop(scenario: flexjoint.ArmScenario, digital: object) -> np.ndarray:
+def python_loop(scenario: flexjoint.Scenario, digital: object) -> np.ndarray:
     """The baseline: ``step()`` from Python and ``plant_held`` per sample, no disturbances."""
     arm, n, Ts = scenario.true_arm, scenario.n, digital.sample_time  # type: ignore[attr-defined]
     m = max(1, math.ceil(Ts * arm.spring_frequency() / PLANT_RESOLUTION))
@@ -64,8 +64,8 @@ def python_loop(scenario: flexjoint.ArmScenario, digital: object) -> np.ndarray:
     plant = plant_of(arm)
     quiet = quiet_disturbances(n, 2 * m * samples + 1)
     work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((3, n, n)))
-    x = np.concatenate([[s.q for s in scenario.initial_state],
-                        [s.theta for s in scenario.initial_state], np.zeros(2 * n)])
+    x = np.concatenate([[s.q for s in scenario.initial_states],
+                        [s.theta for s in scenario.initial_states], np.zeros(2 * n)])
     torques = np.zeros((samples + 1, n))
     digital.reset(x[:n], x[n : 2 * n])  # type: ignore[attr-defined]
     for k in range(samples + 1):
@@ -108,17 +108,17 @@ def main() -> None:
     batch_against_singles(scenario, digital)
 
 
-def batch_against_singles(scenario: flexjoint.ArmScenario, digital: ArmDigitalController) -> None:
+def batch_against_singles(scenario: flexjoint.Scenario, digital: ArmDigitalController) -> None:
     """runs/s of the threaded batch and of single runs on 40 arms of the box."""
     from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
     from flexjoint.sim.arm_sampled import simulate_arm_sampled_batch
 
     dims = box_dimensions(scenario)
-    width = np.array([scenario.uncertainty[k] for k, _ in dims])
+    width = np.array([scenario.arm_box[k] for k, _ in dims])
     arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
             for row in draw_unit(40, len(dims), seed=0, design="lhs")]
     options = RunOptions(scenario.duration)
-    parts = (scenario.disturbances, scenario.initial_state, options)
+    parts = (scenario.joint_disturbances, scenario.initial_states, options)
 
     def batch() -> BatchResult:
         return simulate_arm_sampled_batch(arms, digital, *parts, sensor=scenario.sensor)

@@ -11,13 +11,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from flexjoint.arm_scenario import ArmScenario
 from flexjoint.control.arm_base import ArmController
 from flexjoint.model.arm_dynamics import link_accelerations
+from flexjoint.scenario import Scenario
 
 
 def closed_loop_rhs(
-    scenario: ArmScenario, controller: ArmController
+    scenario: Scenario, controller: ArmController
 ) -> Callable[[float, np.ndarray], np.ndarray]:
     """``f(t, x)`` of ``[q, θ, q̇, θ̇, x_c]`` on the scenario's true arm."""
     arm, n = scenario.true_arm, scenario.n
@@ -29,7 +29,7 @@ def closed_loop_rhs(
         r = np.array([ref.evaluate(t)[:, 0] for ref in scenario.references])
         tau = controller.torque(xc, q, theta, r)
         w = controller.inputs(q, theta, tau, r, xc)
-        eps = np.array([d.time_signals(np.array([t]))[:, 0] for d in scenario.disturbances])
+        eps = np.array([d.time_signals(np.array([t]))[:, 0] for d in scenario.joint_disturbances])
         spring = K * (q - theta)
         q2 = link_accelerations(q, q1, eps[:, 0] - spring, H, G, Ic, arm.g)
         return np.concatenate([q1, theta1, q2, (spring + tau + eps[:, 1]) / I,

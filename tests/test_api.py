@@ -77,7 +77,7 @@ def test_omitted_parts_take_the_dataclass_defaults(tmp_path: Path) -> None:
     ("field", "value", "message"),
     [
         ("controller", "eid", "Scenario.controller must be the settings of a registered"),
-        ("plant", {"m": 2.0}, "Scenario.plant must be PlantParameters, got dict"),
+        ("plant", {"m": 2.0}, "Scenario.plant must be PlantParameters or ArmParameters, got dict"),
         ("reference", 1.57, "Scenario.reference must be Reference, got float"),
         ("duration", "20", "Scenario.duration must be a number, got str"),
         ("digital", 1e-3, "Scenario.digital must be DigitalSettings or None"),

@@ -18,11 +18,10 @@ from flexjoint.control.arm_base import arm_converter
 from flexjoint.control.arm_eid import arm_eid_controller
 from flexjoint.design.arm_eid import ArmEIDDesign
 from flexjoint.errors import ScenarioError
-from flexjoint.model.arm import ArmParameters
 from flexjoint.model.arm_dynamics import inverse_dynamics, jerk_terms, mass_matrix
 from flexjoint.scenario_files import read_scenario_text
 from flexjoint.sim.arm import simulate_arm
-from flexjoint.sim.arm_dispatch import arm_run_options
+from flexjoint.sim.arm_dispatch import arm_run_options, simulate_arm_scenario
 from flexjoint.sim.parts import RunOptions
 from flexjoint.solver import SolverOptions
 
@@ -31,8 +30,8 @@ def test_converter_leaves_decoupled_paper_chains() -> None:
     # with exact derivatives on the nominal arm: q⁽⁴⁾ − q_d⁽⁴⁾ = u_e − D (q̈ − q̈_d), per
     # joint ((17) with J = M_ii(0)); closed form from differentiating the link equation
     # twice, rounding only
-    scenario = flexjoint.load_arm_scenario("two-link-position")
-    arm, design = scenario.nominal, scenario.design
+    scenario = flexjoint.load_scenario("two-link-position")
+    arm, design = scenario.arm, scenario.arm_design
     H, G, Ic = arm.dynamics_coefficients()
     K, I = arm.stiffness, arm.rotor_inertia  # noqa: E741 - the model's symbol
     rng = np.random.default_rng(7)
@@ -63,15 +62,15 @@ def test_converter_leaves_decoupled_paper_chains() -> None:
 def test_one_link_arm_reproduces_the_paper_presets(preset: str, printed: dict) -> None:
     scenario = flexjoint.load_scenario(preset)
     single = flexjoint.simulate(scenario)
-    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
+    design = ArmEIDDesign.from_settings(scenario.arm,
                                         scenario.controller)
     chain = design.chains[0]
     # the chain's design is the paper's, to the bit
     np.testing.assert_array_equal(chain.Kf, scenario.design.Kf)
     np.testing.assert_array_equal(chain.Kl, scenario.design.Kl)
-    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant),
-                       arm_eid_controller(design), [scenario.reference],
-                       [scenario.disturbances], [scenario.initial_state],
+    arm = simulate_arm(scenario.true_arm,
+                       arm_eid_controller(design), scenario.references,
+                       scenario.joint_disturbances, scenario.initial_states,
                        RunOptions(scenario.duration, scenario.output_step))
     assert arm.ok
     # two independent integrators (exponential RK vs RK4 at |λ|h <= 1); the single-run
@@ -85,8 +84,8 @@ def test_one_link_arm_reproduces_the_paper_presets(preset: str, printed: dict) -
 
 def test_two_link_position_settles_both_joints_by_6_s() -> None:
     # the claim: both joints within 2 % of their set-points by 6 s
-    scenario = flexjoint.load_arm_scenario("two-link-position")
-    result = flexjoint.simulate_arm_scenario(scenario)
+    scenario = flexjoint.load_scenario("two-link-position")
+    result = flexjoint.simulate(scenario)
     assert result.ok
     late = result.t >= 6.0
     for i, reference in enumerate(scenario.references):
@@ -96,9 +95,9 @@ def test_two_link_position_settles_both_joints_by_6_s() -> None:
 
 def test_two_link_tracking_estimate_cuts_the_error_fivefold() -> None:
     # the claim: the EID estimate cuts max |e| after 5 s by at least 5x per joint
-    scenario = flexjoint.load_arm_scenario("two-link-tracking")
-    with_estimate = flexjoint.simulate_arm_scenario(scenario).joint_metrics()
-    without = flexjoint.simulate_arm_scenario(scenario, use_estimate=False).joint_metrics()
+    scenario = flexjoint.load_scenario("two-link-tracking")
+    with_estimate = flexjoint.simulate(scenario).joint_metrics()
+    without = simulate_arm_scenario(scenario, use_estimate=False).joint_metrics()
     for a, b in zip(with_estimate, without, strict=True):
         assert b.max_error_after >= 5.0 * a.max_error_after
 
@@ -135,19 +134,19 @@ def test_arm_scenario_errors_name_the_key(edit, message: str) -> None:
 
 
 def test_one_loader_and_one_simulate_serve_links_and_arms() -> None:
-    # load_scenario reads both layouts; simulate runs an arm exactly as its arm entry
-    # does (the same engine and inputs: bit for bit)
+    # load_scenario reads both layouts into the one Scenario type (the link is n = 1);
+    # simulate runs an arm exactly as the arm engine's entry does (bit for bit)
     arm = flexjoint.load_scenario("two-link-position")
-    assert isinstance(arm, flexjoint.ArmScenario) and arm.n == 2
-    assert isinstance(flexjoint.load_scenario("paper-position"), flexjoint.Scenario)
+    link = flexjoint.load_scenario("paper-position")
+    assert type(arm) is type(link) is flexjoint.Scenario
+    assert (arm.n, arm.is_arm, link.n, link.is_arm) == (2, True, 1, False)
+    assert link.references == (link.reference,) and link.arm.n == 1
     short = dataclasses.replace(arm, duration=1.0)
     result = flexjoint.simulate(short)
-    own = flexjoint.simulate_arm_scenario(short)
+    own = simulate_arm_scenario(short)
     assert result.ok and result.q.shape == own.q.shape == (1001, 2)
     np.testing.assert_array_equal(result.q, own.q)
     np.testing.assert_array_equal(result.tau, own.tau)
-    with pytest.raises(ScenarioError, match="load_scenario"):
-        flexjoint.load_arm_scenario("paper-position")
 
 
 def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
@@ -165,13 +164,13 @@ def test_batch_rows_equal_single_runs() -> None:
     from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
     from flexjoint.sim.arm import simulate_arm_batch
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
+    scenario = flexjoint.load_scenario("two-link-position")
     dims = box_dimensions(scenario)
     unit = draw_unit(3, len(dims), seed=4, design="uniform")
     arms = [drawn_arm(scenario, {d: 0.2 * u - 0.1 for d, u in zip(dims, row, strict=True)})
             for row in unit]
-    controller = arm_eid_controller(scenario.design)
-    parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state,
+    controller = arm_eid_controller(scenario.arm_design)
+    parts = (controller, scenario.references, scenario.joint_disturbances, scenario.initial_states,
              arm_run_options(scenario))
     batch = simulate_arm_batch(arms, *parts)
     for r, arm in enumerate(arms):
@@ -210,13 +209,13 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
     # kernel on each lane: equal to rounding, 1e-9 of the values)
     from flexjoint.analysis.arm_montecarlo import drawn_arm
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
+    scenario = flexjoint.load_scenario("two-link-position")
     row = table.iloc[5]
     fractions = {(k, i): float(row[f"{k}_{i + 1}"]) for k in ("mass", "length", "com",
                  "inertia", "stiffness", "rotor_inertia") for i in range(2)}  # fmt: skip
-    controller = arm_eid_controller(scenario.design)
+    controller = arm_eid_controller(scenario.arm_design)
     single = simulate_arm(drawn_arm(scenario, fractions), controller, scenario.references,
-                          scenario.disturbances, scenario.initial_state,
+                          scenario.joint_disturbances, scenario.initial_states,
                           arm_run_options(scenario))  # fmt: skip
     for j, m in enumerate(single.joint_metrics(scenario.metrics_after, scenario.settling_band)):
         assert row[f"max_error_after_{j + 1}"] == pytest.approx(m.max_error_after, rel=1e-9)
@@ -246,14 +245,14 @@ def test_engine_matches_an_independent_arm_and_controller() -> None:
 
     from flexjoint.sim.arm import _substeps
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
-    controller = arm_eid_controller(scenario.design)
+    scenario = flexjoint.load_scenario("two-link-position")
+    controller = arm_eid_controller(scenario.arm_design)
     duration = 1.0
     automatic = _substeps(controller.fastest_mode, scenario.output_step, None)
     h = scenario.output_step / automatic
     result, finer = (
-        simulate_arm(scenario.true_arm, controller, scenario.references, scenario.disturbances,
-                     scenario.initial_state,
+        simulate_arm(scenario.true_arm, controller, scenario.references,
+                     scenario.joint_disturbances, scenario.initial_states,
                      RunOptions(duration, scenario.output_step, solver=SolverOptions(step=step)))
         for step in (h, h / 2)
     )  # fmt: skip
@@ -289,9 +288,10 @@ def test_one_link_baselines_equal_the_single_link_ones(baseline: str) -> None:
     if baseline == "smc":
         scenario = dataclasses.replace(scenario, solver=SolverOptions(step=1e-3))
     single = flexjoint.simulate(scenario)
-    controller = build(ArmParameters.from_single_link(scenario.nominal), settings)
-    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant), controller,
-                       [scenario.reference], [scenario.disturbances], [scenario.initial_state],
+    # the link's one-link arm: the same (3)-(4) (ArmParameters.from_single_link)
+    controller = build(scenario.arm, settings)
+    arm = simulate_arm(scenario.true_arm, controller, scenario.references,
+                       scenario.joint_disturbances, scenario.initial_states,
                        RunOptions(scenario.duration, scenario.output_step))
     assert arm.ok and single.ok
     assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
@@ -303,8 +303,8 @@ def test_motor_reference_is_the_static_and_moving_inverse_dynamics() -> None:
     # differences on a 9th-order move, error O(h²) ≈ 1e-7 at h = 1e-4)
     from flexjoint.control.arm_base import motor_reference
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
-    arm = scenario.nominal
+    scenario = flexjoint.load_scenario("two-link-position")
+    arm = scenario.arm
     H, G, Ic = arm.dynamics_coefficients()
     t = np.array([0.7, 0.7 + 1e-4, 0.7 - 1e-4, 3.0])
     reference = np.stack([r.evaluate(t) for r in scenario.references])
@@ -325,8 +325,8 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     assert data["eid"]["nominal"]["status"] == "ok"
     # EID's perturbed row is the scenario's own run (the same engine, step and
     # controller): per joint, the metrics of simulate_arm_scenario, to the last bit
-    scenario = flexjoint.load_arm_scenario("two-link-position")
-    own = flexjoint.simulate_arm_scenario(scenario).joint_metrics(scenario.metrics_after)
+    scenario = flexjoint.load_scenario("two-link-position")
+    own = flexjoint.simulate(scenario).joint_metrics(scenario.metrics_after)
     for joint, m in zip(data["eid"]["joints"], own, strict=True):
         assert joint == m.as_dict()
     # a registered controller without an arm builder is listed, refused with its reason;
@@ -346,12 +346,12 @@ def test_digital_arm_at_1_khz_follows_the_continuous_loop() -> None:
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
     for name in ("two-link-position", "two-link-tracking"):
-        scenario = flexjoint.load_arm_scenario(name)
+        scenario = flexjoint.load_scenario(name)
         digital = flexjoint.digital_controller(scenario, 1e-3)
         assert digital.discrete.method.value == "foh"
-        sampled = simulate_arm_sampled(scenario.true_arm, digital, scenario.disturbances,
-                                       scenario.initial_state, arm_run_options(scenario))
-        continuous = flexjoint.simulate_arm_scenario(scenario)
+        sampled = simulate_arm_sampled(scenario.true_arm, digital, scenario.joint_disturbances,
+                                       scenario.initial_states, arm_run_options(scenario))
+        continuous = flexjoint.simulate(scenario)
         assert sampled.ok
         assert np.max(np.abs(sampled.q - continuous.q)) < 1e-3
 
@@ -364,16 +364,16 @@ def test_arm_loop_check_agrees_with_the_sampled_run() -> None:
     from flexjoint.sim.arm_digital_build import arm_digital_controller
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
+    scenario = flexjoint.load_scenario("two-link-position")
     quiet = [flexjoint.Disturbances()] * 2
     with pytest.raises(DesignError, match="cannot work"):
         arm_digital_controller(scenario, 8e-3, Discretization.FOH)
     forced = arm_digital_controller(scenario, 8e-3, Discretization.FOH, allow_unworkable=True)
-    run = simulate_arm_sampled(scenario.nominal, forced, quiet, scenario.initial_state,
+    run = simulate_arm_sampled(scenario.arm, forced, quiet, scenario.initial_states,
                                arm_run_options(scenario))
     assert not run.ok
     accepted = arm_digital_controller(scenario, 4e-3, Discretization.FOH)
-    run = simulate_arm_sampled(scenario.nominal, accepted, quiet, scenario.initial_state,
+    run = simulate_arm_sampled(scenario.arm, accepted, quiet, scenario.initial_states,
                                arm_run_options(scenario))
     assert run.ok and max(m.max_error_after for m in run.joint_metrics()) < 0.01
 
@@ -393,9 +393,9 @@ def test_one_link_digital_arm_equals_the_single_link_digital_controller() -> Non
     scenario = flexjoint.load_scenario("paper-position")
     settings = DigitalSettings(sample_time=1e-3, discretization=Discretization.FOH)
     single = flexjoint.digital_controller(dataclasses.replace(scenario, digital=settings))
-    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
+    design = ArmEIDDesign.from_settings(scenario.arm,
                                         scenario.controller)
-    arm = ArmDigitalController(arm_eid_controller(design), [scenario.reference], 1e-3,
+    arm = ArmDigitalController(arm_eid_controller(design), scenario.references, 1e-3,
                                Discretization.FOH)
     run = flexjoint.simulate(scenario)
     single.reset(run.q[0], run.theta[0])
@@ -410,7 +410,7 @@ def test_one_link_digital_arm_equals_the_single_link_digital_controller() -> Non
 def test_digital_arm_validates_its_readings() -> None:
     from flexjoint.errors import ParameterError
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
+    scenario = flexjoint.load_scenario("two-link-position")
     digital = flexjoint.digital_controller(scenario, 1e-3)
     with pytest.raises(ParameterError, match="before reset"):
         digital.step([0.0, 0.0], [0.0, 0.0])
@@ -447,14 +447,14 @@ def test_one_link_kalman_estimator_equals_the_single_link_one() -> None:
     # tracking-observer preset (linearisation angle to the finite difference's 1e-11)
     scenario = flexjoint.load_scenario("tracking-observer")
     single = flexjoint.simulate(scenario)
-    design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
-                                        scenario.controller, [scenario.reference])
+    design = ArmEIDDesign.from_settings(scenario.arm,
+                                        scenario.controller, scenario.references)
     assert design.estimator == "observer"
     assert design.chains[0].linearization_angle == pytest.approx(
         scenario.design.linearization_angle, abs=1e-9)
-    arm = simulate_arm(ArmParameters.from_single_link(scenario.true_plant),
-                       arm_eid_controller(design), [scenario.reference],
-                       [scenario.disturbances], [scenario.initial_state],
+    arm = simulate_arm(scenario.true_arm,
+                       arm_eid_controller(design), scenario.references,
+                       scenario.joint_disturbances, scenario.initial_states,
                        RunOptions(scenario.duration, scenario.output_step))
     assert np.max(np.abs(arm.q[:, 0] - single.q)) < 1e-6
     assert np.max(np.abs(arm.tau[:, 0] - single.tau)) < 1e-3
@@ -467,23 +467,23 @@ def test_coupled_loop_check_refuses_what_the_chains_alone_would_pass() -> None:
     data = copy.deepcopy(_preset_data("two-link-position"))
     data["controller"] = copy.deepcopy(KALMAN)
     scenario = arm_scenario_from_mapping(data, "test")
-    assert all(c.certified for c in scenario.design.certificates)
+    assert all(c.certified for c in scenario.arm_design.certificates)
     assert scenario.coupled_check.unworkable
     assert "coupled loop is unstable" in (scenario.refusal or "")
-    refused = flexjoint.simulate_arm_scenario(scenario)
+    refused = flexjoint.simulate(scenario)
     assert refused.status is flexjoint.Status.REFUSED and not refused.t.size
-    forced = flexjoint.simulate_arm_scenario(scenario, allow_uncertified=True)
+    forced = flexjoint.simulate(scenario, allow_uncertified=True)
     assert max(m.max_error_after for m in forced.joint_metrics()) > 1.0
     data["links"][1].update(mass=0.01, inertia=0.01 / 12)
     light = arm_scenario_from_mapping(data, "test")
     assert light.refusal is None
-    light_run = flexjoint.simulate_arm_scenario(light)
+    light_run = flexjoint.simulate(light)
     assert max(m.max_error_after for m in light_run.joint_metrics()) < 0.05
 
 
 @pytest.mark.parametrize("preset", ["two-link-position", "two-link-tracking"])
 def test_presets_pass_the_coupled_loop_check(preset: str) -> None:
-    verdict = flexjoint.load_arm_scenario(preset).coupled_check
+    verdict = flexjoint.load_scenario(preset).coupled_check
     assert verdict.unstable_fraction == 0.0 and verdict.largest_real_part < 0.0
 
 
@@ -518,16 +518,16 @@ def test_arm_runs_beyond_the_memory_budget_are_refused_before_allocating(
     scenario = arm_scenario_from_mapping(data, "test")
     monkeypatch.setenv("FLEXJOINT_MAX_MEMORY_GB", "0.1")
     with pytest.raises(ParameterError, match="GiB limit"):
-        flexjoint.simulate_arm_scenario(scenario)
+        flexjoint.simulate(scenario)
     data["duration"] = 1e7  # 1e10 steps: the step budget speaks first
     with pytest.raises(ParameterError, match="1e\\+10 steps"):
-        flexjoint.simulate_arm_scenario(arm_scenario_from_mapping(data, "test"))
+        flexjoint.simulate(arm_scenario_from_mapping(data, "test"))
 
 
 def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
     from flexjoint.analysis.arm_montecarlo import run_arm_study
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
+    scenario = flexjoint.load_scenario("two-link-position")
     eid = run_arm_study(scenario, 4, seed=2, design="uniform")
     pd = run_arm_study(scenario, 4, seed=2, design="uniform", controller="pd")
     draws = [c for c in eid.table.columns if c.startswith("mass_")]
@@ -645,14 +645,14 @@ def test_a_sampled_loop_is_checked_once_per_value() -> None:
     from flexjoint.control.discretize import Discretization
     from flexjoint.sim.arm_digital_build import _VERDICTS, arm_digital_controller, check_arm_loop
 
-    scenario = dataclasses.replace(flexjoint.load_arm_scenario("two-link-position"),
+    scenario = dataclasses.replace(flexjoint.load_scenario("two-link-position"),
                                    duration=2.0)
     first = arm_digital_controller(scenario, 2e-3, Discretization.FOH)
     count = len(_VERDICTS)
     second = arm_digital_controller(scenario, 2e-3, Discretization.FOH)
     assert len(_VERDICTS) == count and first is not second
-    verdict = check_arm_loop(second, scenario.nominal, scenario.duration)
-    assert verdict is check_arm_loop(first, scenario.nominal, scenario.duration)
+    verdict = check_arm_loop(second, scenario.arm, scenario.duration)
+    assert verdict is check_arm_loop(first, scenario.arm, scenario.duration)
     other = arm_digital_controller(scenario, 4e-3, Discretization.FOH)
     assert len(_VERDICTS) == count + 1
-    assert check_arm_loop(other, scenario.nominal, 2.0).spectral_radius != verdict.spectral_radius
+    assert check_arm_loop(other, scenario.arm, 2.0).spectral_radius != verdict.spectral_radius

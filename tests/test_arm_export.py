@@ -48,7 +48,7 @@ def _compile(directory: Path) -> ctypes.CDLL:
     return lib
 
 
-def _readings(scenario: flexjoint.ArmScenario, result: flexjoint.SimulationResult) -> tuple:
+def _readings(scenario: flexjoint.Scenario, result: flexjoint.SimulationResult) -> tuple:
     """Joint i's encoders (seed + i, as the run reads them) on the run's true angles, with
     NaN, ±inf and out-of-bound readings spliced in."""
     q, theta = np.empty_like(result.q), np.empty_like(result.theta)
@@ -72,7 +72,9 @@ def test_exported_arm_computes_the_python_torques(tmp_path: Path, preset: str) -
     :mod:`flexjoint.control.reference_form`), compiled without contraction."""
     scenario = flexjoint.load_scenario(preset)
     digital = flexjoint.digital_controller(scenario, 1e-3)
-    run = flexjoint.simulate(dataclasses.replace(scenario, sample_time=1e-3))
+    loop = flexjoint.DigitalSettings(1e-3, discretization=None, computation_delay=(
+        scenario.digital is not None and scenario.digital.computation_delay))
+    run = flexjoint.simulate(dataclasses.replace(scenario, digital=loop))
     assert run.ok
     q, theta = _readings(scenario, run)
     digital.reset(q[0], theta[0])

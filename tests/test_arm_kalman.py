@@ -32,10 +32,10 @@ def test_link_jerk_is_the_rate_of_the_link_acceleration() -> None:
     # reference: central differences (step 1e-6 s, error ~1e-9 on O(10-100) rates) of
     # a(q, θ) = M⁻¹(K(θ − q) − g) along q + t q̇, θ + t θ̇, the velocities the Kalman
     # filters report
-    scenario = flexjoint.load_arm_scenario(PRESET)
-    controller = arm_eid_controller(scenario.design)
+    scenario = flexjoint.load_scenario(PRESET)
+    controller = arm_eid_controller(scenario.arm_design)
     assert controller.law is ArmLaw.KALMAN_CONVERTER
-    arm, n = scenario.nominal, scenario.n
+    arm, n = scenario.arm, scenario.n
     H, G, Ic = arm.dynamics_coefficients()
     rng = np.random.default_rng(4)
     for _ in range(5):
@@ -57,21 +57,21 @@ def test_kalman_derivatives_pass_the_coupled_loop_check() -> None:
     # per-joint Kalman EID with its linear law fails this check at every point (+15 to +17
     # 1/s, test_arm_control); with the derivatives feeding the converter the nominal loop
     # is decoupled and every frozen point is stable
-    verdict = flexjoint.load_arm_scenario(PRESET).coupled_check
+    verdict = flexjoint.load_scenario(PRESET).coupled_check
     assert verdict.unstable_fraction == 0.0 and verdict.largest_real_part < 0.0
 
 
 def test_preset_tracks_and_the_estimate_cuts_the_error() -> None:
     # the tracker's start transient (two-link-tracking: 90 N·m on joint 1) is gone: the
     # Kalman filters start at the readings and differentiate nothing
-    scenario = flexjoint.load_arm_scenario(PRESET)
-    result = flexjoint.simulate_arm_scenario(scenario)
+    scenario = flexjoint.load_scenario(PRESET)
+    result = flexjoint.simulate(scenario)
     without = simulate_arm(
         scenario.true_arm,
-        arm_eid_controller(scenario.design, False),
+        arm_eid_controller(scenario.arm_design, False),
         scenario.references,
-        scenario.disturbances,
-        scenario.initial_state,
+        scenario.joint_disturbances,
+        scenario.initial_states,
         RunOptions(scenario.duration, scenario.output_step),
     )
     with_estimate = [m.max_error_after for m in result.joint_metrics()]
@@ -79,7 +79,7 @@ def test_preset_tracks_and_the_estimate_cuts_the_error() -> None:
     assert max(with_estimate) < 0.03
     assert all(b >= 5.0 * a for a, b in zip(with_estimate, no_estimate, strict=True))
     assert np.max(np.abs(result.tau)) < 30.0
-    tracker = flexjoint.simulate_arm_scenario(flexjoint.load_arm_scenario("two-link-tracking"))
+    tracker = flexjoint.simulate(flexjoint.load_scenario("two-link-tracking"))
     assert np.max(np.abs(tracker.tau)) > 80.0
 
 
@@ -89,19 +89,19 @@ def test_engine_matches_an_independent_stiff_solve() -> None:
     from arm_loop_numpy import closed_loop_rhs
     from scipy.integrate import solve_ivp
 
-    scenario = flexjoint.load_arm_scenario(PRESET)
-    controller = arm_eid_controller(scenario.design)
+    scenario = flexjoint.load_scenario(PRESET)
+    controller = arm_eid_controller(scenario.arm_design)
     n = scenario.n
     duration = 1.0
     result = simulate_arm(
         scenario.true_arm,
         controller,
         scenario.references,
-        scenario.disturbances,
-        scenario.initial_state,
+        scenario.joint_disturbances,
+        scenario.initial_states,
         RunOptions(duration, scenario.output_step),
     )
-    plant0 = np.array([s.as_array() for s in scenario.initial_state]).T.ravel()
+    plant0 = np.array([s.as_array() for s in scenario.initial_states]).T.ravel()
     x0 = np.concatenate([plant0, result.controller_states[0]])
     sol = solve_ivp(
         closed_loop_rhs(scenario, controller),
@@ -130,7 +130,7 @@ def test_bad_kalman_derivative_settings_name_the_key(edit, message: str) -> None
     data = _data()
     edit(data["controller"])
     with pytest.raises((ScenarioError, flexjoint.errors.ParameterError), match=message):
-        arm_scenario_from_mapping(data, "test").design  # noqa: B018 - designs on access
+        arm_scenario_from_mapping(data, "test").arm_design  # noqa: B018 - designs on access
 
 
 def test_digital_kalman_derivatives_follow_the_continuous_loop() -> None:
@@ -138,14 +138,14 @@ def test_digital_kalman_derivatives_follow_the_continuous_loop() -> None:
     # within 1e-3 rad of the continuous loop (measured 3.8e-4 rad; 8.4e-4 at 2 ms)
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
-    scenario = flexjoint.load_arm_scenario(PRESET)
+    scenario = flexjoint.load_scenario(PRESET)
     digital = flexjoint.digital_controller(scenario, 1e-3)
     assert digital.discrete.method.value == "foh"
     sampled = simulate_arm_sampled(
-        scenario.true_arm, digital, scenario.disturbances, scenario.initial_state,
+        scenario.true_arm, digital, scenario.joint_disturbances, scenario.initial_states,
         arm_run_options(scenario),
     )
-    continuous = flexjoint.simulate_arm_scenario(scenario)
+    continuous = flexjoint.simulate(scenario)
     assert sampled.ok
     assert np.max(np.abs(sampled.q - continuous.q)) < 1e-3
 
@@ -157,18 +157,18 @@ def test_sampled_check_refuses_where_the_forced_loop_diverges() -> None:
     from flexjoint.sim.arm_digital_build import arm_digital_controller
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
-    scenario = flexjoint.load_arm_scenario(PRESET)
+    scenario = flexjoint.load_scenario(PRESET)
     with pytest.raises(DesignError, match="cannot work"):
         flexjoint.digital_controller(scenario, 16e-3)
     forced = arm_digital_controller(scenario, 16e-3, Discretization.FOH, allow_unworkable=True)
     run = simulate_arm_sampled(
-        scenario.true_arm, forced, scenario.disturbances, scenario.initial_state,
+        scenario.true_arm, forced, scenario.joint_disturbances, scenario.initial_states,
         arm_run_options(scenario),
     )
     assert not run.ok
 
 
-def _variant(preset: str, edit) -> flexjoint.ArmScenario:
+def _variant(preset: str, edit) -> flexjoint.Scenario:
     text, source = read_scenario_text(preset)
     data = parse_toml(text, source)
     edit(data)
@@ -197,7 +197,7 @@ def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters
             data["controller"].pop(key)
         data["controller"]["filter"]["time_constant"] = 0.02
 
-    kalman = arm_run(flexjoint.load_arm_scenario("two-link-4096"))[2]
+    kalman = arm_run(flexjoint.load_scenario("two-link-4096"))[2]
     differentiated = arm_run(_variant("two-link-4096", tracker))[2]
     assert kalman["counts_per_revolution"] == 4096 and kalman["computation_delay"] is True
     for joint in kalman["joints"]:
@@ -240,6 +240,7 @@ def test_encoders_need_a_digital_loop(capsys: pytest.CaptureFixture[str], tmp_pa
 
     def continuous(data: dict) -> None:
         data["controller"].pop("sample_time")
+        data["controller"].pop("computation_delay")  # needs a sample time, as on a link
 
     path = _variant_file(tmp_path, "two-link-4096", continuous)
     assert cli.main(["simulate", str(path)]) == 2
@@ -271,25 +272,26 @@ def test_design_prints_the_chains_the_kalman_poles_and_the_coupled_check(
 
 
 def test_the_python_entry_runs_a_digital_scenario_as_the_command_does() -> None:
-    # simulate_arm_scenario on a scenario with [controller] sample_time runs its digital
-    # loop on its encoders, as flexjoint.simulate does for a single link
+    # flexjoint.simulate of an arm with [controller] sample_time runs its digital loop on
+    # its encoders, as it does for a single link
     from flexjoint.report.arm_run import arm_run
+    from flexjoint.sim.arm_dispatch import simulate_arm_scenario
 
-    scenario = flexjoint.load_arm_scenario("two-link-4096")
-    result = flexjoint.simulate_arm_scenario(scenario)
+    scenario = flexjoint.load_scenario("two-link-4096")
+    result = flexjoint.simulate(scenario)
     assert result.ok and np.allclose(np.diff(result.t), 1e-3)
     np.testing.assert_array_equal(result.q, arm_run(scenario)[0].q)
     with pytest.raises(flexjoint.errors.ParameterError, match="use_estimate=False"):
-        flexjoint.simulate_arm_scenario(scenario, use_estimate=False)
+        simulate_arm_scenario(scenario, use_estimate=False)
 
 
 def test_a_digital_run_reports_its_progress_and_is_unchanged_by_it() -> None:
     # 3 s at 1 kHz: 3000 samples, reported at 0, 1000, 2000 and the end
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
-    scenario = flexjoint.load_arm_scenario(PRESET)
+    scenario = flexjoint.load_scenario(PRESET)
     digital = flexjoint.digital_controller(scenario, 1e-3)
-    args = (scenario.true_arm, digital, scenario.disturbances, scenario.initial_state,
+    args = (scenario.true_arm, digital, scenario.joint_disturbances, scenario.initial_states,
             RunOptions(3.0))
     calls: list[tuple[int, int]] = []
     reported = simulate_arm_sampled(*args, progress=lambda done, total: calls.append((done, total)))
@@ -334,8 +336,8 @@ def test_digital_controller_of_an_arm_honours_its_scenario() -> None:
     in the call it takes the scenario's."""
     from flexjoint.sim.arm_digital_build import arm_digital_controller
 
-    scenario = flexjoint.load_arm_scenario("two-link-4096")
-    assert scenario.computation_delay and scenario.sample_time == 1e-3
+    scenario = flexjoint.load_scenario("two-link-4096")
+    assert scenario.digital.computation_delay and scenario.sample_time == 1e-3
     built = flexjoint.digital_controller(scenario)
     assert built.computation_delay and built.sample_time == 1e-3
     own = arm_digital_controller(scenario, 1e-3, computation_delay=True)
@@ -390,8 +392,9 @@ def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) 
     dims = box_dimensions(scenario)
     for _, row in study.table.iterrows():
         arm = drawn_arm(scenario, {(k, i): row[f"{k}_{i + 1}"] for k, i in dims})
-        run = simulate_arm_sampled(arm, digital, scenario.disturbances, scenario.initial_state,
-                                   arm_run_options(scenario), sensor=scenario.sensor)
+        run = simulate_arm_sampled(arm, digital, scenario.joint_disturbances,
+                                   scenario.initial_states, arm_run_options(scenario),
+                                   sensor=scenario.sensor)
         for j, m in enumerate(run.joint_metrics(0.25)):
             assert row[f"max_error_after_{j + 1}"] == m.max_error_after
             assert row[f"peak_torque_{j + 1}"] == m.peak_torque

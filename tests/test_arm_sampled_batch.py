@@ -27,11 +27,11 @@ def test_batch_rows_equal_single_runs_on_encoders() -> None:
     steps = {_substeps(arm, digital.sample_time) for arm in arms}
     assert len(steps) > 1
     options = RunOptions(0.5)
-    batch = simulate_arm_sampled_batch(arms, digital, scenario.disturbances,
-                                       scenario.initial_state, options, sensor=scenario.sensor)
+    batch = simulate_arm_sampled_batch(arms, digital, scenario.joint_disturbances,
+                                       scenario.initial_states, options, sensor=scenario.sensor)
     for r, arm in enumerate(arms):
-        single = simulate_arm_sampled(arm, digital, scenario.disturbances,
-                                      scenario.initial_state, options, sensor=scenario.sensor)
+        single = simulate_arm_sampled(arm, digital, scenario.joint_disturbances,
+                                      scenario.initial_states, options, sensor=scenario.sensor)
         assert batch.n_valid[r] == single.t.size and batch.statuses[r] is single.status
         np.testing.assert_array_equal(batch.q[r], single.q)
         np.testing.assert_array_equal(batch.theta[r], single.theta)
@@ -44,15 +44,15 @@ def test_a_diverging_row_stops_alone() -> None:
     from flexjoint.control.discretize import Discretization
     from flexjoint.sim.arm_digital_build import arm_digital_controller
 
-    scenario = flexjoint.load_arm_scenario("two-link-position")
+    scenario = flexjoint.load_scenario("two-link-position")
     forced = arm_digital_controller(scenario, 8e-3, Discretization.FOH, allow_unworkable=True)
     quiet = [flexjoint.Disturbances()] * 2
     options = RunOptions(scenario.duration)
-    single = simulate_arm_sampled(scenario.nominal, forced, quiet, scenario.initial_state,
+    single = simulate_arm_sampled(scenario.arm, forced, quiet, scenario.initial_states,
                                   options)
     assert not single.ok
-    batch = simulate_arm_sampled_batch([scenario.nominal] * 2, forced, quiet,
-                                       scenario.initial_state, options)
+    batch = simulate_arm_sampled_batch([scenario.arm] * 2, forced, quiet,
+                                       scenario.initial_states, options)
     assert batch.statuses == (single.status,) * 2
     assert batch.messages == (single.message,) * 2
     assert list(batch.n_valid) == [single.t.size] * 2
@@ -63,9 +63,9 @@ def test_bad_batches_are_refused() -> None:
     scenario = flexjoint.load_scenario("two-link-4096")
     digital = flexjoint.digital_controller(scenario)
     with pytest.raises(ParameterError, match="at least one arm"):
-        simulate_arm_sampled_batch([], digital, scenario.disturbances, scenario.initial_state,
-                                   RunOptions(0.1))
-    heavier = dataclasses.replace(scenario.nominal, g=1.6)
+        simulate_arm_sampled_batch([], digital, scenario.joint_disturbances,
+                                   scenario.initial_states, RunOptions(0.1))
+    heavier = dataclasses.replace(scenario.arm, g=1.6)
     with pytest.raises(ParameterError, match="same g"):
-        simulate_arm_sampled_batch([scenario.nominal, heavier], digital, scenario.disturbances,
-                                   scenario.initial_state, RunOptions(0.1))
+        simulate_arm_sampled_batch([scenario.arm, heavier], digital, scenario.joint_disturbances,
+                                   scenario.initial_states, RunOptions(0.1))

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from flexjoint import load_arm_scenario, load_scenario, simulate
+from flexjoint import load_scenario, simulate
 from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
 from flexjoint.errors import ParameterError, ScenarioError
 from flexjoint.model.actuator import DCMotor
@@ -206,13 +206,14 @@ def test_arm_engines_run_friction_and_a_dc_motor() -> None:
     data["actuator"] = {**data.get("actuator", {}), "type": "dc-motor", **QUANSER,
                         "gear_ratio": 700.0, "voltage_limit": 400.0}
     scenario = arm_scenario_from_mapping(data, source="two-link-4096")
-    assert scenario.motor is not None
+    assert scenario.actuator.motor is not None
     coulomb = scenario.disturbances[0].coulomb_vector()
     assert coulomb[1] == -0.6 and coulomb[3] == 1 / 0.05
     result = simulate(scenario)
     assert result.ok
     plain = simulate(dataclasses.replace(
-        scenario, motor=None, disturbances=load_arm_scenario("two-link-4096").disturbances))
+        scenario, actuator=dataclasses.replace(scenario.actuator, motor=None),
+        disturbances=load_scenario("two-link-4096").disturbances))
     assert np.max(np.abs(np.asarray(result.theta) - np.asarray(plain.theta))) > 1e-4
 
 
@@ -305,7 +306,7 @@ def test_an_arm_with_a_dc_motor_exports_its_drive(tmp_path) -> None:
     note = (tmp_path / "c" / "DRIVE.md").read_text(encoding="utf-8")
     assert "c.held[1][i]" in note and "d[FJ_JOINTS]" in note
     header = (tmp_path / "c" / "flexjoint_drive.h").read_text(encoding="utf-8")
-    assert f"#define FJ_DRIVE_B {scenario.motor.back_emf_damping!r}" in header
+    assert f"#define FJ_DRIVE_B {scenario.actuator.motor.back_emf_damping!r}" in header
 
 
 def test_the_continuous_arm_keeps_each_drive_within_its_voltage() -> None:
@@ -316,7 +317,7 @@ def test_the_continuous_arm_keeps_each_drive_within_its_voltage() -> None:
                         "voltage_limit": 12.0}
     data["friction"] = FRICTION
     scenario = arm_scenario_from_mapping(data, source="two-link-position")
-    motor = scenario.motor
+    motor = scenario.actuator.motor
     result = simulate(scenario, allow_uncertified=True)
     assert result.ok
     drive = np.asarray(result.tau) + motor.back_emf_damping * np.asarray(result.theta_dot)

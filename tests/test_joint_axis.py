@@ -95,9 +95,9 @@ def test_an_arm_batch_has_the_joint_axis_and_its_rows_metrics() -> None:
     from flexjoint.sim.arm_dispatch import arm_run_options
 
     arms = [drawn_arm(scenario, {}), drawn_arm(scenario, {("stiffness", 1): -0.2})]
-    controller = arm_eid_controller(scenario.design)
+    controller = arm_eid_controller(scenario.arm_design)
     options = arm_run_options(scenario)
-    parts = (controller, scenario.references, scenario.disturbances, scenario.initial_state,
+    parts = (controller, scenario.references, scenario.joint_disturbances, scenario.initial_states,
              options)
     batch = simulate_arm_batch(arms, *parts)
     assert isinstance(batch, BatchResult) and batch.joints == 2
@@ -124,7 +124,7 @@ def test_an_arm_study_report_draws_each_joint_and_its_worst() -> None:
     scenario = flexjoint.load_scenario("two-link-position")
     table = pd.DataFrame({
         "run": [0, 1, 2], "status": ["ok"] * 3, "meets_specification": [True, False, True],
-        **{f"{k}_{i}": [0.0, 0.1, -0.1] for k in scenario.uncertainty for i in (1, 2)},
+        **{f"{k}_{i}": [0.0, 0.1, -0.1] for k in scenario.arm_box for i in (1, 2)},
         "settling_time_1": [1.0, np.nan, 2.0], "settling_time_2": [1.5, 0.5, 1.0],
         "max_error_after_1": [0.01, 0.03, 0.02], "max_error_after_2": [0.02, 0.01, 0.04],
         "peak_torque_1": [10.0, 20.0, 30.0], "peak_torque_2": [5.0, 6.0, 7.0],
@@ -174,10 +174,10 @@ def test_batch_entries_refuse_plants_of_the_other_kind() -> None:
     with pytest.raises(ParameterError, match="ArmParameters of 2 links"):
         simulate_batch(arm, [link.plant])
     with pytest.raises(ParameterError, match="per-joint disturbances on every arm"):
-        simulate_batch(arm, [arm.nominal], [flexjoint.Disturbances()])
+        simulate_batch(arm, [arm.arm], [flexjoint.Disturbances()])
     with pytest.raises(ParameterError, match="at least one plant"):
         simulate_batch(arm, [])
     with pytest.raises(ParameterError, match="PlantParameters for a single-link scenario"):
-        simulate_batch(link, [arm.nominal])
+        simulate_batch(link, [arm.arm])
     with pytest.raises(ParameterError, match="PlantParameters for a single-link scenario"):
-        simulate_plant(link, arm.nominal)
+        simulate_plant(link, arm.arm)

@@ -168,9 +168,8 @@ def test_bad_kalman_derivative_settings_are_refused() -> None:
 
 def test_an_arm_reads_the_tracker_and_says_so() -> None:
     from flexjoint.control.registry import entry_named
-    from flexjoint.scenario_files import load_arm_scenario
 
-    arm = load_arm_scenario("two-link-position").nominal
+    arm = flexjoint.load_scenario("two-link-position").arm
     kalman = {"measurement": FLMeasurement.KALMAN, "kalman": KALMAN}
     for name, settings in (("fl", FLSettings(**kalman)), ("smc", SMCSettings(**kalman))):
         build = entry_named(name).build_arm

@@ -105,7 +105,7 @@ def test_one_link_arm_has_the_single_link_margins(preset: str) -> None:
     scenario = flexjoint.load_scenario(preset)
     single = input_margins(scenario)
     design = ArmEIDDesign.from_settings(ArmParameters.from_single_link(scenario.nominal),
-                                        scenario.controller, [scenario.reference])
+                                        scenario.controller, scenario.references)
     loop = joint_loop(arm_open_loop(arm_eid_controller(design), np.array([single.angle])), 0)
     arm = margins_of(loop, single.angle)
     for key in ("gain_margin", "phase_margin", "gain_crossover", "phase_crossover"):
@@ -150,7 +150,7 @@ def test_analyze_of_an_arm_gives_each_joints_margins(tmp_path: Path, capsys) -> 
         m = joint["input_margins"]
         assert m["phase_margin"] > 30.0 and m["delay_margin"] > 2 * scenario.sample_time
     angles = np.array([j["input_margins"]["angle"] for j in data["joints"]])
-    P = arm_open_loop(arm_eid_controller(scenario.design), angles)
+    P = arm_open_loop(arm_eid_controller(scenario.arm_design), angles)
     assert np.max(np.linalg.eigvals(P.A + P.B @ P.C).real) < 0.0
     for name in ("margins.png", "poles.png", "analysis.md", "report.html"):
         assert (out / name).stat().st_size > 0

@@ -18,7 +18,7 @@ LAYERS = (
     ("parts", ("model", "reference", "specification", "solver")),
     ("design", ("design",)),
     ("control", ("control",)),
-    ("scenario data", ("scenario", "arm_scenario")),
+    ("scenario data", ("scenario", "scenario_joints")),
     ("scenario files", ("scenario_toml", "arm_scenario_toml", "scenario_files", "scenarios")),
     ("sim", ("sim",)),
     ("analysis", ("analysis",)),

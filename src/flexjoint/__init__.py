@@ -21,7 +21,6 @@ from ._version import __version__ as __version__
 if TYPE_CHECKING:
     from .analysis.metrics import Metrics as Metrics
     from .analysis.metrics import compute_metrics as compute_metrics
-    from .arm_scenario import ArmScenario as ArmScenario
     from .control.arm_base import ArmController as ArmController
     from .control.arm_eid import arm_eid_controller as arm_eid_controller
     from .control.base import Controller as Controller
@@ -79,11 +78,9 @@ if TYPE_CHECKING:
     from .reference import RestToRest as RestToRest
     from .reference import SetPoint as SetPoint
     from .scenario import Scenario as Scenario
-    from .scenario_files import load_arm_scenario as load_arm_scenario
     from .scenario_files import load_scenario as load_scenario
     from .scenario_files import preset_names as preset_names
     from .sim.arm import simulate_arm as simulate_arm
-    from .sim.arm_dispatch import simulate_arm_scenario as simulate_arm_scenario
     from .sim.digital_build import digital_controller as digital_controller
     from .sim.dispatch import simulate as simulate
     from .sim.dispatch import simulate_sampled as simulate_sampled
@@ -97,13 +94,10 @@ _EXPORTS = {
     "ArmPerturbation": ".model.arm",
     "Joint": ".model.arm",
     "Link": ".model.arm",
-    "ArmScenario": ".arm_scenario",
-    "load_arm_scenario": ".scenario_files",
     "ArmEIDDesign": ".design.arm_eid",
     "ArmController": ".control.arm_base",
     "arm_eid_controller": ".control.arm_eid",
     "simulate_arm": ".sim.arm",
-    "simulate_arm_scenario": ".sim.arm_dispatch",
     "Metrics": ".analysis.metrics",
     "compute_metrics": ".analysis.metrics",
     "Controller": ".control.base",
@@ -191,7 +185,6 @@ __all__ = [
     "ArmEIDDesign",
     "ArmParameters",
     "ArmPerturbation",
-    "ArmScenario",
     "Constant",
     "Controller",
     "ControllerEntry",
@@ -249,13 +242,11 @@ __all__ = [
     "compute_metrics",
     "digital_controller",
     "eid_controller",
-    "load_arm_scenario",
     "load_scenario",
     "on_nominal",
     "preset_names",
     "register_controller",
     "simulate",
     "simulate_arm",
-    "simulate_arm_scenario",
     "simulate_sampled",
 ]

@@ -1,4 +1,4 @@
-"""Arm scenario files: the TOML layout of an n-link arm, read into an :class:`ArmScenario`.
+"""Arm scenario files: the TOML layout of an n-link arm, read into an :class:`Scenario`.
 
 Layout (see the shipped ``two-link-*`` presets)::
 
@@ -36,15 +36,18 @@ from typing import Any
 
 from ._io import quote
 from ._schema import Key, Table, describe, read_dataclass
-from .arm_scenario import UNCERTAIN_FIELDS, ArmScenario
+from .control.digital import DigitalSettings
 from .control.discretize import Discretization
 from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
+from .model.actuator import ActuatorDynamics
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
 from .model.plant import InitialState
 from .model.sensors import SensorModel
+from .scenario import Scenario
+from .scenario_joints import UNCERTAIN_FIELDS
 from .scenario_toml import (
     MOTOR,
     controller_settings,
@@ -54,6 +57,7 @@ from .scenario_toml import (
     read_with_source,
     reference_from,
 )
+from .solver import SolverOptions
 from .specification import Specification
 
 TOP = {
@@ -86,8 +90,8 @@ def is_arm_mapping(data: Mapping[str, object]) -> bool:
     return "links" in data
 
 
-def arm_scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") -> ArmScenario:
-    """Validate parsed TOML and build the :class:`ArmScenario`.
+def arm_scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") -> Scenario:
+    """Validate parsed TOML and build the :class:`Scenario`.
 
     Raises
     ------
@@ -97,7 +101,7 @@ def arm_scenario_from_mapping(data: Mapping[str, object], source: str = "scenari
     return read_with_source(_build, data, source)
 
 
-def _build(root: Table, source: str) -> ArmScenario:
+def _build(root: Table, source: str) -> Scenario:
     top = root.read(TOP)
     links = tuple(read_dataclass(Link, table) for table in top["links"])
     n = len(links)
@@ -138,43 +142,28 @@ def _build(root: Table, source: str) -> ArmScenario:
         {k: v for k, v in actuator_table.data.items() if k not in MOTOR}, actuator_table.path
     ).read({"torque_limit": Key(float)})
     if motor is not None:
-        fields_motor: dict[str, Any] = {"motor": motor}
         actuator.setdefault("torque_limit", motor.stall_torque)
-    else:
-        fields_motor = {}
     friction = friction_from(_optional(top, "friction"))
     fields: dict[str, Any] = {
         key: top[key] for key in ("description", "duration", "output_step") if key in top
     }
-    if "step" in solver:
-        fields["step"] = solver["step"]
-    if "state_bound" in solver:
-        fields["state_bound"] = solver["state_bound"]
+    fields["solver"] = SolverOptions(**solver)
     if "after" in metrics:
         fields["metrics_after"] = metrics["after"]
     if "settling_band" in metrics:
         fields["settling_band"] = metrics["settling_band"]
     fields.update(actuator)
-    fields.update(fields_motor)
-    if "discretization" in fields_loop:
-        method = fields_loop["discretization"]
-        allowed = [m.value for m in Discretization]
-        if method not in allowed:
-            raise ScenarioError(
-                f"scenario key {quote(controller.key_path('discretization'))} must be one of "
-                f"{', '.join(allowed)}, got {describe(method)}"
-            )
-        fields_loop["discretization"] = Discretization(method)
-    fields.update(fields_loop)
+    fields["actuator"] = ActuatorDynamics(motor=motor)
+    fields["digital"] = _digital_loop(loop, fields_loop)
     if "sensor" in top:
         fields["sensor"] = read_dataclass(SensorModel, top["sensor"])
     if "uncertainty" in top:
         fields["uncertainty"] = top["uncertainty"].read({f: Key(float) for f in UNCERTAIN_FIELDS})
-    return ArmScenario(
+    return Scenario(
         name=top.get("name", source),
-        nominal=nominal,
+        plant=nominal,
         perturbation=perturbation,
-        references=tuple(reference_from(t) for t in _one_each(top, "reference", n)),
+        reference=tuple(reference_from(t) for t in _one_each(top, "reference", n)),
         disturbances=tuple(
             friction.added_to(disturbances_from(t)) for t in _one_each(top, "disturbance", n)
         ),
@@ -186,6 +175,30 @@ def _build(root: Table, source: str) -> ArmScenario:
         specification=read_dataclass(Specification, _optional(top, "specification")),
         **fields,
     )
+
+
+def _digital_loop(loop: Table, fields: dict[str, Any]) -> DigitalSettings | None:
+    """The digital loop of an arm's ``[controller]``; without ``discretization`` the
+    first that works at the sample time (``None`` in the settings)."""
+    if "sample_time" not in fields:
+        extra = [k for k in fields if k != "sample_time"]
+        if extra:
+            raise ScenarioError(
+                f"scenario key {quote(loop.key_path(extra[0]))} needs "
+                f"{quote(loop.key_path('sample_time'))} (a digital loop)"
+            )
+        return None
+    method = fields.get("discretization")
+    if method is not None:
+        allowed = [m.value for m in Discretization]
+        if method not in allowed:
+            raise ScenarioError(
+                f"scenario key {quote(loop.key_path('discretization'))} must be one of "
+                f"{', '.join(allowed)}, got {describe(method)}"
+            )
+        method = Discretization(method)
+    return DigitalSettings(sample_time=fields["sample_time"], discretization=method,
+                           computation_delay=fields.get("computation_delay", False))
 
 
 DERIVATIVES = ("tracker", "kalman")

@@ -25,7 +25,6 @@ from .errors import DesignError, FlexjointError, ParameterError, ScenarioError
 from .scenario_files import preset_description, preset_names
 
 if TYPE_CHECKING:
-    from .arm_scenario import ArmScenario
     from .scenario import Scenario
 
 BUILT_IN_CONTROLLERS = "eid,pd,fl,fl-oracle,eso,smc"
@@ -366,7 +365,7 @@ def _identify(args: argparse.Namespace) -> int:
     return 0
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario | ArmScenario:
+def load_scenario(name_or_path: str | Path) -> Scenario:
     """:func:`flexjoint.scenario_files.load_scenario`, imported when a command needs it."""
     from .scenario_files import load_scenario as load
 
@@ -376,10 +375,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario | ArmScenario:
 def _link_scenario(name_or_path: str | Path, command: str, reason: str) -> Scenario:
     """A single-link scenario for ``flexjoint command``; an arm file is refused with
     ``reason``."""
-    from .scenario import Scenario
-
     scenario = load_scenario(name_or_path)
-    if not isinstance(scenario, Scenario):
+    if scenario.is_arm:
         raise ScenarioError(f"{scenario.name}: flexjoint {command} {reason}")
     return scenario
 
@@ -502,9 +499,8 @@ def _design(scenario_name: str, as_json: bool) -> int:
 def _design_arm(scenario_name: str, as_json: bool) -> int:
     """Exit 0 whether or not the design is certified: the verdict is the output."""
     from .report.arm_design import arm_design_lines, arm_design_summary
-    from .scenario_files import load_arm_scenario
 
-    summary = arm_design_summary(load_arm_scenario(scenario_name))
+    summary = arm_design_summary(load_scenario(scenario_name))
     if as_json:
         print(json.dumps(summary))
     else:
@@ -605,9 +601,8 @@ def _simulate_arm(
     allow: bool, after: float | None = None,
 ) -> int:
     from .report.arm_run import arm_run, write_arm_run
-    from .scenario_files import load_arm_scenario
 
-    scenario = load_arm_scenario(scenario_name)
+    scenario = load_scenario(scenario_name)
     if after is not None:
         scenario = dataclasses.replace(scenario, metrics_after=after)
     refusal = scenario.refusal
@@ -760,11 +755,10 @@ def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path 
         arm_refusals,
         write_arm_comparison,
     )
-    from .scenario_files import load_arm_scenario
 
     text = ",".join(ARM_CONTROLLERS) if controllers == BUILT_IN_CONTROLLERS else controllers
     names = parse_arm_controllers(text)
-    scenario = load_arm_scenario(scenario_name)
+    scenario = load_scenario(scenario_name)
     with _arm_sample_bar(scenario.name) as samples:
         runs = compare_arm(scenario, names,
                            progress=lambda what: print(f"running {what}", file=sys.stderr),
@@ -786,11 +780,10 @@ def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path 
 
 
 def _analyze(scenario_name: str, out: Path) -> int:
-    from .arm_scenario import ArmScenario
     from .report.design import write_analysis
 
     scenario = load_scenario(scenario_name)
-    if isinstance(scenario, ArmScenario):
+    if scenario.is_arm:
         return _analyze_arm(scenario, out)
     data = write_analysis(scenario, out)
     margins = data["input_margins"]
@@ -837,7 +830,7 @@ def _print_margins(where: str, margins: dict[str, Any]) -> None:
 
 
 def _tune_arm(
-    scenario: ArmScenario, text: str, budget: int, seed: int, out: Path, tolerance: float
+    scenario: Scenario, text: str, budget: int, seed: int, out: Path, tolerance: float
 ) -> int:
     from tqdm import tqdm
 
@@ -909,11 +902,9 @@ def _tune(
     _check_search(budget, seed, torque_noise)
     if not 0.0 <= tolerance <= 1.0:
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
-    from .scenario import Scenario
-
     text, _ = read_scenario_text(scenario_name)
     scenario = load_scenario(scenario_name)
-    if not isinstance(scenario, Scenario):
+    if scenario.is_arm:
         if robust or math.isfinite(torque_noise):
             raise FlexjointError(
                 f"--robust and --torque-noise score a single link's plants; "
@@ -971,7 +962,6 @@ def _tune(
 
 
 def _export(scenario_name: str, sample_time: float | None, out: Path, name: str) -> int:
-    from .arm_scenario import ArmScenario
     from .control.arm_digital import ArmDigitalController
     from .export.c_export import check_out, check_prefix, export_digital_controller
 
@@ -981,12 +971,12 @@ def _export(scenario_name: str, sample_time: float | None, out: Path, name: str)
         raise FlexjointError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
     scenario = load_scenario(scenario_name)
     paths, ctrl = export_digital_controller(scenario, out, sample_time, name)
-    if isinstance(ctrl, ArmDigitalController) or isinstance(scenario, ArmScenario):
-        assert isinstance(ctrl, ArmDigitalController) and isinstance(scenario, ArmScenario)
+    if isinstance(ctrl, ArmDigitalController) or scenario.is_arm:
+        assert isinstance(ctrl, ArmDigitalController) and scenario.is_arm
         method, Ts, own = ctrl.discrete.method.value, ctrl.sample_time, scenario.sample_time
         how = "the first of foh, tustin and zoh whose sampled loop works at this Ts"
     else:
-        method, Ts = ctrl.settings.discretization.value, ctrl.settings.sample_time
+        method, Ts = ctrl.method.value, ctrl.settings.sample_time
         own = None if scenario.digital is None else scenario.digital.sample_time
         how = "the scenario's" if scenario.digital is not None else (
             "the first of zoh, foh and tustin whose sampled loop works at this Ts: the "
@@ -1062,9 +1052,8 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
     from .analysis.arm_montecarlo import ARM_CHUNK, DIGITAL_ARM_CHUNK, ArmPlan, arm_study
     from .analysis.montecarlo import MAX_CHUNKS, execute
     from .report.arm_montecarlo import write_arm_study
-    from .scenario_files import load_arm_scenario
 
-    scenario = load_arm_scenario(args.scenario)
+    scenario = load_scenario(args.scenario)
     if scenario.refusal is not None:  # before anything is written, as for a single link
         print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)
         return EXIT_FAILED_RUN

@@ -7,9 +7,10 @@ presets ship in ``flexjoint/scenarios``) or built in Python.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from .control.registry import DesignContext, controller_names, eid_observer_desi
 from .design.cache import eid_design, loop_certificate
 from .design.certificate import StabilityCertificate
 from .design.eid import EIDDesign, EIDSettings
+from .design.kalman import KalmanWeights
 from .design.observer_eid import (
     LoopCheck,
     ObserverCertificate,
@@ -28,14 +30,20 @@ from .design.observer_eid import (
 )
 from .errors import ScenarioError
 from .model.actuator import ActuatorDynamics
+from .model.arm import ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .model.sensors import SensorModel
 from .model.uncertainty import UncertaintySet
 from .reference import Reference, first_time_beyond, reference_beyond_message
+from .scenario_joints import joint_fields
 from .solver import SolverOptions
 from .specification import Specification
+
+if TYPE_CHECKING:
+    from .control.arm_loop_check import CoupledLoopVerdict
+    from .design.arm_eid import ArmEIDDesign
 
 
 @dataclass(frozen=True)
@@ -99,13 +107,13 @@ class Scenario:
         What a run must achieve to meet the specification (``[specification]``).
     """
 
-    plant: PlantParameters
-    reference: Reference
+    plant: PlantParameters | ArmParameters
+    reference: Reference | tuple[Reference, ...]
     controller: Any
     name: str = "scenario"
-    perturbation: Perturbation = field(default_factory=Perturbation)
-    initial_state: InitialState = field(default_factory=InitialState)
-    disturbances: Disturbances = field(default_factory=Disturbances)
+    perturbation: Perturbation | ArmPerturbation = field(default_factory=Perturbation)
+    initial_state: InitialState | tuple[InitialState, ...] = field(default_factory=InitialState)
+    disturbances: Disturbances | tuple[Disturbances, ...] = field(default_factory=Disturbances)
     duration: float = 20.0
     output_step: float = 1e-3
     torque_limit: float = math.inf
@@ -117,10 +125,16 @@ class Scenario:
     digital: DigitalSettings | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     actuator: ActuatorDynamics = field(default_factory=ActuatorDynamics)
-    uncertainty: UncertaintySet | None = None
+    uncertainty: UncertaintySet | Mapping[str, float] | None = None
     specification: Specification = field(default_factory=Specification)
+    derivatives: KalmanWeights | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.plant, ArmParameters):
+            if self.perturbation == Perturbation():
+                object.__setattr__(self, "perturbation", ArmPerturbation())
+            for key, value in joint_fields(self.plant, vars(self)).items():
+                object.__setattr__(self, key, value)
         self._check_types()
         object.__setattr__(self, "duration", positive("duration", self.duration))
         object.__setattr__(self, "output_step", positive("output_step", self.output_step))
@@ -137,39 +151,54 @@ class Scenario:
                 f"metrics.settling_band must lie in (0, 1), got {self.settling_band!r}"
             )
         object.__setattr__(self, "metrics_after", non_negative("metrics.after", self.metrics_after))
+        if self.is_arm:
+            self.true_arm  # noqa: B018 - a perturbation that makes a parameter <= 0 fails here
         bound = self.solver.state_bound
-        for key, value in zip(
-            ("q", "theta", "q_dot", "theta_dot"), self.initial_state.as_array(), strict=True
+        for i, (initial, reference) in enumerate(
+            zip(self.initial_states, self.references, strict=True)
         ):
-            if abs(value) > bound:
+            at = f"[{i}]" if self.is_arm else ""
+            for key, value in zip(
+                ("q", "theta", "q_dot", "theta_dot"), initial.as_array(), strict=True
+            ):
+                if abs(value) > bound:
+                    raise ScenarioError(
+                        f"initial_state{at}.{key} = {value:g} lies beyond solver.state_bound "
+                        f"({bound:g}): the run would stop at once"
+                    )
+            beyond = first_time_beyond(reference, self.duration, bound)
+            if beyond is not None:
                 raise ScenarioError(
-                    f"initial_state.{key} = {value:g} lies beyond solver.state_bound "
-                    f"({bound:g}): the run would stop at once"
+                    reference_beyond_message(f"reference{at}", reference, beyond, bound)
                 )
-        beyond = first_time_beyond(self.reference, self.duration, bound)
-        if beyond is not None:
-            raise ScenarioError(
-                reference_beyond_message("reference", self.reference, beyond, bound)
-            )
+
+    def __hash__(self) -> int:
+        # an arm's perturbation and box hold mappings: hashed by what identifies a scenario
+        return hash((self.name, self.plant, self.reference, self.controller, self.duration))
 
     def _check_types(self) -> None:
         """Each part of its type, as the scenario-file reader checks (the field named)."""
+        arm = self.is_arm
         parts: dict[str, type | tuple[type, ...]] = {
-            "plant": PlantParameters,
-            "reference": Reference,
-            "perturbation": Perturbation,
-            "initial_state": InitialState,
-            "disturbances": Disturbances,
             "solver": SolverOptions,
             "sensor": SensorModel,
             "actuator": ActuatorDynamics,
             "specification": Specification,
             "digital": (DigitalSettings, type(None)),
-            "uncertainty": (UncertaintySet, type(None)),
+            "derivatives": (KalmanWeights, type(None)),
             "name": str,
             "description": str,
             "allow_uncertified": bool,
         }
+        if not arm:
+            parts |= {
+                "plant": (PlantParameters, ArmParameters),
+                "reference": Reference,
+                "perturbation": Perturbation,
+                "initial_state": InitialState,
+                "disturbances": Disturbances,
+                "uncertainty": (UncertaintySet, type(None)),
+            }
         for name, kind in parts.items():
             value = getattr(self, name)
             if not isinstance(value, kind):
@@ -181,6 +210,13 @@ class Scenario:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ScenarioError(f"Scenario.{name} must be a number, got {describe(value)}")
+        if arm:
+            return
+        if self.derivatives is not None:
+            raise ScenarioError(
+                "Scenario.derivatives (Kalman derivatives per chain) belongs to an arm's "
+                "tracker chains; a single link's Kalman estimator is ObserverEIDSettings"
+            )
         try:
             entry_for(self.controller)
         except ScenarioError:
@@ -191,26 +227,163 @@ class Scenario:
             ) from None
 
     @property
+    def is_arm(self) -> bool:
+        """Whether the plant is an n-link arm (:class:`~flexjoint.model.arm.ArmParameters`,
+        a file with ``[[links]]``), run by the arm engines; a single link's
+        :class:`~flexjoint.model.params.PlantParameters` runs the paper's engines."""
+        return isinstance(self.plant, ArmParameters)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (1 for a single link)."""
+        return self.plant.n if isinstance(self.plant, ArmParameters) else 1
+
+    @property
+    def references(self) -> tuple[Reference, ...]:
+        """One reference per joint."""
+        ref = self.reference
+        return ref if isinstance(ref, tuple) else (ref,)
+
+    @property
+    def initial_states(self) -> tuple[InitialState, ...]:
+        """One initial state per joint."""
+        x0 = self.initial_state
+        return x0 if isinstance(x0, tuple) else (x0,)
+
+    @property
+    def joint_disturbances(self) -> tuple[Disturbances, ...]:
+        """One set of disturbances per joint."""
+        d = self.disturbances
+        return d if isinstance(d, tuple) else (d,)
+
+    @property
+    def sample_time(self) -> float | None:
+        """Ts of the digital loop, s, or ``None`` for a continuous loop."""
+        return None if self.digital is None else self.digital.sample_time
+
+    @property
+    def arm(self) -> ArmParameters:
+        """The nominal model as an arm: the plant of an arm scenario, the one-link arm
+        of a single link's (:meth:`ArmParameters.from_single_link`)."""
+        plant = self.plant
+        return plant if isinstance(plant, ArmParameters) else ArmParameters.from_single_link(plant)
+
+    @cached_property
+    def true_arm(self) -> ArmParameters:
+        """The perturbed arm the runs integrate (for a single link, its one-link arm)."""
+        if isinstance(self.plant, PlantParameters):
+            return ArmParameters.from_single_link(self.true_plant)
+        assert isinstance(self.perturbation, ArmPerturbation)
+        return self.perturbation.apply(self.plant)
+
+    @property
+    def arm_box(self) -> Mapping[str, float]:
+        """An arm's Monte Carlo box: ± relative fraction per
+        :data:`~flexjoint.scenario_joints.UNCERTAIN_FIELDS` key, drawn independently for
+        every link and joint (empty without ``[uncertainty]``).
+
+        Raises
+        ------
+        ScenarioError
+            For a single link, whose box is the :class:`UncertaintySet` in ``uncertainty``.
+        """
+        box = self.uncertainty
+        if not self.is_arm:
+            raise ScenarioError(
+                f"{self.name} is a single link: its box is Scenario.uncertainty (an "
+                "UncertaintySet)"
+            )
+        assert box is None or isinstance(box, Mapping)
+        return {} if box is None else box
+
+    @property
+    def uncertainty_set(self) -> UncertaintySet | None:
+        """A single link's Monte Carlo box (``uncertainty``); an arm's is :attr:`arm_box`."""
+        box = self.uncertainty
+        if self.is_arm:
+            raise ScenarioError(
+                f"{self.name} is an arm of {self.n} joints: its box is Scenario.arm_box"
+            )
+        assert box is None or isinstance(box, UncertaintySet)
+        return box
+
+    @cached_property
+    def arm_design(self) -> ArmEIDDesign:
+        """Per-joint EID designs on the nominal arm (arms only)."""
+        from .design.arm_eid import ArmEIDDesign
+
+        return ArmEIDDesign.from_settings(self.arm, self.controller, self.references,
+                                          self.derivatives)
+
+    @cached_property
+    def coupled_check(self) -> CoupledLoopVerdict:
+        """An arm's coupled loop: local stability along the references
+        (:mod:`flexjoint.control.arm_loop_check`)."""
+        from .control.arm_eid import arm_eid_controller
+        from .control.arm_loop_check import check_coupled_loop
+
+        return check_coupled_loop(arm_eid_controller(self.arm_design), self.arm,
+                                  self.references, self.duration)
+
+    @cached_property
+    def refusal(self) -> str | None:
+        """Why an arm's EID design may not run (a chain's certificate or the coupled
+        loop), or None."""
+        certificates: tuple[StabilityCertificate | ObserverCertificate, ...] = (
+            self.arm_design.certificates
+        )
+        reasons = [
+            f"joint {i + 1}: {'; '.join(c.failures())}"
+            for i, c in enumerate(certificates)
+            if not c.certified
+        ]
+        verdict = self.coupled_check
+        if verdict.unworkable:
+            reasons.append(
+                f"the coupled loop is unstable at {verdict.unstable_fraction:.0%} of the "
+                f"checked points (largest real part {verdict.largest_real_part:+.3g} 1/s at "
+                f"t = {verdict.time:g} s)"
+            )
+        return f"{self.name}: " + "; ".join(reasons) if reasons else None
+
+    @property
     def nominal(self) -> PlantParameters:
-        """The nominal model the controller is designed from (the ``plant`` field)."""
-        return self.plant
+        """A single link's nominal model, the controller is designed from (the ``plant``
+        field); an arm's is :attr:`arm`."""
+        return self._link(self.plant, "arm")
 
     @cached_property
     def true_plant(self) -> PlantParameters:
-        """Perturbed parameters the simulation uses, e.g. (48)."""
-        return self.perturbation.apply(self.plant)
+        """A single link's perturbed parameters the simulation uses, e.g. (48); an arm's
+        are :attr:`true_arm`."""
+        plant = self._link(self.plant, "true_arm")
+        assert isinstance(self.perturbation, Perturbation)
+        return self.perturbation.apply(plant)
+
+    def _link(self, plant: PlantParameters | ArmParameters, instead: str) -> PlantParameters:
+        if not isinstance(plant, PlantParameters):
+            raise ScenarioError(
+                f"{self.name} is an arm of {self.n} joints: its model is Scenario.{instead}"
+            )
+        return plant
 
     @property
     def design(self) -> EIDDesign | ObserverEIDDesign:
         """The EID design from the nominal model; ``.certificate`` holds (45)-(47)
         (``estimator = "tracker"``) or the loop check of the Kalman estimator.
-        Designs are remembered by value (:mod:`flexjoint.design.cache`).
+        Designs are remembered by value (:mod:`flexjoint.design.cache`). An arm's
+        per-joint designs are :attr:`arm_design`.
 
         Raises
         ------
         ScenarioError
-            If the scenario's controller is not EID.
+            If the scenario's controller is not EID, or the plant is an arm.
         """
+        if not isinstance(self.plant, PlantParameters):
+            raise ScenarioError(
+                f"{self.name} is an arm of {self.n} joints: its per-joint EID designs are "
+                "Scenario.arm_design"
+            )
         if isinstance(self.controller, ObserverEIDSettings):
             return eid_observer_design(self.plant, self.controller, self.design_context)
         if not isinstance(self.controller, EIDSettings):
@@ -238,7 +411,8 @@ class Scenario:
         if angle is not None:
             angles: tuple[float, ...] = (float(angle),)
         else:
-            q_d = self.reference.evaluate(np.linspace(0.0, self.duration, 201))[0]
+            self._link(self.plant, "arm_design")  # an arm's chains check their own loops
+            q_d = self.references[0].evaluate(np.linspace(0.0, self.duration, 201))[0]
             spread = float(np.ptp(q_d))
             angles = (float(q_d[-1]),) if spread < 1e-9 else tuple(map(float, q_d))
         digital = self.digital
@@ -258,7 +432,7 @@ class Scenario:
         angle = None
         if (isinstance(self.controller, ObserverEIDSettings)
                 and self.controller.linearization_angle is None):
-            q_d = self.reference.evaluate(np.linspace(0.0, LINEARIZATION_HORIZON, 2001))[0]
+            q_d = self.references[0].evaluate(np.linspace(0.0, LINEARIZATION_HORIZON, 2001))[0]
             angle = float(np.arccos(np.clip(np.mean(np.cos(q_d)), -1.0, 1.0)))
         return DesignContext(
             noise_sample_time=None if self.digital is None else self.digital.sample_time,

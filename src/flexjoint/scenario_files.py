@@ -11,7 +11,6 @@ from ._io import parse_toml, quote, read_text
 from .errors import ParameterError, ScenarioError
 
 if TYPE_CHECKING:
-    from .arm_scenario import ArmScenario
     from .scenario import Scenario
 
 PRESET_PACKAGE = "flexjoint.scenarios"
@@ -30,13 +29,12 @@ def preset_description(name: str) -> str:
     return description if isinstance(description, str) else ""
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario | ArmScenario:
+def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a preset by name (see :func:`preset_names`) or a TOML file by path.
 
-    A file with ``[[links]]`` is an n-link arm and gives an
-    :class:`~flexjoint.arm_scenario.ArmScenario`; any other file is a single link
-    and gives a :class:`~flexjoint.scenario.Scenario`. Both run with
-    :func:`flexjoint.simulate`.
+    Either layout gives a :class:`~flexjoint.scenario.Scenario`: a file with
+    ``[[links]]`` an n-link arm (``scenario.is_arm``, ``scenario.n`` joints), any
+    other file a single link (n = 1). Both run with :func:`flexjoint.simulate`.
 
     Raises
     ------
@@ -63,27 +61,9 @@ def load_link_scenario(name_or_path: str | Path, command: str) -> Scenario:
     """:func:`load_scenario` for code that serves one link only; ``command`` names it in
     the refusal of an arm file."""
     scenario = load_scenario(name_or_path)
-    from .scenario import Scenario
-
-    if not isinstance(scenario, Scenario):
+    if scenario.is_arm:
         raise ScenarioError(f"{scenario.name}: {command} serves single-link scenarios only")
     return scenario
-
-
-def load_arm_scenario(name_or_path: str | Path) -> ArmScenario:
-    """Load an n-link arm scenario (a TOML file with ``[[links]]``) by preset name or path.
-
-    Raises
-    ------
-    ScenarioError
-        As :func:`load_scenario`; also for a single-link file.
-    """
-    from .arm_scenario_toml import arm_scenario_from_mapping
-
-    data, source = _parsed(name_or_path)
-    if "links" not in data:
-        raise ScenarioError(f"{source} is a single-link scenario; load it with load_scenario")
-    return arm_scenario_from_mapping(data, source=source)
 
 
 def is_arm_scenario(name_or_path: str | Path) -> bool:

@@ -21,12 +21,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_eid import arm_eid_controller
 from ..control.registry import controller_names, entry_named
 from ..errors import DesignError, ScenarioError
 from ..model.disturbance import Disturbances
+from ..scenario import Scenario
 from ..sim.arm import simulate_arm
 from ..sim.arm_digital_build import arm_digital_controller
 from ..sim.arm_dispatch import arm_run_options, check_sensor_loop
@@ -57,7 +57,7 @@ def parse_arm_controllers(text: str) -> tuple[str, ...]:
     return names
 
 
-def arm_controller(name: str, scenario: ArmScenario) -> ArmController:
+def arm_controller(name: str, scenario: Scenario) -> ArmController:
     """The controller ``name`` for ``scenario``'s nominal arm.
 
     Raises
@@ -66,13 +66,13 @@ def arm_controller(name: str, scenario: ArmScenario) -> ArmController:
         For a controller that does not run on an arm, with its entry's reason.
     """
     if name == "eid":
-        return arm_eid_controller(scenario.design)
+        return arm_eid_controller(scenario.arm_design)
     if name == "eid-no-estimate":
-        return arm_eid_controller(scenario.design, use_estimate=False)
+        return arm_eid_controller(scenario.arm_design, use_estimate=False)
     entry = entry_named(name)
     if entry.build_arm is None or entry.arm_defaults is None:
         raise ScenarioError(f"{name} does not run on an arm: {entry.arm_refusal}")
-    return entry.build_arm(scenario.nominal, entry.arm_defaults(scenario.controller))
+    return entry.build_arm(scenario.arm, entry.arm_defaults(scenario.controller))
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,7 +85,7 @@ class ArmComparisonRun:
 
 
 def compare_arm(
-    scenario: ArmScenario,
+    scenario: Scenario,
     names: Sequence[str] = ARM_CONTROLLERS,
     progress: Callable[[str], None] | None = None,
     samples: Progress | None = None,
@@ -95,7 +95,7 @@ def compare_arm(
     check_sensor_loop(scenario)
     runs = []
     quiet = (Disturbances(),) * scenario.n
-    cases = ((scenario.true_arm, scenario.disturbances), (scenario.nominal, quiet))
+    cases = ((scenario.true_arm, scenario.joint_disturbances), (scenario.arm, quiet))
     for name in names:
         if progress is not None:
             progress(name)
@@ -110,7 +110,7 @@ def compare_arm(
             continue
         perturbed, nominal = (
             simulate_arm(arm, controller, scenario.references, disturbances,
-                         scenario.initial_state, arm_run_options(scenario, name))
+                         scenario.initial_states, arm_run_options(scenario, name))
             for arm, disturbances in cases
         )  # fmt: skip
         runs.append(ArmComparisonRun(name, perturbed, nominal))
@@ -118,7 +118,7 @@ def compare_arm(
 
 
 def _digital_run(
-    scenario: ArmScenario, name: str, controller: ArmController, samples: Progress | None
+    scenario: Scenario, name: str, controller: ArmController, samples: Progress | None
 ) -> ArmComparisonRun:
     """``controller`` as ``scenario``'s digital loop on its encoders, perturbed and nominal."""
     assert scenario.sample_time is not None
@@ -126,18 +126,16 @@ def _digital_run(
         refused = SimulationResult.refused(f"refused: {scenario.refusal}", name, joints=scenario.n)
         return ArmComparisonRun(name, refused, refused)
     try:
-        digital = arm_digital_controller(scenario, scenario.sample_time,
-                                         computation_delay=scenario.computation_delay,
-                                         controller=controller)  # fmt: skip
+        digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller)
     except DesignError as exc:
         refused = SimulationResult.refused(str(exc), name, joints=scenario.n)
         return ArmComparisonRun(name, refused, refused)
     quiet = (Disturbances(),) * scenario.n
     perturbed, nominal = (
-        simulate_arm_sampled(arm, digital, disturbances, scenario.initial_state,
+        simulate_arm_sampled(arm, digital, disturbances, scenario.initial_states,
                              arm_run_options(scenario, name), sensor=scenario.sensor,
                              progress=samples)
-        for arm, disturbances in ((scenario.true_arm, scenario.disturbances),
-                                  (scenario.nominal, quiet))
+        for arm, disturbances in ((scenario.true_arm, scenario.joint_disturbances),
+                                  (scenario.arm, quiet))
     )  # fmt: skip
     return ArmComparisonRun(name, perturbed, nominal)

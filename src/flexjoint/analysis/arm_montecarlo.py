@@ -27,10 +27,10 @@ from numpy.typing import NDArray
 
 from .._validation import positive_int
 from .._version import __version__
-from ..arm_scenario import ArmScenario
 from ..errors import DesignError, ParameterError
 from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
 from ..model.uncertainty import SamplingDesign, unit_cube
+from ..scenario import Scenario
 from ..sim.arm_dispatch import check_sensor_loop, run_arm_batch
 from ..sim.result import BatchResult, Status
 from .arm_compare import arm_controller
@@ -55,9 +55,9 @@ JOINT_METRICS = ("settling_time", "max_error_after", "peak_torque")
 MANIFEST_FORMAT = 1
 
 
-def box_dimensions(scenario: ArmScenario) -> list[tuple[str, int]]:
+def box_dimensions(scenario: Scenario) -> list[tuple[str, int]]:
     """``(key, link or joint index)`` of every drawn quantity, in column order."""
-    return [(key, i) for key in scenario.uncertainty for i in range(scenario.n)]
+    return [(key, i) for key in scenario.arm_box for i in range(scenario.n)]
 
 
 def draw_unit(runs: int, dimensions: int, seed: int, design: str) -> NDArray[np.float64]:
@@ -71,7 +71,7 @@ def draw_unit(runs: int, dimensions: int, seed: int, design: str) -> NDArray[np.
 
 
 def drawn_arm(
-    scenario: ArmScenario, fractions: dict[tuple[str, int], float]
+    scenario: Scenario, fractions: dict[tuple[str, int], float]
 ) -> ArmParameters:
     """The true arm with relative changes ``fractions[(key, index)]`` on the nominal one."""
     n = scenario.n
@@ -79,7 +79,7 @@ def drawn_arm(
                   for j in range(n))
     joints = tuple({k: u for (k, i), u in fractions.items() if i == j and k in JOINT_FIELDS}
                    for j in range(n))
-    return ArmPerturbation(links=links, joints=joints).apply(scenario.nominal)
+    return ArmPerturbation(links=links, joints=joints).apply(scenario.arm)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +102,7 @@ class ArmStudy:
     t : ndarray, shape (N,)
     """
 
-    scenario: ArmScenario
+    scenario: Scenario
     table: pd.DataFrame
     seconds: float
     envelope: NDArray[np.float64]
@@ -138,7 +138,7 @@ class ArmPlan:
 
     Parameters
     ----------
-    scenario : ArmScenario
+    scenario : Scenario
         Must hold an ``[uncertainty]`` box; its own true arm is not used.
     runs, seed : int
     design : str
@@ -149,7 +149,7 @@ class ArmPlan:
         One of :func:`~flexjoint.analysis.arm_compare.arm_controller_names`.
     """
 
-    scenario: ArmScenario
+    scenario: Scenario
     runs: int
     seed: int = 0
     design: str = "lhs"
@@ -161,7 +161,7 @@ class ArmPlan:
         positive_int("chunk_size", self.chunk_size)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if not self.scenario.uncertainty:
+        if not self.scenario.arm_box:
             raise ParameterError(f"{self.scenario.name} has no [uncertainty] box to draw from")
         if self.design not in DESIGNS:
             raise ParameterError(
@@ -217,7 +217,7 @@ class ArmPlan:
         runs = self.chunk_runs(index)
         unit = unit_cube(SamplingDesign(self.design), len(dims), self.runs, self.seed,
                          runs.start, runs.stop)  # fmt: skip
-        width = np.array([scenario.uncertainty[key] for key, _ in dims])
+        width = np.array([scenario.arm_box[key] for key, _ in dims])
         draws = -width + 2.0 * width * unit
         arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
         batch = self._batch(arms, threads, done)
@@ -280,7 +280,7 @@ def arm_study(plan: ArmPlan, table: pd.DataFrame, envelope: dict[str, Array],
 
 
 def run_arm_study(
-    scenario: ArmScenario,
+    scenario: Scenario,
     runs: int,
     seed: int = 0,
     design: str = "lhs",
@@ -288,7 +288,7 @@ def run_arm_study(
     progress: Callable[[int], None] | None = None,
     controller: str = "eid",
 ) -> ArmStudy:
-    """Run ``runs`` true arms drawn from ``scenario.uncertainty`` in memory (the chunks of
+    """Run ``runs`` true arms drawn from ``scenario.arm_box`` in memory (the chunks of
     :class:`ArmPlan`); see the module docstring.
 
     ``controller`` names one of :func:`~flexjoint.analysis.arm_compare.arm_controller_names`

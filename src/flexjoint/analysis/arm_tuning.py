@@ -32,12 +32,12 @@ import numpy as np
 import scipy.optimize
 
 from .._blas import one_blas_thread
-from ..arm_scenario import ArmScenario
 from ..control.arm_eid import arm_eid_controller
 from ..design.eid import EIDSettings
 from ..design.observer_eid import ObserverEIDSettings
 from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.arm import ArmParameters
+from ..scenario import Scenario
 from ..sim.arm_dispatch import run_arm_batch
 from ..sim.result import BatchResult
 from .arm_montecarlo import box_dimensions, draw_unit, drawn_arm
@@ -67,7 +67,7 @@ GAMMA = 3
 """Position of γ in the tracker design's searched parameters."""
 
 
-def searched(scenario: ArmScenario) -> list[tuple[float, float]]:
+def searched(scenario: Scenario) -> list[tuple[float, float]]:
     """log10 ranges of the searched parameters, joint after joint: within
     :data:`LOCAL_DECADES` of the scenario's own weights, inside the single link's
     ranges."""
@@ -82,18 +82,18 @@ def searched(scenario: ArmScenario) -> list[tuple[float, float]]:
     return out
 
 
-def arm_search_evaluations(scenario: ArmScenario, budget: int) -> int:
+def arm_search_evaluations(scenario: Scenario, budget: int) -> int:
     """Candidates :func:`tune_arm` evaluates for ``budget``: whole generations."""
     per_generation = POPULATION * len(searched(scenario))
     return max(1, budget // per_generation) * per_generation
 
 
-def _fixed_gamma(scenario: ArmScenario) -> bool:
+def _fixed_gamma(scenario: Scenario) -> bool:
     """γ is not searched: the Kalman filters give the derivatives."""
     return scenario.derivatives is not None and isinstance(scenario.controller[0], EIDSettings)
 
 
-def arm_settings_at(scenario: ArmScenario, x: np.ndarray) -> tuple[ChainSettings, ...]:
+def arm_settings_at(scenario: Scenario, x: np.ndarray) -> tuple[ChainSettings, ...]:
     """Each joint's settings with its searched parameters at ``10**x`` (order of
     :func:`searched`)."""
     per = len(x) // scenario.n
@@ -111,29 +111,29 @@ def arm_settings_at(scenario: ArmScenario, x: np.ndarray) -> tuple[ChainSettings
     return tuple(out)
 
 
-def check_arm_tunable(scenario: ArmScenario) -> None:
+def check_arm_tunable(scenario: Scenario) -> None:
     """Refuse, naming the key, an arm without an ``[uncertainty]`` box."""
-    if not scenario.uncertainty:
+    if not scenario.arm_box:
         raise ScenarioError(f"{scenario.name} has no [uncertainty] box to draw tuning arms from")
 
 
-def tuning_arms(scenario: ArmScenario, count: int, seed: int) -> list[ArmParameters]:
+def tuning_arms(scenario: Scenario, count: int, seed: int) -> list[ArmParameters]:
     """The nominal arm, the scenario's true arm and ``count`` Latin-hypercube draws."""
     dims = box_dimensions(scenario)
     unit = draw_unit(count, len(dims), seed, "lhs")
-    width = np.array([scenario.uncertainty[key] for key, _ in dims])
+    width = np.array([scenario.arm_box[key] for key, _ in dims])
     draws = -width + 2.0 * width * unit
     drawn = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
-    return [scenario.nominal, scenario.true_arm, *drawn]
+    return [scenario.arm, scenario.true_arm, *drawn]
 
 
-def _runs(variant: ArmScenario, arms: list[ArmParameters]) -> BatchResult:
+def _runs(variant: Scenario, arms: list[ArmParameters]) -> BatchResult:
     """``variant``'s design on ``arms``, on the engine the scenario runs."""
-    return run_arm_batch(variant, arms, arm_eid_controller(variant.design))
+    return run_arm_batch(variant, arms, arm_eid_controller(variant.arm_design))
 
 
 def evaluate_arm(
-    scenario: ArmScenario,
+    scenario: Scenario,
     settings: tuple[ChainSettings, ...],
     arms: list[ArmParameters],
     options: TuneOptions,
@@ -146,7 +146,7 @@ def evaluate_arm(
     assert isinstance(first, EIDSettings | ObserverEIDSettings)
     try:
         variant = dataclasses.replace(scenario, controller=settings)
-        gf = max((c.gf_hinf for c in variant.design.certificates if hasattr(c, "gf_hinf")),
+        gf = max((c.gf_hinf for c in variant.arm_design.certificates if hasattr(c, "gf_hinf")),
                  default=nan)  # fmt: skip
         if math.isfinite(gf) and gf > options.margin:
             why = f"||GF||inf {gf:.3f} > {options.margin}"
@@ -199,7 +199,7 @@ class ArmTuneResult:
 
 
 def tune_arm(
-    scenario: ArmScenario,
+    scenario: Scenario,
     options: TuneOptions = ARM_OPTIONS,
     progress: Callable[[Evaluation], None] | None = None,
 ) -> ArmTuneResult:

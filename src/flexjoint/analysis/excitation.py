@@ -85,7 +85,7 @@ def design_experiment(scenario: Scenario, duration: float = 40.0,
         raise ParameterError(f"--amplitude must be a positive number of rad, got {amplitude!r}")
     p = scenario.nominal
     spring = math.sqrt(p.K * (1.0 / p.J + 1.0 / p.I))
-    offset = scenario.initial_state.q  # the experiment starts where the rig rests
+    offset = scenario.initial_states[0].q  # the experiment starts where the rig rests
     base = dataclasses.replace(scenario, duration=float(duration), name=f"{scenario.name}-excite")
     pd, bandwidth, margins = _pd(base, spring, offset)
     lowest = 2.0 / duration

@@ -28,7 +28,6 @@ from ..design.observer_eid import linearized_plant
 from ..errors import DesignError
 
 if TYPE_CHECKING:
-    from ..arm_scenario import ArmScenario
     from ..control.arm_base import ArmController
     from ..control.base import Controller
     from ..model.params import PlantParameters
@@ -168,7 +167,7 @@ def scenario_loop(scenario: Scenario) -> tuple[control.StateSpace, float]:
     controller, refusal = scenario_controller(scenario, True)
     if controller is None:
         raise DesignError(refusal)
-    angle = float(scenario.reference.evaluate(scenario.duration)[0, 0])
+    angle = float(scenario.references[0].evaluate(scenario.duration)[0, 0])
     return input_loop(scenario.nominal, controller, angle), angle
 
 
@@ -361,23 +360,22 @@ def joint_loop(open_loop: control.StateSpace, joint: int) -> control.StateSpace:
                       name=f"L{joint + 1}")  # fmt: skip
 
 
-def arm_loops(scenario: ArmScenario) -> tuple[list[control.StateSpace], Array]:
+def arm_loops(scenario: Scenario) -> tuple[list[control.StateSpace], Array]:
     """Per joint :func:`joint_loop` of ``scenario``'s continuous EID controller on its
     nominal arm at rest at the references' final values, and those angles (rad)."""
     from ..control.arm_eid import arm_eid_controller
 
     angles = np.array([float(ref.evaluate(scenario.duration)[0, 0])
                        for ref in scenario.references])  # fmt: skip
-    plant = arm_open_loop(arm_eid_controller(scenario.design), angles)
+    plant = arm_open_loop(arm_eid_controller(scenario.arm_design), angles)
     return [joint_loop(plant, i) for i in range(scenario.n)], angles
 
 
-def joint_margins(scenario: Scenario | ArmScenario) -> list[InputMargins]:
+def joint_margins(scenario: Scenario) -> list[InputMargins]:
     """The margins at the plant input, one per joint (one for a single link): the loop
     broken at that joint's torque, the others closed."""
-    from ..arm_scenario import ArmScenario
 
-    if not isinstance(scenario, ArmScenario):
+    if not scenario.is_arm:
         return [input_margins(scenario)]
     loops, angles = arm_loops(scenario)
     return [margins_of(loop, float(a)) for loop, a in zip(loops, angles, strict=True)]

@@ -88,7 +88,7 @@ class Study:
     chunk_size: int = 500
 
     def __post_init__(self) -> None:
-        if self.scenario.uncertainty is None or self.scenario.uncertainty.is_empty:
+        if self.scenario.uncertainty_set is None or self.scenario.uncertainty_set.is_empty:
             raise ScenarioError(
                 f"scenario {self.scenario.name!r} has no [uncertainty] box to draw plants from"
             )
@@ -105,8 +105,8 @@ class Study:
     @property
     def box(self) -> UncertaintySet:
         """The uncertainty set the runs are drawn from."""
-        assert self.scenario.uncertainty is not None
-        return self.scenario.uncertainty
+        assert self.scenario.uncertainty_set is not None
+        return self.scenario.uncertainty_set
 
     @property
     def n_chunks(self) -> int:
@@ -159,7 +159,7 @@ def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.
     plants = [box.plant(scenario.nominal, row) for row in rows]
     disturbances = None
     if any(k.startswith("disturbance_") for k in dimensions):
-        disturbances = [box.disturbances(scenario.disturbances, row) for row in rows]
+        disturbances = [box.disturbances(scenario.joint_disturbances[0], row) for row in rows]
     batch = simulate_batch(scenario, plants, disturbances, threads=threads)
     table = _table(study, runs, values, plants, batch)
     return table, _envelope(batch)

@@ -167,7 +167,7 @@ def tuning_plants(
 ) -> list[PlantParameters]:
     """The nominal plant, the scenario's true plant, with ``robust`` the box's plant
     corners, and ``count`` Latin-hypercube draws."""
-    box = scenario.uncertainty
+    box = scenario.uncertainty_set
     if box is None or box.is_empty:
         raise ScenarioError(
             f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning plants from"
@@ -256,7 +256,7 @@ def evaluate(
 def _unstable_corner(scenario: Scenario, design: ObserverEIDDesign) -> tuple[float, str] | None:
     """The worst box corner whose linearised loop is unstable under ``design``, as
     ``(margin, why)``; ``None`` if every corner's loop is stable."""
-    box = scenario.uncertainty
+    box = scenario.uncertainty_set
     assert box is not None  # check_tunable's
     check = scenario.loop_check
     bound = 1.0 if check.sample_time is not None else 0.0
@@ -292,7 +292,7 @@ def check_tunable(
             f"{scenario.name}: tuning needs an EID controller ([controller] type = \"eid\"), "
             f"the scenario has {scenario.controller.type!r}"
         )
-    box = scenario.uncertainty
+    box = scenario.uncertainty_set
     if box is None or box.is_empty:
         raise ScenarioError(
             f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning plants from"
@@ -307,8 +307,8 @@ def check_tunable(
 def cost_meaning(scenario: Scenario, options: TuneOptions) -> tuple[str, str]:
     """What :func:`tune`'s cost measures on ``scenario``, in words, and its unit."""
     corners = 0
-    if options.robust and scenario.uncertainty is not None:
-        corners = len(scenario.uncertainty.plant_corners(scenario.nominal))
+    if options.robust and scenario.uncertainty_set is not None:
+        corners = len(scenario.uncertainty_set.plant_corners(scenario.nominal))
     plants = f"{options.plants + 2 + corners} plants" + (
         f" ({corners} of them the box's corners)" if corners else ""
     )

@@ -65,8 +65,10 @@ class DigitalSettings:
     ----------
     sample_time : float
         Ts, s (> 0, ≤ 0.1).
-    discretization : Discretization
-        Of the linear part; see :mod:`~flexjoint.control.discretize`.
+    discretization : Discretization or None
+        Of the linear part; see :mod:`~flexjoint.control.discretize`. ``None``: the
+        first method whose sampled loop works at ``sample_time``, chosen when the
+        controller is built (an arm file without ``discretization``).
     computation_delay : bool
         The torque computed at sample k acts from sample k+1 (one-sample delay).
     anti_windup : AntiWindup
@@ -75,7 +77,7 @@ class DigitalSettings:
     """
 
     sample_time: float
-    discretization: Discretization = Discretization.ZOH
+    discretization: Discretization | None = Discretization.ZOH
     computation_delay: bool = False
     anti_windup: AntiWindup = AntiWindup.NONE
     measurement_bound: float = 1e3
@@ -85,7 +87,8 @@ class DigitalSettings:
         if Ts > 0.1:
             raise ParameterError(f"controller.sample_time must lie in (0, 0.1] s, got {Ts!r}")
         object.__setattr__(self, "sample_time", Ts)
-        if not isinstance(self.discretization, Discretization):
+        if self.discretization is not None and not isinstance(self.discretization,
+                                                               Discretization):
             allowed = ", ".join(m.value for m in Discretization)
             raise ParameterError(f"controller.discretization must be one of {allowed}")
         if not isinstance(self.anti_windup, AntiWindup):
@@ -132,6 +135,13 @@ class DigitalController:
             )
         if not torque_limit > 0 or not rate_limit > 0:
             raise ParameterError("actuator.torque_limit and actuator.rate_limit must be > 0")
+        if settings.discretization is None:
+            raise ParameterError(
+                "controller.discretization must be set to build a DigitalController; "
+                "flexjoint.digital_controller picks the first that works at the sample time"
+            )
+        self.method: Discretization = settings.discretization
+        """How the linear part is discretised."""
         self.controller = controller
         self.reference = reference
         self._planned = reference  # what reset() restores after set_target
@@ -443,6 +453,6 @@ def _discretized(
             linear.C,
             np.hstack([linear.D[:, :m], linear.D[:, m + 1 :]]),
             settings.sample_time,
-            settings.discretization,
+            settings.discretization or Discretization.ZOH,  # set: checked by the controller
         )
     return cache[key]

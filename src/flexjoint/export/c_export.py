@@ -10,12 +10,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._version import __version__
-from ..arm_scenario import ArmScenario
 from ..control.arm_digital import ArmDigitalController
 from ..control.digital import DigitalController
 from ..errors import ParameterError
 from ..model.actuator import DCMotor
-from ..sim.digital_build import digital_controller
+from ..sim.arm_digital_build import arm_digital_controller
+from ..sim.assembly import require_scenario
+from ..sim.digital_build import link_digital_controller
 from .arm_c_source import arm_controller_model, arm_header, arm_source
 from .c_source import header, source
 from .drive_source import DRIVE_HEADER, drive_header
@@ -112,7 +113,7 @@ def export_c(
 
 
 def export_digital_controller(
-    scenario: Scenario | ArmScenario,
+    scenario: Scenario,
     out: Path,
     sample_time: float | None = None,
     prefix: str = "fj",
@@ -128,22 +129,23 @@ def export_digital_controller(
     :data:`DEFAULT_SAMPLE_TIME`): the first of zoh, foh and tustin whose sampled loop
     works (``ctrl.settings.discretization`` says which).
     """
+    require_scenario(scenario, "export_c")
     check_prefix(prefix)
     check_out(out)
     if sample_time is not None and not (
         isinstance(sample_time, float | int) and 0.0 < sample_time <= 0.1
     ):
         raise ParameterError(f"--sample-time must lie in (0, 0.1] s, got {sample_time!r}")
-    if isinstance(scenario, ArmScenario):
+    if scenario.is_arm:
         return _export_arm(scenario, out, sample_time, prefix)
     if scenario.digital is not None:
         if sample_time is not None:
             digital = dataclasses.replace(scenario.digital, sample_time=float(sample_time))
             scenario = dataclasses.replace(scenario, digital=digital)
-        ctrl = digital_controller(scenario)
+        ctrl = link_digital_controller(scenario)
     else:
         Ts = DEFAULT_SAMPLE_TIME if sample_time is None else float(sample_time)
-        ctrl = digital_controller(scenario, Ts)
+        ctrl = link_digital_controller(scenario, Ts)
         scenario = dataclasses.replace(scenario, digital=ctrl.settings)
     model = controller_model(ctrl)
     out.mkdir(parents=True, exist_ok=True)
@@ -201,12 +203,12 @@ def _write(out: Path, files: dict[str, str]) -> list[Path]:
 
 
 def _export_arm(
-    scenario: ArmScenario, out: Path, sample_time: float | None, prefix: str
+    scenario: Scenario, out: Path, sample_time: float | None, prefix: str
 ) -> tuple[list[Path], ArmDigitalController]:
     """The arm's digital controller (its scenario's delay, the first discretisation that
     works) as C99."""
     Ts = sample_time if sample_time is not None else scenario.sample_time
-    digital = digital_controller(scenario, float(Ts if Ts is not None else DEFAULT_SAMPLE_TIME))
+    digital = arm_digital_controller(scenario, float(Ts if Ts is not None else DEFAULT_SAMPLE_TIME))
     model = arm_controller_model(digital)
     out.mkdir(parents=True, exist_ok=True)
     guard = f"{prefix.upper()}_FLEXJOINT_CONTROLLER_H"
@@ -231,7 +233,7 @@ def _export_arm(
     ])  # fmt: skip
     files = {HEADER: arm_header(model, prefix, guard),
              SOURCE: arm_source(model, prefix, HEADER), "README.md": readme}  # fmt: skip
-    files.update(_drive_files(scenario.motor, digital.sample_time, prefix, model.delay,
+    files.update(_drive_files(scenario.actuator.motor, digital.sample_time, prefix, model.delay,
                               arm=True))
     return _write(out, files), digital
 

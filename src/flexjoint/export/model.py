@@ -97,7 +97,7 @@ def controller_model(ctrl: DigitalController) -> ControllerModel:
     return ControllerModel(
         name=c.name,
         sample_time=ctrl.sample_time,
-        method=ctrl.settings.discretization.value,
+        method=ctrl.method.value,
         states=c.linear.states,
         inputs=(*labels[:m], *labels[m + 1 :]),
         outputs=tuple(c.linear.outputs[:p]),

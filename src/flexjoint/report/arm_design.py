@@ -7,15 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from ..arm_scenario import ArmScenario
 from ..design.arm_eid import chain_plant
 from ..design.certificate import StabilityCertificate, pole_pairs
 from ..design.eid import EIDDesign
 from ..design.kalman import ObserverModel
 from ..design.observer_eid import ObserverCertificate, ObserverEIDDesign
+from ..scenario import Scenario
 
 
-def arm_design_summary(scenario: ArmScenario) -> dict[str, object]:
+def arm_design_summary(scenario: Scenario) -> dict[str, object]:
     """The JSON object of ``flexjoint design`` on an arm scenario.
 
     ``estimator`` and ``derivatives`` name the structure; ``joints[i]`` holds joint i's
@@ -26,12 +26,12 @@ def arm_design_summary(scenario: ArmScenario) -> dict[str, object]:
     references (:mod:`flexjoint.control.arm_loop_check`); ``certified`` holds when every
     chain is certified and the coupled loop is not refused; ``refusal`` says why not.
     """
-    design = scenario.design
+    design = scenario.arm_design
     joints: list[dict[str, object]] = []
     chains: tuple[EIDDesign | ObserverEIDDesign, ...] = design.chains
     certificates: tuple[StabilityCertificate | ObserverCertificate, ...] = design.certificates
     for i, (chain, certificate) in enumerate(zip(chains, certificates, strict=True)):
-        p = chain_plant(scenario.nominal, i)
+        p = chain_plant(scenario.arm, i)
         entry: dict[str, Any] = {
             "chain": {"J": p.J, "K": p.K, "I": p.I, "mgL": p.mgL},
             **certificate.as_dict(),

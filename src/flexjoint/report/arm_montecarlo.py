@@ -46,7 +46,7 @@ def arm_study_summary(study: ArmStudy) -> dict[str, object]:
         "fraction_meeting_spec": study.fraction_meeting_spec,
         "runs_per_second": study.runs_per_second,
         "seconds": study.seconds,
-        "box": {f"{k}_{i + 1}": scenario.uncertainty[k] for k, i in box_dimensions(scenario)},
+        "box": {f"{k}_{i + 1}": scenario.arm_box[k] for k, i in box_dimensions(scenario)},
         "joints": joints,
         "statistics": "median and worst over the stable runs",
         "units": {"max_error_after": "rad", "peak_torque": "N·m", "runs_per_second": "1/s",

@@ -9,14 +9,14 @@ import textwrap
 from pathlib import Path
 
 from ..analysis.metrics import NOISE_WINDOW, torque_noise
-from ..arm_scenario import ArmScenario
+from ..scenario import Scenario
 from ..sim.arm_dispatch import run_arm_digital, simulate_arm_scenario
 from ..sim.arm_sampled import Progress
 from ..sim.result import SimulationResult
 
 
 def arm_summary(
-    scenario: ArmScenario, result: SimulationResult, baseline: SimulationResult | None = None
+    scenario: Scenario, result: SimulationResult, baseline: SimulationResult | None = None
 ) -> dict[str, object]:
     """The JSON object of ``flexjoint simulate`` on an arm scenario.
 
@@ -50,11 +50,11 @@ def arm_summary(
             ratio = without / m.max_error_after if m.max_error_after > 0 else math.inf
             entry["estimate_reduction"] = ratio if math.isfinite(ratio) else None
         joints.append(entry)
-    certificates = [c.as_dict() for c in scenario.design.certificates]
+    certificates = [c.as_dict() for c in scenario.arm_design.certificates]
     return {
         "scenario": scenario.name,
-        "estimator": scenario.design.estimator,
-        "derivatives": scenario.design.derivatives,
+        "estimator": scenario.arm_design.estimator,
+        "derivatives": scenario.arm_design.derivatives,
         "status": result.status.value,
         "message": result.message,
         "joints": joints,
@@ -64,7 +64,7 @@ def arm_summary(
 
 
 def sampled_arm_run(
-    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
+    scenario: Scenario, sample_time: float, allow_uncertified: bool = False,
     progress: Progress | None = None,
 ) -> tuple[SimulationResult, dict[str, object]]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
@@ -89,7 +89,7 @@ def sampled_arm_run(
 
 
 def arm_run(
-    scenario: ArmScenario, sample_time: float | None = None, allow_uncertified: bool = False,
+    scenario: Scenario, sample_time: float | None = None, allow_uncertified: bool = False,
     progress: Progress | None = None,
 ) -> tuple[SimulationResult, SimulationResult | None, dict[str, object]]:
     """``(result, baseline, summary)``: continuous with and (tracker estimator) without
@@ -110,14 +110,14 @@ def arm_run(
     result = simulate_arm_scenario(scenario, allow_uncertified=allow_uncertified)
     baseline = (
         simulate_arm_scenario(scenario, use_estimate=False, allow_uncertified=allow_uncertified)
-        if scenario.design.estimator == "tracker"
+        if scenario.arm_design.estimator == "tracker"
         else None
     )
     return result, baseline, arm_summary(scenario, result, baseline)
 
 
 def write_arm_run(
-    scenario: ArmScenario, out: Path, sample_time: float | None = None,
+    scenario: Scenario, out: Path, sample_time: float | None = None,
     allow_uncertified: bool = False, progress: Progress | None = None,
 ) -> tuple[SimulationResult, dict[str, object]]:
     """:func:`arm_run`, writing ``timeseries.csv``, ``metrics.json`` and ``response.png``

@@ -14,8 +14,8 @@ import tomli_w
 from ..analysis.arm_montecarlo import run_arm_study
 from ..analysis.arm_tuning import ArmTuneResult, ChainSettings, searched
 from ..analysis.tuning import TuneOptions
-from ..arm_scenario import ArmScenario
 from ..design.observer_eid import ObserverEIDSettings
+from ..scenario import Scenario
 from ..sim.arm_dispatch import simulate_arm_scenario
 from ..sim.result import SimulationResult
 from .figures import plot_joint_errors
@@ -37,7 +37,7 @@ def _joint_table(settings: ChainSettings) -> dict[str, object]:
     return table
 
 
-def tuned_arm_toml(source_text: str, scenario: ArmScenario, settings: tuple[ChainSettings, ...]
+def tuned_arm_toml(source_text: str, scenario: Scenario, settings: tuple[ChainSettings, ...]
                    ) -> str:
     """The scenario file ``source_text`` with each joint's tuned weights in
     ``[[controller.joints]]``."""
@@ -50,7 +50,7 @@ def tuned_arm_toml(source_text: str, scenario: ArmScenario, settings: tuple[Chai
 
 
 def write_arm_tuning(
-    scenario: ArmScenario, source_text: str, tuned: ArmTuneResult, options: TuneOptions,
+    scenario: Scenario, source_text: str, tuned: ArmTuneResult, options: TuneOptions,
     out: Path,
 ) -> dict[str, object]:
     """Write ``tuned.toml``, ``tune.json``, ``tuning.png``, ``report.md`` and

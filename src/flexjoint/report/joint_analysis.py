@@ -10,12 +10,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..analysis.margins import arm_loops, margins_of
-from ..arm_scenario import ArmScenario
+from ..scenario import Scenario
 from .arm_design import arm_design_summary
 from .loop_analysis import MARGIN_UNITS, bode_figure, margin_rows, write_analysis_files
 
 
-def write_arm_analysis(scenario: ArmScenario, out: Path) -> dict[str, object]:
+def write_arm_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
     """Write ``analysis.json``, ``analysis.md``, ``report.html``, ``poles.png`` and
     ``margins.png`` of ``scenario``'s EID design; return the JSON data.
 

@@ -103,7 +103,7 @@ def _envelope_figure(envelope: dict[str, np.ndarray], study: Study, path: Path) 
     fig = Figure(figsize=(8, 6))
     ax_q, ax_e = fig.subplots(2, 1, sharex=True)
     t = envelope["t"]
-    ref = study.scenario.reference.evaluate(t)[0]
+    ref = study.scenario.references[0].evaluate(t)[0]
     ax_q.fill_between(t, envelope["q_min"], envelope["q_max"], alpha=0.4, label="all runs")
     ax_q.plot(t, ref, "k--", lw=0.8, label="q_d")
     ax_q.set_ylabel("q, rad")

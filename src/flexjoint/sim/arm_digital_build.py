@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
@@ -40,6 +39,7 @@ from ..control.arm_loop_check import (
 from ..control.discretize import Discretization
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
+from ..scenario import Scenario
 from .arm_kernel import plant_held, plant_of, quiet_disturbances
 from .arm_sampled import PLANT_RESOLUTION
 
@@ -124,7 +124,7 @@ def _spectral_radius(digital: ArmDigitalController, arm: ArmParameters, t: float
 
 
 def arm_digital_controller(
-    scenario: ArmScenario,
+    scenario: Scenario,
     sample_time: float,
     discretization: Discretization | None = None,
     computation_delay: bool | None = None,
@@ -143,7 +143,7 @@ def arm_digital_controller(
     Raises
     ------
     DesignError
-        If the EID design is refused (:attr:`ArmScenario.refusal`) or no
+        If the EID design is refused (:attr:`Scenario.refusal`) or no
         discretisation tried works at ``sample_time`` (the message gives the spectral
         radii), unless ``allow_unworkable``.
     """
@@ -151,11 +151,12 @@ def arm_digital_controller(
         refusal = scenario.refusal
         if refusal is not None and not allow_unworkable:
             raise DesignError(f"refused: {refusal}")
-        controller = arm_eid_controller(scenario.design)
-    if discretization is None:
-        discretization = scenario.discretization
+        controller = arm_eid_controller(scenario.arm_design)
+    loop = scenario.digital
+    if discretization is None and loop is not None:
+        discretization = loop.discretization
     if computation_delay is None:
-        computation_delay = scenario.computation_delay
+        computation_delay = loop is not None and loop.computation_delay
     methods = (discretization,) if discretization is not None else ORDER
     verdicts = []
     for method in methods:
@@ -166,7 +167,7 @@ def arm_digital_controller(
             if discretization is not None:
                 raise
             continue  # tustin, for a controller whose estimator reads its own torque
-        verdict = check_arm_loop(digital, scenario.nominal, scenario.duration)
+        verdict = check_arm_loop(digital, scenario.arm, scenario.duration)
         if not verdict.unworkable or allow_unworkable:
             return digital
         verdicts.append((method, verdict))

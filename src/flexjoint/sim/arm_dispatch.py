@@ -1,16 +1,16 @@
-"""One entry for arm scenarios: build the parts of an :class:`ArmScenario` and simulate."""
+"""One entry for arm scenarios: build the parts of an :class:`Scenario` and simulate."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
 from .._blas import with_one_blas_thread
-from ..arm_scenario import ArmScenario
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
+from ..scenario import Scenario
 from ..solver import SolverOptions
 from .arm import simulate_arm, simulate_arm_batch
 from .arm_digital_build import arm_digital_controller
@@ -20,14 +20,14 @@ from .result import BatchResult, SimulationResult
 
 
 def simulate_arm_scenario(
-    scenario: ArmScenario, use_estimate: bool = True, allow_uncertified: bool = False
+    scenario: Scenario, use_estimate: bool = True, allow_uncertified: bool = False
 ) -> SimulationResult:
     """Simulate ``scenario``'s true arm under its EID controller.
 
     ``use_estimate=False`` runs the same controller without the EID estimate
     (δ̃ left out of every ``u_e``), the comparison the estimate is judged by.
     A design whose chain fails its certificate or whose coupled loop is unstable
-    (:attr:`ArmScenario.refusal`) is not run (status ``refused``) unless
+    (:attr:`Scenario.refusal`) is not run (status ``refused``) unless
     ``allow_uncertified``. A scenario with ``[controller] sample_time`` runs its
     digital controller on its encoders (:func:`run_arm_digital`), as a single-link
     ``simulate`` does.
@@ -58,29 +58,29 @@ def simulate_arm_scenario(
     check_sensor_loop(scenario)
     return simulate_arm(
         scenario.true_arm,
-        arm_eid_controller(scenario.design, use_estimate=use_estimate),
+        arm_eid_controller(scenario.arm_design, use_estimate=use_estimate),
         scenario.references,
-        scenario.disturbances,
-        scenario.initial_state,
+        scenario.joint_disturbances,
+        scenario.initial_states,
         arm_run_options(scenario),
     )
 
 
-def arm_run_options(scenario: ArmScenario, name: str | None = None) -> RunOptions:
+def arm_run_options(scenario: Scenario, name: str | None = None) -> RunOptions:
     """The engines' :class:`~flexjoint.sim.parts.RunOptions` of ``scenario``, named
     ``name`` (default: the scenario's)."""
     return RunOptions(
         duration=scenario.duration,
         output_step=scenario.output_step,
         torque_limit=scenario.torque_limit,
-        solver=SolverOptions(step=scenario.step, state_bound=scenario.state_bound),
+        solver=SolverOptions(step=scenario.solver.step, state_bound=scenario.solver.state_bound),
         name=scenario.name if name is None else name,
-        motor=scenario.motor,
+        motor=scenario.actuator.motor,
     )
 
 
 def run_arm_digital(
-    scenario: ArmScenario, sample_time: float, allow_uncertified: bool = False,
+    scenario: Scenario, sample_time: float, allow_uncertified: bool = False,
     progress: Progress | None = None, arm: ArmParameters | None = None,
 ) -> tuple[SimulationResult, ArmDigitalController]:
     """``scenario`` under its digital controller at ``sample_time`` (s), reading its
@@ -95,18 +95,15 @@ def run_arm_digital(
         If the design is refused or the sampled loop cannot work at ``sample_time``
         (unless ``allow_uncertified``).
     """
-    digital = arm_digital_controller(
-        scenario, sample_time, computation_delay=scenario.computation_delay,
-        allow_unworkable=allow_uncertified,
-    )  # fmt: skip
+    digital = arm_digital_controller(scenario, sample_time, allow_unworkable=allow_uncertified)
     true_arm = scenario.true_arm if arm is None else arm
-    result = simulate_arm_sampled(true_arm, digital, scenario.disturbances,
-                                  scenario.initial_state, arm_run_options(scenario),
+    result = simulate_arm_sampled(true_arm, digital, scenario.joint_disturbances,
+                                  scenario.initial_states, arm_run_options(scenario),
                                   sensor=scenario.sensor, progress=progress)
     return result, digital
 
 
-def check_sensor_loop(scenario: ArmScenario) -> None:
+def check_sensor_loop(scenario: Scenario) -> None:
     """Refuse encoders (``[sensor]``) on a continuous loop, which would ignore them."""
     if scenario.sample_time is None and not scenario.sensor.ideal:
         raise ParameterError(
@@ -117,7 +114,7 @@ def check_sensor_loop(scenario: ArmScenario) -> None:
 
 @with_one_blas_thread
 def run_arm_batch(
-    scenario: ArmScenario,
+    scenario: Scenario,
     arms: Sequence[ArmParameters],
     controller: ArmController | None = None,
     *,
@@ -135,7 +132,7 @@ def run_arm_batch(
     Raises
     ------
     DesignError
-        If the scenario's own design is refused (:attr:`ArmScenario.refusal`) or its
+        If the scenario's own design is refused (:attr:`Scenario.refusal`) or its
         sampled loop cannot work.
     ParameterError
         For encoders (``[sensor]``) without a digital loop.
@@ -144,19 +141,19 @@ def run_arm_batch(
     if controller is None:
         if scenario.refusal is not None:
             raise DesignError(f"refused: {scenario.refusal}")
-        controller = arm_eid_controller(scenario.design)
+        controller = arm_eid_controller(scenario.arm_design)
     options = arm_run_options(scenario)
     if scenario.sample_time is not None:
         digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller)
         return simulate_arm_sampled_batch(
-            arms, digital, scenario.disturbances, scenario.initial_state, options,
+            arms, digital, scenario.joint_disturbances, scenario.initial_states, options,
             sensor=scenario.sensor, done=done, threads=threads,
         )  # fmt: skip
-    return simulate_arm_batch(arms, controller, scenario.references, scenario.disturbances,
-                              scenario.initial_state, options, threads=threads)  # fmt: skip
+    return simulate_arm_batch(arms, controller, scenario.references, scenario.joint_disturbances,
+                              scenario.initial_states, options, threads=threads)  # fmt: skip
 
 
-def simulate_arm_plant(scenario: ArmScenario, arm: ArmParameters) -> SimulationResult:
+def simulate_arm_plant(scenario: Scenario, arm: ArmParameters) -> SimulationResult:
     """``scenario``'s EID design on the true arm ``arm``: the single run that a row of
     :func:`run_arm_batch` given ``arm`` equals (refused as :func:`simulate_arm_scenario`
     refuses)."""
@@ -165,6 +162,6 @@ def simulate_arm_plant(scenario: ArmScenario, arm: ArmParameters) -> SimulationR
     if scenario.sample_time is not None:
         return run_arm_digital(scenario, scenario.sample_time, arm=arm)[0]
     check_sensor_loop(scenario)
-    return simulate_arm(arm, arm_eid_controller(scenario.design), scenario.references,
-                        scenario.disturbances, scenario.initial_state,
+    return simulate_arm(arm, arm_eid_controller(scenario.arm_design), scenario.references,
+                        scenario.joint_disturbances, scenario.initial_states,
                         arm_run_options(scenario))  # fmt: skip

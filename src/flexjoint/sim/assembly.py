@@ -20,7 +20,9 @@ if TYPE_CHECKING:
 
 def require_scenario(scenario: object, what: str) -> None:
     """Refuse anything but a scenario, with a hint (``what``: the function's name)."""
-    if not all(hasattr(scenario, name) for name in ("true_plant", "digital", "controller")):
+    from ..scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
         hint = (
             f"; load it first: flexjoint.load_scenario({scenario!r})"
             if isinstance(scenario, str)
@@ -66,6 +68,6 @@ def run_options(scenario: Scenario) -> RunOptions:
         torque_limit=scenario.torque_limit,
         solver=scenario.solver,
         name=scenario.name,
-        model=scenario.plant,
+        model=scenario.nominal,
         motor=scenario.actuator.motor,
     )

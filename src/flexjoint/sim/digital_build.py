@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from typing import TYPE_CHECKING, overload
+from typing import TYPE_CHECKING
 
-from ..arm_scenario import ArmScenario
 from ..control.arm_digital import ArmDigitalController
 from ..control.base import Controller
 from ..control.digital import DigitalController, DigitalSettings
@@ -21,23 +20,8 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 
-@overload
 def digital_controller(
-    scenario: Scenario, sample_time: float | None = None, *, allow_uncertified: bool | None = None
-) -> DigitalController: ...
-
-
-@overload
-def digital_controller(
-    scenario: ArmScenario,
-    sample_time: float | None = None,
-    *,
-    allow_uncertified: bool | None = None,
-) -> ArmDigitalController: ...
-
-
-def digital_controller(
-    scenario: Scenario | ArmScenario,
+    scenario: Scenario,
     sample_time: float | None = None,
     *,
     allow_uncertified: bool | None = None,
@@ -71,21 +55,32 @@ def digital_controller(
         For an EID design refused by its certificate, or a discretisation whose
         sampled loop is unstable (the message names those that work).
 
-    An :class:`~flexjoint.arm_scenario.ArmScenario` gives its arm controller
+    An arm scenario gives its arm controller
     (:func:`~flexjoint.sim.arm_digital_build.arm_digital_controller`), with the
     scenario's sample time (unless ``sample_time``) and computation delay, as its
     own runs use: ``reset`` and ``step`` then take one angle per joint.
     """
-    if isinstance(scenario, ArmScenario):
+    require_scenario(scenario, "digital_controller")
+    if scenario.is_arm:
         Ts = scenario.sample_time if sample_time is None else sample_time
         if Ts is None:
             raise ParameterError(
                 f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
             )
-        if allow_uncertified is None and not scenario.design.certified:
+        if allow_uncertified is None and not scenario.arm_design.certified:
             raise DesignError(f"{scenario.name}: a chain's design fails its certificate")
-        return arm_digital_controller(scenario, Ts, computation_delay=scenario.computation_delay,
-                                      allow_unworkable=bool(allow_uncertified))  # fmt: skip
+        return arm_digital_controller(scenario, Ts, allow_unworkable=bool(allow_uncertified))
+    return link_digital_controller(scenario, sample_time, allow_uncertified=allow_uncertified)
+
+
+def link_digital_controller(
+    scenario: Scenario,
+    sample_time: float | None = None,
+    *,
+    allow_uncertified: bool | None = None,
+) -> DigitalController:
+    """:func:`digital_controller` of a single link (``scenario.n == 1`` in the link's
+    layout), typed as its :class:`DigitalController`."""
     require_scenario(scenario, "digital_controller")
     settings = digital_settings(scenario, sample_time)
     controller, refusal = scenario_controller(scenario, allow_uncertified)
@@ -93,7 +88,8 @@ def digital_controller(
         raise DesignError(refusal)
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     # without a [controller] discretization: the first method whose loop works at Ts
-    methods = (settings.discretization,) if scenario.digital is not None else tuple(Discretization)
+    given = settings.discretization if scenario.digital is not None else None
+    methods = (given,) if given is not None else tuple(Discretization)
     verdicts: dict[Discretization, LoopVerdict] = {}
     for i, method in enumerate(methods):
         try:
@@ -116,7 +112,7 @@ def _build(
 ) -> DigitalController:
     return DigitalController(
         controller,
-        scenario.reference,
+        scenario.references[0],
         settings,
         torque_limit=scenario.torque_limit,
         rate_limit=scenario.actuator.rate_limit,

@@ -22,25 +22,24 @@ from .budget import check_memory
 from .common import signal_frequency
 from .compilation import needs_compiling
 from .continuous import run_continuous
-from .digital_build import digital_controller, digital_settings
+from .digital_build import digital_settings, link_digital_controller
 from .result import BatchResult, SimulationResult
 from .sampled import run_digital, run_digital_batch
 from .sampled_kernel import run_sampled_batch
 
 if TYPE_CHECKING:
-    from ..arm_scenario import ArmScenario
     from ..scenario import Scenario
 
 
 @with_one_blas_thread
 def simulate(
-    scenario: Scenario | ArmScenario, *, allow_uncertified: bool | None = None
+    scenario: Scenario, *, allow_uncertified: bool | None = None
 ) -> SimulationResult:
     """Simulate ``scenario``: its true plant under its controller, designed from the nominal.
 
-    A single link gives a :class:`SimulationResult` of 1-D series; an n-link
-    :class:`~flexjoint.arm_scenario.ArmScenario` the same type with a joint axis,
-    one column a joint (:func:`~flexjoint.sim.arm_dispatch.simulate_arm_scenario`).
+    A single link gives a :class:`SimulationResult` of 1-D series; an n-link arm
+    (``scenario.is_arm``) the same type with a joint axis, one column a joint
+    (:func:`~flexjoint.sim.arm_dispatch.simulate_arm_scenario`).
 
     An EID design is checked against its certificate first; the baselines
     have none and run as designed. A scenario with ``digital`` (``[controller]
@@ -72,13 +71,13 @@ def simulate(
     from the method's continuous extension, the torque re-evaluated there. See
     :mod:`~flexjoint.sim.exponential` and :class:`~flexjoint.solver.SolverOptions`.
     """
-    from ..arm_scenario import ArmScenario
 
-    if isinstance(scenario, ArmScenario):
+    require_scenario(scenario, "simulate")
+    if scenario.is_arm:
         from .arm_dispatch import simulate_arm_scenario
 
-        return simulate_arm_scenario(scenario, allow_uncertified=bool(allow_uncertified))
-    require_scenario(scenario, "simulate")
+        override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
+        return simulate_arm_scenario(scenario, allow_uncertified=override)
     if scenario.digital is not None:
         return simulate_sampled(scenario, allow_uncertified=allow_uncertified)
     if not (scenario.sensor.ideal and scenario.actuator.ideal):
@@ -100,10 +99,10 @@ def run_controller(
     replaces the scenario's true plant."""
     return run_continuous(
         scenario.true_plant if plant is None else plant,
-        scenario.disturbances,
-        scenario.reference,
+        scenario.joint_disturbances[0],
+        scenario.references[0],
         controller,
-        scenario.initial_state,
+        scenario.initial_states[0],
         run_options(scenario),
     )
 
@@ -122,9 +121,22 @@ def simulate_sampled(
     and the event counts in ``events``.
     """
     require_scenario(scenario, "simulate_sampled")
+    if scenario.is_arm:
+        from .arm_dispatch import run_arm_digital
+
+        Ts = scenario.sample_time if sample_time is None else sample_time
+        if Ts is None:
+            raise ParameterError(
+                f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
+            )
+        override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
+        try:
+            return run_arm_digital(scenario, Ts, allow_uncertified=bool(override))[0]
+        except DesignError as exc:
+            return SimulationResult.refused(str(exc), name=scenario.name, joints=scenario.n)
     settings = digital_settings(scenario, sample_time)
     try:
-        ctrl = digital_controller(
+        ctrl = link_digital_controller(
             scenario, settings.sample_time, allow_uncertified=allow_uncertified
         )
     except DesignError as exc:
@@ -139,9 +151,9 @@ def run_digital_controller(
     replaces the scenario's true plant."""
     return run_digital(
         scenario.true_plant if plant is None else plant,
-        scenario.disturbances,
+        scenario.joint_disturbances[0],
         ctrl,
-        scenario.initial_state,
+        scenario.initial_states[0],
         run_options(scenario),
         scenario.sensor,
         scenario.actuator,
@@ -150,7 +162,7 @@ def run_digital_controller(
 
 @with_one_blas_thread
 def simulate_plant(
-    scenario: Scenario | ArmScenario,
+    scenario: Scenario,
     plant: PlantParameters | ArmParameters,
     disturbances: Disturbances | None = None,
 ) -> SimulationResult:
@@ -158,19 +170,17 @@ def simulate_plant(
     single run that row ``i`` of :func:`simulate_batch` given ``plants[i]`` equals. An
     arm scenario takes an :class:`~flexjoint.model.arm.ArmParameters` and its own
     per-joint disturbances."""
-    from ..arm_scenario import ArmScenario
-
-    if isinstance(scenario, ArmScenario):
+    require_scenario(scenario, "simulate_plant")
+    if scenario.is_arm:
         from .arm_dispatch import simulate_arm_plant
 
         _refuse_per_run_disturbances(disturbances is not None, "simulate_plant")
         return simulate_arm_plant(scenario, _arm_of(scenario, plant, "plant"))
-    require_scenario(scenario, "simulate_plant")
     plant = _link_of(plant, "plant")
     if disturbances is not None:
         scenario = dataclasses.replace(scenario, disturbances=disturbances)
     if scenario.digital is not None:
-        return run_digital_controller(scenario, digital_controller(scenario), plant)
+        return run_digital_controller(scenario, link_digital_controller(scenario), plant)
     controller, refusal = scenario_controller(scenario)
     if controller is None:
         return SimulationResult.refused(refusal, name=scenario.name)
@@ -179,7 +189,7 @@ def simulate_plant(
 
 @with_one_blas_thread
 def simulate_batch(
-    scenario: Scenario | ArmScenario,
+    scenario: Scenario,
     plants: Sequence[PlantParameters] | Sequence[ArmParameters],
     disturbances: Sequence[Disturbances] | None = None,
     *,
@@ -190,7 +200,7 @@ def simulate_batch(
 
     Parameters
     ----------
-    scenario : Scenario or ArmScenario
+    scenario : Scenario
         Design (from its nominal model), reference, initial state, duration,
         solver and torque limit; its own true plant is not used. A digital loop
         runs in the sampled-data batch engine, one sensor realisation for all.
@@ -216,9 +226,8 @@ def simulate_batch(
     DesignError
         For an EID design refused by its certificate (unless the scenario allows it).
     """
-    from ..arm_scenario import ArmScenario
-
-    if isinstance(scenario, ArmScenario):
+    require_scenario(scenario, "simulate_batch")
+    if scenario.is_arm:
         from .arm_dispatch import run_arm_batch
 
         _refuse_per_run_disturbances(disturbances is not None, "simulate_batch")
@@ -228,7 +237,6 @@ def simulate_batch(
         step = scenario.sample_time or scenario.output_step
         return every_nth(run_arm_batch(scenario, arms, threads=threads),
                          max(1, round(record_step / step)))  # fmt: skip
-    require_scenario(scenario, "simulate_batch")
     links = [_link_of(plant, "plants[i]") for plant in plants]
     if not links:
         raise ParameterError("simulate_batch needs at least one plant")
@@ -245,14 +253,14 @@ def simulate_batch(
     controller, refusal = scenario_controller(scenario)
     if controller is None:
         raise DesignError(refusal)
-    shared = scenario.disturbances if disturbances is None else disturbances
+    shared = scenario.joint_disturbances[0] if disturbances is None else disturbances
     options = run_options(scenario)
     if scenario.digital is not None:
         return run_digital_batch(
             links,
             shared,
-            digital_controller(scenario),
-            scenario.initial_state,
+            link_digital_controller(scenario),
+            scenario.initial_states[0],
             options,
             scenario.sensor,
             scenario.actuator,
@@ -262,9 +270,9 @@ def simulate_batch(
     return run_batch(
         links,
         shared,
-        scenario.reference,
+        scenario.references[0],
         controller,
-        scenario.initial_state,
+        scenario.initial_states[0],
         options,
         record_step=record_step,
         threads=threads,
@@ -283,7 +291,7 @@ def every_nth(batch: BatchResult, every: int) -> BatchResult:
     )  # fmt: skip
 
 
-def _arm_of(scenario: ArmScenario, plant: object, name: str) -> ArmParameters:
+def _arm_of(scenario: Scenario, plant: object, name: str) -> ArmParameters:
     """``plant`` as one of ``scenario``'s arms, or a one-line refusal naming ``name``."""
     if not isinstance(plant, ArmParameters) or plant.n != scenario.n:
         raise ParameterError(
@@ -327,7 +335,8 @@ def prepare_batch(scenario: Scenario) -> None:
     nominal plant, so that a study's progress shows the compile as a phase of its own."""
     step = scenario.digital.sample_time if scenario.digital is not None else None
     if step is None:
-        frequency = signal_frequency(scenario.nominal, scenario.disturbances, scenario.reference)
+        frequency = signal_frequency(scenario.nominal, scenario.joint_disturbances[0],
+                                     scenario.references[0])
         step = scenario.solver.grid(scenario.output_step, frequency, scenario.duration).step
     short = dataclasses.replace(scenario, duration=min(scenario.duration, 2 * step))
     simulate_batch(short, [scenario.nominal])
