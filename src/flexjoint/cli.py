@@ -388,123 +388,19 @@ def _scenarios() -> int:
 
 
 def design_summary(scenario_name: str) -> dict[str, object]:
-    """The JSON object of ``flexjoint design``: certificate plus gains.
+    """The JSON object of ``flexjoint design``
+    (:func:`flexjoint.report.design_summary.design_summary`)."""
+    from .report.design_summary import design_summary as summary
 
-    ``estimator`` says which structure: ``"tracker"`` (the paper's (13) and
-    (19)-(47): ``observer_poles``, ``gf_hinf``, ``Kl``, ``Kf``, ``gamma``) or
-    ``"observer"`` (the Kalman estimator: ``estimator_poles``, ``loop_margin``,
-    ``noise_gain`` in N·m per rad of encoder LSB, ``noise_rms_torque`` at the
-    scenario's encoder, ``L``, ``Kf``, ``k_state``).
-    """
-    from .design.observer_eid import ObserverEIDDesign
-
-    scenario = _link_scenario(scenario_name, "design", "prints an arm's chains")
-    design = scenario.design
-    certificate = scenario.certificate
-    out: dict[str, object] = {"scenario": scenario.name, **certificate.as_dict()}
-    out["Kf"] = design.Kf[0].tolist()
-    if isinstance(design, ObserverEIDDesign):
-        out["estimator"] = "observer"
-        out["L"] = design.L.tolist()
-        out["k_state"] = design.k_state.tolist()
-        out["linearization_angle"] = design.linearization_angle
-        out["noise_sample_time"] = design.noise_sample_time
-        counts = scenario.sensor.counts_per_revolution
-        lsb = None if counts is None else 2.0 * math.pi / counts
-        out["noise_rms_torque"] = None if lsb is None else out["noise_gain"] * lsb  # type: ignore[operator]
-        out["robust_margin"] = _robust_margin(scenario)
-        return out
-    out["robust_margin"] = None
-    out["robust_margin_reason"] = (
-        "robust_margin is the linearised loop of a Kalman-estimator design ([controller] "
-        "estimator = \"observer\") over the box; the tracker design's certificate is "
-        "(45)-(47) on the error system, where a box plant's mismatch is part of delta "
-        "(flexjoint montecarlo measures that box)"
-    )
-    out["estimator"] = "tracker"
-    out["Kl"] = design.Kl.tolist()
-    out["gamma"] = design.settings.gamma
-    return out
-
-
-def _robust_margin(scenario: Scenario) -> dict[str, object] | None:
-    """The design's :class:`~flexjoint.design.robust_margin.RobustMargin` over the
-    scenario's box (``None`` without one, or a box of disturbances only)."""
-    from .design.robust_margin import robust_margin
-
-    box = scenario.uncertainty
-    if box is None or not any(getattr(box, k) is not None for k in ("m", "L", "I", "J", "K")):
-        return None
-    return robust_margin(scenario.design, scenario.loop_check, box).as_dict()  # type: ignore[arg-type]
-
-
-def _print_robust(summary: dict[str, object]) -> None:
-    margin = summary.get("robust_margin")
-    if not isinstance(margin, dict):
-        return
-    def where(plant: object, angle: object) -> str:
-        assert isinstance(plant, dict)
-        return ", ".join(f"{k} = {v:.4g}" for k, v in plant.items()) + f"; q = {angle:.4g} rad"
-    print(f"robust margin       {margin['measure']} {margin['corners']:.6f} over the box's "
-          f"corners (worst {where(margin['corner'], margin['corner_angle'])})")
-    print(f"                    {margin['worst']:.6f} the worst found in "
-          f"{margin['evaluated']} plants ({where(margin['worst_plant'], margin['worst_angle'])})")
-
-
-def _print_poles(summary: dict[str, object], key: str) -> None:
-    poles = summary[key]
-    assert isinstance(poles, list)
-    print(f"{key:19s} " + ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in poles) + " rad/s")
+    return summary(load_scenario(scenario_name))
 
 
 def _design(scenario_name: str, as_json: bool) -> int:
-    from .scenario_files import is_arm_scenario
-
-    if is_arm_scenario(scenario_name):
-        return _design_arm(scenario_name, as_json)
-    summary = design_summary(scenario_name)
-    if as_json:
-        print(json.dumps(summary))
-        return EXIT_OK
-    print(f"scenario            {summary['scenario']}")
-    print(f"estimator           {summary['estimator']}")
-    verdict = "certified" if summary["certified"] else "NOT certified"
-    if summary["estimator"] == "observer":
-        for key in ("estimator_poles", "feedback_poles"):
-            _print_poles(summary, key)
-        what = "spectral radius" if summary["loop_sampled"] else "largest real part (1/s)"
-        print(
-            f"linearised loop     {what} {summary['loop_margin']:.6f} "
-            f"(worst at q = {summary['loop_worst_angle']:.4f} rad)"
-        )
-        print(f"noise gain          {summary['noise_gain']:.4g} N·m RMS per rad of encoder LSB")
-        if summary["noise_rms_torque"] is not None:
-            print(f"noise torque        {summary['noise_rms_torque']:.4g} N·m RMS at this encoder")
-        print(f"verdict             {verdict} (estimator, feedback and sampled loop stable)")
-        _print_robust(summary)
-        return EXIT_OK
-    for key in ("observer_poles", "feedback_poles"):
-        _print_poles(summary, key)
-    print(
-        f"||GF||inf           {summary['gf_hinf']:.5f} at {summary['gf_peak_frequency']:.4f} rad/s"
-    )
-    print(
-        f"filter ω_F/ω_r      {summary['filter_bandwidth_ratio']:.2f} (cut-off of F(s) over the "
-        "disturbance bandwidth; (34) asks 5 to 10)"
-    )
-    print(f"verdict             {verdict} (conditions 1 and 2 after (46))")
-    return EXIT_OK
-
-
-def _design_arm(scenario_name: str, as_json: bool) -> int:
     """Exit 0 whether or not the design is certified: the verdict is the output."""
-    from .report.arm_design import arm_design_lines, arm_design_summary
+    from .report.design_summary import design_lines
 
-    summary = arm_design_summary(load_scenario(scenario_name))
-    if as_json:
-        print(json.dumps(summary))
-    else:
-        print("\n".join(arm_design_lines(summary)))
+    summary = design_summary(scenario_name)
+    print(json.dumps(summary) if as_json else "\n".join(design_lines(summary)))
     return EXIT_OK
 
 

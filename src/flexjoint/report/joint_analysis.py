@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 from ..analysis.margins import arm_loops, margins_of
 from ..scenario import Scenario
-from .arm_design import arm_design_summary
+from .design_summary import design_summary
 from .loop_analysis import MARGIN_UNITS, bode_figure, margin_rows, write_analysis_files
 
 
@@ -19,14 +19,14 @@ def write_arm_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
     """Write ``analysis.json``, ``analysis.md``, ``report.html``, ``poles.png`` and
     ``margins.png`` of ``scenario``'s EID design; return the JSON data.
 
-    ``joints[i]`` is :func:`~flexjoint.report.arm_design.arm_design_summary`'s entry of
+    ``joints[i]`` is :func:`~flexjoint.report.design_summary.design_summary`'s entry of
     joint i with its ``input_margins``: the continuous loop broken at τ_i on the
     nominal arm at rest at the references' final values, every other joint's loop
     closed (:func:`~flexjoint.analysis.margins.joint_loop`). A digital loop is
     approximated by its continuous controller here, as for one link.
     """
     out.mkdir(parents=True, exist_ok=True)
-    summary = arm_design_summary(scenario)
+    summary = design_summary(scenario)
     loops, angles = arm_loops(scenario)
     margins = [margins_of(loop, float(a)) for loop, a in zip(loops, angles, strict=True)]
     joints: list[dict[str, Any]] = summary["joints"]  # type: ignore[assignment]
