@@ -78,3 +78,49 @@ def test_what_one_kind_has_is_asked_of_the_other_with_a_pointer() -> None:
         link.arm_box  # noqa: B018 - the property raises
     with pytest.raises(ScenarioError, match="belongs to an arm"):
         dataclasses.replace(link, derivatives=flexjoint.KalmanWeights(4.4e-4, 3e3, 50.0))
+
+
+def _arm_file(tmp_path, edit) -> str:
+    import tomli_w
+
+    from flexjoint._io import parse_toml
+    from flexjoint.scenario_files import read_scenario_text
+
+    data = parse_toml(*read_scenario_text("two-link-4096"))
+    edit(data)
+    path = tmp_path / "arm.toml"
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    return str(path)
+
+
+def test_an_arm_file_reads_the_shared_tables_as_a_link_file_does(tmp_path) -> None:
+    def edit(data: dict) -> None:
+        data["controller"]["discretization"] = "tustin"
+        data["controller"]["allow_uncertified"] = True
+        data["solver"] = {"state_bound": 50.0}
+
+    scenario = flexjoint.load_scenario(_arm_file(tmp_path, edit))
+    assert scenario.digital is not None
+    assert scenario.digital.discretization is flexjoint.Discretization.TUSTIN
+    assert scenario.digital.computation_delay and scenario.allow_uncertified
+    assert scenario.solver.state_bound == 50.0
+    # without the key: the first discretisation that works, chosen when built
+    assert flexjoint.load_scenario("two-link-4096").digital.discretization is None
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d.setdefault("actuator", {}).update(rate_limit=1e3),
+         "an arm's engines apply its torque limit and DC motor only"),
+        (lambda d: d["controller"].update(anti_windup="conditional"),
+         "'conditional' is a single link's digital loop"),
+        (lambda d: d["controller"].update(measurement_bound=10.0),
+         "beyond 1000 rad as corrupt, got 10"),
+        (lambda d: d["controller"].pop("sample_time"),
+         "'controller.computation_delay' needs 'controller.sample_time'"),
+    ],
+)
+def test_what_an_arm_does_not_model_is_refused_naming_the_key(tmp_path, edit, message) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        flexjoint.load_scenario(_arm_file(tmp_path, edit))

@@ -1,5 +1,10 @@
 """Arm scenario files: the TOML layout of an n-link arm, read into an :class:`Scenario`.
 
+The tables every layout shares (the top-level scalars, ``[metrics]``, ``[solver]``,
+``[sensor]``, ``[actuator]``, ``[specification]`` and the digital loop's keys of
+``[controller]``) are read by :func:`flexjoint.scenario_toml.common_fields`, as for a
+single link; this module reads what is per link and per joint.
+
 Layout (see the shipped ``two-link-*`` presets)::
 
     name, description, duration, output_step, g     top level
@@ -25,8 +30,9 @@ Layout (see the shipped ``two-link-*`` presets)::
     [specification]  settling_time, max_error_after, peak_torque (every joint)
     [uncertainty]    ± relative fraction per arm parameter (Monte Carlo box)
     [sensor]         as the single-link [sensor], every joint's two encoders; with
-                     [controller] sample_time (and computation_delay) the scenario
-                     runs its digital loop
+                     [controller] sample_time (computation_delay, discretization:
+                     without it the first of foh, tustin and zoh that works) the
+                     scenario runs its digital loop
 """
 
 from __future__ import annotations
@@ -36,29 +42,24 @@ from typing import Any
 
 from ._io import quote
 from ._schema import Key, Table, describe, read_dataclass
-from .control.digital import DigitalSettings
-from .control.discretize import Discretization
 from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
-from .model.actuator import ActuatorDynamics
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
 from .model.plant import InitialState
-from .model.sensors import SensorModel
 from .scenario import Scenario
 from .scenario_joints import UNCERTAIN_FIELDS
 from .scenario_toml import (
-    MOTOR,
+    ALLOW,
+    DIGITAL,
+    common_fields,
     controller_settings,
-    dc_motor,
     disturbances_from,
     friction_from,
     read_with_source,
     reference_from,
 )
-from .solver import SolverOptions
-from .specification import Specification
 
 TOP = {
     "name": Key(str),
@@ -81,8 +82,6 @@ TOP = {
     "uncertainty": Key(Table),
     "sensor": Key(Table),
 }
-LOOP = {"sample_time": Key(float), "computation_delay": Key(bool), "discretization": Key(str)}
-"""The digital-loop keys of an arm's ``[controller]``."""
 
 
 def is_arm_mapping(data: Mapping[str, object]) -> bool:
@@ -122,9 +121,7 @@ def _build(root: Table, source: str) -> Scenario:
                          for i in range(n)),
         )
     controller = top["controller"]
-    loop = Table({k: v for k, v in controller.data.items() if k in LOOP}, controller.path)
-    fields_loop = loop.read(LOOP)
-    shared = {k: v for k, v in controller.data.items() if k not in LOOP and k != "joints"}
+    shared = {k: v for k, v in controller.data.items() if k not in DIGITAL and k != "joints"}
     settings, derivatives = _controller(Table(shared, controller.path))
     if not isinstance(settings, EIDSettings | ObserverEIDSettings):
         raise ScenarioError(
@@ -134,33 +131,14 @@ def _build(root: Table, source: str) -> Scenario:
     per_joint = _joint_controllers(controller, shared, n) if "joints" in controller.data else (
         (settings,) * n
     )  # fmt: skip
-    solver = _optional(top, "solver").read({"step": Key(float), "state_bound": Key(float)})
-    metrics = _optional(top, "metrics").read({"after": Key(float), "settling_band": Key(float)})
-    actuator_table = _optional(top, "actuator")
-    motor = dc_motor(actuator_table)
-    actuator = Table(
-        {k: v for k, v in actuator_table.data.items() if k not in MOTOR}, actuator_table.path
-    ).read({"torque_limit": Key(float)})
-    if motor is not None:
-        actuator.setdefault("torque_limit", motor.stall_torque)
+    fields = common_fields(top, controller, source, chosen_discretization=True)
+    allow = Table({k: v for k, v in shared.items() if k in ALLOW}, controller.path).read(ALLOW)
+    if "allow_uncertified" in allow:
+        fields["allow_uncertified"] = allow["allow_uncertified"]
     friction = friction_from(_optional(top, "friction"))
-    fields: dict[str, Any] = {
-        key: top[key] for key in ("description", "duration", "output_step") if key in top
-    }
-    fields["solver"] = SolverOptions(**solver)
-    if "after" in metrics:
-        fields["metrics_after"] = metrics["after"]
-    if "settling_band" in metrics:
-        fields["settling_band"] = metrics["settling_band"]
-    fields.update(actuator)
-    fields["actuator"] = ActuatorDynamics(motor=motor)
-    fields["digital"] = _digital_loop(loop, fields_loop)
-    if "sensor" in top:
-        fields["sensor"] = read_dataclass(SensorModel, top["sensor"])
     if "uncertainty" in top:
         fields["uncertainty"] = top["uncertainty"].read({f: Key(float) for f in UNCERTAIN_FIELDS})
     return Scenario(
-        name=top.get("name", source),
         plant=nominal,
         perturbation=perturbation,
         reference=tuple(reference_from(t) for t in _one_each(top, "reference", n)),
@@ -172,33 +150,8 @@ def _build(root: Table, source: str) -> Scenario:
         ),
         controller=per_joint,
         derivatives=derivatives,
-        specification=read_dataclass(Specification, _optional(top, "specification")),
         **fields,
     )
-
-
-def _digital_loop(loop: Table, fields: dict[str, Any]) -> DigitalSettings | None:
-    """The digital loop of an arm's ``[controller]``; without ``discretization`` the
-    first that works at the sample time (``None`` in the settings)."""
-    if "sample_time" not in fields:
-        extra = [k for k in fields if k != "sample_time"]
-        if extra:
-            raise ScenarioError(
-                f"scenario key {quote(loop.key_path(extra[0]))} needs "
-                f"{quote(loop.key_path('sample_time'))} (a digital loop)"
-            )
-        return None
-    method = fields.get("discretization")
-    if method is not None:
-        allowed = [m.value for m in Discretization]
-        if method not in allowed:
-            raise ScenarioError(
-                f"scenario key {quote(loop.key_path('discretization'))} must be one of "
-                f"{', '.join(allowed)}, got {describe(method)}"
-            )
-        method = Discretization(method)
-    return DigitalSettings(sample_time=fields["sample_time"], discretization=method,
-                           computation_delay=fields.get("computation_delay", False))
 
 
 DERIVATIVES = ("tracker", "kalman")

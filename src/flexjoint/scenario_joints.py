@@ -9,15 +9,18 @@ scenario are checked by :class:`~flexjoint.scenario.Scenario` itself.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
 from ._schema import describe
 from ._validation import finite, in_range
+from .control.digital import MEASUREMENT_BOUND, AntiWindup, DigitalSettings
 from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
+from .model.actuator import ActuatorDynamics
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
 from .model.plant import InitialState
@@ -77,7 +80,29 @@ def joint_fields(
             f"Scenario.derivatives must be KalmanWeights or None, got {describe(derivatives)}"
         )
     out["uncertainty"] = arm_box(fields["uncertainty"])
+    _check_loop(fields["actuator"], fields["digital"])
     return out
+
+
+def _check_loop(actuator: ActuatorDynamics, digital: DigitalSettings | None) -> None:
+    """What an arm's engines do not model, refused rather than ignored."""
+    if actuator.rate_limit != math.inf or actuator.time_constant != 0.0:
+        raise ScenarioError(
+            "actuator.rate_limit and actuator.time_constant act on a single link's torque; "
+            "an arm's engines apply its torque limit and DC motor only"
+        )
+    if digital is None:
+        return
+    if digital.anti_windup is not AntiWindup.NONE:
+        raise ScenarioError(
+            f"controller.anti_windup = {digital.anti_windup.value!r} is a single link's "
+            "digital loop; an arm's controller is fed the demanded torque (none)"
+        )
+    if digital.measurement_bound != MEASUREMENT_BOUND:
+        raise ScenarioError(
+            f"controller.measurement_bound: an arm's digital loop treats readings beyond "
+            f"{MEASUREMENT_BOUND:g} rad as corrupt, got {digital.measurement_bound:g}"
+        )
 
 
 def arm_box(box: object) -> dict[str, float] | None:

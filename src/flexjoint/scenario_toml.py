@@ -133,33 +133,21 @@ def read_with_source(
         raise ScenarioError(f"{source}: {exc}") from None
 
 
-def _optional(table: dict[str, Any], key: str, path: str) -> Table:
+def _optional(table: Mapping[str, Any], key: str, path: str) -> Table:
     return table[key] if key in table else Table({}, path)
 
 
 def _build(root: Table, source: str) -> Scenario:
     top = root.read(TOP)
     nominal = read_dataclass(PlantParameters, top["plant"])
-    metrics_table = _optional(top, "metrics", "metrics")
-    metrics = metrics_table.read({key: Key(float) for key in METRICS})
     controller_table = top["controller"]
     controller, allow = controller_settings(_without(controller_table, DIGITAL))
-    actuator_table = _optional(top, "actuator", "actuator")
-    torque = _only(actuator_table, ACTUATOR).read(ACTUATOR)
-    motor = dc_motor(actuator_table)
-    if motor is not None and "torque_limit" not in torque:
-        torque["torque_limit"] = motor.stall_torque
-    fields: dict[str, Any] = {
-        key: top[key] for key in ("description", "duration", "output_step") if key in top
-    }
-    fields.update({METRICS[key]: value for key, value in metrics.items()})
-    fields.update(torque)
+    fields = common_fields(top, controller_table, source)
     if allow is not None:
         fields["allow_uncertified"] = allow
     if "uncertainty" in top:
         fields["uncertainty"] = _uncertainty(top["uncertainty"], nominal)
     return Scenario(
-        name=top.get("name", source),
         plant=nominal,
         perturbation=read_dataclass(
             Perturbation, _optional(top, "perturbation", "perturbation")
@@ -172,18 +160,48 @@ def _build(root: Table, source: str) -> Scenario:
         ),
         reference=reference_from(top["reference"]),
         controller=controller,
-        solver=read_dataclass(SolverOptions, _optional(top, "solver", "solver")),
-        digital=_digital(controller_table),
-        sensor=read_dataclass(SensorModel, _optional(top, "sensor", "sensor")),
-        actuator=dataclasses.replace(
+        **fields,
+    )
+
+
+def common_fields(
+    top: Mapping[str, Any], controller: Table, source: str, chosen_discretization: bool = False
+) -> dict[str, Any]:
+    """The :class:`Scenario` fields that read alike in every layout: the top-level
+    scalars, ``[metrics]``, ``[solver]``, ``[sensor]``, ``[actuator]`` (its torque limit
+    the DC motor's stall torque unless given), ``[specification]`` and the digital loop
+    of ``[controller]``. ``chosen_discretization``: a loop without ``discretization``
+    takes the first that works when its controller is built (``None``), not zoh."""
+    metrics = _optional(top, "metrics", "metrics").read({key: Key(float) for key in METRICS})
+    actuator_table = _optional(top, "actuator", "actuator")
+    torque = _only(actuator_table, ACTUATOR).read(ACTUATOR)
+    motor = dc_motor(actuator_table)
+    if motor is not None and "torque_limit" not in torque:
+        torque["torque_limit"] = motor.stall_torque
+    digital = _digital(controller)
+    if digital is not None and chosen_discretization and (
+        "discretization" not in controller.data
+    ):
+        digital = dataclasses.replace(digital, discretization=None)
+    fields: dict[str, Any] = {
+        key: top[key] for key in ("description", "duration", "output_step") if key in top
+    }
+    fields.update({METRICS[key]: value for key, value in metrics.items()})
+    fields.update(torque)
+    return {
+        "name": top.get("name", source),
+        "solver": read_dataclass(SolverOptions, _optional(top, "solver", "solver")),
+        "digital": digital,
+        "sensor": read_dataclass(SensorModel, _optional(top, "sensor", "sensor")),
+        "actuator": dataclasses.replace(
             read_dataclass(ActuatorDynamics, _without(actuator_table, {**ACTUATOR, **MOTOR})),
             motor=motor,
         ),
-        specification=read_dataclass(
+        "specification": read_dataclass(
             Specification, _optional(top, "specification", "specification")
         ),
         **fields,
-    )
+    }
 
 
 def _uncertainty(table: Table, nominal: PlantParameters) -> UncertaintySet:

@@ -44,6 +44,7 @@ from .arm_base import (
 from .arm_digital_step import arm_digital_step, arm_start_state
 from .arm_kernel_records import ArmDiscreteParts, ArmStepArguments, sparse_rows
 from .arm_law_kernel import workspace
+from .digital import MEASUREMENT_BOUND as DEFAULT_BOUND
 from .discretize import DiscreteLinearPart, Discretization, discretize
 from .reference_form import packed, reference_model, reference_table
 
@@ -54,7 +55,7 @@ HELD = 2
 """The per-joint column held between samples: the torque."""
 BLOCK = 4096
 """Samples of reference tabulated at a time."""
-MEASUREMENT_BOUND = 1e3
+MEASUREMENT_BOUND = DEFAULT_BOUND
 """rad: a reading beyond it is corrupt (the single-link ``measurement_bound`` default)."""
 
 

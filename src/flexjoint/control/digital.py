@@ -57,6 +57,10 @@ class AntiWindup(Enum):
     kicked and the response overshoots (``docs/digital.md``)."""
 
 
+MEASUREMENT_BOUND = 1e3
+"""rad: by default a reading beyond it is corrupt (``measurement_bound``)."""
+
+
 @dataclass(frozen=True)
 class DigitalSettings:
     """How the controller runs as a digital loop.
@@ -80,7 +84,7 @@ class DigitalSettings:
     discretization: Discretization | None = Discretization.ZOH
     computation_delay: bool = False
     anti_windup: AntiWindup = AntiWindup.NONE
-    measurement_bound: float = 1e3
+    measurement_bound: float = MEASUREMENT_BOUND
 
     def __post_init__(self) -> None:
         Ts = positive("controller.sample_time", self.sample_time)
