@@ -28,8 +28,8 @@ from arm_loop_numpy import closed_loop_rhs
 from timing import median_time
 
 import flexjoint
-from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
 from flexjoint.control.arm_eid import arm_eid_controller
+from flexjoint.model.uncertainty import SamplingDesign
 from flexjoint.sim.arm import simulate_arm, simulate_arm_batch
 from flexjoint.sim.parts import RunOptions
 
@@ -56,11 +56,9 @@ def main() -> None:
     print(f"1 s of two-link-position: engine {t_engine * 1e3:.1f} ms, LSODA {t_lsoda:.2f} s "
           f"({t_lsoda / t_engine:.0f}x), max |q_engine - q_lsoda| {error:.1e} rad")
 
-    dims = box_dimensions(scenario)
-    unit = draw_unit(400, len(dims), seed=0, design="lhs")
-    width = np.array([scenario.arm_box[k] for k, _ in dims])
-    arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
-            for row in unit]
+    box = scenario.arm_box
+    arms = [box.plant(scenario.arm, dict(zip(box.dimensions, row, strict=True)))
+            for row in box.draw(SamplingDesign.LHS, 400, 0, 0, 400)]
     full = (RunOptions(scenario.duration, scenario.output_step),)
     simulate_arm_batch(arms[:2], *parts, *full)  # compile or load
     t_one = median_time(lambda: simulate_arm(arms[0], *parts, *full), 7)

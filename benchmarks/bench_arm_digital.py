@@ -110,13 +110,12 @@ def main() -> None:
 
 def batch_against_singles(scenario: flexjoint.Scenario, digital: ArmDigitalController) -> None:
     """runs/s of the threaded batch and of single runs on 40 arms of the box."""
-    from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
+    from flexjoint.model.uncertainty import SamplingDesign
     from flexjoint.sim.arm_sampled import simulate_arm_sampled_batch
 
-    dims = box_dimensions(scenario)
-    width = np.array([scenario.arm_box[k] for k, _ in dims])
-    arms = [drawn_arm(scenario, dict(zip(dims, -width + 2 * width * row, strict=True)))
-            for row in draw_unit(40, len(dims), seed=0, design="lhs")]
+    box = scenario.arm_box
+    arms = [box.plant(scenario.arm, dict(zip(box.dimensions, row, strict=True)))
+            for row in box.draw(SamplingDesign.LHS, 40, 0, 0, 40)]
     options = RunOptions(scenario.duration)
     parts = (scenario.joint_disturbances, scenario.initial_states, options)
 

@@ -161,14 +161,14 @@ def test_cli_simulates_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> N
 
 def test_batch_rows_equal_single_runs() -> None:
     # the batch runs the same compiled step per arm, so rows equal single runs exactly
-    from flexjoint.analysis.arm_montecarlo import box_dimensions, draw_unit, drawn_arm
+    from flexjoint.model.uncertainty import SamplingDesign
     from flexjoint.sim.arm import simulate_arm_batch
 
     scenario = flexjoint.load_scenario("two-link-position")
-    dims = box_dimensions(scenario)
-    unit = draw_unit(3, len(dims), seed=4, design="uniform")
-    arms = [drawn_arm(scenario, {d: 0.2 * u - 0.1 for d, u in zip(dims, row, strict=True)})
-            for row in unit]
+    box = scenario.arm_box
+    draws = box.draw(SamplingDesign.UNIFORM, 3, 4, 0, 3)
+    arms = [box.plant(scenario.arm, dict(zip(box.dimensions, row, strict=True)))
+            for row in draws]
     controller = arm_eid_controller(scenario.arm_design)
     parts = (controller, scenario.references, scenario.joint_disturbances, scenario.initial_states,
              arm_run_options(scenario))
@@ -180,13 +180,22 @@ def test_batch_rows_equal_single_runs() -> None:
 
 
 def test_uniform_draws_depend_on_seed_and_run_only() -> None:
-    from flexjoint.analysis.arm_montecarlo import draw_unit
+    from flexjoint.model.uncertainty import SamplingDesign
 
-    few, many = draw_unit(3, 12, 5, "uniform"), draw_unit(10, 12, 5, "uniform")
+    box = flexjoint.load_scenario("two-link-position").arm_box  # 12 draws: 6 keys, 2 joints
+    assert len(box.dimensions) == 12 and box.dimensions[:2] == ("mass_1", "mass_2")
+
+    def draw(runs: int, seed: int, design: SamplingDesign = SamplingDesign.UNIFORM):
+        return box.draw(design, runs, seed, 0, runs)
+
+    few, many = draw(3, 5), draw(10, 5)
     np.testing.assert_array_equal(few, many[:3])
-    assert not np.array_equal(few, draw_unit(3, 12, 6, "uniform"))
-    lhs = draw_unit(10, 12, 5, "lhs")  # one point per stratum in every dimension
-    assert all(sorted((lhs[:, d] * 10).astype(int)) == list(range(10)) for d in range(12))
+    assert not np.array_equal(few, draw(3, 6))
+    width = np.array([box[k] for k, _ in box.pairs])
+    lhs = (draw(10, 5, SamplingDesign.LHS) + width) / (2 * width)  # back to the unit cube
+    # one point per stratum in every dimension (the floor of u·10, to its rounding)
+    assert all(sorted(np.floor(lhs[:, d] * 10 + 1e-9).astype(int)) == list(range(10))
+               for d in range(12))
 
 
 def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
@@ -207,14 +216,12 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
     assert summary["fraction_meeting_spec"] == pytest.approx(table["meets_specification"].mean())
     # a row is the single run of its drawn arm (the batch kernel is the single-run
     # kernel on each lane: equal to rounding, 1e-9 of the values)
-    from flexjoint.analysis.arm_montecarlo import drawn_arm
-
     scenario = flexjoint.load_scenario("two-link-position")
     row = table.iloc[5]
-    fractions = {(k, i): float(row[f"{k}_{i + 1}"]) for k in ("mass", "length", "com",
-                 "inertia", "stiffness", "rotor_inertia") for i in range(2)}  # fmt: skip
+    box = scenario.arm_box
+    drawn = box.plant(scenario.arm, {name: float(row[name]) for name in box.dimensions})
     controller = arm_eid_controller(scenario.arm_design)
-    single = simulate_arm(drawn_arm(scenario, fractions), controller, scenario.references,
+    single = simulate_arm(drawn, controller, scenario.references,
                           scenario.joint_disturbances, scenario.initial_states,
                           arm_run_options(scenario))  # fmt: skip
     for j, m in enumerate(single.joint_metrics(scenario.metrics_after, scenario.settling_band)):

@@ -378,7 +378,7 @@ def test_compare_runs_every_controller_through_the_digital_loop(
 def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) -> None:
     """Each row of a study of two-link-4096 (1 kHz, delay, encoders) is the digital run of
     its drawn arm under the scenario's own digital controller: metrics to the last bit."""
-    from flexjoint.analysis.arm_montecarlo import box_dimensions, drawn_arm, run_arm_study
+    from flexjoint.analysis.arm_montecarlo import run_arm_study
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
     def short(data: dict) -> None:
@@ -389,9 +389,9 @@ def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) 
     study = run_arm_study(scenario, 2, seed=3)
     assert study.fraction_stable == 1.0 and study.t.size == 501
     digital = flexjoint.digital_controller(scenario)
-    dims = box_dimensions(scenario)
+    box = scenario.arm_box
     for _, row in study.table.iterrows():
-        arm = drawn_arm(scenario, {(k, i): row[f"{k}_{i + 1}"] for k, i in dims})
+        arm = box.plant(scenario.arm, {name: row[name] for name in box.dimensions})
         run = simulate_arm_sampled(arm, digital, scenario.joint_disturbances,
                                    scenario.initial_states, arm_run_options(scenario),
                                    sensor=scenario.sensor)

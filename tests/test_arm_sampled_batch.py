@@ -9,10 +9,15 @@ import numpy as np
 import pytest
 
 import flexjoint
-from flexjoint.analysis.arm_montecarlo import drawn_arm
 from flexjoint.errors import ParameterError
 from flexjoint.sim.arm_sampled import _substeps, simulate_arm_sampled, simulate_arm_sampled_batch
 from flexjoint.sim.parts import RunOptions
+
+
+def drawn_arm(scenario: flexjoint.Scenario, fractions: dict) -> flexjoint.ArmParameters:
+    """The scenario's arm with the relative changes ``{(key, joint index): u}``."""
+    return scenario.arm_box.plant(
+        scenario.arm, {f"{key}_{i + 1}": u for (key, i), u in fractions.items()})
 
 
 def test_batch_rows_equal_single_runs_on_encoders() -> None:

@@ -181,6 +181,13 @@ def test_hostile_keys_and_paths_stay_one_printable_line(capsys, tmp_path: Path) 
     assert "\\n" in err and "\\x1b" in err
 
 
+@pytest.mark.parametrize("argv", [["identify", "\x00", "--out", "out"],
+                                  ["simulate", "a\x00.toml"]])
+def test_a_path_with_a_nul_is_one_line(capsys, argv: list[str]) -> None:  # type: ignore[no-untyped-def]
+    # os.stat raises ValueError, not OSError, on a NUL (found by the property test below)
+    assert "holds a NUL character" in _one_line_error(capsys, argv)
+
+
 def test_argparse_errors_are_one_line(capsys) -> None:  # type: ignore[no-untyped-def]
     for argv in (["simulate"], ["bogus"], ["montecarlo", "paper-position", "--runs", "x"]):
         err = _one_line_error(capsys, argv)

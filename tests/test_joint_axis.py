@@ -89,12 +89,11 @@ def test_figures_draw_a_column_a_joint(arm_run: SimulationResult) -> None:
 
 def test_an_arm_batch_has_the_joint_axis_and_its_rows_metrics() -> None:
     scenario = flexjoint.load_scenario("two-link-position")
-    from flexjoint.analysis.arm_montecarlo import drawn_arm
     from flexjoint.control.arm_eid import arm_eid_controller
     from flexjoint.sim.arm import simulate_arm, simulate_arm_batch
     from flexjoint.sim.arm_dispatch import arm_run_options
 
-    arms = [drawn_arm(scenario, {}), drawn_arm(scenario, {("stiffness", 1): -0.2})]
+    arms = [scenario.arm, scenario.arm_box.plant(scenario.arm, {"stiffness_2": -0.2})]
     controller = arm_eid_controller(scenario.arm_design)
     options = arm_run_options(scenario)
     parts = (controller, scenario.references, scenario.joint_disturbances, scenario.initial_states,
@@ -148,10 +147,8 @@ def test_simulate_batch_and_simulate_plant_take_an_arm(preset: str) -> None:
     # digital loop on its encoders); each row is simulate_plant's single run, bit for bit
     import dataclasses
 
-    from flexjoint.analysis.arm_montecarlo import drawn_arm
-
     scenario = dataclasses.replace(flexjoint.load_scenario(preset), duration=1.0)
-    arms = [drawn_arm(scenario, {}), drawn_arm(scenario, {("stiffness", 0): -0.2})]
+    arms = [scenario.arm, scenario.arm_box.plant(scenario.arm, {"stiffness_1": -0.2})]
     step = scenario.sample_time or scenario.output_step
     batch = simulate_batch(scenario, arms, record_step=step)
     assert batch.joints == 2 and batch.ok.all()

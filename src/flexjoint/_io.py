@@ -47,6 +47,8 @@ def read_text(path: Path, what: str, limit: int = MAX_FILE_BYTES) -> str:
         info = os.stat(path)
     except OSError as exc:
         raise ParameterError(f"cannot read {what} {name}: {exc.strerror}") from None
+    except ValueError:  # a NUL in the path, which no file system accepts
+        raise ParameterError(f"{what} path {name} holds a NUL character") from None
     if not stat.S_ISREG(info.st_mode):
         raise ParameterError(f"{what} {name} is not a regular file")
     if info.st_size > limit:

@@ -7,7 +7,6 @@ presets ship in ``flexjoint/scenarios``) or built in Python.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -35,7 +34,7 @@ from .model.disturbance import Disturbances
 from .model.params import Perturbation, PlantParameters
 from .model.plant import InitialState
 from .model.sensors import SensorModel
-from .model.uncertainty import UncertaintySet
+from .model.uncertainty import ArmBox, UncertaintySet
 from .reference import Reference, first_time_beyond, reference_beyond_message
 from .scenario_joints import joint_fields
 from .solver import SolverOptions
@@ -125,7 +124,7 @@ class Scenario:
     digital: DigitalSettings | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     actuator: ActuatorDynamics = field(default_factory=ActuatorDynamics)
-    uncertainty: UncertaintySet | Mapping[str, float] | None = None
+    uncertainty: UncertaintySet | ArmBox | None = None
     specification: Specification = field(default_factory=Specification)
     derivatives: KalmanWeights | None = None
 
@@ -277,10 +276,10 @@ class Scenario:
         return self.perturbation.apply(self.plant)
 
     @property
-    def arm_box(self) -> Mapping[str, float]:
-        """An arm's Monte Carlo box: ± relative fraction per
-        :data:`~flexjoint.scenario_joints.UNCERTAIN_FIELDS` key, drawn independently for
-        every link and joint (empty without ``[uncertainty]``).
+    def arm_box(self) -> ArmBox:
+        """An arm's Monte Carlo box (:class:`~flexjoint.model.uncertainty.ArmBox`: ±
+        relative fraction per key, drawn independently for every link and joint; empty
+        without ``[uncertainty]``).
 
         Raises
         ------
@@ -293,8 +292,8 @@ class Scenario:
                 f"{self.name} is a single link: its box is Scenario.uncertainty (an "
                 "UncertaintySet)"
             )
-        assert box is None or isinstance(box, Mapping)
-        return {} if box is None else box
+        assert box is None or isinstance(box, ArmBox)
+        return ArmBox((), self.n) if box is None else box
 
     @property
     def uncertainty_set(self) -> UncertaintySet | None:

@@ -14,19 +14,19 @@ from collections.abc import Mapping
 from typing import Any
 
 from ._schema import describe
-from ._validation import finite, in_range
 from .control.digital import MEASUREMENT_BOUND, AntiWindup, DigitalSettings
 from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
 from .model.actuator import ActuatorDynamics
-from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
+from .model.arm import ArmParameters, ArmPerturbation
 from .model.disturbance import Disturbances
 from .model.plant import InitialState
+from .model.uncertainty import ARM_KEYS, ArmBox
 from .reference import Reference
 
-UNCERTAIN_FIELDS = LINK_FIELDS + JOINT_FIELDS
+UNCERTAIN_FIELDS = ARM_KEYS
 """Parameters an arm's Monte Carlo box can draw, for every link and joint."""
 
 PER_JOINT: dict[str, type] = {
@@ -79,7 +79,7 @@ def joint_fields(
         raise ScenarioError(
             f"Scenario.derivatives must be KalmanWeights or None, got {describe(derivatives)}"
         )
-    out["uncertainty"] = arm_box(fields["uncertainty"])
+    out["uncertainty"] = arm_box(fields["uncertainty"], n)
     _check_loop(fields["actuator"], fields["digital"])
     return out
 
@@ -105,23 +105,21 @@ def _check_loop(actuator: ActuatorDynamics, digital: DigitalSettings | None) -> 
         )
 
 
-def arm_box(box: object) -> dict[str, float] | None:
-    """An arm's Monte Carlo box: ± relative fraction in [0, 0.9] per
-    :data:`UNCERTAIN_FIELDS` key (``None`` or an empty mapping: no box)."""
+def arm_box(box: object, joints: int) -> ArmBox | None:
+    """An arm's Monte Carlo box (:class:`~flexjoint.model.uncertainty.ArmBox`) from an
+    ``ArmBox`` or a mapping of ± relative fractions (``None`` or empty: no box)."""
     if box is None:
         return None
+    if isinstance(box, ArmBox):
+        if box.joints != joints:
+            raise ScenarioError(
+                f"Scenario.uncertainty is a box of {box.joints} joints; the arm has {joints}"
+            )
+        return box if box else None
     if not isinstance(box, Mapping):
         raise ScenarioError(
-            "Scenario.uncertainty of an arm must be a mapping of "
+            "Scenario.uncertainty of an arm must be an ArmBox or a mapping of "
             f"{', '.join(UNCERTAIN_FIELDS)} to relative fractions, got {describe(box)}"
         )
-    checked = {}
-    for key, value in box.items():
-        if key not in UNCERTAIN_FIELDS:
-            raise ScenarioError(
-                f"uncertainty.{key} is not an arm parameter; allowed: "
-                f"{', '.join(UNCERTAIN_FIELDS)}"
-            )
-        where = f"uncertainty.{key}"
-        checked[key] = in_range(where, finite(where, value), 0.0, 0.9)
-    return checked or None
+    checked = ArmBox.of(box, joints)
+    return checked if checked else None

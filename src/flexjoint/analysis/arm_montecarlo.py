@@ -5,13 +5,10 @@ A scenario with ``[controller] sample_time`` runs every arm through its digital
 loop on its encoders (one realisation for all runs, as a single link's digital
 batch), one run after the other in the compiled sampled-data loop.
 
-Draws follow :mod:`flexjoint.model.uncertainty`: ``uniform`` gives run ``i``
-``SeedSequence(seed, spawn_key=(i,))``; ``lhs`` is one Latin hypercube of all
-runs from ``SeedSequence(seed)``; ``corners`` is every corner of the box
-(``2^d`` runs for ``d`` drawn quantities). Every box key is drawn independently for
-every link (``mass``, ``length``, ``com``, ``inertia``) or joint
-(``stiffness``, ``rotor_inertia``): ``p̂ = (1 + u) p`` with ``u`` uniform in
-``[−fraction, fraction]``, around the nominal arm.
+Draws come from the scenario's :class:`~flexjoint.model.uncertainty.ArmBox`
+(``scenario.arm_box``), as a single link's from its ``UncertaintySet``: the designs of
+:mod:`flexjoint.model.uncertainty`, every box key drawn independently for every link
+or joint, ``p̂ = (1 + u) p`` with ``u`` uniform in ``[−fraction, fraction]``.
 """
 
 from __future__ import annotations
@@ -28,8 +25,8 @@ from numpy.typing import NDArray
 from .._validation import positive_int
 from .._version import __version__
 from ..errors import DesignError, ParameterError
-from ..model.arm import JOINT_FIELDS, ArmParameters, ArmPerturbation
-from ..model.uncertainty import SamplingDesign, unit_cube
+from ..model.arm import ArmParameters
+from ..model.uncertainty import SamplingDesign
 from ..scenario import Scenario
 from ..sim.arm_dispatch import check_sensor_loop, run_arm_batch
 from ..sim.result import BatchResult, Status
@@ -53,33 +50,6 @@ OUTLIERS = 10
 JOINT_METRICS = ("settling_time", "max_error_after", "peak_torque")
 """The per-joint columns of a study's table."""
 MANIFEST_FORMAT = 1
-
-
-def box_dimensions(scenario: Scenario) -> list[tuple[str, int]]:
-    """``(key, link or joint index)`` of every drawn quantity, in column order."""
-    return [(key, i) for key in scenario.arm_box for i in range(scenario.n)]
-
-
-def draw_unit(runs: int, dimensions: int, seed: int, design: str) -> NDArray[np.float64]:
-    """Points of the unit cube, one row per run (module docstring):
-    :func:`~flexjoint.model.uncertainty.unit_cube` of ``design``."""
-    if design not in DESIGNS:
-        raise ParameterError(
-            f"design must be one of {', '.join(DESIGNS)} for an arm, got {design!r}"
-        )
-    return unit_cube(SamplingDesign(design), dimensions, runs, seed)
-
-
-def drawn_arm(
-    scenario: Scenario, fractions: dict[tuple[str, int], float]
-) -> ArmParameters:
-    """The true arm with relative changes ``fractions[(key, index)]`` on the nominal one."""
-    n = scenario.n
-    links = tuple({k: u for (k, i), u in fractions.items() if i == j and k not in JOINT_FIELDS}
-                  for j in range(n))
-    joints = tuple({k: u for (k, i), u in fractions.items() if i == j and k in JOINT_FIELDS}
-                   for j in range(n))
-    return ArmPerturbation(links=links, joints=joints).apply(scenario.arm)
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,7 +137,7 @@ class ArmPlan:
             raise ParameterError(
                 f"design must be one of {', '.join(DESIGNS)} for an arm, got {self.design!r}"
             )
-        d = len(box_dimensions(self.scenario))
+        d = len(self.scenario.arm_box.pairs)
         if self.design == "corners" and self.runs != 2**d:
             raise ParameterError(
                 f"the corners design has 2^{d} = {2**d} runs (every key for every link or "
@@ -193,7 +163,7 @@ class ArmPlan:
             "scenario_sha256": hashlib.sha256(repr(self.scenario).encode()).hexdigest(),
             "runs": self.runs, "seed": self.seed, "design": self.design,
             "chunk_size": self.chunk_size, "controller": self.controller,
-            "dimensions": [f"{k}_{i + 1}" for k, i in box_dimensions(self.scenario)],
+            "dimensions": list(self.scenario.arm_box.dimensions),
         }  # fmt: skip
 
     def columns(self) -> list[str]:
@@ -213,13 +183,12 @@ class ArmPlan:
         The envelope holds ``t``, ``count`` (runs meeting the specification), ``e_min``
         and ``e_max`` (N, n) over them and ``outliers`` (k, N, n): up to
         :data:`OUTLIERS` stable runs that miss it."""
-        scenario, dims = self.scenario, box_dimensions(self.scenario)
+        scenario, box = self.scenario, self.scenario.arm_box
         runs = self.chunk_runs(index)
-        unit = unit_cube(SamplingDesign(self.design), len(dims), self.runs, self.seed,
-                         runs.start, runs.stop)  # fmt: skip
-        width = np.array([scenario.arm_box[key] for key, _ in dims])
-        draws = -width + 2.0 * width * unit
-        arms = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
+        draws = box.draw(SamplingDesign(self.design), self.runs, self.seed, runs.start,
+                         runs.stop)  # fmt: skip
+        dims = box.dimensions
+        arms = [box.plant(scenario.arm, dict(zip(dims, row, strict=True))) for row in draws]
         batch = self._batch(arms, threads, done)
         metrics = [batch.all_metrics(scenario.metrics_after, scenario.settling_band, joint=j)
                    for j in range(scenario.n)]  # fmt: skip
@@ -229,8 +198,7 @@ class ArmPlan:
         meeting = np.zeros(len(arms), dtype=bool)
         for r, row in enumerate(draws):
             entry: dict[str, object] = {"run": runs.start + r}
-            entry.update({f"{key}_{i + 1}": float(u) for (key, i), u in zip(dims, row,
-                                                                             strict=True)})
+            entry.update({name: float(u) for name, u in zip(dims, row, strict=True)})
             entry["status"] = batch.statuses[r].value
             meets = bool(batch.ok[r])
             for j in range(scenario.n):

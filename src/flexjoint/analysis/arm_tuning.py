@@ -37,10 +37,10 @@ from ..design.eid import EIDSettings
 from ..design.observer_eid import ObserverEIDSettings
 from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.arm import ArmParameters
+from ..model.uncertainty import SamplingDesign
 from ..scenario import Scenario
 from ..sim.arm_dispatch import run_arm_batch
 from ..sim.result import BatchResult
-from .arm_montecarlo import box_dimensions, draw_unit, drawn_arm
 from .tuning import (
     POPULATION,
     REFUSED,
@@ -119,11 +119,10 @@ def check_arm_tunable(scenario: Scenario) -> None:
 
 def tuning_arms(scenario: Scenario, count: int, seed: int) -> list[ArmParameters]:
     """The nominal arm, the scenario's true arm and ``count`` Latin-hypercube draws."""
-    dims = box_dimensions(scenario)
-    unit = draw_unit(count, len(dims), seed, "lhs")
-    width = np.array([scenario.arm_box[key] for key, _ in dims])
-    draws = -width + 2.0 * width * unit
-    drawn = [drawn_arm(scenario, dict(zip(dims, row, strict=True))) for row in draws]
+    box = scenario.arm_box
+    draws = box.draw(SamplingDesign.LHS, count, seed, 0, count)
+    drawn = [box.plant(scenario.arm, dict(zip(box.dimensions, row, strict=True)))
+             for row in draws]  # fmt: skip
     return [scenario.arm, scenario.true_arm, *drawn]
 
 

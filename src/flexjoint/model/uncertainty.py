@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from enum import Enum
 from typing import NamedTuple
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 
 from .._validation import finite, positive
 from ..errors import ParameterError
+from .arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation
 from .disturbance import Coulomb, Disturbances, Sinusoid, Sum, Term, Viscous
 from .params import PlantParameters
 
@@ -235,3 +237,98 @@ def _scaled(term: Term, k: _Factors) -> Term:
     if isinstance(term, Coulomb) and k.coulomb != 1.0:
         return dataclasses.replace(term, level=term.level * k.coulomb)
     return term
+
+
+ARM_KEYS = ("mass", "length", "com", "inertia", "stiffness", "rotor_inertia")
+"""What an arm's box can draw: every link's ``mass``, ``length``, ``com``, ``inertia``
+and every joint's ``stiffness``, ``rotor_inertia``
+(:data:`~flexjoint.model.arm.LINK_FIELDS`, :data:`~flexjoint.model.arm.JOINT_FIELDS`)."""
+
+
+@dataclass(frozen=True)
+class ArmBox(Mapping[str, float]):
+    """An arm's Monte Carlo box: ± relative fraction per :data:`ARM_KEYS` key, drawn
+    independently for every link or joint, ``p̂ = (1 + u) p`` with ``u`` uniform in
+    ``[−fraction, fraction]`` around the nominal arm; an arm's counterpart of
+    :class:`UncertaintySet`. Reads as the mapping key → fraction.
+
+    Parameters
+    ----------
+    spread : tuple of (key, fraction)
+        Fractions in [0, 0.9], in the file's order (build it with :meth:`of`).
+    joints : int
+        Number of links and joints (≥ 1).
+    """
+
+    spread: tuple[tuple[str, float], ...]
+    joints: int
+
+    def __post_init__(self) -> None:
+        if isinstance(self.joints, bool) or not isinstance(self.joints, int) or self.joints < 1:
+            raise ParameterError(f"ArmBox.joints must be an integer >= 1, got {self.joints!r}")
+        checked = []
+        for key, value in self.spread:
+            if key not in ARM_KEYS:
+                raise ParameterError(
+                    f"uncertainty.{key} is not an arm parameter; allowed: {', '.join(ARM_KEYS)}"
+                )
+            where = f"uncertainty.{key}"
+            fraction = finite(where, value)
+            if not 0.0 <= fraction <= 0.9:
+                raise ParameterError(f"{where} must lie in [0, 0.9], got {value!r}")
+            checked.append((key, fraction))
+        object.__setattr__(self, "spread", tuple(checked))
+
+    @classmethod
+    def of(cls, fractions: Mapping[str, float], joints: int) -> ArmBox:
+        """The box of ``fractions`` (key → ± fraction) on an arm of ``joints`` joints."""
+        return cls(tuple(fractions.items()), joints)
+
+    def __getitem__(self, key: str) -> float:
+        for name, fraction in self.spread:
+            if name == key:
+                return fraction
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return (key for key, _ in self.spread)
+
+    def __len__(self) -> int:
+        return len(self.spread)
+
+    @property
+    def pairs(self) -> tuple[tuple[str, int], ...]:
+        """``(key, link or joint index)`` of every drawn quantity, in column order."""
+        return tuple((key, i) for key, _ in self.spread for i in range(self.joints))
+
+    @property
+    def dimensions(self) -> tuple[str, ...]:
+        """Names of the drawn quantities (``mass_1``, ``stiffness_2``, …), in column order."""
+        return tuple(f"{key}_{i + 1}" for key, i in self.pairs)
+
+    @property
+    def is_empty(self) -> bool:
+        """True if nothing is uncertain."""
+        return not self.spread
+
+    def corner_count(self) -> int:
+        """Runs of the ``corners`` design: 2^d."""
+        return 2 ** len(self.pairs)
+
+    def draw(self, design: SamplingDesign, runs: int, seed: int, first: int, last: int) -> Array:
+        """Relative changes ``u`` of runs ``first .. last−1`` of a ``runs``-run design,
+        shape (last−first, d), each in ``[−fraction, fraction]``."""
+        unit = unit_cube(design, len(self.pairs), runs, seed, first, last)
+        width = np.array([self[key] for key, _ in self.pairs])
+        return np.asarray(-width + 2.0 * width * unit)
+
+    def plant(self, nominal: ArmParameters, row: Mapping[str, float]) -> ArmParameters:
+        """The true arm of one drawn ``row`` (:attr:`dimensions` → ``u``; missing entries
+        stay nominal)."""
+        changes = {(key, i): row[f"{key}_{i + 1}"] for key, i in self.pairs
+                   if f"{key}_{i + 1}" in row}  # fmt: skip
+        links = tuple({k: u for (k, i), u in changes.items() if i == j and k in LINK_FIELDS}
+                      for j in range(self.joints))  # fmt: skip
+        joints = tuple({k: u for (k, i), u in changes.items() if i == j and k in JOINT_FIELDS}
+                       for j in range(self.joints))  # fmt: skip
+        return ArmPerturbation(links=links, joints=joints).apply(nominal)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..analysis.arm_montecarlo import ArmStudy, box_dimensions
+from ..analysis.arm_montecarlo import ArmStudy
 from .html import write_html
 from .montecarlo import histogram_panel, worst_figure
 
@@ -46,7 +46,9 @@ def arm_study_summary(study: ArmStudy) -> dict[str, object]:
         "fraction_meeting_spec": study.fraction_meeting_spec,
         "runs_per_second": study.runs_per_second,
         "seconds": study.seconds,
-        "box": {f"{k}_{i + 1}": scenario.arm_box[k] for k, i in box_dimensions(scenario)},
+        "box": {name: scenario.arm_box[key]
+                for name, (key, _) in zip(scenario.arm_box.dimensions, scenario.arm_box.pairs,
+                                          strict=True)},
         "joints": joints,
         "statistics": "median and worst over the stable runs",
         "units": {"max_error_after": "rad", "peak_torque": "N·m", "runs_per_second": "1/s",
@@ -121,7 +123,7 @@ def worst_runs_figure(study: ArmStudy) -> Figure:
     highlighted (:func:`flexjoint.report.montecarlo.worst_figure`)."""
     name, metric = worst_metric(study)
     drawn = {f"drawn {key} {i + 1}, relative": study.table[f"{key}_{i + 1}"].to_numpy()
-             for key, i in box_dimensions(study.scenario)}  # fmt: skip
+             for key, i in study.scenario.arm_box.pairs}  # fmt: skip
     label = f"worst joint: {_labels(study)[name]}"
     return worst_figure(drawn, metric, label, getattr(study.scenario.specification, name))
 
@@ -135,7 +137,7 @@ def write_arm_study(study: ArmStudy, out: Path) -> dict[str, object]:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     envelope_figure(study).savefig(out / "envelope.png", dpi=120)
     histograms_figure(study).savefig(out / "histograms.png", dpi=120)
-    if box_dimensions(study.scenario):
+    if study.scenario.arm_box.pairs:
         worst_runs_figure(study).savefig(out / "worst.png", dpi=120)
     lines = [
         f"# Monte Carlo: {study.scenario.name}",
@@ -157,7 +159,7 @@ def write_arm_study(study: ArmStudy, out: Path) -> dict[str, object]:
                      f"{_number(joint['max_error_after_worst'])} |")
     lines += ["", "![envelope](envelope.png)", "",
               "![histograms of each joint's metrics](histograms.png)", ""]
-    if box_dimensions(study.scenario):
+    if study.scenario.arm_box.pairs:
         lines += ["![each drawn quantity against the worst joint's metric](worst.png)", ""]
     (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
     write_html(out / "report.md")
