@@ -204,22 +204,24 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["runs"] == 12
     assert 0.0 <= summary["fraction_meeting_spec"] <= summary["fraction_stable"] <= 1.0
-    assert summary["runs_per_second"] > 0.0
-    assert set(summary["box"]) == {f"{k}_{i}" for k in ("mass", "length", "com", "inertia",
-                                                      "stiffness", "rotor_inertia")
-                                   for i in (1, 2)}
+    # the same summary as a single link's, its metrics per joint
+    assert set(summary["study"]["dimensions"]) == {
+        f"{k}_{i}" for k in ("mass", "length", "com", "inertia", "stiffness", "rotor_inertia")
+        for i in (1, 2)}  # fmt: skip
+    assert {"max_error_after_1", "peak_torque_2", "iae_2"} <= set(summary["metrics"])
     import pandas as pd
 
     table = pd.read_parquet(tmp_path / "results.parquet")
     assert list(table["run"]) == list(range(12))
-    assert summary["fraction_stable"] == pytest.approx((table["status"] == "ok").mean())
-    assert summary["fraction_meeting_spec"] == pytest.approx(table["meets_specification"].mean())
+    assert summary["fraction_stable"] == pytest.approx(table["stable"].mean())
+    assert summary["fraction_meeting_spec"] == pytest.approx(table["meets_spec"].mean())
     # a row is the single run of its drawn arm (the batch kernel is the single-run
     # kernel on each lane: equal to rounding, 1e-9 of the values)
     scenario = flexjoint.load_scenario("two-link-position")
     row = table.iloc[5]
     box = scenario.arm_box
-    drawn = box.plant(scenario.arm, {name: float(row[name]) for name in box.dimensions})
+    drawn = box.plant(scenario.arm, {name: float(row[f"drawn_{name}"])
+                                     for name in box.dimensions})
     controller = arm_eid_controller(scenario.arm_design)
     single = simulate_arm(drawn, controller, scenario.references,
                           scenario.joint_disturbances, scenario.initial_states,
@@ -232,7 +234,8 @@ def test_cli_montecarlo_on_an_arm(capsys: pytest.CaptureFixture[str], tmp_path) 
         assert (tmp_path / name).stat().st_size > 0, name
     report = (tmp_path / "report.md").read_text()
     assert "histograms.png" in report and "worst.png" in report
-    assert "runs/s" in capsys.readouterr().out
+    assert "joint 2: max \\|e\\| after" in report
+    assert "meeting the spec" in capsys.readouterr().out
     # a complete study resumed: nothing to compute, the same table
     assert cli.main(["montecarlo", "two-link-position", "--runs", "12", "--seed", "1",
                      "--design", "uniform", "--out", str(tmp_path), "--resume"]) == 0
@@ -532,18 +535,20 @@ def test_arm_runs_beyond_the_memory_budget_are_refused_before_allocating(
 
 
 def test_a_study_can_run_a_baseline_over_the_same_box() -> None:
-    from flexjoint.analysis.arm_montecarlo import run_arm_study
+    from flexjoint.analysis.montecarlo import Study, run_study
+    from flexjoint.model.uncertainty import SamplingDesign
 
     scenario = flexjoint.load_scenario("two-link-position")
-    eid = run_arm_study(scenario, 4, seed=2, design="uniform")
-    pd = run_arm_study(scenario, 4, seed=2, design="uniform", controller="pd")
-    draws = [c for c in eid.table.columns if c.startswith("mass_")]
-    assert eid.table[draws].equals(pd.table[draws])  # the same arms
-    assert not eid.table["max_error_after_1"].equals(pd.table["max_error_after_1"])
+    uniform = SamplingDesign.UNIFORM
+    eid, _ = run_study(Study(scenario, 4, 2, uniform))
+    pd, _ = run_study(Study(scenario, 4, 2, uniform, controller="pd"))
+    draws = [c for c in eid.columns if c.startswith("drawn_")]
+    assert eid[draws].equals(pd[draws])  # the same arms
+    assert not eid["max_error_after_1"].equals(pd["max_error_after_1"])
     with pytest.raises(ScenarioError, match="fl-oracle does not run on an arm: it measures"):
-        run_arm_study(scenario, 2, controller="fl-oracle")
-    with pytest.raises(ScenarioError, match="controller must be one of"):
-        run_arm_study(scenario, 2, controller="lqg")
+        Study(scenario, 2, controller="fl-oracle")
+    with pytest.raises(ScenarioError, match="lqg"):
+        Study(scenario, 2, controller="lqg")
 
 
 def test_a_design_too_fast_for_the_arm_engine_is_refused_before_it_runs(
@@ -570,19 +575,21 @@ def test_a_design_too_fast_for_the_arm_engine_is_refused_before_it_runs(
 
 def test_corners_study_visits_every_corner_of_the_box() -> None:
     # stiffness ±10 % on two joints: 2² corners, each fraction at one end of its range
-    from flexjoint.analysis.arm_montecarlo import run_arm_study
+    from flexjoint.analysis.montecarlo import Study, run_study
     from flexjoint.errors import ParameterError
+    from flexjoint.model.uncertainty import SamplingDesign
 
     data = copy.deepcopy(_preset_data("two-link-position"))
     data["duration"] = 1.0
     data["metrics"]["after"] = 0.5
     data["uncertainty"] = {"stiffness": 0.1}
     scenario = arm_scenario_from_mapping(data, "test")
-    study = run_arm_study(scenario, 4, design="corners")
-    corners = {(row["stiffness_1"], row["stiffness_2"]) for _, row in study.table.iterrows()}
+    table, _ = run_study(Study(scenario, 4, design=SamplingDesign.CORNERS))
+    corners = {(row["drawn_stiffness_1"], row["drawn_stiffness_2"])
+               for _, row in table.iterrows()}  # fmt: skip
     assert corners == {(a, b) for a in (-0.1, 0.1) for b in (-0.1, 0.1)}
     with pytest.raises(ParameterError, match="pass runs = 4"):
-        run_arm_study(scenario, 5, design="corners")
+        Study(scenario, 5, design=SamplingDesign.CORNERS)
 
 
 def test_an_arm_study_resumes_and_recomputes_damaged_chunks(
@@ -594,7 +601,7 @@ def test_an_arm_study_resumes_and_recomputes_damaged_chunks(
     import pandas as pd
     import tomli_w
 
-    from flexjoint.analysis.arm_montecarlo import run_arm_study
+    from flexjoint.analysis.montecarlo import Study, run_study
 
     data = copy.deepcopy(_preset_data("two-link-position"))
     data["duration"] = 1.0
@@ -614,20 +621,20 @@ def test_an_arm_study_resumes_and_recomputes_damaged_chunks(
     assert cli.main([*argv, "--resume"]) == 0
     assert "recomputing chunk 1" in capsys.readouterr().err
     stored = pd.read_parquet(out / "results.parquet")
-    memory = run_arm_study(arm_scenario_from_mapping(data, str(path)), 6, seed=3).table
+    memory, _ = run_study(Study(arm_scenario_from_mapping(data, str(path)), 6, seed=3,
+                                chunk_size=2))
     pd.testing.assert_frame_equal(stored.reset_index(drop=True), memory, check_dtype=False)
 
 
 def test_an_arm_study_on_dask_equals_the_local_one(tmp_path) -> None:
     import pandas as pd
 
-    from flexjoint.analysis.arm_montecarlo import ArmPlan
-    from flexjoint.analysis.montecarlo import execute
+    from flexjoint.analysis.montecarlo import Study, execute
 
     distributed = pytest.importorskip("dask.distributed", reason="Dask is an optional extra")
     data = copy.deepcopy(_preset_data("two-link-position"))
     data["duration"] = 0.5
-    plan = ArmPlan(arm_scenario_from_mapping(data, "test"), 4, seed=5, chunk_size=2)
+    plan = Study(arm_scenario_from_mapping(data, "test"), 4, seed=5, chunk_size=2)
     local = execute(plan, tmp_path / "local").table()
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster, \
             distributed.Client(cluster) as client:  # fmt: skip

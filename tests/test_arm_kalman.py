@@ -378,7 +378,7 @@ def test_compare_runs_every_controller_through_the_digital_loop(
 def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) -> None:
     """Each row of a study of two-link-4096 (1 kHz, delay, encoders) is the digital run of
     its drawn arm under the scenario's own digital controller: metrics to the last bit."""
-    from flexjoint.analysis.arm_montecarlo import run_arm_study
+    from flexjoint.analysis.montecarlo import Study, run_study
     from flexjoint.sim.arm_sampled import simulate_arm_sampled
 
     def short(data: dict) -> None:
@@ -386,12 +386,12 @@ def test_montecarlo_of_a_digital_arm_rows_are_its_single_digital_runs(tmp_path) 
         data["metrics"]["after"] = 0.25
 
     scenario = flexjoint.load_scenario(_variant_file(tmp_path, "two-link-4096", short))
-    study = run_arm_study(scenario, 2, seed=3)
-    assert study.fraction_stable == 1.0 and study.t.size == 501
+    table, envelope = run_study(Study(scenario, 2, seed=3))
+    assert (table["status"] == "ok").all() and envelope["t"].size == 501
     digital = flexjoint.digital_controller(scenario)
     box = scenario.arm_box
-    for _, row in study.table.iterrows():
-        arm = box.plant(scenario.arm, {name: row[name] for name in box.dimensions})
+    for _, row in table.iterrows():
+        arm = box.plant(scenario.arm, {name: row[f"drawn_{name}"] for name in box.dimensions})
         run = simulate_arm_sampled(arm, digital, scenario.joint_disturbances,
                                    scenario.initial_states, arm_run_options(scenario),
                                    sensor=scenario.sensor)

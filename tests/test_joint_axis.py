@@ -117,24 +117,23 @@ def test_an_arm_study_report_draws_each_joint_and_its_worst() -> None:
     # a hand-made table of three runs on two joints: the figures' data is read from it
     import pandas as pd
 
-    from flexjoint.analysis.arm_montecarlo import ArmStudy
-    from flexjoint.report.arm_montecarlo import histograms_figure, worst_metric
+    from flexjoint.analysis.montecarlo import Study
+    from flexjoint.report.montecarlo import histograms_figure, worst_metric
 
     scenario = flexjoint.load_scenario("two-link-position")
     table = pd.DataFrame({
-        "run": [0, 1, 2], "status": ["ok"] * 3, "meets_specification": [True, False, True],
-        **{f"{k}_{i}": [0.0, 0.1, -0.1] for k in scenario.arm_box for i in (1, 2)},
+        "run": [0, 1, 2], "status": ["ok"] * 3, "meets_spec": [True, False, True],
+        **{f"drawn_{k}_{i}": [0.0, 0.1, -0.1] for k in scenario.arm_box for i in (1, 2)},
         "settling_time_1": [1.0, np.nan, 2.0], "settling_time_2": [1.5, 0.5, 1.0],
         "max_error_after_1": [0.01, 0.03, 0.02], "max_error_after_2": [0.02, 0.01, 0.04],
         "peak_torque_1": [10.0, 20.0, 30.0], "peak_torque_2": [5.0, 6.0, 7.0],
     })
-    t = np.linspace(0.0, 1.0, 3)
-    study = ArmStudy(scenario, table, 1.0, np.zeros((2, 2, 3)), t, np.zeros((0, 3, 2)))
-    name, worst = worst_metric(study)
+    study = Study(scenario, 3)
+    name, worst = worst_metric(table, study)
     # a set-point specification limits the settling time: the worst joint's, never = inf
     assert scenario.specification.settling_time is not None and name == "settling_time"
     np.testing.assert_array_equal(worst, [1.5, np.inf, 2.0])
-    figure = histograms_figure(study)
+    figure = histograms_figure(table, study)
     assert len(figure.axes) == 2 * 3
     assert figure.axes[3].get_title().startswith("joint 2: 2% settling time")
     # joint 1's settling histogram counts the run that never settled

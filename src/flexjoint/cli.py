@@ -889,37 +889,38 @@ def _export(scenario_name: str, sample_time: float | None, out: Path, name: str)
 def _montecarlo(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .analysis.montecarlo import MAX_CHUNKS, Study, execute
+    from .analysis.montecarlo import MAX_CHUNKS, Study, default_chunk, execute
     from .model.uncertainty import SamplingDesign
     from .report.montecarlo import write_report
-    from .scenario_files import is_arm_scenario
     from .sim.assembly import scenario_controller
     from .sim.dispatch import batch_needs_compiling, prepare_batch
 
-    if is_arm_scenario(args.scenario):
-        return _montecarlo_arm(args)
-    scenario = _link_scenario(args.scenario, "montecarlo", "studies an arm as an arm")
-    chunk = 500 if args.chunk_size is None else args.chunk_size
+    scenario = load_scenario(args.scenario)
+    # a refusal is the only line, before anything is written
+    refusal = scenario.refusal if scenario.is_arm else scenario_controller(scenario)[1]
+    if refusal:
+        print(f"flexjoint: {'refused: ' if scenario.is_arm else ''}{printable(refusal)}",
+              file=sys.stderr)
+        return EXIT_FAILED_RUN
+    chunk = default_chunk(scenario) if args.chunk_size is None else args.chunk_size
     study = Study(scenario, args.runs, args.seed, SamplingDesign(args.design), chunk)
     if study.n_chunks > MAX_CHUNKS:
         raise FlexjointError(
             f"--runs {args.runs} in chunks of {chunk} makes {study.n_chunks} chunks, "
             f"more than {MAX_CHUNKS}: raise --chunk-size"
         )
-    _, refusal = scenario_controller(scenario)
-    if refusal:  # before anything is written
-        print(f"flexjoint: {printable(refusal)}", file=sys.stderr)
-        return EXIT_FAILED_RUN
     bar = tqdm(total=study.runs, unit="run", desc=scenario.name, file=sys.stderr)
     with bar, _dask_client(args.scheduler, args.dask_local) as client:
-        # compiling (or loading) the kernel is a phase of its own, before the first run;
-        # the bar then restarts, so its time and rate are the runs'
-        compiling = batch_needs_compiling(scenario)
-        phase = "compiling the batch kernel (once)" if compiling else "loading the batch kernel"
-        bar.set_description(f"{scenario.name}: {phase}")
-        prepare_batch(scenario)
-        bar.set_description(scenario.name)
-        bar.reset()
+        if not scenario.is_arm:
+            # compiling (or loading) the kernel is a phase of its own, before the first
+            # run; the bar then restarts, so its time and rate are the runs'
+            compiling = batch_needs_compiling(scenario)
+            phase = ("compiling the batch kernel (once)" if compiling
+                     else "loading the batch kernel")  # fmt: skip
+            bar.set_description(f"{scenario.name}: {phase}")
+            prepare_batch(scenario)
+            bar.set_description(scenario.name)
+            bar.reset()
 
         def notice(line: str) -> None:
             bar.write(f"flexjoint: {line}", file=sys.stderr)
@@ -937,49 +938,6 @@ def _montecarlo(args: argparse.Namespace) -> int:
         f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, "
         "worst.png, report.md, report.html"
     )
-    return EXIT_OK
-
-
-def _montecarlo_arm(args: argparse.Namespace) -> int:
-    import time
-
-    from tqdm import tqdm
-
-    from .analysis.arm_montecarlo import ARM_CHUNK, DIGITAL_ARM_CHUNK, ArmPlan, arm_study
-    from .analysis.montecarlo import MAX_CHUNKS, execute
-    from .report.arm_montecarlo import write_arm_study
-
-    scenario = load_scenario(args.scenario)
-    if scenario.refusal is not None:  # before anything is written, as for a single link
-        print(f"flexjoint: refused: {printable(scenario.refusal)}", file=sys.stderr)
-        return EXIT_FAILED_RUN
-    chunk = args.chunk_size if args.chunk_size is not None else (
-        ARM_CHUNK if scenario.sample_time is None else DIGITAL_ARM_CHUNK
-    )
-    plan = ArmPlan(scenario, args.runs, args.seed, args.design, chunk)
-    if plan.n_chunks > MAX_CHUNKS:
-        raise FlexjointError(
-            f"--runs {args.runs} in chunks of {chunk} makes {plan.n_chunks} chunks, "
-            f"more than {MAX_CHUNKS}: raise --chunk-size"
-        )
-    bar = tqdm(total=args.runs, unit="run", desc=scenario.name, file=sys.stderr)
-    start = time.perf_counter()
-    with bar, _dask_client(args.scheduler, args.dask_local) as client:
-        def notice(line: str) -> None:
-            bar.write(f"flexjoint: {line}", file=sys.stderr)
-
-        directory = execute(plan, args.out, resume=args.resume, workers=args.workers,
-                            client=client, progress=bar.update, notice=notice)  # fmt: skip
-    study = arm_study(plan, directory.table(), directory.envelope(),
-                      time.perf_counter() - start)  # fmt: skip
-    data = write_arm_study(study, args.out)
-    print(
-        f"{scenario.name}: {data['runs']} runs, stable {data['fraction_stable']:.1%}, "
-        f"meeting the spec {data['fraction_meeting_spec']:.1%}, "
-        f"{data['runs_per_second']:.3g} runs/s"
-    )
-    print(f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, "
-          "worst.png, report.md, report.html")
     return EXIT_OK
 
 

@@ -10,11 +10,13 @@ which makes ``resume`` recompute only the missing ones.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -25,8 +27,9 @@ from .._blas import with_one_blas_thread
 from .._io import parse_json, quote, read_text
 from .._validation import positive_int
 from .._version import __version__
-from ..errors import ParameterError, ScenarioError
-from ..model.uncertainty import PLANT_KEYS, SamplingDesign, UncertaintySet
+from ..control.registry import settings_for
+from ..errors import DesignError, ParameterError, ScenarioError
+from ..model.uncertainty import PLANT_KEYS, ArmBox, SamplingDesign, UncertaintySet
 from ..sim.dispatch import simulate_batch
 from ..sim.result import BatchResult
 from .metrics import METRIC_UNITS
@@ -53,6 +56,24 @@ METRIC_COLUMNS = (
 )
 
 
+CHUNK = 500
+"""Runs per chunk of a single link's study."""
+ARM_CHUNK = 200
+"""Runs per chunk of a continuous arm's study: q, θ, τ of 200 two-link runs of 10 s at
+1 ms are 96 MB."""
+DIGITAL_ARM_CHUNK = 100
+"""Runs per chunk of a digital arm's study: q, θ, τ of 100 two-link runs of 20 s at
+1 kHz are 96 MB, about 10 s of the compiled batch on two cores, so progress and
+resumption stay fine-grained."""
+
+
+def default_chunk(scenario: Scenario) -> int:
+    """:data:`CHUNK`, :data:`ARM_CHUNK` or :data:`DIGITAL_ARM_CHUNK`."""
+    if not scenario.is_arm:
+        return CHUNK
+    return ARM_CHUNK if scenario.sample_time is None else DIGITAL_ARM_CHUNK
+
+
 def chunk_count(runs: int, size: int) -> int:
     """Chunks of ``size`` runs that hold ``runs`` runs."""
     return -(-runs // size)
@@ -66,7 +87,9 @@ def chunk_range(runs: int, size: int, index: int) -> range:
 
 @dataclass(frozen=True)
 class Study:
-    """One Monte Carlo study of ``scenario`` over ``scenario.uncertainty``.
+    """One Monte Carlo study of ``scenario`` over ``scenario.uncertainty``: a single
+    link's :class:`~flexjoint.model.uncertainty.UncertaintySet` or an arm's
+    :class:`~flexjoint.model.uncertainty.ArmBox`.
 
     Parameters
     ----------
@@ -79,6 +102,10 @@ class Study:
     design : SamplingDesign
     chunk_size : int
         Runs per chunk (≥ 1): the unit of work, of storage and of resumption.
+    controller : str, optional
+        Run this registered controller instead of the scenario's own (its settings
+        where the scenario holds them, else the entry's defaults); on an arm also
+        ``"eid-no-estimate"`` (:func:`~flexjoint.analysis.arm_compare.arm_controller`).
     """
 
     scenario: Scenario
@@ -86,9 +113,11 @@ class Study:
     seed: int = 0
     design: SamplingDesign = SamplingDesign.LHS
     chunk_size: int = 500
+    controller: str | None = None
 
     def __post_init__(self) -> None:
-        if self.scenario.uncertainty_set is None or self.scenario.uncertainty_set.is_empty:
+        box = self.scenario.uncertainty
+        if box is None or box.is_empty:
             raise ScenarioError(
                 f"scenario {self.scenario.name!r} has no [uncertainty] box to draw plants from"
             )
@@ -96,17 +125,39 @@ class Study:
         positive_int("chunk_size", self.chunk_size)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not isinstance(self.design, SamplingDesign):
+            allowed = ", ".join(d.value for d in SamplingDesign)
+            raise ParameterError(f"design must be one of {allowed}, got {self.design!r}")
         if self.design is SamplingDesign.CORNERS and self.runs != self.box.corner_count():
             raise ParameterError(
                 f"the corners design has 2^{len(self.box.dimensions)} = "
                 f"{self.box.corner_count()} runs; pass runs = {self.box.corner_count()}"
             )
+        if self.scenario.is_arm:
+            from ..sim.arm_dispatch import check_sensor_loop
+            from .arm_compare import arm_controller
+
+            if self.controller in (None, "eid") and self.scenario.refusal is not None:
+                raise DesignError(f"refused: {self.scenario.refusal}")
+            check_sensor_loop(self.scenario)
+            arm_controller(self.controller or "eid", self.scenario)  # its refusal, up front
+        self.variant  # noqa: B018 - an unknown controller fails here, before any run
 
     @property
-    def box(self) -> UncertaintySet:
-        """The uncertainty set the runs are drawn from."""
-        assert self.scenario.uncertainty_set is not None
-        return self.scenario.uncertainty_set
+    def box(self) -> UncertaintySet | ArmBox:
+        """The box the runs are drawn from."""
+        box = self.scenario.uncertainty
+        assert box is not None
+        return box
+
+    @cached_property
+    def variant(self) -> Scenario:
+        """The scenario with :attr:`controller` (a single link's), or as it is."""
+        if self.controller is None or self.scenario.is_arm:
+            return self.scenario
+        return dataclasses.replace(
+            self.scenario, controller=settings_for(self.controller, self.scenario.controller)
+        )
 
     @property
     def n_chunks(self) -> int:
@@ -130,7 +181,7 @@ class Study:
 
     def manifest(self) -> dict[str, object]:
         """What identifies the study; a results directory must match it to be resumed."""
-        return {
+        out: dict[str, object] = {
             "format": FORMAT,
             "flexjoint": __version__,
             "scenario": self.scenario.name,
@@ -141,28 +192,49 @@ class Study:
             "chunk_size": self.chunk_size,
             "dimensions": list(self.box.dimensions),
         }
+        if self.controller is not None:
+            out["controller"] = self.controller
+        return out
+
+
+def joint_column(name: str, joint: int, scenario: Scenario) -> str:
+    """A per-run column of ``joint`` (0-based): ``name`` for a single link, ``name_j``
+    (1-based) for an arm's joint."""
+    return f"{name}_{joint + 1}" if scenario.is_arm else name
+
+
+def metric_names(scenario: Scenario) -> list[str]:
+    """The metric columns of a study's table: :data:`METRIC_COLUMNS`, per joint on an arm."""
+    return [joint_column(name, j, scenario) for j in range(scenario.n) for name in METRIC_COLUMNS]
 
 
 @with_one_blas_thread
 def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.DataFrame, dict]:
     """Rows and envelope of chunk ``index``: a pure function of the study and the index.
 
-    Returns a DataFrame (one row per run: ``run``, the drawn values, the five
-    plant parameters, metrics, ``stable``, ``meets_spec``, ``status``,
-    ``message``) and the chunk's envelopes of q and e on the node grid.
+    Returns a DataFrame (one row per run: ``run``, the drawn values, a single link's
+    five plant parameters, metrics (per joint on an arm), ``stable``, ``meets_spec``,
+    ``status``, ``message``) and the chunk's envelopes of q and e on the node grid
+    (a joint axis last on an arm).
     """
     runs = study.chunk_runs(index)
-    box, scenario = study.box, study.scenario
+    box, scenario = study.box, study.variant
     values = box.draw(study.design, study.runs, study.seed, runs.start, runs.stop)
-    dimensions = box.dimensions
-    rows = [dict(zip(dimensions, v, strict=True)) for v in values.tolist()]
+    rows = [dict(zip(box.dimensions, v, strict=True)) for v in values.tolist()]
+    if isinstance(box, ArmBox):
+        from ..sim.arm_dispatch import run_arm_batch
+        from .arm_compare import arm_controller
+
+        arms = [box.plant(scenario.arm, row) for row in rows]
+        law = arm_controller(study.controller or "eid", scenario)
+        batch = run_arm_batch(scenario, arms, law, threads=threads)
+        return _table(study, runs, values, [], batch), _envelope(batch)
     plants = [box.plant(scenario.nominal, row) for row in rows]
     disturbances = None
-    if any(k.startswith("disturbance_") for k in dimensions):
+    if any(k.startswith("disturbance_") for k in box.dimensions):
         disturbances = [box.disturbances(scenario.joint_disturbances[0], row) for row in rows]
     batch = simulate_batch(scenario, plants, disturbances, threads=threads)
-    table = _table(study, runs, values, plants, batch)
-    return table, _envelope(batch)
+    return _table(study, runs, values, plants, batch), _envelope(batch)
 
 
 def _table(
@@ -172,30 +244,39 @@ def _table(
     data: dict[str, object] = {"run": np.arange(runs.start, runs.stop, dtype=np.int64)}
     for k, name in enumerate(study.box.dimensions):
         data[f"drawn_{name}"] = values[:, k]
-    for name in PLANT_KEYS:
+    for name in PLANT_KEYS if plants else ():
         data[name] = np.array([getattr(p, name) for p in plants])
-    metrics = batch.metric_columns(after=scenario.metrics_after, band=scenario.settling_band)
-    for name in METRIC_COLUMNS:
-        data[name] = metrics[name]
     ok = batch.ok
     tail = batch.t >= batch.t[-1] - 1.0
-    final_error = np.max(np.abs(batch.q[:, tail] - batch.q_ref[tail]), axis=1)
-    stable = ok & (final_error <= STABLE_BAND)
-    data["stable"] = stable
+    stable, met = ok.copy(), ok.copy()
     spec = scenario.specification
-    data["meets_spec"] = stable & spec.met_by(
-        metrics["settling_time"], metrics["max_error_after"], metrics["peak_torque"]
-    )
+    for j in range(scenario.n):
+        metrics = batch.metric_columns(
+            after=scenario.metrics_after, band=scenario.settling_band,
+            joint=j if scenario.is_arm else None,
+        )  # fmt: skip
+        for name in METRIC_COLUMNS:
+            data[joint_column(name, j, scenario)] = metrics[name]
+        q, q_ref = (batch.q[..., j], batch.q_ref[..., j]) if scenario.is_arm else (
+            batch.q, batch.q_ref)  # fmt: skip
+        final_error = np.max(np.abs(q[:, tail] - q_ref[tail]), axis=1)
+        stable &= final_error <= STABLE_BAND
+        met &= spec.met_by(
+            metrics["settling_time"], metrics["max_error_after"], metrics["peak_torque"]
+        )
+    data["stable"] = stable
+    data["meets_spec"] = stable & met
     data["status"] = np.where(ok, "ok", "diverged")
     data["message"] = list(batch.messages)
     return pd.DataFrame(data)
 
 
 def _envelope(batch: BatchResult) -> dict[str, np.ndarray]:
-    """Elementwise min/max of q and e over the chunk's completed runs."""
+    """Elementwise min/max of q and e over the chunk's completed runs (per joint on an
+    arm)."""
     q = batch.q[batch.ok]
     e = q - batch.q_ref
-    empty = np.full(batch.t.size, np.nan)
+    empty = np.full(batch.q.shape[1:], np.nan)
     return {
         "t": batch.t,
         "count": np.array([q.shape[0]]),
@@ -206,10 +287,36 @@ def _envelope(batch: BatchResult) -> dict[str, np.ndarray]:
     }
 
 
+def run_study(study: Study, threads: int | None = None) -> tuple[pd.DataFrame, dict]:
+    """Every chunk of ``study`` in memory, in order: the table of all runs and the
+    merged envelope (:meth:`StudyDirectory.envelope`'s), nothing written."""
+    tables: list[pd.DataFrame] = []
+    envelope: dict[str, np.ndarray] = {}
+    for index in range(study.n_chunks):
+        table, part = study.run(index, threads)
+        tables.append(table)
+        envelope = merge_envelope(envelope, part)
+    return pd.concat(tables, ignore_index=True), envelope
+
+
+def merge_envelope(into: dict[str, np.ndarray], part: dict[str, np.ndarray]) -> dict:
+    """``into`` with chunk envelope ``part`` merged (counts added, min/max elementwise)."""
+    if not into:
+        return {k: np.array(v, copy=True) for k, v in part.items()}
+    out = dict(into)
+    for k, v in part.items():
+        if k == "count":
+            out[k] = out[k] + v
+        elif k.endswith("_min"):
+            out[k] = np.fmin(out[k], v)
+        elif k.endswith("_max"):
+            out[k] = np.fmax(out[k], v)
+    return out
+
+
 # -- storage -----------------------------------------------------------------------
 class Chunked(Protocol):
-    """What a results directory and the executors need of a study: a single link's
-    :class:`Study` or an arm's :class:`~flexjoint.analysis.arm_montecarlo.ArmPlan`."""
+    """What a results directory and the executors need of a study (:class:`Study`)."""
 
     @property
     def runs(self) -> int: ...
@@ -229,8 +336,6 @@ class Chunked(Protocol):
     def run(self, index: int, threads: int | None = None) -> tuple[pd.DataFrame, dict]: ...
 
 
-OUTLIERS = 10
-"""Whole runs an envelope keeps (an arm study's stable runs that miss the specification)."""
 
 
 class StudyDirectory:
@@ -389,18 +494,7 @@ class StudyDirectory:
         out: dict[str, np.ndarray] = {}
         for i in sorted(self.done()):
             with np.load(self.chunk_file(i, ".npz")) as part:
-                if not out:
-                    out = {k: part[k].copy() for k in part.files}
-                    continue
-                for k in part.files:
-                    if k == "count":
-                        out[k] = out[k] + part[k]
-                    elif k.endswith("_min"):
-                        out[k] = np.fmin(out[k], part[k])
-                    elif k.endswith("_max"):
-                        out[k] = np.fmax(out[k], part[k])
-                    elif k == "outliers":
-                        out[k] = np.concatenate([out[k], part[k]])[:OUTLIERS]
+                out = merge_envelope(out, {k: part[k] for k in part.files})
         return out
 
 
@@ -413,8 +507,8 @@ def expected_columns(study: Study) -> list[str]:
     return [
         "run",
         *(f"drawn_{name}" for name in study.box.dimensions),
-        *PLANT_KEYS,
-        *METRIC_COLUMNS,
+        *(() if study.scenario.is_arm else PLANT_KEYS),
+        *metric_names(study.scenario),
         "stable",
         "meets_spec",
         "status",
@@ -550,6 +644,7 @@ def summary(study: Study, table: pd.DataFrame) -> dict[str, object]:
         "fraction_meeting_spec": float(table["meets_spec"].mean()),
         "specification": {k: v for k, v in vars(spec).items() if v is not None},
         "stable_definition": f"completed and |e| <= {STABLE_BAND} rad over the last second",
-        "metrics": {name: quantiles(table[name]) for name in METRIC_COLUMNS},
-        "units": {name: METRIC_UNITS[name] for name in METRIC_COLUMNS},
+        "metrics": {name: quantiles(table[name]) for name in metric_names(study.scenario)},
+        "units": {joint_column(name, j, study.scenario): METRIC_UNITS[name]
+                  for j in range(study.scenario.n) for name in METRIC_COLUMNS},
     }

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import tomli_w
 
-from ..analysis.arm_montecarlo import run_arm_study
 from ..analysis.arm_tuning import ArmTuneResult, ChainSettings, searched
+from ..analysis.montecarlo import ARM_CHUNK, Study, run_study
 from ..analysis.tuning import TuneOptions
 from ..design.observer_eid import ObserverEIDSettings
 from ..scenario import Scenario
@@ -66,7 +66,7 @@ def write_arm_tuning(
     for name, (evaluation, settings) in designs.items():
         variant = dataclasses.replace(scenario, controller=settings)
         run = runs[name] = simulate_arm_scenario(variant)
-        study = run_arm_study(variant, CHECK_ARMS, seed=options.seed)
+        table, _ = run_study(Study(variant, CHECK_ARMS, options.seed, chunk_size=ARM_CHUNK))
         checks[name] = {
             "joints": [_joint_table(s) for s in settings],
             "cost": evaluation.cost,
@@ -77,8 +77,8 @@ def write_arm_tuning(
                 "joints": [m.as_dict() for m in run.joint_metrics(scenario.metrics_after,
                                                              scenario.settling_band)],
             },
-            "box": {"runs": CHECK_ARMS, "fraction_stable": study.fraction_stable,
-                    "fraction_meeting_spec": study.fraction_meeting_spec},
+            "box": {"runs": CHECK_ARMS, "fraction_stable": float(table["stable"].mean()),
+                    "fraction_meeting_spec": float(table["meets_spec"].mean())},
         }  # fmt: skip
     data: dict[str, object] = {
         "scenario": scenario.name,

@@ -1,4 +1,5 @@
-"""The report of a Monte Carlo study: results table, JSON summary and figures."""
+"""The report of a Monte Carlo study: results table, JSON summary and figures; an arm's
+figures hold a column (envelope) or a row (histograms) a joint."""
 
 from __future__ import annotations
 
@@ -13,7 +14,14 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..analysis.metrics import METRIC_LABELS, METRIC_UNITS
-from ..analysis.montecarlo import METRIC_COLUMNS, STABLE_BAND, Study, StudyDirectory, summary
+from ..analysis.montecarlo import (
+    METRIC_COLUMNS,
+    STABLE_BAND,
+    Study,
+    StudyDirectory,
+    joint_column,
+    summary,
+)
 from ..model.uncertainty import DIMENSION_UNITS
 from .html import write_html
 
@@ -27,7 +35,7 @@ def write_report(directory: StudyDirectory) -> dict[str, object]:
     ``report.html``; return the summary."""
     table = directory.table()
     study = directory.study
-    assert isinstance(study, Study), "an arm study's report is report.arm_montecarlo's"
+    assert isinstance(study, Study)
     data = summary(study, table)
     out = directory.path
     tmp = out / "results.parquet.tmp"
@@ -54,10 +62,11 @@ def _markdown(study: Study, data: dict[str, object]) -> str:
         for k in ("settling_time", "max_error_after", "peak_torque")
         if (v := getattr(spec, k)) is not None
     ]
+    drawn = "arms" if scenario.is_arm else "plants"
     lines = [
         f"# {scenario.name}: Monte Carlo study",
         "",
-        f"{study.runs} plants drawn from the scenario's uncertainty box "
+        f"{study.runs} {drawn} drawn from the scenario's uncertainty box "
         f"({', '.join(study.box.dimensions)}) by {study.design.value}, seed {study.seed}. "
         f"Stable: completed and |e| ≤ {STABLE_BAND:g} rad over the last second. "
         f"Specification: {'; '.join(limits) if limits else 'none'}.".replace("|", "\\|"),
@@ -78,15 +87,18 @@ def _markdown(study: Study, data: dict[str, object]) -> str:
     ]
     metrics = data["metrics"]
     assert isinstance(metrics, dict)
-    for name in METRIC_COLUMNS:
-        q = metrics[name]
-        if q is None:  # applies to no run of this task
-            continue
-        label = METRIC_LABELS[name].replace("the window start", after).replace("|", "\\|")
-        cells = ["—" if q[k] is None else f"{q[k]:.4g}" for k in ("p05", "p50", "p95", "max")]
-        lines.append(
-            f"| {label} | {METRIC_UNITS[name]} | {' | '.join(cells)} | {q['n_infinite']} |"
-        )
+    for j in range(scenario.n):
+        for name in METRIC_COLUMNS:
+            q = metrics[joint_column(name, j, scenario)]
+            if q is None:  # applies to no run of this task
+                continue
+            label = METRIC_LABELS[name].replace("the window start", after).replace("|", "\\|")
+            if scenario.is_arm:
+                label = f"joint {j + 1}: {label}"
+            cells = ["—" if q[k] is None else f"{q[k]:.4g}" for k in ("p05", "p50", "p95", "max")]
+            lines.append(
+                f"| {label} | {METRIC_UNITS[name]} | {' | '.join(cells)} | {q['n_infinite']} |"
+            )
     lines += [
         "",
         "![envelope of q and e over all runs](envelope.png)",
@@ -100,22 +112,32 @@ def _markdown(study: Study, data: dict[str, object]) -> str:
 
 
 def _envelope_figure(envelope: dict[str, np.ndarray], study: Study, path: Path) -> None:
-    fig = Figure(figsize=(8, 6))
-    ax_q, ax_e = fig.subplots(2, 1, sharex=True)
+    """q and e over the completed runs against q_d: a column a joint."""
+    scenario = study.scenario
+    n = scenario.n
+    fig = Figure(figsize=(8, 6) if n == 1 else (5.0 * n + 1.0, 6))
+    axes = fig.subplots(2, n, sharex=True, squeeze=False)
     t = envelope["t"]
-    ref = study.scenario.references[0].evaluate(t)[0]
-    ax_q.fill_between(t, envelope["q_min"], envelope["q_max"], alpha=0.4, label="all runs")
-    ax_q.plot(t, ref, "k--", lw=0.8, label="q_d")
-    ax_q.set_ylabel("q, rad")
-    ax_q.legend()
-    ax_e.fill_between(t, envelope["e_min"], envelope["e_max"], alpha=0.4, color="C3")
-    ax_e.axhline(0.0, color="k", lw=0.5)
-    ax_e.set_ylabel("e = q − q_d, rad")
-    ax_e.set_xlabel("t, s")
-    ax_q.set_title(
-        f"{study.scenario.name}: envelope of {int(envelope['count'][0])} completed runs "
-        f"({study.design.value}, seed {study.seed})"
-    )
+    for j, reference in enumerate(scenario.references):
+        ax_q, ax_e = axes[0, j], axes[1, j]
+
+        def column(key: str, j: int = j) -> np.ndarray:
+            return envelope[key] if n == 1 else envelope[key][:, j]
+
+        ax_q.fill_between(t, column("q_min"), column("q_max"), alpha=0.4, label="all runs")
+        ax_q.plot(t, reference.evaluate(t)[0], "k--", lw=0.8, label="q_d")
+        ax_q.set_ylabel("q, rad" if n == 1 else f"q{j + 1}, rad")
+        ax_q.legend()
+        ax_e.fill_between(t, column("e_min"), column("e_max"), alpha=0.4, color="C3")
+        ax_e.axhline(0.0, color="k", lw=0.5)
+        ax_e.set_ylabel("e = q − q_d, rad" if n == 1 else f"e{j + 1} = q{j + 1} − q_d, rad")
+        ax_e.set_xlabel("t, s")
+    title = (f"{scenario.name}: envelope of {int(envelope['count'][0])} completed runs "
+             f"({study.design.value}, seed {study.seed})")  # fmt: skip
+    if n == 1:
+        axes[0, 0].set_title(title)
+    else:
+        fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
@@ -136,28 +158,38 @@ def _histograms(table: pd.DataFrame, study: Study, path: Path) -> None:
 
 def histograms_figure(table: pd.DataFrame, study: Study) -> Figure:
     """Histograms of the three specified metrics that apply to the task, with the
-    specification's limit; where most runs' peak |τ| is the torque limit (one bar),
-    the RMS τ instead, its title counting those runs."""
-    spec = study.scenario.specification
+    specification's limit, a row a joint; where most runs' peak |τ| is the torque limit
+    (one bar), the RMS τ instead, its title counting those runs."""
+    scenario = study.scenario
+    spec = scenario.specification
+
+    def column(name: str, j: int) -> np.ndarray:
+        return table[joint_column(name, j, scenario)].to_numpy(dtype=float)
+
     labels = {
         name: label
         for name, label in _labels(study).items()
-        if not table[name].isna().all()  # settling of a moving reference: no panel
+        # settling of a moving reference: no panel
+        if not all(np.isnan(column(name, j)).all() for j in range(scenario.n))
     }
-    fig = Figure(figsize=(4 * len(labels), 3.5))
-    axes = fig.subplots(1, len(labels), squeeze=False)[0]
-    for ax, name in zip(axes, labels, strict=True):
-        values = table[name].to_numpy(dtype=float)
-        finite = values[np.isfinite(values)]
-        title = labels[name]
-        at_limit = _runs_at_the_torque_limit(finite, study) if name == "peak_torque" else 0
-        if at_limit * 2 > finite.size:  # one bar at the limit says nothing: show RMS τ
-            title = f"RMS τ, N·m\n(peak |τ| at the {study.scenario.torque_limit:g} N·m limit " \
-                f"in {at_limit} of {finite.size} runs)"  # fmt: skip
-            values = table["rms_torque"].to_numpy(dtype=float)
-            name = "rms_torque"
-        histogram_panel(ax, values, title, getattr(spec, name, None))
-    axes[0].set_ylabel("runs")
+    fig = Figure(figsize=(4 * len(labels), 3.5 * scenario.n))
+    axes = fig.subplots(scenario.n, len(labels), squeeze=False)
+    for j in range(scenario.n):
+        for ax, name in zip(axes[j], labels, strict=True):
+            values = column(name, j)
+            finite = values[np.isfinite(values)]
+            title = labels[name]
+            at_limit = _runs_at_the_torque_limit(finite, study) if name == "peak_torque" else 0
+            shown = name
+            if at_limit * 2 > finite.size:  # one bar at the limit says nothing: show RMS τ
+                title = f"RMS τ, N·m\n(peak |τ| at the {scenario.torque_limit:g} N·m " \
+                    f"limit in {at_limit} of {finite.size} runs)"  # fmt: skip
+                values = column("rms_torque", j)
+                shown = "rms_torque"
+            if scenario.is_arm:
+                title = f"joint {j + 1}: {title}"
+            histogram_panel(ax, values, title, getattr(spec, shown, None))
+        axes[j, 0].set_ylabel("runs")
     fig.tight_layout()
     return fig
 
@@ -187,17 +219,34 @@ def _runs_at_the_torque_limit(peaks: np.ndarray, study: Study) -> int:
 
 def _worst(table: pd.DataFrame, study: Study, path: Path) -> None:
     """Each drawn quantity against the metric the specification limits, the worst 5 %
-    by that metric highlighted (settling time for a set-point specification)."""
-    dims = study.box.dimensions
-    spec = study.scenario.specification
-    name = "settling_time" if spec.settling_time is not None else "max_error_after"
-    limit = getattr(spec, name)
-    metric = table[name].to_numpy(dtype=float)
+    by that metric highlighted (settling time for a set-point specification); on an arm
+    each run's worst joint."""
+    scenario = study.scenario
+    name, metric = worst_metric(table, study)
+    unit = {dim: "relative" for dim in study.box.dimensions} if scenario.is_arm else (
+        DIMENSION_UNITS)  # fmt: skip
+    label = _labels(study)[name]
     fig = worst_figure(
-        {f"drawn {dim}, {DIMENSION_UNITS[dim]}": table[f"drawn_{dim}"].to_numpy() for dim in dims},
-        metric, _labels(study)[name], limit,
+        {f"drawn {dim}, {unit[dim]}": table[f"drawn_{dim}"].to_numpy()
+         for dim in study.box.dimensions},
+        metric, f"worst joint: {label}" if scenario.is_arm else label,
+        getattr(scenario.specification, name),
     )  # fmt: skip
     fig.savefig(path, dpi=120)
+
+
+def worst_metric(table: pd.DataFrame, study: Study) -> tuple[str, np.ndarray]:
+    """The metric the specification limits (settling time for a set-point one, else max
+    |e| after the window) and its value per run; on an arm the worst joint's, a joint
+    that never settled counting as the worst (inf)."""
+    scenario = study.scenario
+    spec = scenario.specification
+    name = "settling_time" if spec.settling_time is not None else "max_error_after"
+    columns = [joint_column(name, j, scenario) for j in range(scenario.n)]
+    values = table[columns].to_numpy(dtype=float)
+    if not scenario.is_arm:
+        return name, values[:, 0]
+    return name, np.where(np.isnan(values), np.inf, values).max(axis=1)
 
 
 def worst_figure(
