@@ -428,3 +428,26 @@ def test_a_study_with_runs_that_never_settle_reports_without_numeric_warnings(
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["fraction_stable"] < 1.0  # unsettled runs are there
     assert "warning" not in capsys.readouterr().err
+
+
+def test_a_single_link_study_can_run_another_controller_over_the_same_box() -> None:
+    # controller= as on an arm: the registered controller's settings (the entry's
+    # defaults here), the same drawn plants; each row is simulate_plant of that variant
+    from flexjoint.analysis.montecarlo import run_study
+    from flexjoint.control.baselines.pd import PDSettings
+
+    scenario = dataclasses.replace(flexjoint.load_scenario("paper-position"), duration=4.0,
+                                   metrics_after=2.0)
+    own, _ = run_study(Study(scenario, 3, 1, chunk_size=2))
+    pd_table, _ = run_study(Study(scenario, 3, 1, chunk_size=2, controller="pd"))
+    drawn = [c for c in own.columns if c.startswith("drawn_")]
+    assert own[drawn].equals(pd_table[drawn])
+    assert not own["max_error_after"].equals(pd_table["max_error_after"])
+    variant = dataclasses.replace(scenario, controller=PDSettings())
+    row = pd_table.iloc[2]
+    plant = dataclasses.replace(scenario.nominal, **{k: float(row[k]) for k in "mLIJK"})
+    single = simulate_plant(variant, plant)
+    # batch row against single run: the bound of test_batch_rows_equal_single_runs on τ
+    assert row["peak_torque"] == pytest.approx(single.metrics(after=2.0).peak_torque, abs=1e-6)
+    with pytest.raises(ScenarioError, match="lqg"):
+        Study(scenario, 2, controller="lqg")
