@@ -115,8 +115,6 @@ def test_an_arm_file_reads_the_shared_tables_as_a_link_file_does(tmp_path) -> No
          "an arm's engines apply its torque limit and DC motor only"),
         (lambda d: d["controller"].update(anti_windup="conditional"),
          "'conditional' is a single link's digital loop"),
-        (lambda d: d["controller"].update(measurement_bound=10.0),
-         "beyond 1000 rad as corrupt, got 10"),
         (lambda d: d["controller"].pop("sample_time"),
          "'controller.computation_delay' needs 'controller.sample_time'"),
     ],
@@ -124,3 +122,24 @@ def test_an_arm_file_reads_the_shared_tables_as_a_link_file_does(tmp_path) -> No
 def test_what_an_arm_does_not_model_is_refused_naming_the_key(tmp_path, edit, message) -> None:
     with pytest.raises(ScenarioError, match=message):
         flexjoint.load_scenario(_arm_file(tmp_path, edit))
+
+
+def test_an_arm_honours_its_measurement_bound_in_step_and_in_c(tmp_path) -> None:
+    # [controller] measurement_bound as on a link: a reading of 5 rad is corrupt at a
+    # 2 rad bound (replaced and counted), good at the default 1000 rad
+    from flexjoint.export.arm_c_source import arm_controller_model
+
+    def bounded(data: dict) -> None:
+        data["controller"]["measurement_bound"] = 2.0
+
+    counts = []
+    for scenario in (flexjoint.load_scenario(_arm_file(tmp_path, bounded)),
+                     flexjoint.load_scenario("two-link-4096")):
+        ctrl = flexjoint.digital_controller(scenario)
+        ctrl.reset([0.2, 0.1], [0.2, 0.1])
+        ctrl.step([0.2, 0.1], [0.2, 0.1])
+        ctrl.step([5.0, 0.1], [0.2, 0.1])
+        counts.append(ctrl.replaced_readings)
+        assert arm_controller_model(ctrl).measurement_bound == (
+            scenario.digital.measurement_bound)
+    assert counts == [1, 0]

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ._schema import describe
-from .control.digital import MEASUREMENT_BOUND, AntiWindup, DigitalSettings
+from .control.digital import AntiWindup, DigitalSettings
 from .design.eid import EIDSettings
 from .design.kalman import KalmanWeights
 from .design.observer_eid import ObserverEIDSettings
@@ -97,11 +97,6 @@ def _check_loop(actuator: ActuatorDynamics, digital: DigitalSettings | None) -> 
         raise ScenarioError(
             f"controller.anti_windup = {digital.anti_windup.value!r} is a single link's "
             "digital loop; an arm's controller is fed the demanded torque (none)"
-        )
-    if digital.measurement_bound != MEASUREMENT_BOUND:
-        raise ScenarioError(
-            f"controller.measurement_bound: an arm's digital loop treats readings beyond "
-            f"{MEASUREMENT_BOUND:g} rad as corrupt, got {digital.measurement_bound:g}"
         )
 
 

@@ -11,9 +11,9 @@ held until the next, like the torque. The k-th call of
 :meth:`ArmDigitalController.step` after :meth:`~ArmDigitalController.reset` is
 sample time ``k·Ts``.
 
-Per sample: readings that are not finite or beyond ±:data:`MEASUREMENT_BOUND`
-rad replace by the last good ones (and are counted); the law's torques are
-computed and limited to ``±torque_limit``;
+Per sample: readings that are not finite or beyond ±``measurement_bound`` rad
+(default :data:`MEASUREMENT_BOUND`) are replaced by the last good ones (and are
+counted); the law's torques are computed and limited to ``±torque_limit``;
 the state advances with the torque that acts until the next sample (this
 command, or the previous one under a one-sample computation delay).
 """
@@ -74,6 +74,9 @@ class ArmDigitalController:
         The torque computed at sample k acts from sample k+1.
     torque_limit : float
         Per-joint limit, N·m (> 0; inf for none).
+    measurement_bound : float
+        Readings with ``|angle| >`` this (rad, > 0) are corrupt, as a single link's
+        ``[controller] measurement_bound``.
     """
 
     def __init__(
@@ -84,6 +87,7 @@ class ArmDigitalController:
         discretization: Discretization = Discretization.FOH,
         computation_delay: bool = False,
         torque_limit: float = math.inf,
+        measurement_bound: float = MEASUREMENT_BOUND,
     ) -> None:
         Ts = positive("controller.sample_time", sample_time)
         if Ts > 0.1:
@@ -98,6 +102,7 @@ class ArmDigitalController:
         self.torque_limit = (
             positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
         )
+        self.measurement_bound = positive("controller.measurement_bound", measurement_bound)
         n = controller.n
         sampled = [CHAIN_INPUTS * i + c for i in range(n) for c in SAMPLED]
         torque = [CHAIN_INPUTS * i + HELD for i in range(n)]
@@ -137,7 +142,7 @@ class ArmDigitalController:
 
     @property
     def replaced_readings(self) -> int:
-        """How many readings were not finite (or beyond ±:data:`MEASUREMENT_BOUND` rad) and
+        """How many readings were not finite (or beyond ±``measurement_bound`` rad) and
         were replaced by the last good ones since :meth:`reset`."""
         return int(self._held[3].sum())
 
@@ -209,7 +214,7 @@ class ArmDigitalController:
         arm_digital_step(q_k, theta_k, self._k - self._table_first, self._xi, self._held,
                          self._disc, self._ctrl, self.controller.converter_constants(),
                          self._table, self._ff, self.torque_limit, self.computation_delay,
-                         MEASUREMENT_BOUND, self._ws, self._out)  # fmt: skip
+                         self.measurement_bound, self._ws, self._out)  # fmt: skip
         self._k += 1
         return self._out.copy()
 
@@ -231,8 +236,8 @@ class ArmDigitalController:
         ff = np.ascontiguousarray(np.concatenate(feeds, axis=1)[:, :samples])
         return ArmStepArguments(self._xi, self._held, self._disc, self._ctrl,
                                 self.controller.converter_constants(), ref, ff,
-                                self.torque_limit, self.computation_delay, MEASUREMENT_BOUND,
-                                self._ws, self._out)
+                                self.torque_limit, self.computation_delay,
+                                self.measurement_bound, self._ws, self._out)
 
     def advanced(self, samples: int) -> None:
         """A compiled loop on :meth:`kernel_arguments` ran ``samples`` samples."""

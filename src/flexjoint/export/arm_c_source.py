@@ -25,7 +25,7 @@ from ..control.arm_base import (
     THETA_DOT,
     ArmLaw,
 )
-from ..control.arm_digital import MEASUREMENT_BOUND, ArmDigitalController
+from ..control.arm_digital import ArmDigitalController
 from ..control.reference_form import ReferenceModel, reference_model
 from ..errors import ParameterError
 from .c_source import _matrix, _num, _reference_source, _vector
@@ -60,6 +60,7 @@ class ArmControllerModel:
     I: Array  # noqa: E741 - the model's symbol
     decoupling: Array
     torque_limit: float
+    measurement_bound: float
     delay: bool
     start_map: Array
     start_inverse: Array
@@ -93,7 +94,8 @@ def arm_controller_model(digital: ArmDigitalController) -> ArmControllerModel:
         Phi=d.Phi, Gamma_s=d.Gamma_s, Gamma_h=d.Gamma_h, M=d.M, S=d.S, C=c.C, D=c.D,
         chain_states=c.chain_states, law=int(c.law),
         gravity_scale=c.kernel_parts().gravity_scale, H=H, G=G, Ic=Ic, g=float(g), K=K, I=I,
-        decoupling=Dd, torque_limit=digital.torque_limit, delay=digital.computation_delay,
+        decoupling=Dd, torque_limit=digital.torque_limit,
+        measurement_bound=digital.measurement_bound, delay=digital.computation_delay,
         start_map=digital.start_map, start_inverse=digital.start_inverse,
         references=tuple(reference_model(r) for r in digital.references),
     )  # fmt: skip
@@ -387,7 +389,7 @@ def arm_source(model: ArmControllerModel, prefix: str, header_name: str) -> str:
 #define ARM_GRAVITY {_num(model.g)}
 #define SAMPLE_TIME {_num(model.sample_time)}
 #define TORQUE_LIMIT {_num(model.torque_limit)}
-#define MEASUREMENT_BOUND {_num(MEASUREMENT_BOUND)}
+#define MEASUREMENT_BOUND {_num(model.measurement_bound)}
 #define DELAY {1 if model.delay else 0}
 #define IN_GRAVITY {GRAVITY}
 #define IN_ACCELERATION {ACCELERATION}

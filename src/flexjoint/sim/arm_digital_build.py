@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.arm_base import ArmController
-from ..control.arm_digital import ArmDigitalController
+from ..control.arm_digital import MEASUREMENT_BOUND, ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
 from ..control.arm_law_kernel import MATRICES, WORK_ROWS
 from ..control.arm_loop_check import (
@@ -158,11 +158,13 @@ def arm_digital_controller(
     if computation_delay is None:
         computation_delay = loop is not None and loop.computation_delay
     methods = (discretization,) if discretization is not None else ORDER
+    bound = MEASUREMENT_BOUND if loop is None else loop.measurement_bound
     verdicts = []
     for method in methods:
         try:
             digital = ArmDigitalController(controller, scenario.references, sample_time,
-                                           method, computation_delay, scenario.torque_limit)
+                                           method, computation_delay, scenario.torque_limit,
+                                           bound)
         except ParameterError:
             if discretization is not None:
                 raise
