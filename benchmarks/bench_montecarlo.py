@@ -28,7 +28,7 @@ from flexjoint.analysis.montecarlo import Study, execute
 from flexjoint.control.converter import converter_torque
 from flexjoint.model.plant import plant_accelerations
 from flexjoint.model.uncertainty import SamplingDesign
-from flexjoint.sim.assembly import cached_eid_controller
+from flexjoint.control.registry import design_controller
 from flexjoint.sim.common import closed_loop_start
 from flexjoint.sim.dispatch import simulate_batch, simulate_plant
 
@@ -43,7 +43,7 @@ def plants(scenario: flexjoint.Scenario, n: int) -> list:
 def numpy_batch(scenario: flexjoint.Scenario, runs: list) -> np.ndarray:
     """Classical RK4 across all runs at once with numpy, at the step its stability needs
     (``h·λ_max = 1``, λ_max the controller's fastest mode); returns q at the nodes."""
-    ctrl = cached_eid_controller(scenario.design)
+    ctrl = design_controller(scenario.design)
     rk4 = flexjoint.SolverOptions(step=1.0 / ctrl.fastest_mode)
     grid = rk4.grid(scenario.output_step, ctrl.fastest_mode, scenario.duration)
     times = grid.half_step_times()
