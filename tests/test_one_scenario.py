@@ -59,6 +59,8 @@ def test_an_arm_built_in_python_broadcasts_shared_entries() -> None:
         ({"uncertainty": {"spring": 0.1}}, "uncertainty.spring is not an arm parameter"),
         ({"uncertainty": {"mass": 1.5}}, "uncertainty.mass"),
         ({"derivatives": "kalman"}, "Scenario.derivatives must be KalmanWeights"),
+        ({"actuator": "dc-motor"}, "Scenario.actuator must be ActuatorDynamics"),
+        ({"digital": 1e-3}, "Scenario.digital must be DigitalSettings or None"),
     ],
 )
 def test_an_arms_per_joint_fields_are_checked(change: dict, message: str) -> None:

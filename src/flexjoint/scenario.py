@@ -60,30 +60,40 @@ class Scenario:
     >>> flexjoint.simulate(scenario).status
     <Status.OK: 'ok'>
 
+    One type serves a single link (the paper's joint, n = 1) and an n-link arm: the
+    plant's type decides (:attr:`is_arm`). On an arm the per-joint fields
+    (``reference``, ``initial_state``, ``disturbances``, ``controller``) hold one entry
+    per joint, base first; a single entry applies to every joint. The joint-axis views
+    (:attr:`n`, :attr:`references`, :attr:`initial_states`, :attr:`joint_disturbances`,
+    :attr:`arm`, :attr:`true_arm`) read the same for both.
+
     Parameters
     ----------
-    plant : PlantParameters
-        The nominal model the controller is designed from (``[plant]``).
-    reference : Reference
-        Desired link angle q_d(t).
+    plant : PlantParameters or ArmParameters
+        The nominal model the controller is designed from (``[plant]``, or an arm file's
+        ``[[links]]`` and ``[joint]``).
+    reference : Reference or tuple of Reference
+        Desired link angle q_d(t); one per joint on an arm.
     controller : settings of a registered controller
         The controller and its design choices (``[controller] type``):
         :class:`~flexjoint.design.eid.EIDSettings`, ``ObserverEIDSettings`` or a
-        baseline's settings (:mod:`flexjoint.control.registry`).
+        baseline's settings (:mod:`flexjoint.control.registry`); on an arm EID settings,
+        one per joint.
     name : str
         Short identifier.
-    perturbation : Perturbation
+    perturbation : Perturbation or ArmPerturbation
         Turns ``plant`` into the true plant (5)-(6); none by default.
-    initial_state : InitialState
+    initial_state : InitialState or tuple of InitialState
         True plant state at t = 0; at rest at zero by default.
-    disturbances : Disturbances
+    disturbances : Disturbances or tuple of Disturbances
         ε1, ε2 of (4); none by default.
     duration : float
         Simulated time, s (> 0).
     output_step : float
         Spacing of the returned samples, s (> 0, <= duration).
     torque_limit : float
-        Actuator saturation |τ| <= torque_limit, N·m (> 0; ``inf`` for none).
+        Actuator saturation |τ| <= torque_limit, N·m (> 0; ``inf`` for none); per joint
+        on an arm.
     allow_uncertified : bool
         Simulate even if the stability certificate fails.
     solver : SolverOptions
@@ -97,13 +107,19 @@ class Scenario:
         (``[controller] sample_time`` and companions); ``None`` for the
         continuous controller.
     sensor : SensorModel
-        Encoders read by a digital controller (``[sensor]``); exact by default.
+        Encoders read by a digital controller (``[sensor]``); exact by default; every
+        joint's two on an arm.
     actuator : ActuatorDynamics
-        Rate limit and motor lag (``[actuator]``) of a digital loop.
-    uncertainty : UncertaintySet or None
+        Rate limit and motor lag (``[actuator]``) of a digital loop; an arm's takes its
+        DC motor only.
+    uncertainty : UncertaintySet, ArmBox or None
         The box a Monte Carlo study draws true plants from (``[uncertainty]``).
     specification : Specification
-        What a run must achieve to meet the specification (``[specification]``).
+        What a run must achieve to meet the specification (``[specification]``); every
+        joint on an arm.
+    derivatives : KalmanWeights or None
+        An arm's tracker chains read Kalman filters of these weights instead of the
+        tracker (``[controller] derivatives = "kalman"``); arms only.
     """
 
     plant: PlantParameters | ArmParameters

@@ -80,7 +80,9 @@ def joint_fields(
             f"Scenario.derivatives must be KalmanWeights or None, got {describe(derivatives)}"
         )
     out["uncertainty"] = arm_box(fields["uncertainty"], n)
-    _check_loop(fields["actuator"], fields["digital"])
+    actuator, digital = fields["actuator"], fields["digital"]
+    if isinstance(actuator, ActuatorDynamics) and isinstance(digital, DigitalSettings | None):
+        _check_loop(actuator, digital)  # other types: the scenario's type check names them
     return out
 
 
