@@ -36,7 +36,7 @@ AFTER = 5.0
 """s: the window of the metrics."""
 
 
-def structures() -> dict[str, flexjoint.ArmScenario]:
+def structures() -> dict[str, flexjoint.Scenario]:
     """The preset, and the same rig under two-link-tracking's tracker EID."""
     text, source = read_scenario_text("two-link-4096")
     data = parse_toml(text, source)
