@@ -26,9 +26,9 @@ from timing import median_time
 import flexjoint
 from flexjoint.analysis.montecarlo import Study, execute
 from flexjoint.control.converter import converter_torque
+from flexjoint.control.registry import design_controller
 from flexjoint.model.plant import plant_accelerations
 from flexjoint.model.uncertainty import SamplingDesign
-from flexjoint.control.registry import design_controller
 from flexjoint.sim.common import closed_loop_start
 from flexjoint.sim.dispatch import simulate_batch, simulate_plant
 
