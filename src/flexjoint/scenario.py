@@ -421,12 +421,12 @@ class Scenario:
     def loop_check(self) -> LoopCheck:
         """Where an observer design's certificate checks the loop: the scenario's
         sample time and delay, at the set-point or along the reference."""
+        self._link(self.plant, "arm_design")  # an arm's chains check their own loops
         settings = self.controller
         angle = getattr(settings, "linearization_angle", None)
         if angle is not None:
             angles: tuple[float, ...] = (float(angle),)
         else:
-            self._link(self.plant, "arm_design")  # an arm's chains check their own loops
             q_d = self.references[0].evaluate(np.linspace(0.0, self.duration, 201))[0]
             spread = float(np.ptp(q_d))
             angles = (float(q_d[-1]),) if spread < 1e-9 else tuple(map(float, q_d))

@@ -244,7 +244,7 @@ def _table(
     data: dict[str, object] = {"run": np.arange(runs.start, runs.stop, dtype=np.int64)}
     for k, name in enumerate(study.box.dimensions):
         data[f"drawn_{name}"] = values[:, k]
-    for name in PLANT_KEYS if plants else ():
+    for name in () if scenario.is_arm else PLANT_KEYS:  # an arm's draws are its changes
         data[name] = np.array([getattr(p, name) for p in plants])
     ok = batch.ok
     tail = batch.t >= batch.t[-1] - 1.0
