@@ -40,8 +40,8 @@ def simulate_arm_scenario(
 
     Examples
     --------
-    >>> from flexjoint import load_arm_scenario
-    >>> result = simulate_arm_scenario(load_arm_scenario("two-link-position"))
+    >>> from flexjoint import load_scenario
+    >>> result = simulate_arm_scenario(load_scenario("two-link-position"))
     >>> result.ok, result.joints
     (True, 2)
     """
