@@ -48,8 +48,8 @@ from .design.observer_eid import ObserverEIDSettings
 from .errors import ScenarioError
 from .model.arm import JOINT_FIELDS, LINK_FIELDS, ArmParameters, ArmPerturbation, Joint, Link
 from .model.plant import InitialState
+from .model.uncertainty import ARM_KEYS
 from .scenario import Scenario
-from .scenario_joints import UNCERTAIN_FIELDS
 from .scenario_toml import (
     ALLOW,
     DIGITAL,
@@ -84,11 +84,6 @@ TOP = {
 }
 
 
-def is_arm_mapping(data: Mapping[str, object]) -> bool:
-    """Whether parsed TOML describes an arm (it has ``[[links]]``)."""
-    return "links" in data
-
-
 def arm_scenario_from_mapping(data: Mapping[str, object], source: str = "scenario") -> Scenario:
     """Validate parsed TOML and build the :class:`Scenario`.
 
@@ -114,7 +109,7 @@ def _build(root: Table, source: str) -> Scenario:
     nominal = ArmParameters(links, joints, g=top.get("g", 9.8))
     perturbation = ArmPerturbation()
     if "perturbation" in top:
-        values = _per_joint(top["perturbation"], UNCERTAIN_FIELDS, n, required=False)
+        values = _per_joint(top["perturbation"], ARM_KEYS, n, required=False)
         perturbation = ArmPerturbation(
             links=tuple({f: values[f][i] for f in LINK_FIELDS if f in values} for i in range(n)),
             joints=tuple({f: values[f][i] for f in JOINT_FIELDS if f in values}
@@ -137,7 +132,7 @@ def _build(root: Table, source: str) -> Scenario:
         fields["allow_uncertified"] = allow["allow_uncertified"]
     friction = friction_from(_optional(top, "friction"))
     if "uncertainty" in top:
-        fields["uncertainty"] = top["uncertainty"].read({f: Key(float) for f in UNCERTAIN_FIELDS})
+        fields["uncertainty"] = top["uncertainty"].read({f: Key(float) for f in ARM_KEYS})
     return Scenario(
         plant=nominal,
         perturbation=perturbation,

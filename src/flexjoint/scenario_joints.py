@@ -26,9 +26,6 @@ from .model.plant import InitialState
 from .model.uncertainty import ARM_KEYS, ArmBox
 from .reference import Reference
 
-UNCERTAIN_FIELDS = ARM_KEYS
-"""Parameters an arm's Monte Carlo box can draw, for every link and joint."""
-
 PER_JOINT: dict[str, type] = {
     "reference": Reference,
     "initial_state": InitialState,
@@ -116,7 +113,7 @@ def arm_box(box: object, joints: int) -> ArmBox | None:
     if not isinstance(box, Mapping):
         raise ScenarioError(
             "Scenario.uncertainty of an arm must be an ArmBox or a mapping of "
-            f"{', '.join(UNCERTAIN_FIELDS)} to relative fractions, got {describe(box)}"
+            f"{', '.join(ARM_KEYS)} to relative fractions, got {describe(box)}"
         )
     checked = ArmBox.of(box, joints)
     return checked if checked else None
