@@ -338,7 +338,8 @@ def test_cli_compares_controllers_on_an_arm(capsys: pytest.CaptureFixture[str]) 
     scenario = flexjoint.load_scenario("two-link-position")
     own = flexjoint.simulate(scenario).joint_metrics(scenario.metrics_after)
     for joint, m in zip(data["eid"]["joints"], own, strict=True):
-        assert joint == m.as_dict()
+        assert {key: joint[key] for key in m.as_dict()} == m.as_dict()
+        assert joint["torque_noise"] > 0.0  # the one key a joint adds: τ minus its average
     # a registered controller without an arm builder is listed, refused with its reason;
     # smc runs per joint (its gains: control.arm_baselines.ARM_SMC)
     assert cli.main(["compare", "two-link-position", "--controllers", "smc,fl-oracle",

@@ -370,7 +370,8 @@ def test_compare_runs_every_controller_through_the_digital_loop(
     own = flexjoint.simulate(scenario)
     assert own.t.size == 1001  # the digital loop: one row per 1 ms sample
     for joint, m in zip(data["eid"]["joints"], own.joint_metrics(0.5), strict=True):
-        assert joint == m.as_dict()
+        assert {key: joint[key] for key in m.as_dict()} == m.as_dict()
+        assert joint["torque_noise"] > 0.0  # the one key a joint adds: τ minus its average
     assert data["pd"]["status"] == "ok" and len(data["pd"]["joints"]) == 2
     assert data["pd"]["nominal"]["status"] == "ok"
 

@@ -120,8 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("scenario", help="preset name or path to a scenario TOML file")
     cmp.add_argument(
         "--controllers",
-        default=BUILT_IN_CONTROLLERS,
-        help="comma-separated registered controllers",
+        help=f"comma-separated registered controllers (default: all, {BUILT_IN_CONTROLLERS}; "
+        "an arm adds eid-no-estimate, EID without its estimate)",
     )
     cmp.add_argument("--json", action="store_true", help="print one JSON object")
     cmp.add_argument("--out", type=Path, help="write comparison.md/.csv/.json and comparison.png")
@@ -554,10 +554,9 @@ def _number(value: object, unit: str) -> str:
 
 def _compare(args: argparse.Namespace) -> int:
     """Exit 0 even if a controller diverges: that is a finding, shown in its status."""
-    from .analysis.compare import compare, parse_controllers
+    from .analysis.compare import compare, comparison_names, parse_controllers
     from .report.compare import markdown_table, refusals, summary, write_comparison
     from .report.tuned_baselines import tuning_lines, tuning_summary
-    from .scenario_files import is_arm_scenario
 
     scenario_name, as_json, out = args.scenario, args.json, args.out
     given = (args.budget, args.seed, args.torque_noise)
@@ -565,19 +564,19 @@ def _compare(args: argparse.Namespace) -> int:
         raise FlexjointError(
             "--budget, --seed, --robust and --torque-noise apply with --tune-baselines only"
         )
-    if is_arm_scenario(scenario_name):
-        if args.tune_baselines:
-            raise FlexjointError(
-                f"--tune-baselines searches a single link's baselines; {scenario_name} is an "
-                "arm, whose tuner searches EID's per-joint weights (flexjoint tune)"
-            )
-        return _compare_arm(scenario_name, args.controllers, as_json, out)
-    names = parse_controllers(args.controllers)
-    scenario = _link_scenario(scenario_name, "compare", "compares an arm as an arm")
+    scenario = load_scenario(scenario_name)
+    if scenario.is_arm and args.tune_baselines:
+        raise FlexjointError(
+            f"--tune-baselines searches a single link's baselines; {scenario.name} is an "
+            "arm, whose tuner searches EID's per-joint weights (flexjoint tune)"
+        )
+    names = (comparison_names(scenario) if args.controllers is None
+             else parse_controllers(args.controllers, scenario))  # fmt: skip
     tuned = _tuned_baselines(scenario, names, args) if args.tune_baselines else None
     settings = None if tuned is None else {n: t.settings for n, t in tuned.items() if t.result}
-    runs = compare(scenario, names, progress=lambda what: print(f"running {what}", file=sys.stderr),
-                   settings=settings)  # fmt: skip
+    with _arm_sample_bar(scenario.name) as samples:
+        runs = compare(scenario, names, settings=settings, samples=samples,
+                       progress=lambda what: print(f"running {what}", file=sys.stderr))  # fmt: skip
     tuning = None if tuned is None else tuning_summary(scenario, tuned, _tune_options(args))
     if out is not None:
         data = write_comparison(runs, out, scenario.name, scenario.metrics_after, tuning)
@@ -641,38 +640,6 @@ def _tuned_baselines(scenario: Any, names: tuple[str, ...], args: argparse.Names
             bar.update()
 
         return tune_baselines(scenario, names, options, progress)
-
-
-def _compare_arm(scenario_name: str, controllers: str, as_json: bool, out: Path | None) -> int:
-    from .analysis.arm_compare import ARM_CONTROLLERS, compare_arm, parse_arm_controllers
-    from .report.arm_compare import (
-        arm_comparison_summary,
-        arm_markdown_table,
-        arm_refusals,
-        write_arm_comparison,
-    )
-
-    text = ",".join(ARM_CONTROLLERS) if controllers == BUILT_IN_CONTROLLERS else controllers
-    names = parse_arm_controllers(text)
-    scenario = load_scenario(scenario_name)
-    with _arm_sample_bar(scenario.name) as samples:
-        runs = compare_arm(scenario, names,
-                           progress=lambda what: print(f"running {what}", file=sys.stderr),
-                           samples=samples)  # fmt: skip
-    after = scenario.metrics_after
-    if out is not None:
-        data = write_arm_comparison(runs, out, scenario.name, after)
-    else:
-        data = arm_comparison_summary(runs, after)
-    if as_json:
-        print(json.dumps(data))
-    else:
-        print(arm_markdown_table(runs, after), end="")
-        for line in arm_refusals(runs):
-            print(printable(line))
-        if out is not None:
-            print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
-    return EXIT_OK
 
 
 def _analyze(scenario_name: str, out: Path) -> int:

@@ -1,4 +1,12 @@
-"""Side-by-side runs of several controllers on one scenario, perturbed and nominal."""
+"""Side-by-side runs of several controllers on one scenario, perturbed and nominal.
+
+One code for every n: on a single link each registered controller runs as
+``flexjoint simulate`` would run it; on an n-link arm EID, ``eid-no-estimate`` (the same
+controller without δ̃ in ``u_e``) and every registered controller with an arm builder
+run one chain per joint (:func:`~flexjoint.sim.arm_dispatch.arm_controller`), the
+others are refused with the reason their entry gives. A scenario with ``[controller]
+sample_time`` runs every controller through the same digital loop and encoders.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +18,6 @@ from typing import Any
 from ..control.base import Controller
 from ..control.digital import Discretization
 from ..control.registry import (
-    CONTROLLER_NAMES,
     controller_names,
     entry_named,
     settings_for,
@@ -33,18 +40,38 @@ PLANTS = ("perturbed", "nominal")
 
 @dataclass(frozen=True)
 class ComparisonRun:
-    """One controller on one plant."""
+    """One controller on one plant; ``joint_metrics`` holds one entry per joint."""
 
     controller: str
     plant: str
     result: SimulationResult
-    metrics: Metrics
+    joint_metrics: tuple[Metrics, ...]
+
+    @property
+    def metrics(self) -> Metrics:
+        """The metrics of a single link's run (an arm's are :attr:`joint_metrics`)."""
+        if len(self.joint_metrics) != 1:
+            raise ParameterError(
+                f"the {self.controller} run has {len(self.joint_metrics)} joints: "
+                "read ComparisonRun.joint_metrics"
+            )
+        return self.joint_metrics[0]
 
 
-def parse_controllers(text: str) -> tuple[str, ...]:
-    """``"eid,pd"`` -> ``("eid", "pd")``, refusing unknown or repeated names."""
+def comparison_names(scenario: Scenario | None = None) -> tuple[str, ...]:
+    """What ``compare`` runs by default and accepts: every registered controller, and
+    on an arm ``eid-no-estimate`` after ``eid``."""
+    names = controller_names()
+    if scenario is None or not scenario.is_arm:
+        return names
+    return ("eid", "eid-no-estimate", *(n for n in names if n != "eid"))
+
+
+def parse_controllers(text: str, scenario: Scenario | None = None) -> tuple[str, ...]:
+    """``"eid,pd"`` -> ``("eid", "pd")`` among :func:`comparison_names` of ``scenario``,
+    refusing unknown or repeated names."""
     names = tuple(part.strip() for part in text.split(",") if part.strip())
-    known = controller_names()
+    known = comparison_names(scenario)
     unknown = [n for n in names if n not in known]
     if not names or unknown:
         raise ScenarioError(
@@ -78,13 +105,29 @@ def comparison_solver(scenario: Scenario, controller: Controller) -> SolverOptio
     return dataclasses.replace(scenario.solver, step=step)
 
 
-def run_one(scenario: Scenario, name: str, settings: Any = None) -> SimulationResult:
+Samples = Callable[[int, int], None]
+"""``samples(done, total)``: a digital arm run's progress."""
+
+
+def run_one(
+    scenario: Scenario, name: str, settings: Any = None, samples: Samples | None = None
+) -> SimulationResult:
     """Registered controller ``name`` (:func:`~flexjoint.control.registry.controller_names`)
     on ``scenario``, with ``settings`` (default: :func:`settings_for` the scenario's).
 
     On a digital loop a baseline runs with the first discretisation whose sampled loop
     works (:func:`workable_discretization`): the scenario's was chosen for its own design.
+    An arm runs :func:`~flexjoint.sim.arm_dispatch.run_arm_controller`, whose RK4 step
+    follows each controller's fastest mode; ``samples(done, total)`` follows its digital
+    runs' samples.
     """
+    if scenario.is_arm:
+        from ..sim.arm_dispatch import run_arm_controller
+
+        if settings is not None:
+            raise ParameterError(f"{name} on an arm runs with its arm defaults; "
+                                 "settings apply to a single link's controllers")  # fmt: skip
+        return run_arm_controller(scenario, name, samples)
     own = settings_for(name, scenario.controller) if settings is None else settings
     variant = dataclasses.replace(scenario, controller=own)
     controller = controller_of(variant)
@@ -137,12 +180,14 @@ def workable_discretization(variant: Scenario) -> Scenario:
 
 def compare(
     scenario: Scenario,
-    names: Sequence[str] = CONTROLLER_NAMES,
+    names: Sequence[str] | None = None,
     progress: Callable[[str], None] | None = None,
     settings: Mapping[str, Any] | None = None,
+    samples: Samples | None = None,
 ) -> list[ComparisonRun]:
     """Run every controller in ``names`` on the perturbed and the nominal plant, each with
-    its ``settings[name]`` where given (tuned ones), else :func:`settings_for`'s.
+    its ``settings[name]`` where given (tuned ones, single links), else
+    :func:`settings_for`'s; ``samples`` follows an arm's digital runs.
 
     Returns
     -------
@@ -150,12 +195,12 @@ def compare(
         Controller-major: ``names[0]`` perturbed, ``names[0]`` nominal, ...
     """
     runs = []
-    for name in names:
+    for name in comparison_names(scenario) if names is None else names:
         for plant in PLANTS:
             if progress is not None:
                 progress(f"{name} on the {plant} plant")
             target = scenario if plant == "perturbed" else nominal_plant(scenario)
-            result = run_one(target, name, (settings or {}).get(name))
-            metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+            result = run_one(target, name, (settings or {}).get(name), samples)
+            metrics = result.joint_metrics(scenario.metrics_after, scenario.settling_band)
             runs.append(ComparisonRun(name, plant, result, metrics))
     return runs

@@ -105,7 +105,7 @@ class Study:
     controller : str, optional
         Run this registered controller instead of the scenario's own (its settings
         where the scenario holds them, else the entry's defaults); on an arm also
-        ``"eid-no-estimate"`` (:func:`~flexjoint.analysis.arm_compare.arm_controller`).
+        ``"eid-no-estimate"`` (:func:`~flexjoint.sim.arm_dispatch.arm_controller`).
     """
 
     scenario: Scenario
@@ -134,8 +134,7 @@ class Study:
                 f"{self.box.corner_count()} runs; pass runs = {self.box.corner_count()}"
             )
         if self.scenario.is_arm:
-            from ..sim.arm_dispatch import check_sensor_loop
-            from .arm_compare import arm_controller
+            from ..sim.arm_dispatch import arm_controller, check_sensor_loop
 
             if self.controller in (None, "eid") and self.scenario.refusal is not None:
                 raise DesignError(f"refused: {self.scenario.refusal}")
@@ -222,8 +221,7 @@ def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.
     values = box.draw(study.design, study.runs, study.seed, runs.start, runs.stop)
     rows = [dict(zip(box.dimensions, v, strict=True)) for v in values.tolist()]
     if isinstance(box, ArmBox):
-        from ..sim.arm_dispatch import run_arm_batch
-        from .arm_compare import arm_controller
+        from ..sim.arm_dispatch import arm_controller, run_arm_batch
 
         arms = [box.plant(scenario.arm, row) for row in rows]
         law = arm_controller(study.controller or "eid", scenario)

@@ -8,7 +8,8 @@ from .._blas import with_one_blas_thread
 from ..control.arm_base import ArmController
 from ..control.arm_digital import ArmDigitalController
 from ..control.arm_eid import arm_eid_controller
-from ..errors import DesignError, ParameterError
+from ..control.registry import entry_named
+from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.arm import ArmParameters
 from ..scenario import Scenario
 from ..solver import SolverOptions
@@ -101,6 +102,57 @@ def run_arm_digital(
                                   scenario.initial_states, arm_run_options(scenario),
                                   sensor=scenario.sensor, progress=progress)
     return result, digital
+
+
+def arm_controller(name: str, scenario: Scenario) -> ArmController:
+    """The controller ``name`` for ``scenario``'s nominal arm: ``eid`` (the scenario's
+    design), ``eid-no-estimate`` (the same without δ̃ in ``u_e``) or a registered
+    controller with an arm builder, one chain per joint with its ``arm_defaults``.
+
+    Raises
+    ------
+    ScenarioError
+        For a controller that does not run on an arm, with its entry's reason.
+    """
+    if name == "eid":
+        return arm_eid_controller(scenario.arm_design)
+    if name == "eid-no-estimate":
+        return arm_eid_controller(scenario.arm_design, use_estimate=False)
+    entry = entry_named(name)
+    if entry.build_arm is None or entry.arm_defaults is None:
+        raise ScenarioError(f"{name} does not run on an arm: {entry.arm_refusal}")
+    return entry.build_arm(scenario.arm, entry.arm_defaults(scenario.controller))
+
+
+def run_arm_controller(
+    scenario: Scenario, name: str, progress: Progress | None = None
+) -> SimulationResult:
+    """Controller ``name`` (:func:`arm_controller`) on ``scenario``'s true arm, on the
+    engine the scenario runs: its digital loop on its encoders (sample time,
+    discretisation, delay, torque limit; the sampled loop checked on the nominal arm)
+    or the continuous loop. EID is refused as :func:`simulate_arm_scenario` refuses it;
+    a controller that cannot run there is a ``refused`` result with the reason."""
+    joints = scenario.n
+    if name.startswith("eid") and scenario.refusal is not None and not scenario.allow_uncertified:
+        return SimulationResult.refused(f"refused: {scenario.refusal}", name, joints=joints)
+    try:
+        controller = arm_controller(name, scenario)
+    except (ScenarioError, ParameterError) as exc:
+        return SimulationResult.refused(str(exc), name, joints=joints)
+    options = arm_run_options(scenario, name)
+    if scenario.sample_time is None:
+        check_sensor_loop(scenario)
+        return simulate_arm(scenario.true_arm, controller, scenario.references,
+                            scenario.joint_disturbances, scenario.initial_states,
+                            options)  # fmt: skip
+    try:
+        digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller,
+                                         allow_unworkable=scenario.allow_uncertified)  # fmt: skip
+    except DesignError as exc:
+        return SimulationResult.refused(str(exc), name, joints=joints)
+    return simulate_arm_sampled(scenario.true_arm, digital, scenario.joint_disturbances,
+                                scenario.initial_states, options, sensor=scenario.sensor,
+                                progress=progress)  # fmt: skip
 
 
 def check_sensor_loop(scenario: Scenario) -> None:
