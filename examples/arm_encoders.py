@@ -28,7 +28,7 @@ import flexjoint
 from flexjoint._io import parse_toml
 from flexjoint.analysis.metrics import NOISE_WINDOW, torque_noise
 from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
-from flexjoint.report.arm_run import sampled_arm_run
+from flexjoint.report.run import simulation_run
 from flexjoint.scenario_files import read_scenario_text
 
 COUNTS = tuple(2**b for b in range(10, 19))
@@ -60,7 +60,7 @@ def main() -> None:
             rig = dataclasses.replace(
                 scenario, sensor=flexjoint.SensorModel(counts_per_revolution=counts)
             )
-            run, summary = sampled_arm_run(rig, 1e-3)
+            run, _, summary = simulation_run(rig, 1e-3)
             joints = summary["joints"]
             assert isinstance(joints, list)
             errors = [j["metrics"]["max_error_after"] for j in joints]

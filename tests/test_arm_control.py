@@ -439,8 +439,10 @@ def test_cli_runs_an_arm_as_a_digital_loop(capsys: pytest.CaptureFixture[str]) -
     summary = json.loads(capsys.readouterr().out)
     assert summary["sample_time"] == 2e-3 and summary["discretization"] == "foh"
     assert summary["meets_specification"] is True
-    assert cli.main(["simulate", "two-link-position", "--sample-time", "1e-2"]) == 2
-    assert "cannot work" in capsys.readouterr().err
+    # a sampled loop that cannot work is a refused run (exit 1), as a single link's is
+    assert cli.main(["simulate", "two-link-position", "--sample-time", "1e-2"]) == 1
+    err = capsys.readouterr().err
+    assert "cannot work" in err and len(err.strip().splitlines()) == 1
 
 
 KALMAN = {

@@ -190,15 +190,15 @@ def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters
     # two-link-4096: 1 kHz, one-sample delay, every angle quantised to 2π/4096. Torque
     # noise (RMS about a 50 ms moving average) after 5 s: 0 with exact readings, measured
     # 6.6 / 2.3 N·m quantised, and 1014 / 317 N·m with the tracker (13)
-    from flexjoint.report.arm_run import arm_run
+    from flexjoint.report.run import simulation_run
 
     def tracker(data: dict) -> None:  # two-link-tracking's controller
         for key in ("derivatives", "kalman"):
             data["controller"].pop(key)
         data["controller"]["filter"]["time_constant"] = 0.02
 
-    kalman = arm_run(flexjoint.load_scenario("two-link-4096"))[2]
-    differentiated = arm_run(_variant("two-link-4096", tracker))[2]
+    kalman = simulation_run(flexjoint.load_scenario("two-link-4096"))[2]
+    differentiated = simulation_run(_variant("two-link-4096", tracker))[2]
     assert kalman["counts_per_revolution"] == 4096 and kalman["computation_delay"] is True
     for joint in kalman["joints"]:
         assert joint["metrics"]["max_error_after"] < 0.03
@@ -209,12 +209,12 @@ def test_on_4096_count_encoders_kalman_derivatives_work_and_the_tracker_chatters
 def test_lost_and_corrupt_readings_are_replaced_and_counted() -> None:
     # 2 % of the readings dropped (NaN) and 1 % corrupt (NaN, ±inf or 1e300): each is
     # replaced by the last good one; the run still tracks
-    from flexjoint.report.arm_run import arm_run
+    from flexjoint.report.run import simulation_run
 
     def lossy(data: dict) -> None:
         data["sensor"].update(dropout_probability=0.02, corrupt_probability=0.01, seed=3)
 
-    result, _, summary = arm_run(_variant("two-link-4096", lossy))
+    result, _, summary = simulation_run(_variant("two-link-4096", lossy))
     assert result.ok
     samples = result.t.size * 2 * 2  # samples x joints x (q, θ)
     assert 0.02 * samples < summary["replaced_readings"] < 0.04 * samples
@@ -274,13 +274,13 @@ def test_design_prints_the_chains_the_kalman_poles_and_the_coupled_check(
 def test_the_python_entry_runs_a_digital_scenario_as_the_command_does() -> None:
     # flexjoint.simulate of an arm with [controller] sample_time runs its digital loop on
     # its encoders, as it does for a single link
-    from flexjoint.report.arm_run import arm_run
+    from flexjoint.report.run import simulation_run
     from flexjoint.sim.arm_dispatch import simulate_arm_scenario
 
     scenario = flexjoint.load_scenario("two-link-4096")
     result = flexjoint.simulate(scenario)
     assert result.ok and np.allclose(np.diff(result.t), 1e-3)
-    np.testing.assert_array_equal(result.q, arm_run(scenario)[0].q)
+    np.testing.assert_array_equal(result.q, simulation_run(scenario)[0].q)
     with pytest.raises(flexjoint.errors.ParameterError, match="use_estimate=False"):
         simulate_arm_scenario(scenario, use_estimate=False)
 

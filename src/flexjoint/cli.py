@@ -419,47 +419,77 @@ def _simulate(
     sample_time: float | None = None,
     after: float | None = None,
 ) -> int:
-    from .report.paper import run_summary, scenario_metrics, write_run
-    from .scenario_files import is_arm_scenario
-    from .sim.dispatch import simulate, simulate_sampled
-    from .sim.result import Status
+    from .report.run import simulation_run, write_run
 
     after = _metrics_window(after)
-    if is_arm_scenario(scenario_name):
-        return _simulate_arm(scenario_name, as_json, out, sample_time, allow, after)
-    scenario = _link_scenario(scenario_name, "simulate", "runs an arm as an arm")
+    scenario = load_scenario(scenario_name)
     if after is not None:  # the window is read by the metrics only: the run is the same
         scenario = dataclasses.replace(scenario, metrics_after=after)
     override = True if allow else None
-    if sample_time is not None:
-        result = simulate_sampled(scenario, sample_time, allow_uncertified=override)
-    else:
-        result = simulate(scenario, allow_uncertified=override)
+    with _arm_sample_bar(scenario.name) as progress:
+        result, baseline, summary = simulation_run(scenario, sample_time, override, progress)
     if not result.t.size:
-        print(f"flexjoint: {result.message}", file=sys.stderr)
+        refused = scenario.is_arm and result.status.value == "refused"
+        hint = " (--allow-uncertified runs it)" if refused else ""
+        print(f"flexjoint: {printable(result.message)}{hint}", file=sys.stderr)
         if as_json:
             print(json.dumps({"status": result.status.value, "message": result.message}))
         return EXIT_FAILED_RUN
-    metrics = scenario_metrics(scenario, result)
     if out is not None:
-        summary = write_run(scenario, result, out, "response", metrics)
-    else:
-        summary = run_summary(scenario, result, metrics)
+        write_run(scenario, result, out, "response", baseline=baseline, summary=summary)
     if as_json:
         print(json.dumps(summary))
     else:
-        print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
-        if result.status is Status.OK:  # a failed run has no performance to show
-            for _, label, unit, value in metrics.table_rows():
-                print(f"  {label.replace(chr(92), ''):34s} {value} {unit}")
-        if "sample_time" in summary:
-            print(f"  {'sample_time':20s} {summary['sample_time']:.6g} s")
-            for key, count in summary["events"].items():
-                print(f"  {'events.' + key:20s} {count}")
+        _print_run(scenario, result, summary)
+        if out is not None:
+            print(f"wrote {out / 'timeseries.csv'}, metrics.json and response.png")
     if not result.ok:
         print(f"flexjoint: {result.message}", file=sys.stderr)
         return EXIT_FAILED_RUN
     return EXIT_OK
+
+
+def _print_run(scenario: Scenario, result: Any, summary: dict[str, Any]) -> None:
+    """``flexjoint simulate``'s text: a link's metrics table, an arm's line a joint, and a
+    digital loop's settings and counts."""
+    from .sim.result import Status
+
+    print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
+    if not scenario.is_arm:
+        if result.status is Status.OK:  # a failed run has no performance to show
+            metrics = result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
+            for _, label, unit, value in metrics.table_rows():
+                print(f"  {label.replace(chr(92), ''):34s} {value} {unit}")
+        if "sample_time" in summary:
+            print(f"  {'sample_time':20s} {summary['sample_time']:.6g} s")
+            if "discretization" in summary:
+                delay = "yes" if summary["computation_delay"] else "no"
+                print(f"  {'discretization':20s} {summary['discretization']}, computation "
+                      f"delay {delay}")  # fmt: skip
+            for key, count in summary["events"].items():
+                print(f"  {'events.' + key:20s} {count}")
+        return
+    for i, joint in enumerate(summary["joints"]):
+        m = joint["metrics"]
+        without = joint.get("max_error_after_without_estimate")
+        print(
+            f"  joint {i + 1}: settling {_number(m['settling_time'], 's')}, max |e| after "
+            f"{scenario.metrics_after:g} s {_number(m['max_error_after'], 'rad')}"
+            + (f" (without the EID estimate {_number(without, 'rad')})" if without else "")
+            + ", "
+            + f"peak |tau| {_number(m['peak_torque'], 'N·m')}, "
+            + (f"torque noise after {scenario.metrics_after:g} s "
+               f"{_number(joint['torque_noise_after'], 'N·m')}, "
+               if "torque_noise_after" in joint else "")
+            + f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
+        )
+    if "sample_time" in summary:
+        counts = summary["counts_per_revolution"]
+        print(f"  sample_time {summary['sample_time']:g} s, discretization "
+              f"{summary['discretization']}, computation delay "
+              f"{'yes' if summary['computation_delay'] else 'no'}, encoders "
+              f"{f'{counts} counts' if counts else 'exact'}, replaced readings "
+              f"{summary['replaced_readings']}")
 
 
 ARM_BAR_SAMPLES = 50_000
@@ -490,61 +520,6 @@ def _arm_sample_bar(name: str) -> Iterator[Callable[[int, int], None]]:
     finally:
         for bar in bars:
             bar.close()
-
-
-def _simulate_arm(
-    scenario_name: str, as_json: bool, out: Path | None, sample_time: float | None,
-    allow: bool, after: float | None = None,
-) -> int:
-    from .report.arm_run import arm_run, write_arm_run
-
-    scenario = load_scenario(scenario_name)
-    if after is not None:
-        scenario = dataclasses.replace(scenario, metrics_after=after)
-    refusal = scenario.refusal
-    if refusal is not None and not allow:
-        print(f"flexjoint: refused: {printable(refusal)} (--allow-uncertified runs it)",
-              file=sys.stderr)
-        if as_json:
-            print(json.dumps({"status": "refused", "message": refusal}))
-        return EXIT_FAILED_RUN
-    with _arm_sample_bar(scenario.name) as progress:
-        if out is not None:
-            result, summary = write_arm_run(scenario, out, sample_time, allow, progress)
-        else:
-            result, _, summary = arm_run(scenario, sample_time, allow, progress)
-    if as_json:
-        print(json.dumps(summary))
-    else:
-        print(f"{scenario.name}: {result.status.value} {result.message}".rstrip())
-        joints: list[dict[str, Any]] = summary["joints"]  # type: ignore[assignment]
-        for i, joint in enumerate(joints):
-            m = joint["metrics"]
-            without = joint.get("max_error_after_without_estimate")
-            print(
-                f"  joint {i + 1}: settling {_number(m['settling_time'], 's')}, max |e| after "
-                f"{scenario.metrics_after:g} s {_number(m['max_error_after'], 'rad')}"
-                + (f" (without the EID estimate {_number(without, 'rad')})" if without else "")
-                + ", "
-                + f"peak |tau| {_number(m['peak_torque'], 'N·m')}, "
-                + (f"torque noise after {scenario.metrics_after:g} s "
-                   f"{_number(joint['torque_noise_after'], 'N·m')}, "
-                   if "torque_noise_after" in joint else "")
-                + f"{'meets' if joint['meets_specification'] else 'misses'} the specification"
-            )
-        if "sample_time" in summary:
-            counts = summary["counts_per_revolution"]
-            print(f"  sample_time {summary['sample_time']:g} s, discretization "
-                  f"{summary['discretization']}, computation delay "
-                  f"{'yes' if summary['computation_delay'] else 'no'}, encoders "
-                  f"{f'{counts} counts' if counts else 'exact'}, replaced readings "
-                  f"{summary['replaced_readings']}")
-        if out is not None:
-            print(f"wrote {out / 'timeseries.csv'}, metrics.json and response.png")
-    if not result.ok:
-        print(f"flexjoint: {result.message}", file=sys.stderr)
-        return EXIT_FAILED_RUN
-    return EXIT_OK
 
 
 def _number(value: object, unit: str) -> str:

@@ -41,7 +41,7 @@ from .arm_base import (
     ArmLaw,
     arm_converter,
 )
-from .arm_digital_step import arm_digital_step, arm_start_state
+from .arm_digital_step import BAD_Q, BAD_THETA, arm_digital_step, arm_start_state
 from .arm_kernel_records import ArmDiscreteParts, ArmStepArguments, sparse_rows
 from .arm_law_kernel import workspace
 from .digital import MEASUREMENT_BOUND as DEFAULT_BOUND
@@ -139,6 +139,17 @@ class ArmDigitalController:
         """``E`` with ``x(0) = E [q0 (n), θ0 (n), r0 (n × 5, row by row), 1]``."""
         self.start_inverse = np.ascontiguousarray(np.linalg.inv(d.M))
         """``M⁻¹``: ``ξ(0) = M⁻¹ (x(0) − S s(0))``."""
+
+    @property
+    def events(self) -> dict[str, int]:
+        """Counts since :meth:`reset`, as a single link's controller names them: the
+        replaced link (``held_q``) and motor (``held_theta``) readings."""
+        return {"held_q": int(self._held[3, BAD_Q]), "held_theta": int(self._held[3, BAD_THETA])}
+
+    @property
+    def method(self) -> Discretization:
+        """How the linear part is discretised."""
+        return self.discrete.method
 
     @property
     def replaced_readings(self) -> int:

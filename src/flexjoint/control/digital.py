@@ -353,6 +353,11 @@ class DigitalController:
         return float(self._memory[core.OUTPUTS + self.controller.linear.outputs.index(name)])
 
     @property
+    def computation_delay(self) -> bool:
+        """The torque computed at a sample acts from the next one."""
+        return self.settings.computation_delay
+
+    @property
     def events(self) -> dict[str, int]:
         """Counts since :meth:`reset`: replaced readings, limited commands, faults."""
         mem = self._memory

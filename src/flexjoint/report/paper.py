@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import json
-import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..analysis.metrics import METRIC_UNITS, Metrics
 from ..design.certificate import StabilityCertificate, sort_poles
 from ..design.eid import EIDDesign
-from ..scenario import Scenario
 from ..scenario_files import load_link_scenario
 from ..sim.dispatch import simulate
-from ..sim.result import SimulationResult, Status
+from ..sim.result import Status
 from .html import write_html
+from .run import scenario_metrics, write_run
 
 
 @dataclass(frozen=True)
@@ -75,51 +73,6 @@ def compare_design(certificate: StabilityCertificate, printed: PrintedDesign) ->
         ),
         "gf_hinf_deviation": abs(certificate.gf_hinf - printed.gf_hinf),
     }
-
-
-def scenario_metrics(scenario: Scenario, result: SimulationResult) -> Metrics:
-    """The metrics of ``result`` with ``scenario``'s window and settling band."""
-    return result.metrics(after=scenario.metrics_after, band=scenario.settling_band)
-
-
-def run_summary(
-    scenario: Scenario, result: SimulationResult, computed: Metrics | None = None
-) -> dict:
-    """Status, message and metrics of one run; a digital loop adds its sample time and events.
-
-    ``computed``: :func:`scenario_metrics` of the run, if the caller has them already.
-    """
-    metrics = (computed or scenario_metrics(scenario, result)).as_dict()
-    if result.status is not Status.OK:  # a diverged or degraded run has no performance
-        metrics = {key: None for key in metrics}
-    summary: dict = {
-        "status": result.status.value,
-        "message": result.message,
-        "metrics": metrics,
-        "units": dict(METRIC_UNITS),
-    }
-    if result.sample_times is not None and result.sample_times.size > 1:
-        summary["sample_time"] = float(result.sample_times[1] - result.sample_times[0])
-        summary["events"] = dict(result.events)
-    return summary
-
-
-def write_run(
-    scenario: Scenario,
-    result: SimulationResult,
-    out: Path,
-    figure: str,
-    computed: Metrics | None = None,
-) -> dict:
-    """Write ``timeseries.csv``, ``metrics.json`` and the figure of one run into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    result.to_csv(out / "timeseries.csv")
-    summary = run_summary(scenario, result, computed)
-    (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    title = "\n".join(textwrap.wrap(f"{scenario.name}: {scenario.description}", 80))
-    fig = result.plot(title=title)
-    fig.savefig(out / f"{figure}.png", dpi=130)
-    return summary
 
 
 def reproduce(out_dir: str | Path) -> dict[str, dict]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 
 from .._blas import with_one_blas_thread
@@ -15,7 +16,7 @@ from ..scenario import Scenario
 from ..solver import SolverOptions
 from .arm import simulate_arm, simulate_arm_batch
 from .arm_digital_build import arm_digital_controller
-from .arm_sampled import Progress, simulate_arm_sampled, simulate_arm_sampled_batch
+from .arm_sampled import Progress, simulate_arm_sampled_batch
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult
 
@@ -96,12 +97,10 @@ def run_arm_digital(
         If the design is refused or the sampled loop cannot work at ``sample_time``
         (unless ``allow_uncertified``).
     """
+    from .dispatch import run_digital_controller
+
     digital = arm_digital_controller(scenario, sample_time, allow_unworkable=allow_uncertified)
-    true_arm = scenario.true_arm if arm is None else arm
-    result = simulate_arm_sampled(true_arm, digital, scenario.joint_disturbances,
-                                  scenario.initial_states, arm_run_options(scenario),
-                                  sensor=scenario.sensor, progress=progress)
-    return result, digital
+    return run_digital_controller(scenario, digital, arm, progress), digital
 
 
 def arm_controller(name: str, scenario: Scenario) -> ArmController:
@@ -139,20 +138,20 @@ def run_arm_controller(
         controller = arm_controller(name, scenario)
     except (ScenarioError, ParameterError) as exc:
         return SimulationResult.refused(str(exc), name, joints=joints)
-    options = arm_run_options(scenario, name)
     if scenario.sample_time is None:
         check_sensor_loop(scenario)
         return simulate_arm(scenario.true_arm, controller, scenario.references,
                             scenario.joint_disturbances, scenario.initial_states,
-                            options)  # fmt: skip
+                            arm_run_options(scenario, name))  # fmt: skip
     try:
         digital = arm_digital_controller(scenario, scenario.sample_time, controller=controller,
                                          allow_unworkable=scenario.allow_uncertified)  # fmt: skip
     except DesignError as exc:
         return SimulationResult.refused(str(exc), name, joints=joints)
-    return simulate_arm_sampled(scenario.true_arm, digital, scenario.joint_disturbances,
-                                scenario.initial_states, options, sensor=scenario.sensor,
-                                progress=progress)  # fmt: skip
+    from .dispatch import run_digital_controller
+
+    return dataclasses.replace(run_digital_controller(scenario, digital, progress=progress),
+                               name=name)  # fmt: skip
 
 
 def check_sensor_loop(scenario: Scenario) -> None:

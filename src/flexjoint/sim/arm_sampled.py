@@ -114,6 +114,7 @@ def simulate_arm_sampled(
         failure_time=None if status == STATUS_OK else float(rows * Ts),
         name=options.name,
         sample_times=times,
+        events=digital.events,
     )
 
 

@@ -5,7 +5,7 @@ for. :func:`simulate` is the one a user calls; the others serve the commands."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from .._blas import with_one_blas_thread
@@ -22,12 +22,13 @@ from .budget import check_memory
 from .common import signal_frequency
 from .compilation import needs_compiling
 from .continuous import run_continuous
-from .digital_build import digital_settings, link_digital_controller
+from .digital_build import digital_controller, digital_settings, link_digital_controller
 from .result import BatchResult, SimulationResult
 from .sampled import run_digital, run_digital_batch
 from .sampled_kernel import run_sampled_batch
 
 if TYPE_CHECKING:
+    from ..control.arm_digital import ArmDigitalController
     from ..scenario import Scenario
 
 
@@ -121,36 +122,56 @@ def simulate_sampled(
     and the event counts in ``events``.
     """
     require_scenario(scenario, "simulate_sampled")
-    if scenario.is_arm:
-        from .arm_dispatch import run_arm_digital
+    return sampled_run(scenario, sample_time, allow_uncertified=allow_uncertified)[0]
 
-        Ts = scenario.sample_time if sample_time is None else sample_time
-        if Ts is None:
-            raise ParameterError(
-                f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
-            )
-        override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
-        try:
-            return run_arm_digital(scenario, Ts, allow_uncertified=bool(override))[0]
-        except DesignError as exc:
-            return SimulationResult.refused(str(exc), name=scenario.name, joints=scenario.n)
+
+def sampled_run(
+    scenario: Scenario,
+    sample_time: float | None = None,
+    *,
+    allow_uncertified: bool | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[SimulationResult, DigitalController | ArmDigitalController | None]:
+    """:func:`simulate_sampled`, and the digital controller it ran (``None`` where the
+    design was refused): its discretisation, delay and counts. ``progress(done,
+    total)`` follows an arm run's samples."""
+    require_scenario(scenario, "simulate_sampled")
     settings = digital_settings(scenario, sample_time)
+    override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     try:
-        ctrl = link_digital_controller(
-            scenario, settings.sample_time, allow_uncertified=allow_uncertified
-        )
+        ctrl = digital_controller(scenario, settings.sample_time, allow_uncertified=override)
     except DesignError as exc:
-        return SimulationResult.refused(str(exc), name=scenario.name)
-    return run_digital_controller(scenario, ctrl)
+        return SimulationResult.refused(str(exc), name=scenario.name, joints=scenario.n), None
+    return run_digital_controller(scenario, ctrl, progress=progress), ctrl
 
 
 def run_digital_controller(
-    scenario: Scenario, ctrl: DigitalController, plant: PlantParameters | None = None
+    scenario: Scenario,
+    ctrl: DigitalController | ArmDigitalController,
+    plant: PlantParameters | ArmParameters | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
-    """The sampled-data engine on ``scenario``'s parts under ``ctrl``; ``plant``
-    replaces the scenario's true plant."""
+    """The sampled-data engine on ``scenario``'s parts under ``ctrl``, a link's or an
+    arm's (:func:`~flexjoint.sim.arm_sampled.simulate_arm_sampled`, whose samples
+    ``progress(done, total)`` follows); ``plant`` replaces the scenario's true plant."""
+    if scenario.is_arm:
+        from ..control.arm_digital import ArmDigitalController
+        from .arm_dispatch import arm_run_options
+        from .arm_sampled import simulate_arm_sampled
+
+        if not isinstance(ctrl, ArmDigitalController):
+            raise ParameterError(f"{scenario.name} is an arm: its digital controller is an "
+                                 "ArmDigitalController (flexjoint.digital_controller)")  # fmt: skip
+        return simulate_arm_sampled(
+            _arm_of(scenario, plant, "plant") if plant is not None else scenario.true_arm,
+            ctrl, scenario.joint_disturbances, scenario.initial_states,
+            arm_run_options(scenario), sensor=scenario.sensor, progress=progress,
+        )  # fmt: skip
+    if not isinstance(ctrl, DigitalController):
+        raise ParameterError(f"{scenario.name} is a single link: its digital controller is "
+                             "a DigitalController (flexjoint.digital_controller)")  # fmt: skip
     return run_digital(
-        scenario.true_plant if plant is None else plant,
+        scenario.true_plant if plant is None else _link_of(plant, "plant"),
         scenario.joint_disturbances[0],
         ctrl,
         scenario.initial_states[0],
