@@ -12,12 +12,8 @@ import tomli_w
 
 import flexjoint
 from flexjoint._io import parse_toml
-from flexjoint.analysis.arm_tuning import (
-    ARM_OPTIONS,
-    arm_search_evaluations,
-    evaluate_arm,
-    tuning_arms,
-)
+from flexjoint.analysis.arm_tuning import evaluate_arm, tuning_arms
+from flexjoint.analysis.tuning import TuneOptions, tune_evaluations
 from flexjoint.arm_scenario_toml import arm_scenario_from_mapping
 from flexjoint.cli import main
 from flexjoint.errors import ScenarioError
@@ -57,19 +53,19 @@ def test_tuning_an_arm_keeps_the_best_certified_design_and_writes_it(
     path = tmp_path / "arm.toml"
     path.write_text(tomli_w.dumps(_data("two-link-position", 4.0)), encoding="utf-8")
     scenario = flexjoint.load_scenario(path)
-    budget = arm_search_evaluations(scenario, 1)
+    budget = tune_evaluations(scenario, 1)
     assert budget == 8 * 5 * 2  # population 8 per parameter, five per joint
     out = tmp_path / "tuned"
     assert main(["tune", str(path), "--budget", "1", "--seed", "2", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     data = json.loads((out / "tune.json").read_text(encoding="utf-8"))
-    tuned, own = data["designs"]["tuned"], data["designs"]["scenario"]
+    tuned, own = data["designs"]["tuned"], data["designs"]["paper"]
     assert data["evaluations"] == budget and tuned["certified"]
     assert tuned["cost"] <= own["cost"]
     # a rest-to-rest move comes to rest: the cost is the settling time plus overshoot
     assert f"-> {tuned['cost']:.4g} s (tuned)" in printed
     written = flexjoint.load_scenario(out / "tuned.toml")
-    options = ARM_OPTIONS.__class__(**{**data["options"]})
+    options = TuneOptions(**data["options"])
     arms = tuning_arms(scenario, options.plants, options.seed)
     again, _ = evaluate_arm(scenario, written.controller, arms, options, None)
     assert again.cost == tuned["cost"]

@@ -667,59 +667,6 @@ def _print_margins(where: str, margins: dict[str, Any]) -> None:
           f"margin {margins['delay_margin'] * 1e3:.1f} ms, gain margin {gain}")  # fmt: skip
 
 
-def _tune_arm(
-    scenario: Scenario, text: str, budget: int, seed: int, out: Path, tolerance: float
-) -> int:
-    from tqdm import tqdm
-
-    from .analysis.arm_tuning import (
-        ARM_OPTIONS,
-        arm_search_evaluations,
-        check_arm_tunable,
-        tune_arm,
-    )
-    from .analysis.tuning import Evaluation
-    from .report.arm_tuning import CHECK_ARMS, write_arm_tuning
-
-    check_arm_tunable(scenario)
-    options = dataclasses.replace(ARM_OPTIONS, budget=budget, seed=seed,
-                                  torque_tolerance=tolerance)  # fmt: skip
-    evaluations = arm_search_evaluations(scenario, budget)
-    if evaluations != budget:
-        print(f"flexjoint: --budget {budget} is rounded to {evaluations} evaluations (whole "
-              "generations of the differential evolution)", file=sys.stderr)  # fmt: skip
-    with tqdm(total=evaluations, unit="design", desc=f"tuning {scenario.name}",
-              file=sys.stderr) as bar:  # fmt: skip
-        best = [float("inf")]
-
-        def progress(evaluation: Evaluation) -> None:
-            if evaluation.feasible:
-                best[0] = min(best[0], evaluation.cost)
-            bar.set_postfix(best_feasible=f"{best[0]:.4g}", refresh=False)
-            bar.update()
-
-        tuned = tune_arm(scenario, options, progress)
-    print(f"flexjoint: checking both designs on {CHECK_ARMS} arms from the box",
-          file=sys.stderr)  # fmt: skip
-    data = write_arm_tuning(scenario, text, tuned, options, out)
-    designs: dict[str, Any] = data["designs"]  # type: ignore[assignment]
-    unit = "s" if math.isfinite(tuned.result.paper.worst_overshoot) else "rad"
-    print(
-        f"{scenario.name}: cost {tuned.result.paper.cost:.4g} {unit} (scenario's design) -> "
-        f"{tuned.result.best.cost:.4g} {unit} (tuned), stable on "
-        f"{designs['scenario']['box']['fraction_stable']:.1%} -> "
-        f"{designs['tuned']['box']['fraction_stable']:.1%} and meeting the specification on "
-        f"{designs['scenario']['box']['fraction_meeting_spec']:.1%} -> "
-        f"{designs['tuned']['box']['fraction_meeting_spec']:.1%} of {CHECK_ARMS} arms"
-    )
-    stable = [designs[name]["box"]["fraction_stable"] for name in ("scenario", "tuned")]
-    if stable[1] < stable[0]:
-        print(f"flexjoint: warning: the tuned design is stable on {stable[1]:.1%} of the box, "
-              f"the scenario's design on {stable[0]:.1%}: it is less robust", file=sys.stderr)
-    print(f"wrote {out}/tuned.toml, report.md, report.html, tune.json, tuning.png")
-    return EXIT_OK
-
-
 def _tune(
     scenario_name: str, budget: int, seed: int, out: Path, tolerance: float,
     robust: bool = False, torque_noise: float = math.inf,
@@ -731,10 +678,10 @@ def _tune(
         TuneOptions,
         check_tunable,
         cost_meaning,
-        search_evaluations,
         tune,
+        tune_evaluations,
     )
-    from .report.tuning import write_tuning
+    from .report.tuning import check_runs, write_tuning
     from .scenario_files import read_scenario_text
 
     _check_search(budget, seed, torque_noise)
@@ -742,19 +689,15 @@ def _tune(
         raise FlexjointError(f"--torque-tolerance must lie in [0, 1], got {tolerance}")
     text, _ = read_scenario_text(scenario_name)
     scenario = load_scenario(scenario_name)
-    if scenario.is_arm:
-        if robust or math.isfinite(torque_noise):
-            raise FlexjointError(
-                f"--robust and --torque-noise score a single link's plants; "
-                f"{scenario.name} is an arm, whose tuner scores its box arms by their mean "
-                "(flexjoint tune without them)"
-            )
-        return _tune_arm(scenario, text, budget, seed, out, tolerance)
     # a refusal is the only line: before the budget's note
     check_tunable(scenario, robust, torque_noise=torque_noise)
     options = TuneOptions(budget=budget, seed=seed, torque_tolerance=tolerance, robust=robust,
                           torque_noise=torque_noise)
-    evaluations = search_evaluations(scenario.controller, budget)
+    if scenario.is_arm:
+        from .analysis.arm_tuning import ARM_PLANTS
+
+        options = dataclasses.replace(options, plants=ARM_PLANTS)
+    evaluations = tune_evaluations(scenario, budget)
     if evaluations != budget:
         print(
             f"flexjoint: --budget {budget} is rounded to {evaluations} evaluations "
@@ -772,10 +715,8 @@ def _tune(
             bar.update()
 
         result = tune(scenario, options, progress)
-    print(
-        "flexjoint: checking both designs on 1000 plants from the box (a few seconds)",
-        file=sys.stderr,
-    )
+    what = f"{check_runs(scenario)} {'arms' if scenario.is_arm else 'plants'} from the box"
+    print(f"flexjoint: checking both designs on {what}", file=sys.stderr)
     data = write_tuning(scenario, text, result, options, out)
     designs = data["designs"]
     assert isinstance(designs, dict)
@@ -786,7 +727,9 @@ def _tune(
     print(
         f"{scenario.name}: cost ({meaning}) {result.paper.cost:.4g} {unit} (scenario's "
         f"design) -> {result.best.cost:.4g} {unit} (tuned), {margin}stable on "
-        f"{tuned['box']['fraction_stable']:.1%} of 1000 plants from the box"
+        f"{paper['box']['fraction_stable']:.1%} -> {tuned['box']['fraction_stable']:.1%} and "
+        f"meeting the specification on {paper['box']['fraction_meeting_spec']:.1%} -> "
+        f"{tuned['box']['fraction_meeting_spec']:.1%} of {what}"
     )
     if tuned["box"]["fraction_stable"] < paper["box"]["fraction_stable"]:
         print(
@@ -795,7 +738,7 @@ def _tune(
             f"{paper['box']['fraction_stable']:.1%}: it is less robust",
             file=sys.stderr,
         )
-    print(f"wrote {out}/tuned.toml, report.md, report.html, tune.json")
+    print(f"wrote {out}/tuned.toml, report.md, report.html, tune.json, tuning.png")
     return EXIT_OK
 
 

@@ -1,5 +1,6 @@
-"""Tuning an arm's EID design: every joint's weights, under every chain's certificate,
-the coupled-loop check and (a digital loop) the sampled-loop check.
+"""What :func:`~flexjoint.analysis.tuning.tune` searches on an arm: every joint's EID
+weights, under every chain's certificate, the coupled-loop check and (a digital loop)
+the sampled-loop check.
 
 Searched per joint, log-scaled within half a decade of the scenario's weights
 (:data:`LOCAL_DECADES`) and inside :data:`~flexjoint.analysis.tuning.BOUNDS` (or
@@ -26,12 +27,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 
 import numpy as np
-import scipy.optimize
 
-from .._blas import one_blas_thread
 from ..control.arm_eid import arm_eid_controller
 from ..design.eid import EIDSettings
 from ..design.observer_eid import ObserverEIDSettings
@@ -42,12 +40,11 @@ from ..scenario import Scenario
 from ..sim.arm_dispatch import run_arm_batch
 from ..sim.result import BatchResult
 from .tuning import (
-    POPULATION,
     REFUSED,
     TORQUE_PENALTY,
     Evaluation,
+    SearchProblem,
     TuneOptions,
-    TuneResult,
     bounds_for,
     current_values,
     settings_at,
@@ -55,9 +52,7 @@ from .tuning import (
 
 ARM_PLANTS = 4
 """Drawn arms a candidate is scored on (besides the nominal and the true arm) by
-default: a digital two-link run of 20 s takes about 0.3 s."""
-ARM_OPTIONS = TuneOptions(plants=ARM_PLANTS)
-"""The default options of :func:`tune_arm`."""
+``flexjoint tune``: a digital two-link run of 20 s takes about 0.3 s."""
 ChainSettings = EIDSettings | ObserverEIDSettings
 LOCAL_DECADES = 0.5
 """Half-width of the search around the scenario's weights, decades: the coupled-loop
@@ -82,10 +77,15 @@ def searched(scenario: Scenario) -> list[tuple[float, float]]:
     return out
 
 
-def arm_search_evaluations(scenario: Scenario, budget: int) -> int:
-    """Candidates :func:`tune_arm` evaluates for ``budget``: whole generations."""
-    per_generation = POPULATION * len(searched(scenario))
-    return max(1, budget // per_generation) * per_generation
+def searched_names(scenario: Scenario) -> list[list[str]]:
+    """Per joint, the names of its searched parameters (order of :func:`searched`)."""
+    out = []
+    for base in scenario.controller:
+        names = list(bounds_for(base))
+        if _fixed_gamma(scenario):
+            del names[GAMMA]
+        out.append(names)
+    return out
 
 
 def _fixed_gamma(scenario: Scenario) -> bool:
@@ -109,12 +109,6 @@ def arm_settings_at(scenario: Scenario, x: np.ndarray) -> tuple[ChainSettings, .
         else:
             out.append(settings_at(base, values))
     return tuple(out)
-
-
-def check_arm_tunable(scenario: Scenario) -> None:
-    """Refuse, naming the key, an arm without an ``[uncertainty]`` box."""
-    if not scenario.arm_box:
-        raise ScenarioError(f"{scenario.name} has no [uncertainty] box to draw tuning arms from")
 
 
 def tuning_arms(scenario: Scenario, count: int, seed: int) -> list[ArmParameters]:
@@ -141,24 +135,22 @@ def evaluate_arm(
     """Cost of ``settings`` on ``arms`` (module docstring), and each arm's peak |τ|."""
     nan = math.nan
     none = np.full(len(arms), nan)
-    first = settings[0]
-    assert isinstance(first, EIDSettings | ObserverEIDSettings)
     try:
         variant = dataclasses.replace(scenario, controller=settings)
         gf = max((c.gf_hinf for c in variant.arm_design.certificates if hasattr(c, "gf_hinf")),
                  default=nan)  # fmt: skip
         if math.isfinite(gf) and gf > options.margin:
             why = f"||GF||inf {gf:.3f} > {options.margin}"
-            return Evaluation(first, REFUSED + min(gf, 10.0), gf, nan, nan, nan, nan, why), none
+            return Evaluation(settings, REFUSED + min(gf, 10.0), gf, nan, nan, nan, nan, why), none
         if variant.refusal is not None:
             verdict = variant.coupled_check
-            return Evaluation(first, REFUSED + 1.0 + verdict.unstable_fraction, gf, nan, nan,
+            return Evaluation(settings, REFUSED + 1.0 + verdict.unstable_fraction, gf, nan, nan,
                               nan, nan, variant.refusal), none  # fmt: skip
         batch = _runs(variant, arms)
     except (DesignError, ParameterError) as exc:
-        return Evaluation(first, REFUSED + 10.0, nan, nan, nan, nan, nan, str(exc)), none
+        return Evaluation(settings, REFUSED + 10.0, nan, nan, nan, nan, nan, str(exc)), none
     if not batch.ok.all():
-        return Evaluation(first, REFUSED + 5.0, gf, nan, nan, nan, nan, "diverged"), none
+        return Evaluation(settings, REFUSED + 5.0, gf, nan, nan, nan, nan, "diverged"), none
     per_joint = [batch.all_metrics(options.after, scenario.settling_band, joint=j)
                  for j in range(scenario.n)]  # fmt: skip
     error = float(np.mean([max(m[r].max_error_after for m in per_joint)
@@ -172,7 +164,7 @@ def evaluate_arm(
         cost = settling + max(0.0, overshoot - options.overshoot_limit)
     else:
         cost = error
-    evaluation = Evaluation(first, cost, gf, error, settling, overshoot, float(peaks.max()))
+    evaluation = Evaluation(settings, cost, gf, error, settling, overshoot, float(peaks.max()))
     if peak_limits is not None:
         excess = float(np.max(peaks / peak_limits)) - 1.0 - options.torque_tolerance
         if excess > 0.0:
@@ -187,24 +179,20 @@ def _capped(settling: float) -> float:
     return min(settling, 1e2) if math.isfinite(settling) else 1e2
 
 
-@dataclasses.dataclass(frozen=True)
-class ArmTuneResult:
-    """:class:`~flexjoint.analysis.tuning.TuneResult` of an arm, with each design's
-    per-joint settings."""
+def arm_problem(
+    scenario: Scenario, options: TuneOptions
+) -> tuple[SearchProblem, Evaluation, tuple[ArmParameters, ...], tuple[float, ...]]:
+    """The search over ``scenario``'s per-joint weights (module docstring): the problem,
+    the scenario's own design evaluated, the scoring arms and that design's peak |τ| on
+    each (N·m, the torque bound).
 
-    result: TuneResult
-    best_settings: tuple[ChainSettings, ...]
-    paper_settings: tuple[ChainSettings, ...]
-
-
-def tune_arm(
-    scenario: Scenario,
-    options: TuneOptions = ARM_OPTIONS,
-    progress: Callable[[Evaluation], None] | None = None,
-) -> ArmTuneResult:
-    """Search every joint's EID weights of ``scenario`` (module docstring); deterministic
-    in the seed."""
-    check_arm_tunable(scenario)
+    Raises
+    ------
+    ScenarioError
+        If the duration does not exceed the cost's window start.
+    DesignError
+        If the scenario's own design does not run on the tuning arms.
+    """
     if scenario.duration <= options.after:
         raise ScenarioError(f"{scenario.name}: duration {scenario.duration:g} s must exceed the "
                             f"tuning cost's window start, {options.after:g} s")  # fmt: skip
@@ -213,33 +201,16 @@ def tune_arm(
     if not paper.feasible or not np.all(np.isfinite(peaks)):
         raise DesignError(f"{scenario.name}: its own design does not run on the tuning arms "
                           f"({paper.refused}); there is nothing to improve from")  # fmt: skip
-    history: list[float] = []
-    best: list[tuple[Evaluation, tuple[ChainSettings, ...]]] = [(paper, scenario.controller)]
-
-    def cost(x: np.ndarray) -> float:
-        settings = arm_settings_at(scenario, x)
-        evaluation, _ = evaluate_arm(scenario, settings, arms, options, peaks)
-        history.append(evaluation.cost)
-        if evaluation.feasible and evaluation.cost < best[0][0].cost:
-            best[0] = (evaluation, settings)
-        if progress is not None:
-            progress(evaluation)
-        return evaluation.cost
-
-    bounds = searched(scenario)
     start = []
     for base in scenario.controller:
         values = [math.log10(v) for v in current_values(base)]
         if _fixed_gamma(scenario):
             del values[GAMMA]
         start += values
-    per_generation = POPULATION * len(bounds)
-    with one_blas_thread():
-        scipy.optimize.differential_evolution(
-            cost, bounds, maxiter=max(0, options.budget // per_generation - 1),
-            popsize=POPULATION, rng=np.random.default_rng(options.seed), polish=False,
-            init="latinhypercube", updating="immediate", tol=0.0, x0=np.array(start),
-        )  # fmt: skip
-    result = TuneResult(best[0][0], paper, tuple(map(float, peaks)), len(history),
-                        tuple(history))  # fmt: skip
-    return ArmTuneResult(result, best[0][1], scenario.controller)
+    problem = SearchProblem(
+        bounds=searched(scenario),
+        start=np.array(start),
+        settings_at=lambda x: arm_settings_at(scenario, x),
+        evaluate=lambda settings: evaluate_arm(scenario, settings, arms, options, peaks)[0],
+    )
+    return problem, paper, tuple(arms), tuple(map(float, peaks))

@@ -70,6 +70,7 @@ from .search_space import BOUNDS, OBSERVER_BOUNDS, SearchSpace, space_for
 __all__ = ["BOUNDS", "OBSERVER_BOUNDS", "Evaluation", "TuneOptions", "TuneResult", "tune"]
 
 if TYPE_CHECKING:
+    from ..model.arm import ArmParameters
     from ..model.params import PlantParameters
     from ..scenario import Scenario
 
@@ -134,8 +135,8 @@ class TuneResult:
     paper_peaks: tuple[float, ...]
     evaluations: int
     history: tuple[float, ...]
-    plants: tuple[PlantParameters, ...] = ()
-    """The plants every candidate was scored on."""
+    plants: tuple[PlantParameters | ArmParameters, ...] = ()
+    """The plants (an arm's: arms) every candidate was scored on."""
 
 
 def bounds_for(settings: object) -> dict[str, tuple[float, float]]:
@@ -278,6 +279,18 @@ def check_tunable(
     no ``[uncertainty]`` box to draw the scoring plants from (with ``robust``, none that
     bounds a plant parameter), or a finite ``torque_noise`` bound on a reference that
     does not come to rest (the torque's deviation there is the tracking torque itself)."""
+    if scenario.is_arm:
+        if robust or math.isfinite(torque_noise) or start is not None:
+            raise ScenarioError(
+                f"{scenario.name} is an arm: its tuner searches EID's per-joint weights and "
+                "scores its box arms by their mean; --robust, --torque-noise and a "
+                "baseline's start score a single link's plants"
+            )
+        if not scenario.arm_box:
+            raise ScenarioError(
+                f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning arms from"
+            )
+        return
     if math.isfinite(torque_noise) and not isinstance(scenario.reference, (SetPoint, RestToRest)):
         raise ScenarioError(
             f"scenario key 'reference' of {scenario.name!r} is a moving reference "
@@ -309,17 +322,77 @@ def cost_meaning(scenario: Scenario, options: TuneOptions) -> tuple[str, str]:
     corners = 0
     if options.robust and scenario.uncertainty_set is not None:
         corners = len(scenario.uncertainty_set.plant_corners(scenario.nominal))
-    plants = f"{options.plants + 2 + corners} plants" + (
+    what = "arms" if scenario.is_arm else "plants"
+    plants = f"{options.plants + 2 + corners} {what}" + (
         f" ({corners} of them the box's corners)" if corners else ""
     )
     how = "worst" if options.robust else "mean"
-    if isinstance(scenario.reference, (SetPoint, RestToRest)):  # overshoot defined (Metrics)
+    if scenario.is_arm:
+        how += " worst-joint"
+    # overshoot defined (Metrics): every joint's reference comes to rest
+    if all(isinstance(r, (SetPoint, RestToRest)) for r in scenario.references):
         return (
             f"{how} {scenario.settling_band * 100:g} % settling time over {plants}, plus 1 s per "
             f"% of overshoot beyond {options.overshoot_limit:g} %",
             "s",
         )
     return f"{how} max |e| after {options.after:g} s over {plants}", "rad"
+
+
+@dataclass(frozen=True)
+class SearchProblem:
+    """What the search runs on: log10 ``bounds`` of the searched parameters, the
+    ``start`` point (the scenario's own design), ``settings_at(x)`` the candidate at
+    ``x`` and ``evaluate(settings)`` its :class:`Evaluation`."""
+
+    bounds: list[tuple[float, float]]
+    start: np.ndarray
+    settings_at: Callable[[np.ndarray], Settings]
+    evaluate: Callable[[Settings], Evaluation]
+
+    @property
+    def per_generation(self) -> int:
+        """Candidates of one generation: ``POPULATION × parameters``."""
+        return POPULATION * len(self.bounds)
+
+
+def search(
+    problem: SearchProblem,
+    paper: Evaluation,
+    options: TuneOptions,
+    progress: Callable[[Evaluation], None] | None = None,
+) -> tuple[Evaluation, tuple[float, ...]]:
+    """Differential evolution over ``problem`` from its start, seeded by
+    ``options.seed``: the best feasible evaluation (``paper`` if none is better) and
+    every candidate's cost."""
+    history: list[float] = []
+    best: list[Evaluation] = [paper]
+
+    def cost(x: np.ndarray) -> float:
+        evaluation = problem.evaluate(problem.settings_at(x))
+        history.append(evaluation.cost)
+        if evaluation.feasible and evaluation.cost < best[0].cost:
+            best[0] = evaluation
+        if progress is not None:
+            progress(evaluation)
+        return evaluation.cost
+
+    # one BLAS thread: the designs' matrices are small, and BLAS threads left spinning
+    # after them take the second core from the batch kernel (measured 2x slower)
+    with one_blas_thread():
+        scipy.optimize.differential_evolution(
+            cost,
+            problem.bounds,
+            maxiter=max(0, options.budget // problem.per_generation - 1),
+            popsize=POPULATION,
+            rng=np.random.default_rng(options.seed),
+            polish=False,
+            init="latinhypercube",
+            updating="immediate",
+            tol=0.0,
+            x0=problem.start,
+        )
+    return best[0], tuple(history)
 
 
 def tune(
@@ -330,46 +403,44 @@ def tune(
 ) -> TuneResult:
     """Search the EID design of ``scenario`` (module docstring); deterministic in the seed.
 
+    An arm's search is every joint's weights (:mod:`.arm_tuning`): ``settings`` of its
+    evaluations are per-joint tuples and ``plants`` its arms.
+
     ``start``: another controller's settings to search from instead (``flexjoint compare
     --tune-baselines``), under the same cost, plants and torque bound, which come from
     the scenario's own design. ``paper`` of the result is then ``start`` evaluated.
     """
     check_tunable(scenario, options.robust, start, options.torque_noise)
+    if scenario.is_arm:
+        from .arm_tuning import arm_problem
+
+        problem, paper, arms, arm_peaks = arm_problem(scenario, options)
+        best, history = search(problem, paper, options, progress)
+        return TuneResult(best, paper, arm_peaks, len(history), history, arms)
     base = scenario.controller if start is None else start
     plants = tuning_plants(scenario, options.plants, options.seed, options.robust)
     peaks = _peaks(scenario, scenario.controller, plants, options)
     paper = evaluate(scenario, base, plants, options, peaks)
-    history: list[float] = []
-    best: list[Evaluation] = [paper]
+    problem = SearchProblem(
+        bounds=[(math.log10(lo), math.log10(hi)) for lo, hi in bounds_for(base).values()],
+        start=np.array([math.log10(v) for v in current_values(base)]),
+        settings_at=lambda x: settings_at(base, x),
+        evaluate=lambda settings: evaluate(scenario, settings, plants, options, peaks),
+    )
+    best, history = search(problem, paper, options, progress)
+    return TuneResult(best, paper, tuple(map(float, peaks)), len(history), history,
+                      tuple(plants))  # fmt: skip
 
-    def cost(x: np.ndarray) -> float:
-        evaluation = evaluate(scenario, settings_at(base, x), plants, options, peaks)
-        history.append(evaluation.cost)
-        if evaluation.feasible and evaluation.cost < best[0].cost:
-            best[0] = evaluation
-        if progress is not None:
-            progress(evaluation)
-        return evaluation.cost
 
-    bounds = [(math.log10(lo), math.log10(hi)) for lo, hi in bounds_for(base).values()]
-    per_generation = POPULATION * len(bounds)
-    # one BLAS thread: the designs' matrices are small, and BLAS threads left spinning
-    # after them take the second core from the batch kernel (measured 2x slower)
-    with one_blas_thread():
-        scipy.optimize.differential_evolution(
-            cost,
-            bounds,
-            maxiter=max(0, options.budget // per_generation - 1),
-            popsize=POPULATION,
-            rng=np.random.default_rng(options.seed),
-            polish=False,
-            init="latinhypercube",
-            updating="immediate",
-            tol=0.0,
-            x0=np.array([math.log10(v) for v in current_values(base)]),
-        )
-    return TuneResult(best[0], paper, tuple(map(float, peaks)), len(history), tuple(history),
-                      tuple(plants))
+def tune_evaluations(scenario: Scenario, budget: int, start: Settings = None) -> int:
+    """Candidates :func:`tune` evaluates on ``scenario`` for ``budget``: whole
+    generations (at least one)."""
+    if scenario.is_arm:
+        from .arm_tuning import searched
+
+        per_generation = POPULATION * len(searched(scenario))
+        return max(1, budget // per_generation) * per_generation
+    return search_evaluations(scenario.controller if start is None else start, budget)
 
 
 def own_evaluation(scenario: Scenario, options: TuneOptions) -> Evaluation:

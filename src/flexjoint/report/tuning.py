@@ -14,7 +14,7 @@ import tomli_w
 from matplotlib.figure import Figure
 
 from ..analysis.metrics import METRIC_LABELS, METRIC_UNITS
-from ..analysis.montecarlo import Study, run_chunk
+from ..analysis.montecarlo import Study, default_chunk, run_chunk, run_study
 from ..analysis.tuning import (
     Evaluation,
     Settings,
@@ -24,21 +24,26 @@ from ..analysis.tuning import (
     tuned_scenario,
 )
 from ..design.observer_eid import ObserverEIDSettings
+from ..model.params import PlantParameters
 from ..model.uncertainty import SamplingDesign
 from ..sim.dispatch import simulate, simulate_plant
 from ..sim.result import SimulationResult
 from .html import write_html
 
 if TYPE_CHECKING:
-    from ..model.params import PlantParameters
     from ..scenario import Scenario
 
 CHECK_RUNS = 1000
 """Plants of the closing robustness check (Latin hypercube over the box)."""
+CHECK_ARMS = 200
+"""Arms of an arm's closing robustness check (Latin hypercube over the box)."""
 
 
 def tuned_toml(source_text: str, scenario: Scenario, settings: Settings) -> str:
-    """The scenario file ``source_text`` with the tuned design written into it."""
+    """The scenario file ``source_text`` with the tuned design written into it (an arm's:
+    each joint's weights in ``[[controller.joints]]``)."""
+    if scenario.is_arm:
+        return _tuned_arm_toml(source_text, scenario, settings)
     data = tomllib.loads(source_text)
     tuned = tuned_scenario(scenario, settings)
     data["name"] = f"{scenario.name}-tuned"
@@ -60,8 +65,40 @@ def tuned_toml(source_text: str, scenario: Scenario, settings: Settings) -> str:
     return header + tomli_w.dumps(data)
 
 
+def _joint_table(settings: Settings) -> dict[str, object]:
+    """The ``[[controller.joints]]`` table of one joint's searched weights."""
+    table: dict[str, object] = {
+        "feedback": {"q2": settings.feedback.q2, "bandwidth": settings.feedback.bandwidth or 1.0},
+        "filter": {"time_constant": settings.lowpass.time_constant},
+    }
+    if not isinstance(settings, ObserverEIDSettings):
+        table["observer"] = {"rho": settings.observer.rho}
+        table["gamma"] = settings.gamma
+    return table
+
+
+def _tuned_arm_toml(source_text: str, scenario: Scenario, settings: tuple[Settings, ...]) -> str:
+    data = tomllib.loads(source_text)
+    data["name"] = f"{scenario.name}-tuned"
+    data["description"] = f"{data.get('description', scenario.name)} (tuned by flexjoint tune)"
+    data["controller"]["joints"] = [_joint_table(s) for s in settings]
+    header = "# Written by `flexjoint tune`: the source scenario with each joint's tuned weights.\n"
+    return header + tomli_w.dumps(data)
+
+
+def check_runs(scenario: Scenario) -> int:
+    """Draws of the closing robustness check: :data:`CHECK_RUNS` plants, or
+    :data:`CHECK_ARMS` arms (a digital two-link run takes about 0.3 s)."""
+    return CHECK_ARMS if scenario.is_arm else CHECK_RUNS
+
+
 def robustness(scenario: Scenario, seed: int) -> dict[str, float]:
-    """Fractions stable / meeting the spec over :data:`CHECK_RUNS` plants from the box."""
+    """Fractions stable / meeting the spec over :func:`check_runs` draws from the box."""
+    if scenario.is_arm:
+        runs = check_runs(scenario)
+        table, _ = run_study(Study(scenario, runs, seed, chunk_size=default_chunk(scenario)))
+        return {"runs": runs, "fraction_stable": float(table["stable"].mean()),
+                "fraction_meeting_spec": float(table["meets_spec"].mean())}  # fmt: skip
     study = Study(scenario, CHECK_RUNS, seed=seed, design=SamplingDesign.LHS, chunk_size=250)
     tables = [run_chunk(study, i)[0] for i in range(study.n_chunks)]
     stable = np.concatenate([t["stable"].to_numpy() for t in tables])
@@ -103,6 +140,8 @@ def write_tuning(
     (out / "tuned.toml").write_text(
         tuned_toml(source_text, scenario, result.best.settings), encoding="utf-8"
     )
+    if scenario.is_arm:
+        return _write_arm_tuning(scenario, result, options, out)
     designs = {"paper": result.paper, "tuned": result.best}
     checks: dict[str, dict[str, object]] = {}
     runs: dict[str, SimulationResult] = {}
@@ -125,9 +164,9 @@ def write_tuning(
             "box": robustness(variant, options.seed),
         }
         if options.robust and result.plants and evaluation.worst_plant >= 0:
-            checks[name]["worst_plant"] = _worst_plant(
-                variant, result.plants[evaluation.worst_plant], options
-            )
+            plant = result.plants[evaluation.worst_plant]
+            assert isinstance(plant, PlantParameters), "--robust scores a single link's plants"
+            checks[name]["worst_plant"] = _worst_plant(variant, plant, options)
     data: dict[str, object] = {
         "scenario": scenario.name,
         "units": {
@@ -157,6 +196,7 @@ def write_tuning(
     _figure(scenario.name, result, runs).savefig(out / "tuning.png", dpi=120)
     if options.robust and result.plants and result.best.worst_plant >= 0:
         worst = result.plants[result.best.worst_plant]
+        assert isinstance(worst, PlantParameters), "--robust scores a single link's plants"
         worst_runs = {name: simulate_plant(tuned_scenario(scenario, e.settings), worst)
                       for name, e in designs.items()}  # fmt: skip
         _worst_figure(scenario.name, worst, worst_runs).savefig(out / "worst.png", dpi=120)
@@ -176,11 +216,15 @@ def _worst_plant(variant: Scenario, plant: PlantParameters, options: TuneOptions
 
 
 def _error_and_torque(err_ax: Any, tau_ax: Any, runs: dict[str, SimulationResult]) -> None:
-    """Both designs' error and torque, the scenario's in C0, the tuned in C3."""
+    """Both designs' error and torque, the scenario's in C0, the tuned in C3; an arm's
+    joints solid, dashed, dotted, ..."""
     for (label, run), colour in zip(runs.items(), ("C0", "C3"), strict=True):
         shown = "scenario's design" if label == "paper" else label
-        err_ax.plot(run.t, run.q - run.q_ref, color=colour, lw=1.0, label=shown)
-        tau_ax.plot(run.t, run.tau, color=colour, lw=1.0, label=shown)
+        for j in range(run.joints):
+            one, style = run.joint(j), ("-", "--", ":", "-.")[j % 4]
+            named = shown if run.joints == 1 else f"{shown}, joint {j + 1}"
+            err_ax.plot(one.t, one.error, style, color=colour, lw=1.0, label=named)
+            tau_ax.plot(one.t, one.tau, style, color=colour, lw=1.0, label=named)
     err_ax.set_ylabel(r"error $q - q_d$ (rad)")
     tau_ax.set_ylabel(r"torque $\tau$ (N·m)")
 
@@ -287,9 +331,10 @@ def _figure(name: str, result: TuneResult, runs: dict[str, SimulationResult]) ->
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     err_ax, tau_ax = bottom.subplots(1, 2)
     _error_and_torque(err_ax, tau_ax, runs)
+    where = "arm" if next(iter(runs.values())).joints > 1 else "plant"
     for axis, title in ((err_ax, "(b) error"), (tau_ax, "(c) torque")):
         axis.set_xlabel("time (s)")
-        axis.set_title(f"{title} on the scenario's plant", loc="left")
+        axis.set_title(f"{title} on the scenario's {where}", loc="left")
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=8)
     return fig
@@ -320,3 +365,101 @@ def _json_ready(value: object) -> object:
     if isinstance(value, (list, tuple)):
         return [_json_ready(v) for v in value]
     return value
+
+
+def _write_arm_tuning(
+    scenario: Scenario, result: TuneResult, options: TuneOptions, out: Path
+) -> dict[str, object]:
+    """An arm's ``tune.json``, ``tuning.png``, ``report.md`` and ``report.html``."""
+    designs = {"paper": result.paper, "tuned": result.best}
+    checks: dict[str, dict[str, object]] = {}
+    runs: dict[str, SimulationResult] = {}
+    for name, evaluation in designs.items():
+        variant = dataclasses.replace(scenario, controller=evaluation.settings)
+        run = runs[name] = simulate(variant)
+        checks[name] = {
+            "joints": [_joint_table(s) for s in evaluation.settings],
+            **_scores(evaluation),
+            "certified": variant.refusal is None,
+            "scenario_plant": {
+                "status": run.status.value,
+                "joints": [m.as_dict() for m in run.joint_metrics(scenario.metrics_after,
+                                                             scenario.settling_band)],
+            },
+            "box": robustness(variant, options.seed),
+        }  # fmt: skip
+    data: dict[str, object] = {
+        "scenario": scenario.name,
+        "units": {**METRIC_UNITS, "cost": "s (set-points) or rad (moving references)",
+                  "time_constant": "s", "bandwidth": "rad/s", "gamma": "rad/s", "rho": "1",
+                  "q2": "1", "gf_hinf": "1", "worst_peak_torque": "N·m",
+                  "paper_peak_torques": "N·m", "fraction_*": "1"},
+        "options": dataclasses.asdict(options),
+        "bounds": arm_bounds(scenario),
+        "paper_peak_torques": list(result.paper_peaks),
+        "evaluations": result.evaluations,
+        "designs": checks,
+    }  # fmt: skip
+    (out / "tune.json").write_text(
+        json.dumps(_json_ready(data), indent=2, allow_nan=False) + "\n", encoding="utf-8"
+    )
+    _figure(scenario.name, result, runs).savefig(out / "tuning.png", dpi=120)
+    (out / "report.md").write_text(_arm_markdown(scenario, data, result, options),
+                                   encoding="utf-8")  # fmt: skip
+    write_html(out / "report.md")
+    return data
+
+
+def _scores(evaluation: Evaluation) -> dict[str, float]:
+    """An evaluation's cost and its parts (the JSON keys of a link's design rows)."""
+    return {
+        "cost": evaluation.cost,
+        "gf_hinf": evaluation.gf_hinf,
+        "mean_error_after": evaluation.mean_error,
+        "mean_settling_time": evaluation.mean_settling,
+        "worst_overshoot": evaluation.worst_overshoot,
+        "worst_peak_torque": evaluation.worst_peak_torque,
+    }
+
+
+def _arm_markdown(
+    scenario: Scenario, data: dict[str, object], result: TuneResult, options: TuneOptions
+) -> str:
+    designs = data["designs"]
+    assert isinstance(designs, dict)
+    rows = []
+    for name in ("paper", "tuned"):
+        check = designs[name]
+        errors = " / ".join(_number(j["max_error_after"])
+                            for j in check["scenario_plant"]["joints"])  # fmt: skip
+        box = check["box"]
+        shown = "scenario's design" if name == "paper" else name
+        rows.append(f"| {shown} | {_number(check['cost'])} | {_number(check['gf_hinf'])} | "
+                    f"{errors} | {box['fraction_stable']:.1%} | "
+                    f"{box['fraction_meeting_spec']:.1%} |")  # fmt: skip
+    runs = check_runs(scenario)
+    lines = [
+        f"# {scenario.name}: every joint's EID weights tuned", "",
+        f"{result.evaluations} candidates (differential evolution, seed {options.seed}) scored "
+        f"on the nominal arm, the scenario's true arm and {options.plants} arms from its box; "
+        "each under its chains' certificates, the coupled-loop check and, for a digital "
+        "loop, the sampled-loop check (see `flexjoint.analysis.arm_tuning`).", "",
+        f"| design | cost | worst ‖GF‖∞ | max \\|e\\| after {scenario.metrics_after:g} s per "
+        f"joint, true arm (rad) | stable over {runs} arms | meeting the specification |",
+        "|---|---|---|---|---|---|", *rows, "",
+        "![the search and both designs on the scenario's arm](tuning.png)", "",
+    ]  # fmt: skip
+    return "\n".join(lines)
+
+
+def arm_bounds(scenario: Scenario) -> list[dict[str, tuple[float, float]]]:
+    """Per joint, the searched parameters' ranges (their values, not log10)."""
+    from ..analysis.arm_tuning import searched, searched_names
+
+    ranges = searched(scenario)
+    out, first = [], 0
+    for names in searched_names(scenario):
+        chunk = ranges[first : first + len(names)]
+        out.append({key: (10.0**lo, 10.0**hi) for key, (lo, hi) in zip(names, chunk, strict=True)})
+        first += len(names)
+    return out
