@@ -113,10 +113,10 @@ def test_an_arm_file_reads_the_shared_tables_as_a_link_file_does(tmp_path) -> No
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda d: d.setdefault("actuator", {}).update(rate_limit=1e3),
-         "an arm's engines apply its torque limit and DC motor only"),
+        (lambda d: d.setdefault("actuator", {}).update(time_constant=1e-3),
+         "an arm's drive dynamics are its DC motor"),
         (lambda d: d["controller"].update(anti_windup="conditional"),
-         "'conditional' is a single link's digital loop"),
+         "an arm's converter \\(15\\) mixes every joint's estimate"),
         (lambda d: d["controller"].pop("sample_time"),
          "'controller.computation_delay' needs 'controller.sample_time'"),
     ],

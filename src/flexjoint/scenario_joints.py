@@ -85,17 +85,21 @@ def joint_fields(
 
 def _check_loop(actuator: ActuatorDynamics, digital: DigitalSettings | None) -> None:
     """What an arm's engines do not model, refused rather than ignored."""
-    if actuator.rate_limit != math.inf or actuator.time_constant != 0.0:
+    if actuator.time_constant != 0.0:
         raise ScenarioError(
-            "actuator.rate_limit and actuator.time_constant act on a single link's torque; "
-            "an arm's engines apply its torque limit and DC motor only"
+            "actuator.time_constant is a single link's first-order torque lag; an arm's "
+            "drive dynamics are its DC motor ([actuator.motor])"
         )
-    if digital is None:
-        return
-    if digital.anti_windup is not AntiWindup.NONE:
+    if actuator.rate_limit != math.inf and digital is None:
         raise ScenarioError(
-            f"controller.anti_windup = {digital.anti_windup.value!r} is a single link's "
-            "digital loop; an arm's controller is fed the demanded torque (none)"
+            "actuator.rate_limit acts per sample of a digital loop: give [controller] "
+            "sample_time"
+        )
+    if digital is not None and digital.anti_windup is AntiWindup.CONDITIONAL:
+        raise ScenarioError(
+            "controller.anti_windup = 'conditional' holds one torque's estimate while its "
+            "update pushes that torque past the limit; an arm's converter (15) mixes every "
+            "joint's estimate into each torque (use 'applied-input')"
         )
 
 

@@ -154,6 +154,19 @@ class ArmController:
         """Number of joints."""
         return self.nominal.n
 
+    def windup_matrix(self) -> Array:
+        """(states, n): column i feeds joint i's converter-input deficit (rad/s⁴) into its
+        EID estimator's filter states (40), the single-link chain's applied-input column
+        without its converter gain ``IJ/K``; zero for a chain without an estimator."""
+        size = self.chain_states
+        out = np.zeros((self.state_size, self.n))
+        for i, chain in enumerate(self.chains):
+            column = getattr(chain, "windup_column", None)  # a single-link Controller's
+            if column is not None:
+                gain = float(getattr(chain, "law_params")[0])  # noqa: B009 - IJ/K of (15)
+                out[size * i : size * (i + 1), i] = np.asarray(column) * gain
+        return out
+
     @property
     def state_size(self) -> int:
         """Number of controller states."""

@@ -13,9 +13,15 @@ sample time ``k·Ts``.
 
 Per sample: readings that are not finite or beyond ±``measurement_bound`` rad
 (default :data:`MEASUREMENT_BOUND`) are replaced by the last good ones (and are
-counted); the law's torques are computed and limited to ``±torque_limit``;
-the state advances with the torque that acts until the next sample (this
-command, or the previous one under a one-sample computation delay).
+counted); the law's torques are computed and limited, per joint, in rate to the
+last command ± ``rate_limit``·Ts and then to ``±torque_limit``; the state advances
+with the torque that acts until the next sample (this command, or the previous
+one under a one-sample computation delay). Under the applied-input anti-windup
+rule (:class:`~flexjoint.control.digital.AntiWindup`) the EID estimators (32)
+also see the input deficit the limits left, ``δu = (diag(I/K) M(q))⁻¹
+(τ_demanded − τ)`` in the converter's (15) input, so that δ̃ does not wind up
+on what the actuator could not apply: the single link's rule with the arm's
+inertia matrix in place of its one inertia.
 """
 
 from __future__ import annotations
@@ -41,10 +47,19 @@ from .arm_base import (
     ArmLaw,
     arm_converter,
 )
-from .arm_digital_step import BAD_Q, BAD_THETA, arm_digital_step, arm_start_state
+from .arm_digital_step import (
+    BAD_Q,
+    BAD_THETA,
+    HELD_ROWS,
+    Q_HELD,
+    THETA_HELD,
+    arm_digital_step,
+    arm_start_state,
+)
 from .arm_kernel_records import ArmDiscreteParts, ArmStepArguments, sparse_rows
 from .arm_law_kernel import workspace
 from .digital import MEASUREMENT_BOUND as DEFAULT_BOUND
+from .digital import AntiWindup
 from .discretize import DiscreteLinearPart, Discretization, discretize
 from .reference_form import packed, reference_model, reference_table
 
@@ -77,6 +92,14 @@ class ArmDigitalController:
     measurement_bound : float
         Readings with ``|angle| >`` this (rad, > 0) are corrupt, as a single link's
         ``[controller] measurement_bound``.
+    rate_limit : float
+        Per-joint torque rate limit, N·m/s (> 0; inf for none).
+    anti_windup : AntiWindup
+        ``none`` or ``applied-input``, which acts on the chains whose single-link
+        controller has the rule's input column (the tracker's EID chains; on a single
+        link, as here, the other controllers ignore the rule). ``conditional`` holds the
+        estimate while its update pushes the one torque past the limit; an arm's
+        converter mixes every joint's estimate into each torque, so it is refused.
     """
 
     def __init__(
@@ -88,6 +111,8 @@ class ArmDigitalController:
         computation_delay: bool = False,
         torque_limit: float = math.inf,
         measurement_bound: float = MEASUREMENT_BOUND,
+        rate_limit: float = math.inf,
+        anti_windup: AntiWindup = AntiWindup.NONE,
     ) -> None:
         Ts = positive("controller.sample_time", sample_time)
         if Ts > 0.1:
@@ -103,21 +128,29 @@ class ArmDigitalController:
             positive("torque_limit", torque_limit) if math.isfinite(torque_limit) else math.inf
         )
         self.measurement_bound = positive("controller.measurement_bound", measurement_bound)
+        self.rate_limit = (
+            positive("actuator.rate_limit", rate_limit) if math.isfinite(rate_limit) else math.inf
+        )
+        self.anti_windup = _arm_rule(anti_windup, controller)
         n = controller.n
         sampled = [CHAIN_INPUTS * i + c for i in range(n) for c in SAMPLED]
         torque = [CHAIN_INPUTS * i + HELD for i in range(n)]
         self._features = controller.law is ArmLaw.KALMAN_CONVERTER
         features = ([CHAIN_INPUTS * i + c for c in (ACCELERATION, JERK) for i in range(n)]
                     if self._features else [])
+        held = controller.B[:, torque + features]
+        self._windup = self.anti_windup is AntiWindup.APPLIED_INPUT
+        if self._windup:
+            held = np.hstack([held, controller.windup_matrix()])
         self.discrete: DiscreteLinearPart = discretize(
-            controller.A, controller.B[:, sampled], controller.B[:, torque + features],
+            controller.A, controller.B[:, sampled], held,
             controller.C, controller.D[:, sampled], Ts, discretization,
         )  # fmt: skip
         self._D_features = controller.D[:, features]
         if np.any(controller.D[:, torque] != 0.0):
             raise ParameterError(f"{controller.name} feeds its own torque through: not causal")
         self._xi = np.zeros(controller.state_size)
-        self._held = np.zeros((4, n))  # last good q, θ; the command in flight; counters
+        self._held = np.zeros((HELD_ROWS, n))  # arm_digital_step's rows
         self._k = -1
         self._table = np.zeros((n, 5, 0))
         self._ff = np.zeros((n, 0))
@@ -141,10 +174,17 @@ class ArmDigitalController:
         """``M⁻¹``: ``ξ(0) = M⁻¹ (x(0) − S s(0))``."""
 
     @property
+    def limits(self) -> Array:
+        """``[torque limit (N·m), rate limit · Ts (N·m), 1 under the applied-input rule
+        else 0]``, as the compiled step reads them."""
+        return np.array([self.torque_limit, self.rate_limit * self.sample_time,
+                         1.0 if self._windup else 0.0])  # fmt: skip
+
+    @property
     def events(self) -> dict[str, int]:
         """Counts since :meth:`reset`, as a single link's controller names them: the
         replaced link (``held_q``) and motor (``held_theta``) readings."""
-        return {"held_q": int(self._held[3, BAD_Q]), "held_theta": int(self._held[3, BAD_THETA])}
+        return {"held_q": int(self._held[BAD_Q, 0]), "held_theta": int(self._held[BAD_THETA, 0])}
 
     @property
     def method(self) -> Discretization:
@@ -155,7 +195,7 @@ class ArmDigitalController:
     def replaced_readings(self) -> int:
         """How many readings were not finite (or beyond ±``measurement_bound`` rad) and
         were replaced by the last good ones since :meth:`reset`."""
-        return int(self._held[3].sum())
+        return int(self._held[BAD_Q, 0] + self._held[BAD_THETA, 0])
 
     @property
     def sample_time(self) -> float:
@@ -199,9 +239,12 @@ class ArmDigitalController:
         return tau, s, f
 
     def advance(self, xi: Array, s: Array, acting: Array, f: Array) -> Array:
-        """``ξ`` at the next sample under the torques ``acting`` and the held features."""
+        """``ξ`` at the next sample under the torques ``acting`` and the held features (no
+        input deficit: the limits do not act)."""
         d = self.discrete
-        return np.asarray(d.Phi @ xi + d.Gamma_s @ s + d.Gamma_h @ np.concatenate([acting, f]))
+        deficit = np.zeros(self.controller.n if self._windup else 0)
+        return np.asarray(d.Phi @ xi + d.Gamma_s @ s
+                          + d.Gamma_h @ np.concatenate([acting, f, deficit]))  # fmt: skip
 
     def reset(self, q0: Sequence[float] | Array, theta0: Sequence[float] | Array) -> None:
         """Start at sample 0 from the first readings (rad, one per joint)."""
@@ -212,7 +255,7 @@ class ArmDigitalController:
         arm_start_state(self.start_map, z, self._start_S, self.sampled(q, theta, r0),
                         self.start_inverse, self._xi)  # fmt: skip
         self._held[:] = 0.0
-        self._held[0], self._held[1] = q, theta
+        self._held[Q_HELD], self._held[THETA_HELD] = q, theta
         self._k = 0
 
     def step(self, q: Sequence[float] | Array, theta: Sequence[float] | Array) -> Array:
@@ -224,7 +267,7 @@ class ArmDigitalController:
         self._reference(self._k)  # the tables hold sample k
         arm_digital_step(q_k, theta_k, self._k - self._table_first, self._xi, self._held,
                          self._disc, self._ctrl, self.controller.converter_constants(),
-                         self._table, self._ff, self.torque_limit, self.computation_delay,
+                         self._table, self._ff, self.limits, self.computation_delay,
                          self.measurement_bound, self._ws, self._out)  # fmt: skip
         self._k += 1
         return self._out.copy()
@@ -247,7 +290,7 @@ class ArmDigitalController:
         ff = np.ascontiguousarray(np.concatenate(feeds, axis=1)[:, :samples])
         return ArmStepArguments(self._xi, self._held, self._disc, self._ctrl,
                                 self.controller.converter_constants(), ref, ff,
-                                self.torque_limit, self.computation_delay,
+                                self.limits, self.computation_delay,
                                 self.measurement_bound, self._ws, self._out)
 
     def advanced(self, samples: int) -> None:
@@ -295,6 +338,24 @@ class ArmDigitalController:
                 raise ParameterError("reset needs finite angles")
             return q_k, theta_k
         return q_k, theta_k  # the compiled step replaces bad readings
+
+
+def _arm_rule(rule: AntiWindup, controller: ArmController) -> AntiWindup:
+    """``rule`` checked for an arm (see :class:`ArmDigitalController`)."""
+    if not isinstance(rule, AntiWindup):
+        raise ParameterError(f"anti_windup must be an AntiWindup, got {rule!r}")
+    if rule is AntiWindup.CONDITIONAL:
+        raise ParameterError(
+            "controller.anti_windup = 'conditional' holds one torque's estimate while its "
+            "update pushes that torque past the limit; an arm's converter (15) mixes every "
+            "joint's estimate into each torque (use 'applied-input')"
+        )
+    if rule is AntiWindup.APPLIED_INPUT and not np.any(controller.windup_matrix()):
+        return AntiWindup.NONE  # no chain has an applied-input column (a link's rule too)
+    if rule is AntiWindup.APPLIED_INPUT and controller.law is ArmLaw.LINEAR:
+        raise ParameterError(f"{controller.name}: the applied-input rule is the converter's "
+                             "(15); this controller's law is linear")  # fmt: skip
+    return rule
 
 
 def affine_start(controller: ArmController) -> Array:

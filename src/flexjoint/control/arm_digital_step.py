@@ -7,8 +7,10 @@ the same operations in the same order. Per sample: readings that are not
 finite or beyond the bound are replaced by the last good ones; the sampled
 inputs ``s`` (per joint q, θ, the reference, ``g̃(q)``) give the continuous
 state ``x = M ξ + S s``; the law (:func:`~flexjoint.control.arm_law_kernel.arm_torque`)
-gives the limited torques and the held features; the state advances with the
-torque that acts until the next sample.
+gives the demanded torques and the held features; each command is limited in rate
+(per joint, to the last command ± rate limit · Ts), then in magnitude, as a single
+link's; the state advances with the torque that acts until the next sample and,
+under the applied-input anti-windup rule, with the input deficit the limits left.
 """
 
 from __future__ import annotations
@@ -21,12 +23,18 @@ from ..model.arm_dynamics import inverse_dynamics_into
 from .arm_base import ACCELERATION, JERK
 from .arm_kernel_records import ArmDiscreteParts, SparseRows
 from .arm_law_kernel import (
+    BIAS,
+    FACTOR,
     INPUTS,
+    LAW_M,
+    QDD,
+    RHS,
     SCRATCH,
     TAU,
     ZERO,
     any_nonzero,
     arm_torque,
+    cholesky_solve,
     fill_trig,
     row_dot,
     trig_tables,
@@ -34,13 +42,18 @@ from .arm_law_kernel import (
 
 SAMPLED_PER_JOINT = 8
 """``[q, θ, r0..r4, g̃]`` per joint: :data:`flexjoint.control.arm_digital.SAMPLED`."""
-BAD_Q, BAD_THETA = 0, 1
-"""Counters of replaced readings."""
+Q_HELD, THETA_HELD, COMMAND, DEFICIT, BAD_Q, BAD_THETA = range(6)
+"""Rows of the held state: the last good q and θ, the command in flight, the input
+deficit in flight (applied-input rule) and, in column 0, the replaced readings' counts."""
+HELD_ROWS = 6
+TORQUE_LIMIT, RATE_STEP, WINDUP = range(3)
+"""Entries of ``limits``: N·m; N·m per sample (``inf``: none); 1 for the applied-input
+anti-windup rule, else 0."""
 
 
 @leaf_jit
 def arm_digital_step(
-    q_in, theta_in, col, xi, held, disc, ctrl, conv, ref, ff, limit, delay, bound, ws, out
+    q_in, theta_in, col, xi, held, disc, ctrl, conv, ref, ff, limits, delay, bound, ws, out
 ):  # pragma: no cover - compiled
     """Advance the controller by one sample; the acting torques (N·m) into ``out``.
 
@@ -52,13 +65,14 @@ def arm_digital_step(
         Column of the tables ``ref`` (n, 5, ·) and ``ff`` (n, ·) for this sample.
     xi : ndarray
         Discrete state, updated in place.
-    held : ndarray, shape (4, n)
-        Last good q and θ, the command in flight (a one-sample delay), the
-        replaced-reading counters (row 3, :data:`BAD_Q`, :data:`BAD_THETA`).
+    held : ndarray, shape (6, n)
+        Rows :data:`Q_HELD` to :data:`BAD_THETA`.
     disc : ArmDiscreteParts
         The discretised linear part.
-    ctrl, conv, limit
+    ctrl, conv
         The law's arguments (:func:`~flexjoint.control.arm_law_kernel.arm_torque`).
+    limits : ndarray, shape (3,)
+        Entries :data:`TORQUE_LIMIT`, :data:`RATE_STEP`, :data:`WINDUP`.
     delay : bool
         The command of this sample acts from the next one.
     bound : float
@@ -74,14 +88,14 @@ def arm_digital_step(
     n = q_in.shape[0]
     for i in range(n):
         if abs(q_in[i]) <= bound:  # False for NaN too
-            held[0, i] = q_in[i]
+            held[Q_HELD, i] = q_in[i]
         else:
-            held[3, BAD_Q] += 1.0
+            held[BAD_Q, 0] += 1.0
         if abs(theta_in[i]) <= bound:
-            held[1, i] = theta_in[i]
+            held[THETA_HELD, i] = theta_in[i]
         else:
-            held[3, BAD_THETA] += 1.0
-    q, theta = held[0], held[1]
+            held[BAD_THETA, 0] += 1.0
+    q, theta = held[Q_HELD], held[THETA_HELD]
     gravity = any_nonzero(scale)
     if gravity:  # the law reads the same q: it reuses the table
         fill_trig(q, work, ws[1])
@@ -96,15 +110,31 @@ def arm_digital_step(
         s[SAMPLED_PER_JOINT * i + 7] = work[SCRATCH, i] * scale[i] if gravity else 0.0
     for r in range(x.shape[0]):
         x[r] = row_dot(S, r, s, row_dot(M, r, xi, 0.0))
+    limit, rate = limits[TORQUE_LIMIT], limits[RATE_STEP]
     arm_torque(x, q, theta, col, ctrl, conv, ref, ff, limit, ws, gravity)
+    if rate < np.inf:  # the rate first, then the magnitude, as a single link's limiter
+        for i in range(n):
+            last = held[COMMAND, i]
+            command = min(max(work[BIAS, i], last - rate), last + rate)
+            work[TAU, i] = min(max(command, -limit), limit)
+    windup = limits[WINDUP] != 0.0
+    if windup:  # the converter's input deficit δu = (diag(I/K) M(q))⁻¹ (τ_demanded − τ)
+        for i in range(n):
+            work[RHS, i] = conv.K[i] / conv.I[i] * (work[BIAS, i] - work[TAU, i])
+        cholesky_solve(ws[1][LAW_M], work[RHS], ws[1][FACTOR], work[QDD])
     for i in range(n):
-        out[i] = held[2, i] if delay else work[TAU, i]
+        out[i] = held[COMMAND, i] if delay else work[TAU, i]
         h[i] = out[i]
-        held[2, i] = work[TAU, i]
-    if h.shape[0] > n:  # the Kalman law's held features: every a, then every j
+        held[COMMAND, i] = work[TAU, i]
+    if ctrl.law == 2:  # the Kalman law's held features: every a, then every j
         for i in range(n):
             h[n + i] = w[INPUTS * i + ACCELERATION]
             h[2 * n + i] = w[INPUTS * i + JERK]
+    if windup:  # the deficit acting with the torque: this sample's, or the last one's
+        first = h.shape[0] - n
+        for i in range(n):
+            h[first + i] = held[DEFICIT, i] if delay else work[QDD, i]
+            held[DEFICIT, i] = work[QDD, i]
     for r in range(xi.shape[0]):
         x[r] = row_dot(Gh, r, h, row_dot(Gs, r, s, row_dot(Phi, r, xi, 0.0)))
     for r in range(xi.shape[0]):

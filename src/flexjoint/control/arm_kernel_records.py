@@ -106,7 +106,8 @@ class ArmStepArguments(NamedTuple):
     xi: Array
     """Discrete state, updated in place."""
     held: Array
-    """(4, n): last good q, θ; the command in flight; replaced-reading counters."""
+    """(6, n): the rows of :mod:`~flexjoint.control.arm_digital_step` (last good q, θ;
+    the command and the input deficit in flight; the replaced readings' counts)."""
     disc: ArmDiscreteParts
     ctrl: ArmLawParts
     conv: ArmPlant
@@ -114,8 +115,8 @@ class ArmStepArguments(NamedTuple):
     """(n, 5, samples) reference and its four derivatives at the samples."""
     ff: Array
     """(n, samples) feedforward torque at the samples."""
-    limit: float
-    """Per-joint torque limit, N·m."""
+    limits: Array
+    """``[torque limit (N·m), rate limit · Ts (N·m), applied-input rule (1 or 0)]``."""
     delay: bool
     """The command acts from the next sample."""
     bound: float

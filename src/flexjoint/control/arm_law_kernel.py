@@ -149,7 +149,8 @@ def affine(P, x, Q, u, out, offset):  # pragma: no cover - compiled
 
 @leaf_jit
 def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws, ready):  # pragma: no cover
-    """Torques (limited) of the controller's law into ``work[TAU]``, with ``w`` filled.
+    """Torques (limited) of the controller's law into ``work[TAU]`` and before the limit
+    into ``work[BIAS]`` (the plant's row: free while the law runs), with ``w`` filled.
 
     ``ready``: the workspace's trigonometric tables (:func:`fill_trig`) already hold
     ``q``'s; else the law fills them where it reads them.
@@ -183,7 +184,8 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws, ready):  # pra
     affine(C, xc, D, w, v, 0)
     if law == 0:
         for i in range(n):
-            tau = min(max(v[4 * i] + ff[i, col], -limit), limit)
+            work[BIAS, i] = v[4 * i] + ff[i, col]  # the demand, for a digital loop's limits
+            tau = min(max(work[BIAS, i], -limit), limit)
             work[TAU, i] = tau
             w[INPUTS * i + 2] = tau
         return
@@ -213,6 +215,7 @@ def arm_torque(xc, q, theta, col, ctrl, conv, ref, ff, limit, ws, ready):  # pra
         for m in range(n):
             total += M[i, m] * (v[4 * m] + ref[m, 4, col] - Dd[m] * work[REST, m])
         tau = I[i] * total / K[i] - K[i] * (q[i] - theta[i])
+        work[BIAS, i] = tau  # the demand, for a digital loop's limits
         tau = min(max(tau, -limit), limit)
         work[TAU, i] = tau
         w[INPUTS * i + 2] = tau

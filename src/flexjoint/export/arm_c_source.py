@@ -62,6 +62,10 @@ class ArmControllerModel:
     torque_limit: float
     measurement_bound: float
     delay: bool
+    rate_step: float
+    """Rate limit · Ts, N·m (``inf``: none)."""
+    windup: bool
+    """The applied-input anti-windup rule: the deficits are held inputs after the features."""
     start_map: Array
     start_inverse: Array
     references: tuple[ReferenceModel, ...]
@@ -96,6 +100,7 @@ def arm_controller_model(digital: ArmDigitalController) -> ArmControllerModel:
         gravity_scale=c.kernel_parts().gravity_scale, H=H, G=G, Ic=Ic, g=float(g), K=K, I=I,
         decoupling=Dd, torque_limit=digital.torque_limit,
         measurement_bound=digital.measurement_bound, delay=digital.computation_delay,
+        rate_step=float(digital.limits[1]), windup=bool(digital.limits[2]),
         start_map=digital.start_map, start_inverse=digital.start_inverse,
         references=tuple(reference_model(r) for r in digital.references),
     )  # fmt: skip
@@ -128,10 +133,13 @@ extern "C" {{
 /* The whole controller state and its work space: fixed size, no heap. */
 typedef struct {{
     double xi[{ns}];            /* discrete state of the stacked linear part */
-    double held[4][{n}];         /* last good q, theta (rad); command in flight (N m); counts */
+    double held[6][{n}];         /* last good q, theta (rad); command and input deficit in
+                                   flight (N m, rad/s^4); replaced q, theta readings ([4][0],
+                                   [5][0]) */
     double x[{ns}];             /* continuous state at the sample; work space */
     double s[{8 * n}];             /* sampled inputs: per joint q, theta, q_d..q_d'''', g~ */
-    double h[{nh}];              /* held inputs: the acting torques, then the features */
+    double h[{nh}];              /* held inputs: the acting torques, the features, the
+                                   deficits */
     double w[{CHAIN_INPUTS * n}];             /* the law's inputs, per joint */
     double v[{4 * n}];              /* the linear outputs, four per joint */
     double work[12][{n}];
@@ -332,6 +340,7 @@ static void arm_torque({prefix}_controller *c, const double *q, const double *th
         for (m = 0; m < N; ++m)
             total += M[i][m] * (c->v[4 * m] + r[m][4] - ARM_D[m] * work[W_REST][m]);
         tau = ARM_I[i] * total / ARM_K[i] - ARM_K[i] * (q[i] - theta[i]);
+        work[W_BIAS][i] = tau;  /* the demand, for the rate limit and the deficit */
         tau = (-TORQUE_LIMIT > tau) ? -TORQUE_LIMIT : tau;  /* Python's max, then min */
         tau = (TORQUE_LIMIT < tau) ? TORQUE_LIMIT : tau;
         work[W_TAU][i] = tau;
@@ -391,6 +400,9 @@ def arm_source(model: ArmControllerModel, prefix: str, header_name: str) -> str:
 #define TORQUE_LIMIT {_num(model.torque_limit)}
 #define MEASUREMENT_BOUND {_num(model.measurement_bound)}
 #define DELAY {1 if model.delay else 0}
+#define RATE_STEP {_num(model.rate_step)}
+#define HAS_RATE_LIMIT {int(np.isfinite(model.rate_step))}
+#define WINDUP {int(model.windup)}
 #define IN_GRAVITY {GRAVITY}
 #define IN_ACCELERATION {ACCELERATION}
 #define IN_JERK {JERK}
@@ -444,8 +456,7 @@ void {prefix}_reset({prefix}_controller *c, const double q0[N], const double the
         for (d = 0; d < 5; ++d) z[2 * N + 5 * i + d] = r[i][d];
         c->held[0][i] = z[i];
         c->held[1][i] = z[N + i];
-        c->held[2][i] = 0.0;
-        c->held[3][i] = 0.0;
+        for (d = 2; d < 6; ++d) c->held[d][i] = 0.0;
     }}
     z[7 * N] = 1.0;
     for (row = 0; row < N_STATES; ++row) {{
@@ -475,22 +486,40 @@ void {prefix}_step({prefix}_controller *c, const double q[N], const double theta
     int i, row, col;
     for (i = 0; i < N; ++i) {{
         if (fabs(q[i]) <= MEASUREMENT_BOUND) c->held[0][i] = q[i];
-        else c->held[3][0] += 1.0;
+        else c->held[4][0] += 1.0;
         if (fabs(theta[i]) <= MEASUREMENT_BOUND) c->held[1][i] = theta[i];
-        else c->held[3][1] += 1.0;
+        else c->held[5][0] += 1.0;
     }}
     references((double)c->k * SAMPLE_TIME, r);
     sample(c, c->held[0], c->held[1], (const double (*)[5])r);
     arm_torque(c, c->held[0], c->held[1], (const double (*)[5])r);
+    if (HAS_RATE_LIMIT)  /* the rate first, then the magnitude */
+        for (i = 0; i < N; ++i) {{
+            double last = c->held[2][i], command = c->work[W_BIAS][i];
+            command = (last - RATE_STEP > command) ? last - RATE_STEP : command;
+            command = (last + RATE_STEP < command) ? last + RATE_STEP : command;
+            command = (-TORQUE_LIMIT > command) ? -TORQUE_LIMIT : command;
+            c->work[W_TAU][i] = (TORQUE_LIMIT < command) ? TORQUE_LIMIT : command;
+        }}
+    if (WINDUP) {{  /* the converter's input deficit (diag(I/K) M(q))^-1 (demand - tau) */
+        for (i = 0; i < N; ++i)
+            c->work[W_RHS][i] = ARM_K[i] / ARM_I[i] * (c->work[W_BIAS][i] - c->work[W_TAU][i]);
+        cholesky_solve(c->mats[0], c->work[W_RHS], c->mats[2], c->work[W_QDD]);
+    }}
     for (i = 0; i < N; ++i) {{
         tau[i] = DELAY ? c->held[2][i] : c->work[W_TAU][i];
         c->h[i] = tau[i];
         c->held[2][i] = c->work[W_TAU][i];
     }}
-    if (N_HELD > N)
+    if (LAW == 2)
         for (i = 0; i < N; ++i) {{
             c->h[N + i] = c->w[INPUTS * i + IN_ACCELERATION];
             c->h[2 * N + i] = c->w[INPUTS * i + IN_JERK];
+        }}
+    if (WINDUP)
+        for (i = 0; i < N; ++i) {{
+            c->h[N_HELD - N + i] = DELAY ? c->held[3][i] : c->work[W_QDD][i];
+            c->held[3][i] = c->work[W_QDD][i];
         }}
     for (row = 0; row < N_STATES; ++row) {{
         double total = 0.0;

@@ -208,7 +208,8 @@ def _export_arm(
     """The arm's digital controller (its scenario's delay, the first discretisation that
     works) as C99."""
     Ts = sample_time if sample_time is not None else scenario.sample_time
-    digital = arm_digital_controller(scenario, float(Ts if Ts is not None else DEFAULT_SAMPLE_TIME))
+    digital = arm_digital_controller(scenario, float(Ts if Ts is not None else DEFAULT_SAMPLE_TIME),
+                                     allow_unworkable=scenario.allow_uncertified)  # a link's too
     model = arm_controller_model(digital)
     out.mkdir(parents=True, exist_ok=True)
     guard = f"{prefix.upper()}_FLEXJOINT_CONTROLLER_H"
@@ -226,10 +227,12 @@ def _export_arm(
         f"| discretisation | {model.method} |",
         "| one-sample computation delay | " + ("yes |" if model.delay else "no |"),
         f"| torque limit per joint | {_limit(model.torque_limit, 'N·m')} |",
+        f"| rate limit per joint | {_limit(model.rate_step / model.sample_time, 'N·m/s')} |",
+        "| anti-windup | " + ("applied input |" if model.windup else "none |"),
         f"| references | {', '.join(r.kind for r in model.references)} |",
         f"| certified | {scenario.refusal is None} |", "",
         "Readings that are NaN, ±inf or beyond the measurement bound are replaced by the",
-        "last good ones and counted in `held[3]`.", "",
+        "last good ones and counted in `held[4][0]` (q) and `held[5][0]` (θ).", "",
     ])  # fmt: skip
     files = {HEADER: arm_header(model, prefix, guard),
              SOURCE: arm_source(model, prefix, HEADER), "README.md": readme}  # fmt: skip

@@ -36,6 +36,7 @@ from ..control.arm_loop_check import (
     operating_point,
     scan_frozen_points,
 )
+from ..control.digital import AntiWindup
 from ..control.discretize import Discretization
 from ..errors import DesignError, ParameterError
 from ..model.arm import ArmParameters
@@ -159,12 +160,13 @@ def arm_digital_controller(
         computation_delay = loop is not None and loop.computation_delay
     methods = (discretization,) if discretization is not None else ORDER
     bound = MEASUREMENT_BOUND if loop is None else loop.measurement_bound
+    rule = AntiWindup.NONE if loop is None else loop.anti_windup
     verdicts = []
     for method in methods:
         try:
             digital = ArmDigitalController(controller, scenario.references, sample_time,
                                            method, computation_delay, scenario.torque_limit,
-                                           bound)
+                                           bound, scenario.actuator.rate_limit, rule)
         except ParameterError:
             if discretization is not None:
                 raise

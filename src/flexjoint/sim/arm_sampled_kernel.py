@@ -76,7 +76,7 @@ def run_arm_sampled(
             readings[1, i] = _reading(x[n + i], bias[1], noise[k, i, 1], quantum,
                                       kind[k, i, 1], corrupt[k, i, 1])  # fmt: skip
         arm_digital_step(readings[0], readings[1], k, step.xi, step.held, step.disc, step.ctrl,
-                         step.conv, step.ref, step.ff, step.limit, step.delay, step.bound,
+                         step.conv, step.ref, step.ff, step.limits, step.delay, step.bound,
                          step.ws, out)  # fmt: skip
         if motor[0] != 0.0:  # V = (τ + b·ω̂)/a clipped, ω̂ the readings' filtered difference
             for i in range(n):
@@ -122,7 +122,7 @@ def run_arm_sampled_batch(
     bias, noise, kind, corrupt, quantum = encoders
     m, h, plant_bound, motor = held_plant
     xi0, held0, ref, ff, out0 = step.xi, step.held, step.ref, step.ff, step.out
-    limit, delay, bound = step.limit, step.delay, step.bound
+    limits, delay, bound = step.limits, step.delay, step.bound
     ws = step.ws
     ws0, ws1, ws2, ws3, ws4, ws5, ws6, ws7 = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7]
     Hs, Gs_, Ics, g, Ks, Is = plants
@@ -133,7 +133,7 @@ def run_arm_sampled_batch(
                   ws6.copy(), ws7.copy())  # fmt: skip
         own = ArmStepArguments(
             xi0.copy(), held0.copy(), disc_of(disc), law_of(law),
-            ArmPlant(cH, cG, cIc, cg, cK, cI), ref, ff, limit, delay, bound,
+            ArmPlant(cH, cG, cIc, cg, cK, cI), ref, ff, limits, delay, bound,
             own_ws, out0.copy(),
         )
         work = (np.zeros((5, 4 * n)), np.zeros((WORK_ROWS, n)), np.zeros((MATRICES, n, n)))

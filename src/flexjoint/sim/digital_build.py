@@ -67,9 +67,10 @@ def digital_controller(
             raise ParameterError(
                 f"scenario {scenario.name!r} has no [controller] sample_time; pass a sample time"
             )
-        if allow_uncertified is None and not scenario.arm_design.certified:
+        override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
+        if not override and not scenario.arm_design.certified:
             raise DesignError(f"{scenario.name}: a chain's design fails its certificate")
-        return arm_digital_controller(scenario, Ts, allow_unworkable=bool(allow_uncertified))
+        return arm_digital_controller(scenario, Ts, allow_unworkable=bool(override))
     return link_digital_controller(scenario, sample_time, allow_uncertified=allow_uncertified)
 
 
