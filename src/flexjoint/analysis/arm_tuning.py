@@ -39,7 +39,7 @@ from ..model.uncertainty import SamplingDesign
 from ..scenario import Scenario
 from ..sim.arm_dispatch import run_arm_batch
 from ..sim.result import BatchResult
-from .tuning import (
+from .tuning_search import (
     REFUSED,
     TORQUE_PENALTY,
     Evaluation,

@@ -16,7 +16,7 @@ from ..scenario import Scenario
 from ..solver import SolverOptions
 from .arm import simulate_arm, simulate_arm_batch
 from .arm_digital_build import arm_digital_controller
-from .arm_sampled import Progress, simulate_arm_sampled_batch
+from .arm_sampled import Progress, simulate_arm_sampled, simulate_arm_sampled_batch
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult
 
@@ -97,10 +97,27 @@ def run_arm_digital(
         If the design is refused or the sampled loop cannot work at ``sample_time``
         (unless ``allow_uncertified``).
     """
-    from .dispatch import run_digital_controller
-
     digital = arm_digital_controller(scenario, sample_time, allow_unworkable=allow_uncertified)
-    return run_digital_controller(scenario, digital, arm, progress), digital
+    return run_arm_digital_controller(scenario, digital, arm, progress), digital
+
+
+def run_arm_digital_controller(
+    scenario: Scenario,
+    digital: object,
+    arm: ArmParameters | None = None,
+    progress: Progress | None = None,
+) -> SimulationResult:
+    """The sampled-data arm engine on ``scenario``'s parts under ``digital`` (an
+    :class:`~flexjoint.control.arm_digital.ArmDigitalController`) and its encoders;
+    ``arm`` replaces the scenario's true arm
+    (:func:`~flexjoint.sim.dispatch.run_digital_controller` for every n)."""
+    if not isinstance(digital, ArmDigitalController):
+        raise ParameterError(f"{scenario.name} is an arm: its digital controller is an "
+                             "ArmDigitalController (flexjoint.digital_controller)")  # fmt: skip
+    return simulate_arm_sampled(scenario.true_arm if arm is None else arm, digital,
+                                scenario.joint_disturbances, scenario.initial_states,
+                                arm_run_options(scenario), sensor=scenario.sensor,
+                                progress=progress)  # fmt: skip
 
 
 def arm_controller(name: str, scenario: Scenario) -> ArmController:
@@ -148,9 +165,7 @@ def run_arm_controller(
                                          allow_unworkable=scenario.allow_uncertified)  # fmt: skip
     except DesignError as exc:
         return SimulationResult.refused(str(exc), name, joints=joints)
-    from .dispatch import run_digital_controller
-
-    return dataclasses.replace(run_digital_controller(scenario, digital, progress=progress),
+    return dataclasses.replace(run_arm_digital_controller(scenario, digital, progress=progress),
                                name=name)  # fmt: skip
 
 

@@ -155,18 +155,10 @@ def run_digital_controller(
     arm's (:func:`~flexjoint.sim.arm_sampled.simulate_arm_sampled`, whose samples
     ``progress(done, total)`` follows); ``plant`` replaces the scenario's true plant."""
     if scenario.is_arm:
-        from ..control.arm_digital import ArmDigitalController
-        from .arm_dispatch import arm_run_options
-        from .arm_sampled import simulate_arm_sampled
+        from .arm_dispatch import run_arm_digital_controller
 
-        if not isinstance(ctrl, ArmDigitalController):
-            raise ParameterError(f"{scenario.name} is an arm: its digital controller is an "
-                                 "ArmDigitalController (flexjoint.digital_controller)")  # fmt: skip
-        return simulate_arm_sampled(
-            _arm_of(scenario, plant, "plant") if plant is not None else scenario.true_arm,
-            ctrl, scenario.joint_disturbances, scenario.initial_states,
-            arm_run_options(scenario), sensor=scenario.sensor, progress=progress,
-        )  # fmt: skip
+        arm = None if plant is None else _arm_of(scenario, plant, "plant")
+        return run_arm_digital_controller(scenario, ctrl, arm, progress)
     if not isinstance(ctrl, DigitalController):
         raise ParameterError(f"{scenario.name} is a single link: its digital controller is "
                              "a DigitalController (flexjoint.digital_controller)")  # fmt: skip
