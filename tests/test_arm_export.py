@@ -48,6 +48,18 @@ def _compile(directory: Path) -> ctypes.CDLL:
     return lib
 
 
+def run_exported(out: Path, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """The exported controller in ``out`` compiled and run over the readings ``q``,
+    ``theta`` (samples, n) from their first row: its torques (samples, n)."""
+    lib = _compile(out)
+    P = ctypes.POINTER(ctypes.c_double)
+    exported = np.zeros_like(q)
+    q0, theta0 = np.ascontiguousarray(q[0]), np.ascontiguousarray(theta[0])
+    lib.harness_run(q0.ctypes.data_as(P), theta0.ctypes.data_as(P), q.ctypes.data_as(P),
+                    theta.ctypes.data_as(P), q.shape[0], exported.ctypes.data_as(P))
+    return exported
+
+
 def _readings(scenario: flexjoint.Scenario, result: flexjoint.SimulationResult) -> tuple:
     """Joint i's encoders (seed + i, as the run reads them) on the run's true angles, with
     NaN, ±inf and out-of-bound readings spliced in."""
@@ -85,12 +97,7 @@ def test_exported_arm_computes_the_python_torques(tmp_path: Path, preset: str) -
     header = (out / "flexjoint_controller.h").read_text(encoding="utf-8")
     assert "#define FJ_JOINTS 2" in header
     assert "void fj_step(fj_controller *c, const double q[FJ_JOINTS]" in header
-    lib = _compile(out)
-    P = ctypes.POINTER(ctypes.c_double)
-    exported = np.zeros_like(python)
-    q0, theta0 = np.ascontiguousarray(q[0]), np.ascontiguousarray(theta[0])
-    lib.harness_run(q0.ctypes.data_as(P), theta0.ctypes.data_as(P), q.ctypes.data_as(P),
-                    theta.ctypes.data_as(P), q.shape[0], exported.ctypes.data_as(P))
+    exported = run_exported(out, q, theta)
     assert np.all(np.isfinite(exported))
     np.testing.assert_array_equal(exported, python)
 

@@ -5,7 +5,6 @@ compiled engine and the exported C."""
 from __future__ import annotations
 
 import copy
-import ctypes
 import dataclasses
 import math
 from pathlib import Path
@@ -13,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomli_w
-from test_arm_export import _compile, _readings, needs_cc
+from test_arm_export import _readings, needs_cc, run_exported
 
 import flexjoint
 from flexjoint._io import parse_toml
@@ -144,10 +143,4 @@ def test_the_exported_arm_limits_as_step_does(tmp_path: Path) -> None:
     assert np.any(np.abs(python) == 15.0)  # saturated: the deficit is not zero
     out = tmp_path / "c"
     assert main(["export", str(path), "--out", str(out)]) == 0
-    lib = _compile(out)
-    P = ctypes.POINTER(ctypes.c_double)
-    exported = np.zeros_like(python)
-    q0, theta0 = np.ascontiguousarray(q[0]), np.ascontiguousarray(theta[0])
-    lib.harness_run(q0.ctypes.data_as(P), theta0.ctypes.data_as(P), q.ctypes.data_as(P),
-                    theta.ctypes.data_as(P), q.shape[0], exported.ctypes.data_as(P))
-    np.testing.assert_array_equal(exported, python)
+    np.testing.assert_array_equal(run_exported(out, q, theta), python)

@@ -119,16 +119,8 @@ def _row(evaluation: Evaluation) -> dict[str, object]:
     else:
         searched["rho"] = s.observer.rho
         searched["gamma"] = s.gamma
-    return {
-        **searched,
-        "cost": evaluation.cost,
-        "gf_hinf": evaluation.gf_hinf,
-        "mean_error_after": evaluation.mean_error,
-        "mean_settling_time": evaluation.mean_settling,
-        "worst_overshoot": evaluation.worst_overshoot,
-        "worst_peak_torque": evaluation.worst_peak_torque,
-        "worst_torque_noise": evaluation.worst_torque_noise,
-    }
+    return {**searched, **_scores(evaluation),
+            "worst_torque_noise": evaluation.worst_torque_noise}  # fmt: skip
 
 
 def write_tuning(
