@@ -621,9 +621,18 @@ def _analyze(scenario_name: str, out: Path) -> int:
     from .report.design import write_analysis
 
     scenario = load_scenario(scenario_name)
-    if scenario.is_arm:
-        return _analyze_arm(scenario, out)
     data = write_analysis(scenario, out)
+    if scenario.is_arm:
+        check = data["coupled_check"]
+        assert isinstance(check, dict)
+        print(f"{scenario.name}: coupled loop largest real part "
+              f"{check['largest_real_part']:+.4g} 1/s along the references, "
+              f"{'certified' if data['certified'] else 'NOT certified'}")  # fmt: skip
+        joints: list[dict[str, Any]] = data["joints"]  # type: ignore[assignment]
+        for i, joint in enumerate(joints):
+            _print_margins(f"joint {i + 1}", joint["input_margins"])
+        print(f"wrote {out}/poles.png, margins.png, analysis.json, analysis.md, report.html")
+        return EXIT_OK
     margins = data["input_margins"]
     assert isinstance(margins, dict)
     if data.get("estimator") == "observer":
@@ -640,21 +649,6 @@ def _analyze(scenario_name: str, out: Path) -> int:
         figures = "gf.png, poles.png, disturbance.png, sensitivity.png, margins.png"
     _print_margins("", margins)
     print(f"wrote {out}/{figures}, analysis.json, analysis.md, report.html")
-    return EXIT_OK
-
-
-def _analyze_arm(scenario: Any, out: Path) -> int:
-    from .report.joint_analysis import write_arm_analysis
-
-    data = write_arm_analysis(scenario, out)
-    check = data["coupled_check"]
-    assert isinstance(check, dict)
-    print(f"{scenario.name}: coupled loop largest real part {check['largest_real_part']:+.4g} "
-          f"1/s along the references, {'certified' if data['certified'] else 'NOT certified'}")
-    joints: list[dict[str, Any]] = data["joints"]  # type: ignore[assignment]
-    for i, joint in enumerate(joints):
-        _print_margins(f"joint {i + 1}", joint["input_margins"])
-    print(f"wrote {out}/poles.png, margins.png, analysis.json, analysis.md, report.html")
     return EXIT_OK
 
 

@@ -37,7 +37,12 @@ def _real(p: complex) -> float:
 def write_analysis(scenario: Scenario, out: Path) -> dict[str, object]:
     """Write ``gf.png``, ``poles.png``, ``disturbance.png``, ``sensitivity.png``,
     ``margins.png`` and ``analysis.json`` for the EID design of ``scenario``; return the
-    JSON data. A Kalman-estimator design gets :func:`write_observer_analysis`."""
+    JSON data. A Kalman-estimator design gets :func:`write_observer_analysis`, an arm
+    each joint's (:func:`~flexjoint.report.joint_analysis.write_arm_analysis`)."""
+    if scenario.is_arm:
+        from .joint_analysis import write_arm_analysis
+
+        return write_arm_analysis(scenario, out)
     design = scenario.design
     if isinstance(design, ObserverEIDDesign):
         return write_observer_analysis(scenario, out)
