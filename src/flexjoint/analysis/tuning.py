@@ -207,15 +207,23 @@ def check_tunable(
     bounds a plant parameter), or a finite ``torque_noise`` bound on a reference that
     does not come to rest (the torque's deviation there is the tracking torque itself)."""
     if scenario.is_arm:
-        if robust or math.isfinite(torque_noise) or start is not None:
-            raise ScenarioError(
-                f"{scenario.name} is an arm: its tuner searches EID's per-joint weights and "
-                "scores its box arms by their mean; --robust, --torque-noise and a "
-                "baseline's start score a single link's plants"
-            )
         if not scenario.arm_box:
             raise ScenarioError(
                 f"scenario {scenario.name!r} has no [uncertainty] box to draw tuning arms from"
+            )
+        if robust:
+            corners = scenario.arm_box.corner_count()
+            raise ScenarioError(
+                f"{scenario.name} is an arm: --robust scores every candidate on each corner of "
+                f"its box: {corners} runs a candidate for its "
+                f"{len(scenario.arm_box.dimensions)} bounded parameters; its tuner scores the "
+                "mean over drawn arms"
+            )
+        if math.isfinite(torque_noise) or start is not None:
+            raise ScenarioError(
+                f"{scenario.name} is an arm: its tuner searches EID's per-joint weights; "
+                "--torque-noise and a baseline's start bound and search a single link's "
+                "controller"
             )
         return
     if math.isfinite(torque_noise) and not isinstance(scenario.reference, (SetPoint, RestToRest)):
