@@ -131,7 +131,8 @@ class ArmDigitalController:
         self.rate_limit = (
             positive("actuator.rate_limit", rate_limit) if math.isfinite(rate_limit) else math.inf
         )
-        self.anti_windup = _arm_rule(anti_windup, controller)
+        windup = controller.windup_matrix()
+        self.anti_windup = _arm_rule(anti_windup, controller, windup)
         n = controller.n
         sampled = [CHAIN_INPUTS * i + c for i in range(n) for c in SAMPLED]
         torque = [CHAIN_INPUTS * i + HELD for i in range(n)]
@@ -141,7 +142,7 @@ class ArmDigitalController:
         held = controller.B[:, torque + features]
         self._windup = self.anti_windup is AntiWindup.APPLIED_INPUT
         if self._windup:
-            held = np.hstack([held, controller.windup_matrix()])
+            held = np.hstack([held, windup])
         self.discrete: DiscreteLinearPart = discretize(
             controller.A, controller.B[:, sampled], held,
             controller.C, controller.D[:, sampled], Ts, discretization,
@@ -151,6 +152,8 @@ class ArmDigitalController:
             raise ParameterError(f"{controller.name} feeds its own torque through: not causal")
         self._xi = np.zeros(controller.state_size)
         self._held = np.zeros((HELD_ROWS, n))  # arm_digital_step's rows
+        self._limits = np.array([self.torque_limit, self.rate_limit * Ts,
+                                 1.0 if self._windup else 0.0])  # fmt: skip
         self._k = -1
         self._table = np.zeros((n, 5, 0))
         self._ff = np.zeros((n, 0))
@@ -176,9 +179,8 @@ class ArmDigitalController:
     @property
     def limits(self) -> Array:
         """``[torque limit (N·m), rate limit · Ts (N·m), 1 under the applied-input rule
-        else 0]``, as the compiled step reads them."""
-        return np.array([self.torque_limit, self.rate_limit * self.sample_time,
-                         1.0 if self._windup else 0.0])  # fmt: skip
+        else 0]``, as the compiled step reads them (a copy)."""
+        return self._limits.copy()
 
     @property
     def events(self) -> dict[str, int]:
@@ -267,7 +269,7 @@ class ArmDigitalController:
         self._reference(self._k)  # the tables hold sample k
         arm_digital_step(q_k, theta_k, self._k - self._table_first, self._xi, self._held,
                          self._disc, self._ctrl, self.controller.converter_constants(),
-                         self._table, self._ff, self.limits, self.computation_delay,
+                         self._table, self._ff, self._limits, self.computation_delay,
                          self.measurement_bound, self._ws, self._out)  # fmt: skip
         self._k += 1
         return self._out.copy()
@@ -290,7 +292,7 @@ class ArmDigitalController:
         ff = np.ascontiguousarray(np.concatenate(feeds, axis=1)[:, :samples])
         return ArmStepArguments(self._xi, self._held, self._disc, self._ctrl,
                                 self.controller.converter_constants(), ref, ff,
-                                self.limits, self.computation_delay,
+                                self._limits, self.computation_delay,
                                 self.measurement_bound, self._ws, self._out)
 
     def advanced(self, samples: int) -> None:
@@ -340,7 +342,7 @@ class ArmDigitalController:
         return q_k, theta_k  # the compiled step replaces bad readings
 
 
-def _arm_rule(rule: AntiWindup, controller: ArmController) -> AntiWindup:
+def _arm_rule(rule: AntiWindup, controller: ArmController, windup: Array) -> AntiWindup:
     """``rule`` checked for an arm (see :class:`ArmDigitalController`)."""
     if not isinstance(rule, AntiWindup):
         raise ParameterError(f"anti_windup must be an AntiWindup, got {rule!r}")
@@ -350,7 +352,7 @@ def _arm_rule(rule: AntiWindup, controller: ArmController) -> AntiWindup:
             "update pushes that torque past the limit; an arm's converter (15) mixes every "
             "joint's estimate into each torque (use 'applied-input')"
         )
-    if rule is AntiWindup.APPLIED_INPUT and not np.any(controller.windup_matrix()):
+    if rule is AntiWindup.APPLIED_INPUT and not np.any(windup):
         return AntiWindup.NONE  # no chain has an applied-input column (a link's rule too)
     if rule is AntiWindup.APPLIED_INPUT and controller.law is ArmLaw.LINEAR:
         raise ParameterError(f"{controller.name}: the applied-input rule is the converter's "
