@@ -26,9 +26,9 @@ from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.disturbance import Disturbances
 from ..model.params import Perturbation
 from ..scenario import Scenario
-from ..sim.assembly import controller_of
-from ..sim.digital_build import digital_controller
-from ..sim.dispatch import run_controller, simulate
+from ..sim.assembly import NO_ESTIMATE, controller_of, without_estimate
+from ..sim.digital_build import digital_controller, link_digital_controller
+from ..sim.dispatch import run_controller, run_digital_controller, simulate
 from ..sim.result import SimulationResult
 from ..solver import SolverOptions
 from .metrics import Metrics
@@ -59,19 +59,20 @@ class ComparisonRun:
 
 
 def comparison_names(scenario: Scenario | None = None) -> tuple[str, ...]:
-    """What ``compare`` runs by default and accepts: every registered controller, and
-    on an arm ``eid-no-estimate`` after ``eid``."""
+    """What ``compare`` runs by default: every registered controller, and on an arm
+    ``eid-no-estimate`` after ``eid`` (a single link runs it when asked)."""
     names = controller_names()
     if scenario is None or not scenario.is_arm:
         return names
-    return ("eid", "eid-no-estimate", *(n for n in names if n != "eid"))
+    return ("eid", NO_ESTIMATE, *(n for n in names if n != "eid"))
 
 
 def parse_controllers(text: str, scenario: Scenario | None = None) -> tuple[str, ...]:
-    """``"eid,pd"`` -> ``("eid", "pd")`` among :func:`comparison_names` of ``scenario``,
-    refusing unknown or repeated names."""
+    """``"eid,pd"`` -> ``("eid", "pd")`` among the registered controllers and
+    ``eid-no-estimate``, refusing unknown or repeated names."""
     names = tuple(part.strip() for part in text.split(",") if part.strip())
-    known = comparison_names(scenario)
+    known = (*comparison_names(scenario), *(() if scenario is not None and scenario.is_arm
+                                            else (NO_ESTIMATE,)))  # fmt: skip
     unknown = [n for n in names if n not in known]
     if not names or unknown:
         raise ScenarioError(
@@ -128,6 +129,8 @@ def run_one(
             raise ParameterError(f"{name} on an arm runs with its arm defaults; "
                                  "settings apply to a single link's controllers")  # fmt: skip
         return run_arm_controller(scenario, name, samples)
+    if name == NO_ESTIMATE:
+        return _without_estimate(scenario)
     own = settings_for(name, scenario.controller) if settings is None else settings
     variant = dataclasses.replace(scenario, controller=own)
     controller = controller_of(variant)
@@ -147,6 +150,22 @@ def run_one(
     if entry_named(name).certified:
         return simulate(variant)  # checks the certificate
     return run_controller(variant, controller)
+
+
+def _without_estimate(scenario: Scenario) -> SimulationResult:
+    """The scenario's EID without δ̃ in ``u_e`` on its own loop, or refused with why."""
+    try:
+        controller = without_estimate(scenario)
+    except (ScenarioError, DesignError) as exc:
+        return SimulationResult.refused(str(exc), name=NO_ESTIMATE)
+    variant = dataclasses.replace(scenario, solver=comparison_solver(scenario, controller))
+    if variant.digital is None:
+        return run_controller(variant, controller)
+    try:
+        digital = link_digital_controller(variant, controller=controller)
+    except DesignError as exc:
+        return SimulationResult.refused(str(exc), name=NO_ESTIMATE)
+    return run_digital_controller(variant, digital)
 
 
 def workable_discretization(variant: Scenario) -> Scenario:

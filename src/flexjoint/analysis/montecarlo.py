@@ -30,6 +30,7 @@ from .._version import __version__
 from ..control.registry import settings_for
 from ..errors import DesignError, ParameterError, ScenarioError
 from ..model.uncertainty import PLANT_KEYS, ArmBox, SamplingDesign, UncertaintySet
+from ..sim.assembly import NO_ESTIMATE, without_estimate
 from ..sim.dispatch import simulate_batch
 from ..sim.result import BatchResult
 from .metrics import METRIC_UNITS
@@ -104,8 +105,10 @@ class Study:
         Runs per chunk (≥ 1): the unit of work, of storage and of resumption.
     controller : str, optional
         Run this registered controller instead of the scenario's own (its settings
-        where the scenario holds them, else the entry's defaults); on an arm also
-        ``"eid-no-estimate"`` (:func:`~flexjoint.sim.arm_dispatch.arm_controller`).
+        where the scenario holds them, else the entry's defaults), or
+        ``"eid-no-estimate"``, the scenario's EID without its estimate
+        (:func:`~flexjoint.sim.assembly.without_estimate`; an arm's
+        :func:`~flexjoint.sim.arm_dispatch.arm_controller`).
     """
 
     scenario: Scenario
@@ -140,6 +143,8 @@ class Study:
                 raise DesignError(f"refused: {self.scenario.refusal}")
             check_sensor_loop(self.scenario)
             arm_controller(self.controller or "eid", self.scenario)  # its refusal, up front
+        elif self.controller == NO_ESTIMATE:
+            without_estimate(self.scenario)  # its refusal, up front
         self.variant  # noqa: B018 - an unknown controller fails here, before any run
 
     @property
@@ -152,7 +157,7 @@ class Study:
     @cached_property
     def variant(self) -> Scenario:
         """The scenario with :attr:`controller` (a single link's), or as it is."""
-        if self.controller is None or self.scenario.is_arm:
+        if self.controller in (None, NO_ESTIMATE) or self.scenario.is_arm:
             return self.scenario
         return dataclasses.replace(
             self.scenario, controller=settings_for(self.controller, self.scenario.controller)
@@ -231,7 +236,8 @@ def run_chunk(study: Study, index: int, threads: int | None = None) -> tuple[pd.
     disturbances = None
     if any(k.startswith("disturbance_") for k in box.dimensions):
         disturbances = [box.disturbances(scenario.joint_disturbances[0], row) for row in rows]
-    batch = simulate_batch(scenario, plants, disturbances, threads=threads)
+    own = without_estimate(scenario) if study.controller == NO_ESTIMATE else None
+    batch = simulate_batch(scenario, plants, disturbances, threads=threads, controller=own)
     return _table(study, runs, values, plants, batch), _envelope(batch)
 
 

@@ -7,6 +7,8 @@ The controller reads only the measured angles q, θ and the reference
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -20,12 +22,15 @@ from .tracker import tracker_error_maps, tracker_matrices
 LINEAR_OUTPUTS = ("u_e", "z2", "z3", "delta_tilde")
 
 
-def eid_controller(design: EIDDesign) -> Controller:
+def eid_controller(design: EIDDesign, use_estimate: bool = True) -> Controller:
     """The position-only EID controller of ``design`` in the :class:`Controller` form.
 
     The linear part holds the tracker (13), observer (19), EID estimate (32),
     filter (33) and the laws (35), (41); the torque law is the converter (15)
     with the nominal constants of ``design.nominal``. It measures q only.
+    ``use_estimate=False`` leaves δ̃ out of ``u_e`` (35): the observer-based state
+    feedback alone, named ``eid-no-estimate``, what the estimate is judged against
+    (δ̃ is still computed and recorded).
     """
     p = design.nominal
     settings = design.settings
@@ -41,6 +46,10 @@ def eid_controller(design: EIDDesign) -> Controller:
         return x
 
     linear = _build_linear_part(design)
+    if not use_estimate:
+        C = linear.C.copy()
+        C[0, 8:] = 0.0  # u_e = K_f ê, without − δ̃
+        linear = dataclasses.replace(linear, C=C)
     constants = converter_constants(p)
     _, Bf, _ = settings.lowpass.estimator_realization()
     windup = np.zeros(len(linear.states))
@@ -48,7 +57,7 @@ def eid_controller(design: EIDDesign) -> Controller:
     # so δ̃ = F/(1 − F)·(v + deficit·K/(IJ)) (the converter (15) is affine in u_e)
     windup[8:] = Bf[:, 0] / constants[0]
     return Controller(
-        name="eid",
+        name="eid" if use_estimate else "eid-no-estimate",
         linear=linear,
         law=TorqueLaw.CONVERTER,
         law_params=constants,

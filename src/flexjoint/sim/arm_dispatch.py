@@ -17,6 +17,7 @@ from ..solver import SolverOptions
 from .arm import simulate_arm, simulate_arm_batch
 from .arm_digital_build import arm_digital_controller
 from .arm_sampled import Progress, simulate_arm_sampled, simulate_arm_sampled_batch
+from .assembly import NO_ESTIMATE
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult
 
@@ -132,7 +133,7 @@ def arm_controller(name: str, scenario: Scenario) -> ArmController:
     """
     if name == "eid":
         return arm_eid_controller(scenario.arm_design)
-    if name == "eid-no-estimate":
+    if name == NO_ESTIMATE:
         return arm_eid_controller(scenario.arm_design, use_estimate=False)
     entry = entry_named(name)
     if entry.build_arm is None or entry.arm_defaults is None:

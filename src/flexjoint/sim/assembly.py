@@ -6,12 +6,13 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ..control.base import Controller
+from ..control.eid import eid_controller
 from ..control.registry import build_controller, design_controller
-from ..design.eid import EIDSettings
+from ..design.eid import EIDDesign, EIDSettings
 from ..design.observer_eid import (
     ObserverEIDSettings,
 )
-from ..errors import ParameterError
+from ..errors import DesignError, ParameterError, ScenarioError
 from .parts import RunOptions
 
 if TYPE_CHECKING:
@@ -52,6 +53,37 @@ def scenario_controller(
     return design_controller(design), ""
 
 
+
+
+NO_ESTIMATE = "eid-no-estimate"
+"""The name of EID without its estimate, for every n (an arm's:
+:func:`~flexjoint.sim.arm_dispatch.arm_controller`)."""
+
+
+def without_estimate(scenario: Scenario, allow_uncertified: bool | None = None) -> Controller:
+    """A single link's EID controller with δ̃ left out of ``u_e`` (35)
+    (:func:`~flexjoint.control.eid.eid_controller`), refused as the design is.
+
+    Raises
+    ------
+    ScenarioError
+        If the scenario's controller is not the tracker's EID design.
+    DesignError
+        If the design fails its certificate (unless allowed).
+    """
+    if not isinstance(scenario.controller, EIDSettings):
+        raise ScenarioError(
+            f"{NO_ESTIMATE} leaves δ̃ out of the tracker design's u_e (35); "
+            f"{scenario.name}'s controller is {scenario.controller.type!r}"
+            + (" with the Kalman estimator" if isinstance(scenario.controller,
+                                                     ObserverEIDSettings) else "")
+        )  # fmt: skip
+    controller, refusal = scenario_controller(scenario, allow_uncertified)
+    if controller is None:
+        raise DesignError(refusal)
+    design = scenario.design
+    assert isinstance(design, EIDDesign)
+    return eid_controller(design, use_estimate=False)
 
 
 def controller_of(scenario: Scenario) -> Controller:

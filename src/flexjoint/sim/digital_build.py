@@ -79,14 +79,17 @@ def link_digital_controller(
     sample_time: float | None = None,
     *,
     allow_uncertified: bool | None = None,
+    controller: Controller | None = None,
 ) -> DigitalController:
     """:func:`digital_controller` of a single link (``scenario.n == 1`` in the link's
-    layout), typed as its :class:`DigitalController`."""
+    layout), typed as its :class:`DigitalController`; ``controller`` replaces the
+    scenario's (its loop checked the same way)."""
     require_scenario(scenario, "digital_controller")
     settings = digital_settings(scenario, sample_time)
-    controller, refusal = scenario_controller(scenario, allow_uncertified)
     if controller is None:
-        raise DesignError(refusal)
+        controller, refusal = scenario_controller(scenario, allow_uncertified)
+        if controller is None:
+            raise DesignError(refusal)
     override = scenario.allow_uncertified if allow_uncertified is None else allow_uncertified
     # without a [controller] discretization: the first method whose loop works at Ts
     given = settings.discretization if scenario.digital is not None else None

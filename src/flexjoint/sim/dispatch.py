@@ -28,6 +28,7 @@ from .sampled import run_digital, run_digital_batch
 from .sampled_kernel import run_sampled_batch
 
 if TYPE_CHECKING:
+    from ..control.arm_base import ArmController
     from ..control.arm_digital import ArmDigitalController
     from ..scenario import Scenario
 
@@ -208,8 +209,10 @@ def simulate_batch(
     *,
     record_step: float = RECORD_STEP,
     threads: int | None = None,
+    controller: Controller | ArmController | None = None,
 ) -> BatchResult:
-    """Simulate ``scenario``'s controller on each of ``plants`` (the batch engines).
+    """Simulate ``scenario``'s controller (or ``controller``) on each of ``plants`` (the
+    batch engines).
 
     Parameters
     ----------
@@ -228,6 +231,9 @@ def simulate_batch(
     threads : int, optional
         Threads of the compiled kernel (default: numba's, one per core). The
         result does not depend on it.
+    controller : Controller or ArmController, optional
+        Run this one (designed from the nominal model) instead of the scenario's, on
+        the same loop (for an arm an :class:`~flexjoint.control.arm_base.ArmController`).
 
     Returns
     -------
@@ -248,7 +254,8 @@ def simulate_batch(
         if not arms:
             raise ParameterError("simulate_batch needs at least one plant")
         step = scenario.sample_time or scenario.output_step
-        return every_nth(run_arm_batch(scenario, arms, threads=threads),
+        law = None if controller is None else _arm_controller_of(controller)
+        return every_nth(run_arm_batch(scenario, arms, law, threads=threads),
                          max(1, round(record_step / step)))  # fmt: skip
     links = [_link_of(plant, "plants[i]") for plant in plants]
     if not links:
@@ -263,16 +270,20 @@ def simulate_batch(
         f"{len(plants)} runs of {scenario.duration:g} s recorded every {record_step:g} s",
         "duration or the number of runs",
     )
-    controller, refusal = scenario_controller(scenario)
     if controller is None:
-        raise DesignError(refusal)
+        controller, refusal = scenario_controller(scenario)
+        if controller is None:
+            raise DesignError(refusal)
+    elif not isinstance(controller, Controller):
+        raise ParameterError(f"{scenario.name} is a single link: its controller is a "
+                             f"Controller, got {type(controller).__name__}")  # fmt: skip
     shared = scenario.joint_disturbances[0] if disturbances is None else disturbances
     options = run_options(scenario)
     if scenario.digital is not None:
         return run_digital_batch(
             links,
             shared,
-            link_digital_controller(scenario),
+            link_digital_controller(scenario, controller=controller),
             scenario.initial_states[0],
             options,
             scenario.sensor,
@@ -312,6 +323,15 @@ def _arm_of(scenario: Scenario, plant: object, name: str) -> ArmParameters:
             f"{scenario.name!r}, got {type(plant).__name__}"
         )
     return plant
+
+
+def _arm_controller_of(controller: object) -> ArmController:
+    from ..control.arm_base import ArmController
+
+    if not isinstance(controller, ArmController):
+        raise ParameterError(f"an arm's controller is an ArmController, got "
+                             f"{type(controller).__name__}")  # fmt: skip
+    return controller
 
 
 def _link_of(plant: object, name: str) -> PlantParameters:
