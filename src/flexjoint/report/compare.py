@@ -64,11 +64,6 @@ def _finite(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
-def run_noise(run: ComparisonRun) -> float:
-    """Torque noise of a single link's run, N·m (:func:`result_noise`)."""
-    return result_noise(run.result)
-
-
 def result_noise(result: SimulationResult) -> float:
     """Torque noise of a one-joint result, N·m: the RMS of τ minus its 50 ms moving
     average over the whole run (:func:`~flexjoint.analysis.metrics.torque_noise`); NaN

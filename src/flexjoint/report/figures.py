@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # results call plots, never the other way
-    from collections.abc import Mapping, Sequence
+    from collections.abc import Sequence
 
     from ..sim.result import BatchResult, SimulationResult
 
@@ -111,29 +111,6 @@ def plot_joints(
         if result.t.size:
             ax_tau.set_xlim(result.t[0], result.t[-1])
     fig.suptitle(title if title is not None else result.name)
-    return fig
-
-
-def plot_joint_errors(
-    runs: Mapping[str, SimulationResult], title: str, where: str = ""
-) -> Figure:
-    """One panel per joint: the tracking error ``q − q_d`` of every run, labelled by its
-    key; ``where`` ends each panel's title (e.g. ``"perturbed arm"``)."""
-    n = next(iter(runs.values())).joints
-    fig = Figure(figsize=(5.0 * n + 1.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, n, squeeze=False)[0]
-    for j, ax in enumerate(axes):
-        for name, run in runs.items():
-            if run.t.size:
-                ax.plot(run.t, run.joint(j).error, lw=1.0, label=name)
-        ax.axhline(0.0, color="0.5", lw=0.6)
-        heading = f"joint {j + 1}: error q − q_d" + (f", {where}" if where else "")
-        ax.set_title(heading, loc="left", fontsize=10)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("rad")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, frameon=False)
-    fig.suptitle(title)
     return fig
 
 
