@@ -66,12 +66,6 @@ def load_link_scenario(name_or_path: str | Path, command: str) -> Scenario:
     return scenario
 
 
-def is_arm_scenario(name_or_path: str | Path) -> bool:
-    """Whether a preset or file describes an n-link arm (it has ``[[links]]``)."""
-    data, _ = _parsed(name_or_path)
-    return "links" in data
-
-
 def _parsed(name_or_path: str | Path) -> tuple[dict[str, object], str]:
     text, source = read_scenario_text(name_or_path)
     try:
