@@ -25,7 +25,7 @@ from .continuous import run_continuous
 from .digital_build import digital_controller, digital_settings, link_digital_controller
 from .result import BatchResult, SimulationResult
 from .sampled import run_digital, run_digital_batch
-from .sampled_kernel import run_sampled_batch
+from .sampled_lanes_kernel import run_sampled_lane_batch
 
 if TYPE_CHECKING:
     from ..control.arm_base import ArmController
@@ -359,7 +359,7 @@ def batch_needs_compiling(scenario: Scenario) -> bool:
     if controller is None:
         return False
     if scenario.digital is not None:
-        return needs_compiling(run_sampled_batch)
+        return needs_compiling(run_sampled_lane_batch)
     return needs_compiling(BATCH_KERNELS[controller.law])
 
 

@@ -50,7 +50,7 @@ ENGINES = (
     Engine("continuous", "run_continuous", "kernel", "link", "continuous", False),
     Engine("batch", "run_batch", "batch_kernel", "link", "continuous", True),
     Engine("sampled", "run_digital", "sampled_kernel", "link", "digital", False),
-    Engine("sampled", "run_digital_batch", "sampled_kernel", "link", "digital", True),
+    Engine("sampled", "run_digital_batch", "sampled_lanes_kernel", "link", "digital", True),
     Engine("arm", "simulate_arm", "arm_kernel", "arm", "continuous", False),
     Engine("arm", "simulate_arm_batch", "arm_kernel", "arm", "continuous", True),
     Engine("arm_sampled", "simulate_arm_sampled", "arm_sampled_kernel", "arm", "digital", False),

@@ -36,7 +36,8 @@ from .common import (
 from .compilation import announce
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult, Status
-from .sampled_kernel import run_sampled, run_sampled_batch
+from .sampled_kernel import run_sampled
+from .sampled_lanes_kernel import run_sampled_lane_batch
 
 MIN_SUBSTEPS = 1
 """Fewest RK4 plant steps per sample without Coulomb friction: ``h·ω ≤``
@@ -111,8 +112,8 @@ def run_digital_batch(
     )
     every = max(1, round(record_step / ctrl.sample_time))
     with kernel_threads(threads):
-        announce(run_sampled_batch, "sampled-data batch")
-        records = run_sampled_batch(
+        announce(run_sampled_lane_batch, "sampled-data batch")
+        records = run_sampled_lane_batch(
             inputs.x0,
             inputs.grid,
             _with_back_emf_rows(plant_tables(plants, disturbances, inputs.half_times), options),

@@ -128,36 +128,3 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
         if status != STATUS_OK:
             return X, TAU, XI, READ, COMMAND, status, k + 1
     return X, TAU, XI, READ, COMMAND, STATUS_OK, n_samples + 1
-
-
-@numba.njit(cache=True, parallel=True, error_model="numpy")
-def run_sampled_batch(x0, grid, models, sensor, lag, controller, every):  # pragma: no cover
-    """:func:`run_sampled` for N plants, one thread per run; samples ``::every`` recorded.
-
-    ``models = (plants (N, 4), visc (N, 2, 2), coulomb (N, 4), dist (1 or N, 2, M))``; each run
-    starts from a copy of the controller's reset state. Returns ``(Q, TH, TAU,
-    status, n_valid)`` with ``n_valid`` counted in recorded samples.
-    """
-    plants, visc, coulomb, dist = models
-    block, xi0, scratch0, tables, law, law_params, limits, memory0 = controller
-    runs = plants.shape[0]
-    n_rec = grid[0] // every + 1
-    Q = np.zeros((runs, n_rec))
-    TH = np.zeros((runs, n_rec))
-    TAU = np.zeros((runs, n_rec))
-    status = np.zeros(runs, dtype=np.int64)
-    valid = np.zeros(runs, dtype=np.int64)
-    for run in numba.prange(runs):
-        i = np.int64(run)  # prange's unsigned index would unify with int64 to a float
-        d = i if dist.shape[0] > 1 else np.int64(0)
-        own = (block, xi0.copy(), scratch0.copy(), tables, law, law_params, limits, memory0.copy())
-        X, T, _, _, _, code, n = run_sampled(
-            x0, grid, (plants[i], visc[i], coulomb[i], dist[d]), sensor, lag, own
-        )
-        status[i] = code
-        valid[i] = (n - 1) // every + 1
-        for r in range(valid[i]):
-            Q[i, r] = X[r * every, 0]
-            TH[i, r] = X[r * every, 1]
-            TAU[i, r] = T[r * every]
-    return Q, TH, TAU, status, valid

@@ -1,0 +1,149 @@
+"""The compiled sample update of a digital controller for several runs at once.
+
+:func:`~flexjoint.control.digital_step.digital_step` for ``W`` lanes: the same
+controller on ``W`` plants, its state and memory with a lane axis last. Each lane
+performs :func:`digital_step`'s operations in its order, so every lane's numbers
+equal a single run's bit for bit (tested); the lanes only let the products over the
+lanes' dependency chains overlap, where one run's chain waits on each addition
+(``benchmarks/bench_targets.py`` measures what a study gains).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .digital_layout import (
+    BAD_Q,
+    BAD_THETA,
+    DELAY,
+    FAULTS,
+    FROZEN_FIRST,
+    FROZEN_LAST,
+    HELD_Q,
+    HELD_THETA,
+    LAST_COMMAND,
+    LAST_DEFICIT,
+    LIMITED,
+    MEASUREMENT_BOUND,
+    OUTPUTS,
+    RATE_STEP,
+    TORQUE_LIMIT,
+)
+from .law_kernel import torque_law
+
+LANES = 8
+"""Lanes of a call: one AVX-512 vector of doubles (two AVX2 vectors)."""
+LANE_ROWS = 7
+"""Rows of a lane workspace: y0, y1, y2, the sum, the held torque, the held deficit and
+the deficit."""
+_Y0, _Y1, _Y2, _ACC, _HELD_TAU, _HELD_DEFICIT, _DEFICIT = range(LANE_ROWS)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def digital_step_lanes(
+    q, theta, row, block, xi, scratch, tables, law, law_params, limits, memory, lanes, command
+):  # pragma: no cover - compiled
+    """Advance ``W`` copies of the controller by one sample; torque commands into
+    ``command`` (W,), N·m.
+
+    Arguments as :func:`~flexjoint.control.digital_step.digital_step`'s with a lane axis
+    last, ``W =`` :data:`LANES`: ``q``, ``theta`` (W,) readings, ``xi`` and ``scratch`` (n, W),
+    ``memory`` (MEMORY_SIZE, W); ``lanes`` is (:data:`LANE_ROWS`, W) work space.
+    """
+    drive, out, ref = tables
+    n = xi.shape[0]
+    W = LANES
+    m = block.shape[1] - n - 2
+    bound = limits[MEASUREMENT_BOUND]
+    for w in range(W):
+        if abs(q[w]) <= bound:  # False for NaN too
+            memory[HELD_Q, w] = q[w]
+        else:
+            memory[BAD_Q, w] += 1.0
+        if abs(theta[w]) <= bound:
+            memory[HELD_THETA, w] = theta[w]
+        else:
+            memory[BAD_THETA, w] += 1.0
+        lanes[_Y0, w] = memory[HELD_Q, w]
+        lanes[_Y1, w] = memory[HELD_THETA, w]
+        lanes[_Y2, w] = np.sin(memory[HELD_Q, w]) if m > 2 else 0.0
+    for r in range(4):
+        _row_sum(block, n + r, out[row, r], xi, lanes, n, m)
+        for w in range(W):
+            memory[OUTPUTS + r, w] = lanes[_ACC, w]
+    for w in range(W):
+        demanded = torque_law(
+            law, memory[OUTPUTS, w], memory[OUTPUTS + 1, w], memory[OUTPUTS + 2, w],
+            memory[OUTPUTS + 3, w], lanes[_Y0, w], lanes[_Y1, w], 0.0, 0.0, ref[row, 0],
+            ref[row, 1], ref[row, 2], ref[row, 3], ref[row, 4], law_params,
+        )  # fmt: skip
+        previous = memory[LAST_COMMAND, w]
+        if not np.isfinite(demanded):
+            memory[FAULTS, w] += 1.0
+            demanded = previous
+        step = limits[RATE_STEP]
+        limited = min(max(demanded, previous - step), previous + step)
+        limited = min(max(limited, -limits[TORQUE_LIMIT]), limits[TORQUE_LIMIT])
+        if limited != demanded:
+            memory[LIMITED, w] += 1.0
+        deficit = demanded - limited
+        if limits[DELAY] > 0.0:  # the torque acting until the next sample
+            lanes[_HELD_TAU, w] = previous
+            lanes[_HELD_DEFICIT, w] = memory[LAST_DEFICIT, w]
+        else:
+            lanes[_HELD_TAU, w] = limited
+            lanes[_HELD_DEFICIT, w] = deficit
+        memory[LAST_COMMAND, w] = limited
+        memory[LAST_DEFICIT, w] = deficit
+        lanes[_DEFICIT, w] = deficit
+        command[w] = limited
+    for r in range(n):
+        a, b, d = drive[row, r], block[r, n + m], block[r, n + m + 1]
+        for w in range(W):
+            lanes[_ACC, w] = a + b * lanes[_HELD_TAU, w] + d * lanes[_HELD_DEFICIT, w]
+        _row_sum(block, r, 0.0, xi, lanes, n, m, True)
+        for w in range(W):
+            scratch[r, w] = lanes[_ACC, w]
+    first = int(limits[FROZEN_FIRST])
+    last = int(limits[FROZEN_LAST])
+    for w in range(W):
+        if lanes[_DEFICIT, w] != 0.0 and last > first:  # the sign rule of conditional integration
+            push = 0.0
+            for r in range(first, last):
+                push += block[n, r] * (scratch[r, w] - xi[r, w])
+            if push * lanes[_DEFICIT, w] > 0.0:
+                for r in range(first, last):
+                    scratch[r, w] = xi[r, w]
+    for r in range(n):
+        for w in range(W):
+            xi[r, w] = scratch[r, w]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _row_sum(block, r, start, xi, lanes, n, m, keep=False):  # pragma: no cover - compiled
+    """``lanes[_ACC] = start + block[r, :n] ξ + block[r, n:n+m] y`` per lane, summed in
+    :func:`digital_step`'s order (``keep``: the row already holds the start).
+
+    Written out for :data:`LANES` lanes in scalars, indexing the arrays with no row
+    views: with the lanes in a loop the sums went through memory (the compiler cannot
+    tell the sum from ``xi``), and each view costs an atomic reference count; both
+    together measured six times slower."""
+    if keep:
+        a = (lanes[_ACC, 0], lanes[_ACC, 1], lanes[_ACC, 2], lanes[_ACC, 3], lanes[_ACC, 4],
+             lanes[_ACC, 5], lanes[_ACC, 6], lanes[_ACC, 7])  # fmt: skip
+    else:
+        a = (start, start, start, start, start, start, start, start)
+    for c in range(n):
+        a = _add_lanes(a, block[r, c], xi, c)
+    for k in range(min(m, 3)):
+        a = _add_lanes(a, block[r, n + k], lanes, _Y0 + k)
+    for w in range(LANES):
+        lanes[_ACC, w] = a[w]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _add_lanes(a, b, v, c):  # pragma: no cover - compiled
+    """``a + b · v[c]`` for the :data:`LANES` lanes, ``a`` a tuple (held in registers)."""
+    return (a[0] + b * v[c, 0], a[1] + b * v[c, 1], a[2] + b * v[c, 2], a[3] + b * v[c, 3],
+            a[4] + b * v[c, 4], a[5] + b * v[c, 5], a[6] + b * v[c, 6], a[7] + b * v[c, 7])
