@@ -66,11 +66,12 @@ def test_sparse_rows_hold_the_nonzero_entries() -> None:
     rebuilt = np.zeros_like(dense)
     for r in range(dense.shape[0]):
         span = slice(rows.start[r], rows.start[r + 1])
-        assert np.all(np.diff(rows.column[span]) > 0)  # increasing column order
+        assert np.all(np.diff(rows.column[span].astype(np.int64)) > 0)  # increasing columns
         rebuilt[r, rows.column[span]] = rows.value[span]
     assert np.array_equal(rebuilt, dense)
     assert rows.value.size == np.count_nonzero(dense)
-    assert rows.start.dtype == np.int64 and rows.column.dtype == np.int64
+    # unsigned: the compiled loops index with them without a negative-index test
+    assert rows.start.dtype == np.uint64 and rows.column.dtype == np.uint64
 
 
 def test_sparse_affine_equals_the_dense_loop_exactly() -> None:

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
-Indices = NDArray[np.int64]
+Indices = NDArray[np.uint64]
 
 
 class SparseRows(NamedTuple):
@@ -25,6 +25,11 @@ class SparseRows(NamedTuple):
     324 entries of ``A``, none of ``D``); a product over the nonzero entries in
     column order sums the same terms in the same order as the dense loop (the
     skipped terms are exact zeros), so it gives the same numbers.
+
+    The offsets and columns are unsigned: a compiled loop then indexes with them
+    directly, where a signed index is first tested for a negative (Python's
+    from-the-end) value; measured on two-link-4096's controller, its products took
+    about four times as long with signed indices.
     """
 
     start: Indices
@@ -40,7 +45,7 @@ def sparse_rows(matrix: Array) -> SparseRows:
     dense = np.asarray(matrix, dtype=np.float64)
     rows, columns = np.nonzero(dense)  # row-major: each row's columns ascending
     start = np.searchsorted(rows, np.arange(dense.shape[0] + 1))
-    return SparseRows(start.astype(np.int64), columns.astype(np.int64),
+    return SparseRows(start.astype(np.uint64), columns.astype(np.uint64),
                       np.ascontiguousarray(dense[rows, columns]))
 
 
