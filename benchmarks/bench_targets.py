@@ -13,12 +13,20 @@ hold better than absolute times):
 Targets (issue 28): ``position-4096`` study ≥ 0.5×, ``two-link-position`` study
 ≥ 0.2×, one ``two-link-4096`` run ≤ 20× and one ``paper-position`` run ≤ 1 ms.
 
-Run: ``.venv/bin/python benchmarks/bench_targets.py [--repeats 3]`` (a few minutes).
+``--against SRC`` (the ``src`` directory of another checkout, e.g. ``git worktree add
+/tmp/before main`` then ``--against /tmp/before/src``) measures that tree too, each of
+its processes right after this tree's, and prints both: the before/after figures of
+a change in one session.
+
+Run: ``.venv/bin/python benchmarks/bench_targets.py [--repeats 3] [--against SRC]``
+(a few minutes; twice that with ``--against``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
 import subprocess
 import sys
@@ -27,38 +35,61 @@ import time
 import warnings
 from pathlib import Path
 
+from bench_versions import CHILD
 from timing import median_time
 
 import flexjoint
 
-STUDIES = {  # preset -> (extra runs N, base runs M): N large enough to take about 2-5 s
-    "paper-position": (4000, 200),
-    "position-4096": (400, 40),
-    "tracking-4096": (400, 40),
-    "two-link-position": (100, 20),
-    "two-link-4096": (60, 20),
+STUDIES = {  # preset -> (extra runs N, base runs M): N takes a few seconds, well above the
+    # noise of a process's start (imports, kernel loading, the report: about 4 s)
+    "paper-position": (8000, 400),
+    "position-4096": (4000, 400),
+    "tracking-4096": (4000, 400),
+    "two-link-position": (400, 40),
+    "two-link-4096": (400, 40),
 }
 RUNS = ("paper-position", "position-4096", "two-link-position", "two-link-4096")
-FLEXJOINT = str(Path(sys.executable).with_name("flexjoint"))
+CLI = "import sys; from flexjoint.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def _study_seconds(preset: str, runs: int) -> float:
+def tree_env(src: str | None) -> dict[str, str] | None:
+    """The environment that runs the package from ``src`` (its own compile cache), or
+    ``None`` for this tree."""
+    if src is None:
+        return None
+    cache = Path(tempfile.gettempdir()) / f"flexjoint-bench-cache-{abs(hash(src))}"
+    return {**os.environ, "PYTHONPATH": src, "NUMBA_CACHE_DIR": str(cache)}
+
+
+def _study_seconds(preset: str, runs: int, env: dict[str, str] | None) -> float:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        subprocess.run([FLEXJOINT, "montecarlo", preset, "--runs", str(runs), "--seed", "1",
-                        "--out", out], check=True, capture_output=True)  # fmt: skip
+        subprocess.run([sys.executable, "-c", CLI, "montecarlo", preset, "--runs", str(runs),
+                        "--seed", "1", "--out", out], check=True, capture_output=True,
+                       env=env)  # fmt: skip
         return time.perf_counter() - start
 
 
-def study_rates(repeats: int) -> dict[str, float]:
-    """Median runs/s of each study, the presets interleaved in every repeat."""
-    rates: dict[str, list[float]] = {name: [] for name in STUDIES}
+def study_rates(repeats: int, trees: dict[str, str | None]) -> dict[str, dict[str, float]]:
+    """Median runs/s of each study per tree, presets and trees interleaved in every
+    repeat."""
+    rates = {tree: {name: [] for name in STUDIES} for tree in trees}
     for _ in range(repeats):
         for name, (extra, base) in STUDIES.items():
-            many = _study_seconds(name, extra + base)
-            few = _study_seconds(name, base)
-            rates[name].append(extra / max(many - few, 1e-9))
-    return {name: statistics.median(values) for name, values in rates.items()}
+            for tree, src in trees.items():
+                env = tree_env(src)
+                many = _study_seconds(name, extra + base, env)
+                few = _study_seconds(name, base, env)
+                rates[tree][name].append(extra / max(many - few, 1e-9))
+    return {tree: {name: statistics.median(v) for name, v in each.items()}
+            for tree, each in rates.items()}  # fmt: skip
+
+
+def other_run_times(src: str, repeats: int) -> dict[str, float]:
+    """:func:`run_times` of the tree at ``src``, in a process of its own."""
+    done = subprocess.run([sys.executable, "-c", CHILD, str(3 * repeats), *RUNS], check=True,
+                          capture_output=True, text=True, env=tree_env(src))  # fmt: skip
+    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
 def run_times(repeats: int) -> dict[str, float]:
@@ -78,17 +109,23 @@ def run_times(repeats: int) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--against", help="the src directory of another checkout")
     args = parser.parse_args()
-    runs = run_times(args.repeats)
-    base = runs["paper-position"]
-    print("one 20 s run, in-process (median):")
-    for name, seconds in runs.items():
-        print(f"  {name:18s} {seconds * 1e3:9.2f} ms   {seconds / base:8.1f}x paper-position")
-    rates = study_rates(args.repeats)
-    base_rate = rates["paper-position"]
-    print("studies, whole processes, (N + M) - M runs (median runs/s):")
-    for name, rate in rates.items():
-        print(f"  {name:18s} {rate:9.1f} runs/s {rate / base_rate:8.4f}x paper-position")
+    trees: dict[str, str | None] = {"this tree": None}
+    if args.against:
+        trees["--against"] = str(Path(args.against).resolve())
+    for tree, src in trees.items():
+        runs = run_times(args.repeats) if src is None else other_run_times(src, args.repeats)
+        base = runs["paper-position"]
+        print(f"{tree}: one 20 s run, in-process (median):")
+        for name, seconds in runs.items():
+            print(f"  {name:18s} {seconds * 1e3:9.2f} ms   {seconds / base:8.1f}x paper-position")
+    rates = study_rates(args.repeats, trees)
+    for tree, each in rates.items():
+        base_rate = each["paper-position"]
+        print(f"{tree}: studies, whole processes, (N + M) - M runs (median runs/s):")
+        for name, rate in each.items():
+            print(f"  {name:18s} {rate:9.1f} runs/s {rate / base_rate:8.4f}x paper-position")
 
 
 if __name__ == "__main__":

@@ -61,8 +61,8 @@ def run_sampled_lanes(
     k2 = np.empty((PLANT_STATES, W))
     k3 = np.empty((PLANT_STATES, W))
     k4 = np.empty((PLANT_STATES, W))
-    run_of = np.empty(W, dtype=np.int64)
-    d_of = np.empty(W, dtype=np.int64)
+    run_of = np.empty(W, dtype=np.uint64)  # unsigned: indexing skips the negative test
+    d_of = np.empty(W, dtype=np.uint64)
     lane_plants = np.empty((8, W))
     friction = False
     for w in range(W):
