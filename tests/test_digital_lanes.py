@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from flexjoint.errors import ParameterError
 from flexjoint.model.disturbance import Constant, Sum
 from flexjoint.model.params import PlantParameters
 from flexjoint.scenario_toml import scenario_from_mapping
@@ -93,3 +94,15 @@ def test_disturbances_per_run_and_a_diverging_run() -> None:
     batch = simulate_batch(scenario, plants, disturbances, record_step=scenario.sample_time)
     assert not batch.ok[4] and batch.ok.sum() == len(plants) - 1  # the case is exercised
     _assert_rows_equal(scenario, plants, disturbances)
+
+
+def test_a_batch_beyond_the_memory_budget_is_refused_before_it_runs(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # 0.01 GiB: three recorded series of 40 runs over 20 s at 1 kHz are 0.018 GiB
+    monkeypatch.setenv("FLEXJOINT_MAX_MEMORY_GB", "0.01")
+    scenario = _scenario("position-4096", duration=20.0)
+    with pytest.raises(ParameterError, match=r"40 runs of 20 s .* change duration or the number"):
+        simulate_batch(scenario, _plants(scenario.nominal, 40), record_step=1e-3)
+    # the loop's own tables (readings, the controller's drive) are checked per call too
+    monkeypatch.setenv("FLEXJOINT_MAX_MEMORY_GB", "0.002")
+    with pytest.raises(ParameterError, match=r"digital loop at Ts = 0.001 s .* sample_time"):
+        simulate_batch(scenario, _plants(scenario.nominal, 2), record_step=1e-3)

@@ -5,7 +5,10 @@ controller on ``W`` plants, its state and memory with a lane axis last. Each lan
 performs :func:`digital_step`'s operations in its order, so every lane's numbers
 equal a single run's bit for bit (tested); the lanes only let the products over the
 lanes' dependency chains overlap, where one run's chain waits on each addition
-(``benchmarks/bench_targets.py`` measures what a study gains).
+(``benchmarks/bench_targets.py`` measures what a study gains). The batch engine
+compiles it with LLVM's superword vectoriser on
+(:func:`~flexjoint.sim.compilation.superword_vectorisation`), which packs the
+lanes' named sums into vector registers: 12 % off a run-sample, the same numbers.
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@ and its command passes the actuator (:class:`~flexjoint.model.actuator.ActuatorD
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from .common import (
     plant_tables,
     warn_unresolved,
 )
-from .compilation import announce
+from .compilation import announce, superword_vectorisation
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult, Status
 from .sampled_kernel import run_sampled
@@ -111,8 +112,9 @@ def run_digital_batch(
         inputs.grid[2],
     )
     every = max(1, round(record_step / ctrl.sample_time))
-    with kernel_threads(threads):
-        announce(run_sampled_lane_batch, "sampled-data batch")
+    compiling = announce(run_sampled_lane_batch, "sampled-data batch")
+    vectorised = superword_vectorisation() if compiling else contextlib.nullcontext()
+    with kernel_threads(threads), vectorised:
         records = run_sampled_lane_batch(
             inputs.x0,
             inputs.grid,
