@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from flexjoint.cli import main
+from flexjoint.cli import _percent, main
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -180,3 +180,11 @@ def test_design_prints_poles_with_their_unit(name: str, keys: tuple, capsys) -> 
     lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
     for key in keys:
         assert lines[key].endswith("j rad/s")
+
+
+def test_a_study_share_is_printed_with_the_digits_that_keep_it_off_100_and_0() -> None:
+    # 2 unstable runs of 100,000 must not read "100.0%" (a 100,000-run position-4096 study)
+    assert _percent(99_998 / 100_000) == "99.998%"
+    assert _percent(2 / 100_000) == "0.002%"
+    assert _percent(1.0) == "100.0%" and _percent(0.0) == "0.0%"
+    assert _percent(0.656) == "65.6%"  # README's paper-position study: one decimal

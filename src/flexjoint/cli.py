@@ -765,6 +765,15 @@ def _export(scenario_name: str, sample_time: float | None, out: Path, name: str)
     return EXIT_OK
 
 
+def _percent(fraction: float) -> str:
+    """``fraction`` as a percentage with one decimal, or as many more as it takes not to
+    read 0 % or 100 % when it is neither (2 unstable runs of 100,000: 99.998 %)."""
+    digits = 1
+    while digits < 6 and 0.0 < fraction < 1.0 and round(100 * fraction, digits) in (0.0, 100.0):
+        digits += 1
+    return f"{fraction:.{digits}%}"
+
+
 def _montecarlo(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -809,9 +818,11 @@ def _montecarlo(args: argparse.Namespace) -> int:
             progress=bar.update, notice=notice,
         )  # fmt: skip
     data = write_report(directory)
+    stable, met = data["fraction_stable"], data["fraction_meeting_spec"]
+    assert isinstance(stable, float) and isinstance(met, float)
     print(
-        f"{scenario.name}: {data['runs']} runs, stable {data['fraction_stable']:.1%}, "
-        f"meeting the spec {data['fraction_meeting_spec']:.1%}"
+        f"{scenario.name}: {data['runs']} runs, stable {_percent(stable)}, "
+        f"meeting the spec {_percent(met)}"
     )
     print(
         f"wrote {args.out}/results.parquet, summary.json, envelope.png, histograms.png, "
