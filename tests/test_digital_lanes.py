@@ -30,19 +30,23 @@ from flexjoint.sim.dispatch import simulate_batch, simulate_plant
 
 SENSOR = {"counts_per_revolution": 4096, "noise_std": 2e-4, "dropout_probability": 0.01,
           "corrupt_probability": 0.005, "seed": 3}
-CASES: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
+CASES: dict[str, tuple[str, dict[str, dict[str, Any]], tuple[str, ...]]] = {
     "limits, lag, conditional": ("position-4096", {
         "actuator": {"torque_limit": 22.0, "rate_limit": 300.0, "time_constant": 0.004},
-        "controller": {"anti_windup": "conditional"}, "sensor": SENSOR}),
+        "controller": {"anti_windup": "conditional"}, "sensor": SENSOR},
+        ("limited", "held_q", "held_theta")),
     "applied input, no delay": ("position-4096", {
         "actuator": {"torque_limit": 22.0},
-        "controller": {"anti_windup": "applied-input", "computation_delay": False}}),
+        "controller": {"anti_windup": "applied-input", "computation_delay": False}},
+        ("limited",)),
     "tracker and converter": ("paper-position", {
-        "controller": {"sample_time": 0.001, "allow_uncertified": True}}),
+        "controller": {"sample_time": 0.001, "allow_uncertified": True}}, ()),
     "drive and friction": ("quanser-rotflex", {
         "friction": {"b_link": 0.01, "coulomb_link": 0.02, "coulomb_motor": 0.01,
-                     "width": 0.05}}),
+                     "width": 0.05}}, ()),
 }  # fmt: skip
+"""Each case: a preset, what it changes, and the events its runs must count (so that the
+case exercises the limiter and the replaced readings it is named for)."""
 
 
 def _scenario(name: str, duration: float = 2.0, **tables: dict[str, Any]):
@@ -61,12 +65,13 @@ def _plants(nominal: PlantParameters, count: int) -> list[PlantParameters]:
                                 I=nominal.I * (2.0 - s)) for i, s in enumerate(scale)]  # fmt: skip
 
 
-def _assert_rows_equal(scenario, plants, disturbances=None) -> None:
+def _assert_rows_equal(scenario, plants, disturbances=None, events=()) -> None:
     batch = simulate_batch(scenario, plants, disturbances, record_step=scenario.sample_time)
     for i, plant in enumerate(plants):
         own = scenario if disturbances is None else dataclasses.replace(
             scenario, disturbances=disturbances[i])  # fmt: skip
         single = simulate_plant(own, plant)
+        assert all(single.events[name] > 0 for name in events), single.events
         rows = int(batch.n_valid[i])
         assert rows == single.t.size  # where a run stops, too
         assert batch.ok[i] == single.ok
@@ -77,9 +82,9 @@ def _assert_rows_equal(scenario, plants, disturbances=None) -> None:
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_batch_rows_equal_single_runs_bit_for_bit(case: str) -> None:
-    name, tables = CASES[case]
+    name, tables, events = CASES[case]
     scenario = _scenario(name, **tables)
-    _assert_rows_equal(scenario, _plants(scenario.nominal, 11))
+    _assert_rows_equal(scenario, _plants(scenario.nominal, 11), events=events)
 
 
 def test_disturbances_per_run_and_a_diverging_run() -> None:
