@@ -101,7 +101,11 @@ def run_digital_batch(
     threads: int | None = None,
 ) -> BatchResult:
     """:func:`run_digital` on every plant (one sensor realisation for all), samples
-    recorded every ``record_step`` s (a whole number of samples, at least one)."""
+    recorded every ``record_step`` s (a whole number of samples, at least one).
+
+    The plants run eight at a time in vector lanes, a group per thread
+    (:mod:`~flexjoint.sim.sampled_lanes_kernel`); each row equals the plant's single run
+    bit for bit. Every plant takes the substeps of the fastest one."""
     inputs = sampled_inputs(
         ctrl, initial_state, options, sensor, actuator, fastest_plant_rate(plants, disturbances),
         has_coulomb([disturbances] if isinstance(disturbances, Disturbances) else disturbances),
