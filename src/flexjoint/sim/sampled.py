@@ -104,8 +104,9 @@ def run_digital_batch(
     recorded every ``record_step`` s (a whole number of samples, at least one).
 
     The plants run eight at a time in vector lanes, a group per thread
-    (:mod:`~flexjoint.sim.sampled_lanes_kernel`); each row equals the plant's single run
-    bit for bit. Every plant takes the substeps of the fastest one."""
+    (:mod:`~flexjoint.sim.sampled_lanes_kernel`). Every plant takes the plant substeps
+    of the fastest one; where that is its own number, its row equals its single run
+    bit for bit."""
     inputs = sampled_inputs(
         ctrl, initial_state, options, sensor, actuator, fastest_plant_rate(plants, disturbances),
         has_coulomb([disturbances] if isinstance(disturbances, Disturbances) else disturbances),
