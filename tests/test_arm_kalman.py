@@ -320,7 +320,7 @@ def test_a_long_digital_run_shows_a_bar(
 def test_a_digital_run_beyond_the_sample_budget_is_refused(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    # 20 s at 4 µs: 5e6 samples, about 2 min of the compiled loop
+    # 20 s at 4 µs: 5e6 samples, beyond the 2e6 a run may take
     from flexjoint import cli
 
     assert cli.main(["simulate", "two-link-4096", "--sample-time", "4e-6"]) == 2

@@ -6,7 +6,8 @@ between samples the plant alone is integrated by compiled RK4 under the held
 torques (:func:`~flexjoint.sim.arm_kernel.plant_held`), with
 ``PLANT_RESOLUTION`` steps per radian of the arm's fastest joint mode. The
 whole loop is compiled (:func:`~flexjoint.sim.arm_sampled_kernel.run_arm_sampled`):
-about 25 µs a sample on two joints.
+about 3 µs a sample on two joints (two-link-4096's 20 s at 1 kHz: 59–92 ms on this
+project's machines).
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ PLANT_RESOLUTION = 0.05
 PROGRESS_EVERY = 1000
 """Samples between two calls of a run's ``progress`` (the compiled loop returns then)."""
 MAX_SAMPLES = 2_000_000
-"""Most samples of one run: at about 25 µs a sample on two joints, about a minute."""
+"""Most samples of one run: at about 3 µs a sample on two joints, several seconds (more
+joints take longer)."""
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: samples run so far and in all."""
 
@@ -164,9 +166,9 @@ def _setup(
     samples = round(duration / Ts)
     if samples > MAX_SAMPLES:
         raise ParameterError(
-            f"the arm's digital loop takes about 25 µs a sample on two joints: "
-            f"duration {duration:g} s at sample_time {Ts:.3g} s is {samples:.3g} samples "
-            f"(about {samples * 25e-6 / 60:.3g} min), more than {MAX_SAMPLES:.0e}; raise "
+            f"an arm's digital run: duration {duration:g} s at sample_time {Ts:.3g} s is "
+            f"{samples:.3g} samples, more than {MAX_SAMPLES:.0e}, the most a run may take "
+            "(about 3 µs a sample on two joints, more with more joints); raise "
             "[controller] sample_time or lower duration"
         )
     h = Ts / m
