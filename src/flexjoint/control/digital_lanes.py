@@ -1,15 +1,14 @@
 """The compiled sample update of a digital controller for several runs at once.
 
-:func:`~flexjoint.control.digital_step.digital_step` for ``W`` lanes: the same
-controller on ``W`` plants, its state and memory with a lane axis last. Each lane
+:func:`~flexjoint.control.digital_step.digital_step` for :data:`LANES` lanes: the same
+controller on as many plants, its state and memory with a lane axis last. Each lane
 performs :func:`digital_step`'s operations in its order, so every lane's numbers
-equal a single run's bit for bit (tested); the lanes only let the products over the
-lanes' dependency chains overlap, where one run's chain waits on each addition
+equal a single run's bit for bit (tested); the lanes only let the runs' dependency
+chains overlap, where one run's chain waits on each addition
 (``benchmarks/bench_targets.py`` measures what a study gains). The batch engine
 compiles it with LLVM's superword vectoriser on
 (:func:`~flexjoint.sim.compilation.superword_vectorisation`), which packs the
-lanes' named sums into vector registers: 12 % off a run-sample, the same numbers.
-"""
+lanes' named sums into vector registers: 12 % off a run-sample, the same numbers."""
 
 from __future__ import annotations
 
