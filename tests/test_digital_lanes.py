@@ -111,3 +111,17 @@ def test_a_batch_beyond_the_memory_budget_is_refused_before_it_runs(monkeypatch)
     monkeypatch.setenv("FLEXJOINT_MAX_MEMORY_GB", "0.002")
     with pytest.raises(ParameterError, match=r"digital loop at Ts = 0.001 s .* sample_time"):
         simulate_batch(scenario, _plants(scenario.nominal, 2), record_step=1e-3)
+
+
+def test_rows_recorded_every_fifth_sample_are_the_single_runs_samples() -> None:
+    scenario = _scenario("position-4096", duration=3.0, solver={"state_bound": 30.0})
+    plants = _plants(scenario.nominal, 3)
+    plants[1] = dataclasses.replace(plants[1], K=0.001 * plants[1].K)
+    batch = simulate_batch(scenario, plants, record_step=5 * scenario.sample_time)
+    assert not batch.ok[1] and batch.ok[0] and batch.ok[2]  # one stops early
+    for i, plant in enumerate(plants):
+        single = simulate_plant(scenario, plant)
+        rows = int(batch.n_valid[i])
+        assert rows == (single.t.size - 1) // 5 + 1  # the samples 0, 5, 10, … it reached
+        np.testing.assert_array_equal(batch.q[i, :rows], single.q[::5][:rows])
+        np.testing.assert_array_equal(batch.tau[i, :rows], single.tau[::5][:rows])
