@@ -74,7 +74,7 @@ def run_sampled_lanes(
             lane_plants[i, w] = plants[r, i]
             lane_plants[4 + i, w] = visc[r, i // 2, i % 2]
         friction = friction or coulomb[r, 2] != 0.0 or coulomb[r, 3] != 0.0
-    lane_coulomb = np.empty((W if friction else 0, 4))
+    lane_coulomb = np.empty((W if friction else 0, 4))  # no rows: the stages skip friction
     for w in range(lane_coulomb.shape[0]):
         for i in range(4):
             lane_coulomb[w, i] = coulomb[run_of[w], i]
