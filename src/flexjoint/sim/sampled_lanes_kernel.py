@@ -17,7 +17,16 @@ import numpy as np
 
 from ..control.digital_lanes import LANE_ROWS, LANES, digital_step_lanes
 from ..control.digital_layout import HELD_THETA, MEMORY_SIZE
-from .integrator import PLANT_STATES, STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, saturate
+from .integrator import (
+    PLANT_STATES,
+    STATUS_BOUND,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    coulomb_link,
+    coulomb_motor,
+    saturate,
+)
+from .kernel import _plant
 from .sampled_kernel import _reading
 
 
@@ -78,7 +87,6 @@ def run_sampled_lanes(
     for w in range(lane_coulomb.shape[0]):
         for i in range(4):
             lane_coulomb[w, i] = coulomb[run_of[w], i]
-    sines = np.zeros((5, W))
     q_read, th_read, command = np.empty(W), np.empty(W), np.empty(W)
     acting, held, gap = np.zeros(W), np.empty(W), np.empty(W)
     tau_m = np.full(W, tau0)
@@ -121,16 +129,16 @@ def run_sampled_lanes(
         for sub in range(n_sub):
             j = 2 * sub
             _rates(x, held, gap, factors[j], base + j, lane_plants, lane_coulomb, dist, d_of,
-                   sines, k1)  # fmt: skip
+                   k1)  # fmt: skip
             _stage(x, k1, 0.5 * h, tmp)
             _rates(tmp, held, gap, factors[j + 1], base + j + 1, lane_plants, lane_coulomb, dist,
-                   d_of, sines, k2)  # fmt: skip
+                   d_of, k2)  # fmt: skip
             _stage(x, k2, 0.5 * h, tmp)
             _rates(tmp, held, gap, factors[j + 1], base + j + 1, lane_plants, lane_coulomb, dist,
-                   d_of, sines, k3)  # fmt: skip
+                   d_of, k3)  # fmt: skip
             _stage(x, k3, h, tmp)
             _rates(tmp, held, gap, factors[j + 2], base + j + 2, lane_plants, lane_coulomb, dist,
-                   d_of, sines, k4)  # fmt: skip
+                   d_of, k4)  # fmt: skip
             for i in range(PLANT_STATES):
                 for w in range(W):
                     x[i, w] += h / 6.0 * (k1[i, w] + 2.0 * (k2[i, w] + k3[i, w]) + k4[i, w])
@@ -162,36 +170,27 @@ def _stage(x, k, scale, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _rates(x, held, gap, factor, j, lane_plants, coulomb, dist, d_of, sines, out):
+def _rates(x, held, gap, factor, j, lane_plants, coulomb, dist, d_of, out):
     # pragma: no cover - compiled
-    """Every lane's plant rate (:func:`~flexjoint.sim.kernel.plant_derivative`'s
-    arithmetic) at torque ``held + gap · factor`` and table column ``j``;
-    ``lane_plants`` (8, W) holds each lane's ``mgL, I, J, K`` and viscous gains."""
-    W = x.shape[1]
-    for w in range(W):  # the calls first, so that the arithmetic below runs in vectors
-        sines[0, w] = np.sin(x[0, w])
-        sines[1, w] = dist[d_of[w], 0, j]
-        sines[2, w] = dist[d_of[w], 1, j]
-    if coulomb.shape[0] > 0:
-        for w in range(W):
-            if coulomb[w, 2] != 0.0:
-                sines[3, w] = coulomb[w, 0] * np.tanh(x[2, w] * coulomb[w, 2])
-            if coulomb[w, 3] != 0.0:
-                sines[4, w] = coulomb[w, 1] * np.tanh(x[3, w] * coulomb[w, 3])
-    for w in range(W):
+    """Every lane's plant rate at torque ``held + gap · factor`` and table column ``j``,
+    as :func:`~flexjoint.sim.kernel.plant_derivative` computes it (the model's
+    :func:`~flexjoint.model.plant.plant_accelerations`); ``lane_plants`` (8, W) holds
+    each lane's ``mgL, I, J, K`` and viscous gains."""
+    for w in range(x.shape[1]):
         q1, th1 = x[2, w], x[3, w]
-        eps_link = sines[1, w] + lane_plants[4, w] * q1 + lane_plants[5, w] * th1
-        eps_motor = sines[2, w] + lane_plants[6, w] * q1 + lane_plants[7, w] * th1
+        d = d_of[w]
+        eps_link = dist[d, 0, j] + lane_plants[4, w] * q1 + lane_plants[5, w] * th1
+        eps_motor = dist[d, 1, j] + lane_plants[6, w] * q1 + lane_plants[7, w] * th1
         if coulomb.shape[0] > 0:
             if coulomb[w, 2] != 0.0:
-                eps_link += sines[3, w]
+                eps_link += coulomb_link(coulomb[w], q1)
             if coulomb[w, 3] != 0.0:
-                eps_motor += sines[4, w]
-        spring = lane_plants[3, w] * (x[0, w] - x[1, w])
+                eps_motor += coulomb_motor(coulomb[w], th1)
         out[0, w] = q1
         out[1, w] = th1
-        out[2, w] = (eps_link - spring - lane_plants[0, w] * sines[0, w]) / lane_plants[2, w]
-        out[3, w] = (spring + (held[w] + gap[w] * factor) + eps_motor) / lane_plants[1, w]
+        out[2, w], out[3, w] = _plant(x[0, w], x[1, w], held[w] + gap[w] * factor, eps_link,
+                                      eps_motor, lane_plants[0, w], lane_plants[1, w],
+                                      lane_plants[2, w], lane_plants[3, w])  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
