@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .._compiled import leaf_jit
+from .._compiled import inline_leaf_jit
 from ..model.arm_dynamics import inverse_dynamics_into
 from .arm_base import ACCELERATION, JERK
 from .arm_kernel_records import ArmDiscreteParts, SparseRows
@@ -51,7 +51,7 @@ TORQUE_LIMIT, RATE_STEP, WINDUP = range(3)
 anti-windup rule, else 0."""
 
 
-@leaf_jit
+@inline_leaf_jit
 def arm_digital_step(
     q_in, theta_in, col, xi, held, disc, ctrl, conv, ref, ff, limits, delay, bound, ws, out
 ):  # pragma: no cover - compiled

@@ -19,7 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .._compiled import jit, leaf_jit
+from .._compiled import inline_leaf_jit, jit, leaf_jit
 from ..control.arm_kernel_records import ArmPlant
 from ..control.arm_law_kernel import (
     BIAS,
@@ -145,7 +145,7 @@ def disturbance_tables(
 
 
 
-@leaf_jit
+@inline_leaf_jit
 def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, dx):
     # pragma: no cover - compiled
     """``dx = ẋ`` of the closed loop at table column ``col``; torques in ``work[TAU]``
@@ -193,23 +193,26 @@ def integrate_arm_into(x0, grid, ctrl, conv, plant, dist, refs, states, torques)
     half = 0.5 * h
     for k in range(steps + 1):
         col = 2 * k
-        arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, k1)
-        if k % every == 0:
-            for i in range(states.shape[1]):
-                states[row, i] = x[i]
-            torques[row] = work[TAU]
-            row += 1
+        # the four stages through one call of the (inlined) derivative: four inlined
+        # copies compiled twice as long
+        for e in range(4):
+            point = x if e == 0 else y
+            arm_derivative(point, col + (e + 1) // 2, ctrl, conv, plant, dist, refs, limit,
+                           motor, ws, stages[e])  # fmt: skip
+            if e == 0:
+                if k % every == 0:
+                    for i in range(states.shape[1]):
+                        states[row, i] = x[i]
+                    torques[row] = work[TAU]
+                    row += 1
+                if k == steps:
+                    break
+            if e < 3:  # the next stage's point: x + h/2 k1, x + h/2 k2, x + h k3
+                step_to = h if e == 2 else half
+                for i in range(x.shape[0]):
+                    y[i] = x[i] + step_to * stages[e, i]
         if k == steps:
             break
-        for i in range(x.shape[0]):
-            y[i] = x[i] + half * k1[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, motor, ws, k2)
-        for i in range(x.shape[0]):
-            y[i] = x[i] + half * k2[i]
-        arm_derivative(y, col + 1, ctrl, conv, plant, dist, refs, limit, motor, ws, k3)
-        for i in range(x.shape[0]):
-            y[i] = x[i] + h * k3[i]
-        arm_derivative(y, col + 2, ctrl, conv, plant, dist, refs, limit, motor, ws, k4)
         for i in range(x.shape[0]):
             x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         status = _status(x, n, bound)
@@ -248,7 +251,7 @@ def integrate_arm_batch(
         )
 
 
-@leaf_jit
+@inline_leaf_jit
 def plant_held(x, tau, first, m, h, plant, dist, work, bound):  # pragma: no cover - compiled
     """``m`` RK4 steps of ``h`` s of the plant alone (``x = [q, θ, q̇, θ̇]``, in place) under
     the held torques ``tau``, from half-step table column ``first`` of ``dist``
