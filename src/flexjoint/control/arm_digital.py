@@ -274,22 +274,37 @@ class ArmDigitalController:
         self._k += 1
         return self._out.copy()
 
-    def kernel_arguments(self, samples: int) -> ArmStepArguments:
-        """After :meth:`reset`: the arguments of
-        :func:`~flexjoint.control.arm_digital_step.arm_digital_step` after the readings and
-        the column, with the reference tables of samples ``0 … samples − 1`` (built block
-        by block as :meth:`step` builds them, so the values are the same). The state
-        arrays are this controller's: a compiled loop over them advances it; then
-        :meth:`advanced` records how many samples it ran."""
-        if self._k != 0:
-            raise ParameterError("kernel_arguments needs a controller just reset")
-        blocks, feeds = [], []
+    def reference_samples(self, samples: int) -> Array:
+        """The references at samples ``0 … samples − 1``, (n, 5, samples), built block by
+        block as :meth:`step` builds them, so the values are the same; they depend on the
+        references and Ts only."""
+        blocks = []
         for first in range(0, samples, BLOCK):
             self._reference(first)
             blocks.append(self._table)
-            feeds.append(self._ff)
-        ref = np.ascontiguousarray(np.concatenate(blocks, axis=2)[:, :, :samples])
-        ff = np.ascontiguousarray(np.concatenate(feeds, axis=1)[:, :samples])
+        return np.ascontiguousarray(np.concatenate(blocks, axis=2)[:, :, :samples])
+
+    def kernel_arguments(self, samples: int, reference: Array | None = None) -> ArmStepArguments:
+        """After :meth:`reset`: the arguments of
+        :func:`~flexjoint.control.arm_digital_step.arm_digital_step` after the readings and
+        the column, with the reference tables of samples ``0 … samples − 1``
+        (``reference``: :meth:`reference_samples`'s, kept from an earlier run of the
+        same references and Ts, or built here). The state arrays are this controller's:
+        a compiled loop over them advances it; then :meth:`advanced` records how many
+        samples it ran."""
+        if self._k != 0:
+            raise ParameterError("kernel_arguments needs a controller just reset")
+        if reference is None:
+            reference = self.reference_samples(samples)
+        elif reference.shape != (self.controller.n, 5, samples):
+            raise ParameterError(
+                f"kernel_arguments: reference must have shape ({self.controller.n}, 5, "
+                f"{samples}), got {reference.shape}"
+            )
+        ref = np.array(reference, dtype=np.float64, order="C")  # writable: the kernels' type
+        ff = np.ascontiguousarray(np.concatenate(  # per block, as step() computes it
+            [self.controller.feedforward_table(ref[:, :, first : first + BLOCK])
+             for first in range(0, samples, BLOCK)], axis=1))  # fmt: skip
         return ArmStepArguments(self._xi, self._held, self._disc, self._ctrl,
                                 self.controller.converter_constants(), ref, ff,
                                 self._limits, self.computation_delay,

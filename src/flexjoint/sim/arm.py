@@ -36,7 +36,7 @@ from .arm_kernel import (
     stacked_plants,
 )
 from .budget import check_memory
-from .common import divergence_message, kernel_threads, motor_vector
+from .common import cached_table, divergence_message, frozen_value, kernel_threads, motor_vector
 from .integrator import STATUS_OK
 from .parts import RunOptions
 from .result import BatchResult, SimulationResult, Status
@@ -245,7 +245,7 @@ def _loop(
     check_memory(2.0 * outputs * every * 7 * n + outputs * (5 * n + controller.state_size),
                  "the arm run's tables", "duration, output_step or [solver] step")
     half_times: Array = 0.5 * h * np.arange(2 * steps + 1, dtype=np.float64)
-    ref = np.ascontiguousarray(np.stack([r.evaluate(half_times) for r in references]))
+    ref = np.ascontiguousarray(np.stack([_reference_table(r, h, half_times) for r in references]))
     plant0 = np.array([s.as_array() for s in initial])  # (n, 4): q, θ, q̇, θ̇
     xc0 = controller.initial_state(plant0[:, 0], plant0[:, 1], ref[:, :, 0])
     x0 = np.concatenate([plant0[:, 0], plant0[:, 1], plant0[:, 2], plant0[:, 3], xc0])
@@ -255,7 +255,8 @@ def _loop(
         x0=x0,
         ctrl=controller.kernel_parts(),
         conv=controller.converter_constants(),
-        dist=disturbance_tables(disturbances, half_times),  # the drive sees the true θ̇
+        dist=disturbance_tables(disturbances, half_times,  # the drive sees the true θ̇
+                                key=("arm half steps", h, half_times.size)),
         refs=ArmReferenceTables(ref, np.ascontiguousarray(controller.feedforward_table(ref))),
     )
 
@@ -266,3 +267,13 @@ def _substeps(fastest: float, output_step: float, step: float | None) -> int:
     if step is not None:
         return max(1, math.ceil(output_step / step - 1e-9))
     return max(1, math.ceil(output_step * fastest / STABILITY_MARGIN - 1e-9))
+
+
+def _reference_table(reference: Reference, h: float, times: Array) -> Array:
+    """``reference.evaluate(times)`` (``times`` the half steps of ``h``), kept between runs
+    for a frozen dataclass (:func:`~flexjoint.sim.common.cached_table`), as a single
+    link's reference is."""
+    if not frozen_value(reference):
+        return reference.evaluate(times)
+    return cached_table(("arm reference", reference, h, times.size),
+                        lambda: reference.evaluate(times))  # fmt: skip

@@ -43,6 +43,7 @@ from ..control.arm_law_kernel import (
 from ..model.arm import ArmParameters
 from ..model.arm_dynamics import absolute_into, inverse_dynamics_into, mass_matrix_into
 from ..model.disturbance import Disturbances
+from .common import disturbance_table
 from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, driven
 
 Array = NDArray[np.float64]
@@ -127,11 +128,17 @@ def friction_rate(arms: Sequence[ArmParameters], disturbances: Sequence[Disturba
 
 
 def disturbance_tables(
-    disturbances: Sequence[Disturbances], times: Array, back_emf: float = 0.0
+    disturbances: Sequence[Disturbances],
+    times: Array,
+    back_emf: float = 0.0,
+    key: tuple[object, ...] | None = None,
 ) -> ArmDisturbanceTables:
     """Every joint's ε1, ε2 at ``times`` (s), their velocity gains and Coulomb friction;
-    ``back_emf`` (N·m·s/rad) is a held-voltage DC motor's ``−b·θ̇`` on every ε2."""
-    eps = [d.time_signals(times) for d in disturbances]
+    ``back_emf`` (N·m·s/rad) is a held-voltage DC motor's ``−b·θ̇`` on every ε2. With
+    ``key`` (naming the grid ``times``) each joint's time parts are kept between runs,
+    as a single link's are (:func:`~flexjoint.sim.common.disturbance_table`)."""
+    eps = [d.time_signals(times) if key is None else disturbance_table(d, key, times)
+           for d in disturbances]  # fmt: skip
     gains = np.array(
         [np.concatenate([d.velocity_matrix().ravel(), d.coulomb_vector()]) for d in disturbances]
     )

@@ -37,7 +37,7 @@ from .arm_kernel import (
 )
 from .arm_sampled_kernel import ArmEncoders, HeldPlant, run_arm_sampled, run_arm_sampled_batch
 from .budget import check_memory
-from .common import divergence_message, kernel_threads, motor_vector
+from .common import cached_table, divergence_message, frozen_value, kernel_threads, motor_vector
 from .compilation import announce
 from .integrator import STATUS_OK
 from .parts import RunOptions
@@ -98,7 +98,7 @@ def simulate_arm_sampled(
         progress(rows - 1 if status != STATUS_OK else samples, samples)
     Ts = digital.sample_time
     times = np.arange(rows, dtype=np.float64) * Ts
-    reference = np.stack([r.evaluate(times) for r in digital.references])
+    reference = setup.step.ref[:, :, :rows]  # what the controller read: no second evaluation
     bound = options.solver.state_bound
     return SimulationResult(
         t=times,
@@ -173,17 +173,30 @@ def _setup(
         )
     h = Ts / m
     motor = options.motor
-    dist = disturbance_tables(disturbances, 0.5 * h * np.arange(2 * m * samples + 1,
-                                                                dtype=np.float64),
-                              0.0 if motor is None else motor.back_emf_damping)
+    columns = 2 * m * samples + 1
+    dist = disturbance_tables(disturbances, 0.5 * h * np.arange(columns, dtype=np.float64),
+                              0.0 if motor is None else motor.back_emf_damping,
+                              key=("arm half steps", h, columns))  # fmt: skip
     x0 = np.concatenate([[s.q for s in initial], [s.theta for s in initial],
                          [s.q_dot for s in initial], [s.theta_dot for s in initial]])
     readings = _Readings(sensor, n, samples + 1)
     digital.reset(*readings.first(x0[:n], x0[n : 2 * n]))
+    reference = _reference_samples(digital, samples + 1)
     return _Setup(samples=samples,
                   held_plant=HeldPlant(m, h, options.solver.state_bound, motor_vector(motor)),
                   dist=dist, encoders=readings.arrays(), x0=x0,
-                  step=digital.kernel_arguments(samples + 1))  # fmt: skip
+                  step=digital.kernel_arguments(samples + 1, reference))  # fmt: skip
+
+
+def _reference_samples(digital: ArmDigitalController, samples: int) -> Array:
+    """The controller's reference tables, kept between runs of the same references (frozen
+    dataclasses, as the package's are) and Ts, as a single link's are
+    (:func:`~flexjoint.sim.common.cached_table`); any other reference is tabulated each run."""
+    references = tuple(digital.references)
+    if not all(frozen_value(r) for r in references):
+        return digital.reference_samples(samples)
+    key = ("arm digital reference", references, digital.sample_time, samples)
+    return cached_table(key, lambda: digital.reference_samples(samples))
 
 
 class _Readings:
