@@ -74,3 +74,28 @@ def test_bad_batches_are_refused() -> None:
     with pytest.raises(ParameterError, match="same g"):
         simulate_arm_sampled_batch([scenario.arm, heavier], digital, scenario.joint_disturbances,
                                    scenario.initial_states, RunOptions(0.1))
+
+
+def test_a_run_reads_the_references_its_controller_tabulates_and_keeps_them() -> None:
+    """The result's reference is the table the controller read (the C export's
+    arithmetic, :mod:`flexjoint.control.reference_form`), the per-sample ``step()``
+    reads the same values, and a second run, which finds the table kept, repeats the
+    first to the bit."""
+    scenario = flexjoint.load_scenario("two-link-4096")
+    digital = flexjoint.digital_controller(scenario)
+    options = RunOptions(0.3)
+    runs = [simulate_arm_sampled(scenario.true_arm, digital, scenario.joint_disturbances,
+                                 scenario.initial_states, options) for _ in range(2)]  # fmt: skip
+    np.testing.assert_array_equal(runs[0].q, runs[1].q)
+    np.testing.assert_array_equal(runs[0].reference, runs[1].reference)
+    samples = runs[0].t.size
+    table = digital.reference_samples(samples)  # (n, 5, samples)
+    np.testing.assert_array_equal(runs[0].reference, np.moveaxis(table, 0, -1))
+    # numpy's vectorised sin, cos and exp (within 4 ulp of libm's) of the same closed form,
+    # terms below 10 in size: a few 1e-15 apart; 1e-13 leaves room for other libraries
+    for i, reference in enumerate(scenario.references):
+        np.testing.assert_allclose(table[i], reference.evaluate(runs[0].t), rtol=1e-13,
+                                   atol=1e-13)  # fmt: skip
+    digital.reset(runs[0].q[0], runs[0].theta[0])
+    with pytest.raises(ParameterError, match=r"reference must have shape \(2, 5, 10\)"):
+        digital.kernel_arguments(10, table)

@@ -6,8 +6,8 @@ between samples the plant alone is integrated by compiled RK4 under the held
 torques (:func:`~flexjoint.sim.arm_kernel.plant_held`), with
 ``PLANT_RESOLUTION`` steps per radian of the arm's fastest joint mode. The
 whole loop is compiled (:func:`~flexjoint.sim.arm_sampled_kernel.run_arm_sampled`):
-about 3 µs a sample on two joints (two-link-4096's 20 s at 1 kHz: 59–92 ms on this
-project's machines).
+about 2 µs a sample on two joints (two-link-4096's 20 s at 1 kHz: 42–45 ms on this
+project's machines, with its set-up).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ PLANT_RESOLUTION = 0.05
 PROGRESS_EVERY = 1000
 """Samples between two calls of a run's ``progress`` (the compiled loop returns then)."""
 MAX_SAMPLES = 2_000_000
-"""Most samples of one run: at about 3 µs a sample on two joints, several seconds (more
+"""Most samples of one run: at about 2 µs a sample on two joints, several seconds (more
 joints take longer)."""
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: samples run so far and in all."""
@@ -168,7 +168,7 @@ def _setup(
         raise ParameterError(
             f"an arm's digital run: duration {duration:g} s at sample_time {Ts:.3g} s is "
             f"{samples:.3g} samples, more than {MAX_SAMPLES:.0e}, the most a run may take "
-            "(about 3 µs a sample on two joints, more with more joints); raise "
+            "(about 2 µs a sample on two joints, more with more joints); raise "
             "[controller] sample_time or lower duration"
         )
     h = Ts / m
@@ -288,7 +288,7 @@ def simulate_arm_sampled_batch(
     bound = options.solver.state_bound
     return BatchResult(
         t=t, q=angles[:, :, :n], theta=angles[:, :, n:], tau=tau,
-        q_ref=np.stack([ref.evaluate(t)[0] for ref in digital.references], axis=-1),
+        q_ref=np.ascontiguousarray(setup.step.ref[:, 0, :N].T),  # what the controller read
         status=status, n_valid=rows,
         messages=tuple(
             "" if code == STATUS_OK else divergence_message(int(code), k * Ts, bound)
