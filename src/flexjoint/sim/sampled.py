@@ -107,6 +107,32 @@ def run_digital_batch(
     (:mod:`~flexjoint.sim.sampled_lanes_kernel`). Every plant takes the plant substeps
     of the fastest one; where that is its own number, its row equals its single run
     bit for bit."""
+    arguments, every = digital_batch_arguments(
+        plants, disturbances, ctrl, initial_state, options, sensor, actuator, record_step
+    )
+    compiling = announce(run_sampled_lane_batch, "sampled-data batch")
+    vectorised = superword_vectorisation() if compiling else contextlib.nullcontext()
+    with kernel_threads(threads), vectorised:
+        records = run_sampled_lane_batch(*arguments)
+    q_ref = ctrl.tables[2][::every, 0]
+    return batch_result(
+        records, every * ctrl.sample_time, q_ref, options.duration, options.solver.state_bound
+    )
+
+
+def digital_batch_arguments(
+    plants: Sequence[PlantParameters],
+    disturbances: Disturbances | Sequence[Disturbances],
+    ctrl: DigitalController,
+    initial_state: InitialState,
+    options: RunOptions,
+    sensor: SensorModel,
+    actuator: ActuatorDynamics,
+    record_step: float,
+) -> tuple[tuple, int]:
+    """The arguments of :func:`~flexjoint.sim.sampled_lanes_kernel.run_sampled_lane_batch`
+    for :func:`run_digital_batch`'s inputs (resets ``ctrl``), and the samples between
+    records; ``benchmarks/bench_lanes.py`` times the kernel on them."""
     inputs = sampled_inputs(
         ctrl, initial_state, options, sensor, actuator, fastest_plant_rate(plants, disturbances),
         has_coulomb([disturbances] if isinstance(disturbances, Disturbances) else disturbances),
@@ -117,22 +143,16 @@ def run_digital_batch(
         inputs.grid[2],
     )
     every = max(1, round(record_step / ctrl.sample_time))
-    compiling = announce(run_sampled_lane_batch, "sampled-data batch")
-    vectorised = superword_vectorisation() if compiling else contextlib.nullcontext()
-    with kernel_threads(threads), vectorised:
-        records = run_sampled_lane_batch(
-            inputs.x0,
-            inputs.grid,
-            _with_back_emf_rows(plant_tables(plants, disturbances, inputs.half_times), options),
-            inputs.sensor,
-            inputs.lag,
-            ctrl.kernel_arguments(),
-            every,
-        )
-    q_ref = ctrl.tables[2][::every, 0]
-    return batch_result(
-        records, every * ctrl.sample_time, q_ref, options.duration, options.solver.state_bound
+    arguments = (
+        inputs.x0,
+        inputs.grid,
+        _with_back_emf_rows(plant_tables(plants, disturbances, inputs.half_times), options),
+        inputs.sensor,
+        inputs.lag,
+        ctrl.kernel_arguments(),
+        every,
     )
+    return arguments, every
 
 
 def has_coulomb(disturbances: Sequence[Disturbances]) -> bool:
