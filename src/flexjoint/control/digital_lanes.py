@@ -36,10 +36,10 @@ from .law_kernel import torque_law
 
 LANES = 8
 """Lanes of a call: one AVX-512 vector of doubles (two AVX2 vectors)."""
-LANE_ROWS = 7
-"""Rows of a lane workspace: y0, y1, y2, the sum, the held torque, the held deficit and
-the deficit."""
-_Y0, _Y1, _Y2, _ACC, _HELD_TAU, _HELD_DEFICIT, _DEFICIT = range(LANE_ROWS)
+LANE_ROWS = 6
+"""Rows of a lane workspace: y0, y1, y2, the held torque, the held deficit and the
+deficit."""
+_Y0, _Y1, _Y2, _HELD_TAU, _HELD_DEFICIT, _DEFICIT = range(LANE_ROWS)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -70,10 +70,8 @@ def digital_step_lanes(
         lanes[_Y0, w] = memory[HELD_Q, w]
         lanes[_Y1, w] = memory[HELD_THETA, w]
         lanes[_Y2, w] = np.sin(memory[HELD_Q, w]) if m > 2 else 0.0
-    for r in range(4):
-        _row_sum(block, n + r, out[row, r], xi, lanes, n, m)
-        for w in range(W):
-            memory[OUTPUTS + r, w] = lanes[_ACC, w]
+    for r in range(0, 4, 2):
+        _rows(block, n + r, 2, out, row, False, xi, lanes, n, m, memory, OUTPUTS + r)
     for w in range(W):
         demanded = torque_law(
             law, memory[OUTPUTS, w], memory[OUTPUTS + 1, w], memory[OUTPUTS + 2, w],
@@ -100,13 +98,8 @@ def digital_step_lanes(
         memory[LAST_DEFICIT, w] = deficit
         lanes[_DEFICIT, w] = deficit
         command[w] = limited
-    for r in range(n):
-        a, b, d = drive[row, r], block[r, n + m], block[r, n + m + 1]
-        for w in range(W):
-            lanes[_ACC, w] = a + b * lanes[_HELD_TAU, w] + d * lanes[_HELD_DEFICIT, w]
-        _row_sum(block, r, 0.0, xi, lanes, n, m, True)
-        for w in range(W):
-            scratch[r, w] = lanes[_ACC, w]
+    for r in range(0, n, 2):
+        _rows(block, r, min(2, n - r), drive, row, True, xi, lanes, n, m, scratch, r)
     first = int(limits[FROZEN_FIRST])
     last = int(limits[FROZEN_LAST])
     for w in range(W):
@@ -123,25 +116,51 @@ def digital_step_lanes(
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _row_sum(block, r, start, xi, lanes, n, m, keep=False):  # pragma: no cover - compiled
-    """``lanes[_ACC] = start + block[r, :n] ξ + block[r, n:n+m] y`` per lane, summed in
-    :func:`digital_step`'s order (``keep``: the row already holds the start).
+def _rows(block, first, count, start, row, state, xi, lanes, n, m, dest, at):
+    # pragma: no cover - compiled
+    """``dest[at + i] = start[row, ·] + block[first + i, :n] ξ + block[first + i, n:n+m] y``
+    per lane for ``count ≤ 2`` rows, summed in :func:`digital_step`'s order: an output
+    row (``state`` False; rows ``n`` to ``n + 3``) starts from column ``first + i − n``
+    of ``start``, a state row from column ``first + i`` plus its held torque and deficit
+    terms.
 
-    Written out for :data:`LANES` lanes in scalars, indexing the arrays with no row
-    views: with the lanes in a loop the sums went through memory (the compiler cannot
-    tell the sum from ``xi``), and each view costs an atomic reference count; both
-    together measured six times slower."""
-    if keep:
-        a = (lanes[_ACC, 0], lanes[_ACC, 1], lanes[_ACC, 2], lanes[_ACC, 3], lanes[_ACC, 4],
-             lanes[_ACC, 5], lanes[_ACC, 6], lanes[_ACC, 7])  # fmt: skip
-    else:
-        a = (start, start, start, start, start, start, start, start)
+    Two rows side by side, in scalars held in registers, indexing the arrays with no
+    row views: a row's sum is a chain of dependent additions, and two chains overlap
+    where one would wait (each row adds its terms in its own order, so the sums are the
+    same numbers; the update alone 457 → 359 ns for eight lanes; four rows spilled
+    registers and measured slower). With the lanes in a loop the sums went through
+    memory (the compiler cannot tell the sum from ``xi``), and each view costs an
+    atomic reference count; both together measured six times slower. A group of one
+    computes its row twice."""
+    r0, r1 = first, first + min(1, count - 1)
+    a0 = _start(block, r0, start, row, r0 if state else r0 - n, state, lanes, n, m)
+    a1 = _start(block, r1, start, row, r1 if state else r1 - n, state, lanes, n, m)
     for c in range(n):
-        a = _add_lanes(a, block[r, c], xi, c)
+        a0 = _add_lanes(a0, block[r0, c], xi, c)
+        a1 = _add_lanes(a1, block[r1, c], xi, c)
     for k in range(min(m, 3)):
-        a = _add_lanes(a, block[r, n + k], lanes, _Y0 + k)
+        a0 = _add_lanes(a0, block[r0, n + k], lanes, _Y0 + k)
+        a1 = _add_lanes(a1, block[r1, n + k], lanes, _Y0 + k)
     for w in range(LANES):
-        lanes[_ACC, w] = a[w]
+        dest[at, w] = a0[w]
+        if count > 1:
+            dest[at + 1, w] = a1[w]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _start(block, r, start, row, column, state, lanes, n, m):  # pragma: no cover - compiled
+    """Row ``r``'s first term per lane: ``start[row, column]``, then for a state row
+    ``+ B_τ · held torque + B_d · held deficit`` in :func:`digital_step`'s order."""
+    a = start[row, column]
+    if not state:
+        return (a, a, a, a, a, a, a, a)
+    b, d = block[r, n + m], block[r, n + m + 1]
+    t, u = _HELD_TAU, _HELD_DEFICIT
+    return (a + b * lanes[t, 0] + d * lanes[u, 0], a + b * lanes[t, 1] + d * lanes[u, 1],
+            a + b * lanes[t, 2] + d * lanes[u, 2], a + b * lanes[t, 3] + d * lanes[u, 3],
+            a + b * lanes[t, 4] + d * lanes[u, 4], a + b * lanes[t, 5] + d * lanes[u, 5],
+            a + b * lanes[t, 6] + d * lanes[u, 6], a + b * lanes[t, 7] + d * lanes[u, 7],
+            )  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
