@@ -45,6 +45,7 @@ def plant_accelerations(
     I: float,  # noqa: E741 - the paper's symbol
     J: float,
     K: float,
+    sin_q: float | None = None,
 ) -> tuple[float, float]:
     """Angular accelerations ``(q̈, θ̈)`` from (4)-(5), rad/s².
 
@@ -61,8 +62,13 @@ def plant_accelerations(
         External disturbances ε1, ε2, N·m.
     mgL, I, J, K : float
         True-plant m̂ĝL̂ (N·m), Î, Ĵ (kg·m²), K̂ (N·m/rad).
+    sin_q : float, optional
+        ``sin q`` where the caller computed it (the sampled engines, with
+        :func:`~flexjoint.model.sine.sine`); ``numpy.sin(q)`` otherwise.
     """
+    if sin_q is None:
+        sin_q = np.sin(q)
     spring = K * (q - theta)
-    q_ddot = (eps_link - spring - mgL * np.sin(q)) / J
+    q_ddot = (eps_link - spring - mgL * sin_q) / J
     theta_ddot = (spring + tau + eps_motor) / I
     return q_ddot, theta_ddot

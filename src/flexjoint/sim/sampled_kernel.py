@@ -4,7 +4,8 @@ Per sample k: the encoders read the true angles (bias, noise, quantisation,
 dropouts and corrupt values from pre-drawn tables); the controller's compiled
 step (the very function :meth:`DigitalController.step` calls) gives the
 command; the plant (4)-(5) is integrated over the sample by ``n_sub`` RK4
-steps with the torque held, through the motor lag if any. A DC-motor drive
+steps with the torque held, through the motor lag if any, its ``sin q`` from
+:func:`~flexjoint.model.sine.sine` (as the batch's lanes compute it). A DC-motor drive
 turns the command into a held voltage from the backward difference of the motor
 readings, smoothed by the first-order low-pass of ``[actuator] velocity_filter``,
 and its back-EMF acts on the plant as motor-side damping (in the viscous gains the
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..control.digital_layout import HELD_Q, HELD_THETA
 from ..control.digital_step import digital_step
+from ..model.sine import sine
 from .integrator import STATUS_OK, saturate, state_status
 from .kernel import plant_derivative as _accelerations
 
@@ -107,18 +109,22 @@ def run_sampled(x0, grid, model, sensor, lag, controller):  # pragma: no cover -
         for sub in range(n_sub):
             j = 2 * sub
             tau_start = held + gap * factors[j]
-            _accelerations(x, tau_start, base + j, plant, visc, coulomb, dist_tab, k1)
+            _accelerations(x, tau_start, base + j, plant, visc, coulomb, dist_tab, k1,
+                           sine(x[0]))  # fmt: skip
             for i in range(4):
                 tmp[i] = x[i] + 0.5 * h * k1[i]
             tau_half = held + gap * factors[j + 1]
-            _accelerations(tmp, tau_half, base + j + 1, plant, visc, coulomb, dist_tab, k2)
+            _accelerations(tmp, tau_half, base + j + 1, plant, visc, coulomb, dist_tab, k2,
+                           sine(tmp[0]))  # fmt: skip
             for i in range(4):
                 tmp[i] = x[i] + 0.5 * h * k2[i]
-            _accelerations(tmp, tau_half, base + j + 1, plant, visc, coulomb, dist_tab, k3)
+            _accelerations(tmp, tau_half, base + j + 1, plant, visc, coulomb, dist_tab, k3,
+                           sine(tmp[0]))  # fmt: skip
             for i in range(4):
                 tmp[i] = x[i] + h * k3[i]
             tau_end = held + gap * factors[j + 2]
-            _accelerations(tmp, tau_end, base + j + 2, plant, visc, coulomb, dist_tab, k4)
+            _accelerations(tmp, tau_end, base + j + 2, plant, visc, coulomb, dist_tab, k4,
+                           sine(tmp[0]))  # fmt: skip
             for i in range(4):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         tau_m = held + gap * factors[2 * n_sub]

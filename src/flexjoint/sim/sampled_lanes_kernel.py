@@ -17,6 +17,7 @@ import numpy as np
 
 from ..control.digital_lanes import LANE_ROWS, LANES, digital_step_lanes
 from ..control.digital_layout import HELD_THETA, MEMORY_SIZE
+from ..model.sine import REDUCED, reduced_sine
 from .integrator import (
     PLANT_STATES,
     STATUS_BOUND,
@@ -73,6 +74,7 @@ def run_sampled_lanes(
     run_of = np.empty(W, dtype=np.uint64)  # unsigned: indexing skips the negative test
     d_of = np.empty(W, dtype=np.uint64)
     lane_plants = np.empty((8, W))
+    sines = np.empty(W)
     friction = False
     for w in range(W):
         r = first + min(w, live - 1)
@@ -129,16 +131,16 @@ def run_sampled_lanes(
         for sub in range(n_sub):
             j = 2 * sub
             _rates(x, held, gap, factors[j], base + j, lane_plants, lane_coulomb, dist, d_of,
-                   k1)  # fmt: skip
+                   sines, k1)  # fmt: skip
             _stage(x, k1, 0.5 * h, tmp)
             _rates(tmp, held, gap, factors[j + 1], base + j + 1, lane_plants, lane_coulomb, dist,
-                   d_of, k2)  # fmt: skip
+                   d_of, sines, k2)  # fmt: skip
             _stage(x, k2, 0.5 * h, tmp)
             _rates(tmp, held, gap, factors[j + 1], base + j + 1, lane_plants, lane_coulomb, dist,
-                   d_of, k3)  # fmt: skip
+                   d_of, sines, k3)  # fmt: skip
             _stage(x, k3, h, tmp)
             _rates(tmp, held, gap, factors[j + 2], base + j + 2, lane_plants, lane_coulomb, dist,
-                   d_of, k4)  # fmt: skip
+                   d_of, sines, k4)  # fmt: skip
             for i in range(PLANT_STATES):
                 for w in range(W):
                     x[i, w] += h / 6.0 * (k1[i, w] + 2.0 * (k2[i, w] + k3[i, w]) + k4[i, w])
@@ -170,12 +172,14 @@ def _stage(x, k, scale, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _rates(x, held, gap, factor, j, lane_plants, coulomb, dist, d_of, out):
+def _rates(x, held, gap, factor, j, lane_plants, coulomb, dist, d_of, sines, out):
     # pragma: no cover - compiled
     """Every lane's plant rate at torque ``held + gap · factor`` and table column ``j``,
     as :func:`~flexjoint.sim.kernel.plant_derivative` computes it (the model's
-    :func:`~flexjoint.model.plant.plant_accelerations`); ``lane_plants`` (8, W) holds
-    each lane's ``mgL, I, J, K`` and viscous gains."""
+    :func:`~flexjoint.model.plant.plant_accelerations` with the sampled engines'
+    :func:`~flexjoint.model.sine.sine`); ``lane_plants`` (8, W) holds each lane's ``mgL,
+    I, J, K`` and viscous gains, ``sines`` (W,) is work space."""
+    _lane_sines(x, sines)
     for w in range(x.shape[1]):
         q1, th1 = x[2, w], x[3, w]
         d = d_of[w]
@@ -190,7 +194,25 @@ def _rates(x, held, gap, factor, j, lane_plants, coulomb, dist, d_of, out):
         out[1, w] = th1
         out[2, w], out[3, w] = _plant(x[0, w], x[1, w], held[w] + gap[w] * factor, eps_link,
                                       eps_motor, lane_plants[0, w], lane_plants[1, w],
-                                      lane_plants[2, w], lane_plants[3, w])  # fmt: skip
+                                      lane_plants[2, w], lane_plants[3, w], sines[w])  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _lane_sines(x, out):  # pragma: no cover - compiled
+    """``out[w] = sine(x[0, w])`` for the :data:`LANES` lanes, in vector registers: the
+    angles are read into a tuple before any store (the compiler cannot tell ``out``
+    from ``x``, so a loop would keep the lanes apart); past
+    :data:`~flexjoint.model.sine.REDUCED`, :func:`~flexjoint.model.sine.sine`'s
+    ``numpy.sin``."""
+    a = (x[0, 0], x[0, 1], x[0, 2], x[0, 3], x[0, 4], x[0, 5], x[0, 6], x[0, 7])
+    s = (reduced_sine(a[0]), reduced_sine(a[1]), reduced_sine(a[2]), reduced_sine(a[3]),
+         reduced_sine(a[4]), reduced_sine(a[5]), reduced_sine(a[6]),
+         reduced_sine(a[7]))  # fmt: skip
+    for w in range(LANES):
+        out[w] = s[w]
+    for w in range(LANES):  # apart: a call in the loop above would keep it scalar
+        if not abs(a[w]) <= REDUCED:
+            out[w] = np.sin(a[w])
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
