@@ -42,7 +42,7 @@ import flexjoint
 
 STUDIES = {  # preset -> (extra runs N, base runs M): N takes a few seconds, well above the
     # noise of a process's start (imports, kernel loading, the report: about 4 s)
-    "paper-position": (8000, 400),
+    "paper-position": (40000, 400),  # 8,000 took about 2 s: too short, its rate moved 3x
     "position-4096": (4000, 400),
     "tracking-4096": (4000, 400),
     "two-link-position": (400, 40),
