@@ -83,7 +83,8 @@ def _kernel_cos(x: float, y: float) -> float:
 @_exact
 def reduced_sine(x: float) -> float:
     """sin x for ``|x| ≤`` :data:`REDUCED` (module docstring); garbage beyond, where a
-    vector loop replaces it by :func:`sine`'s (a call in the loop would keep it scalar)."""
+    vector loop replaces it by ``numpy.sin`` in a loop of its own (a call in the vector
+    loop would keep it scalar)."""
     fn = (x * _INV_PIO2 + _TO_INTEGER) - _TO_INTEGER
     r1 = x - fn * _PIO2_1  # exact: each fn·part has at most 53 bits
     p2 = fn * _PIO2_2
