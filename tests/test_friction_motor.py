@@ -197,6 +197,24 @@ def test_batch_rows_equal_single_runs_with_friction_and_motor() -> None:
             np.testing.assert_allclose(batch.q[i], single.q[rows], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["paper-position", "position-4096"])
+def test_no_coulomb_friction_compiles_none_and_computes_the_same(name, monkeypatch) -> None:
+    """Without Coulomb terms the single-run kernels get ``None`` and compile no friction
+    code; with the all-zero vector they branch past it. Both skip the same additions,
+    so the samples agree to the bit."""
+    from flexjoint.sim import common, continuous, sampled
+
+    scenario = _scenario(name, duration=1.0, friction={"b_link": 0.3, "b_motor": 0.2})
+    assert common.coulomb_or_none(scenario.disturbances) is None
+    without = simulate(scenario)
+    for module in (continuous, sampled):
+        monkeypatch.setattr(module, "coulomb_or_none", lambda d: d.coulomb_vector())
+    zeros = simulate(scenario)
+    assert without.ok and zeros.ok
+    for field in ("q", "theta", "tau"):
+        np.testing.assert_array_equal(getattr(zeros, field), getattr(without, field))
+
+
 def test_arm_engines_run_friction_and_a_dc_motor() -> None:
     """The arm's TOML reads [friction] and the drive for every joint, and its digital
     engine runs them: the run stays stable and differs from the frictionless one."""

@@ -70,8 +70,9 @@ class ContinuousTables(NamedTuple):
     """``[mgL, I, J, K]`` of the true plant."""
     visc: Array
     """(2, 2) viscous gains of ε1, ε2 on (q̇, θ̇)."""
-    coulomb: Array
-    """Coulomb friction ``[c_link, c_motor, 1/w_link, 1/w_motor]`` (zeros: none)."""
+    coulomb: Array | None
+    """Coulomb friction ``[c_link, c_motor, 1/w_link, 1/w_motor]``, ``None`` without any
+    (:func:`coulomb_or_none`)."""
     dist: Array
     """(2, ·) time part of ε1, ε2."""
     ref: Array
@@ -253,6 +254,14 @@ def motor_vector(motor: DCMotor | None) -> Array:
     if motor is None:
         return np.zeros(4)
     return np.array([1.0, *motor.drive_vector(), motor.velocity_filter])
+
+
+def coulomb_or_none(disturbances: Disturbances) -> Array | None:
+    """The single-run kernels' Coulomb friction: ``disturbances.coulomb_vector()``, or
+    ``None`` without Coulomb terms, which compiles the kernel without friction code
+    (:func:`~flexjoint.sim.integrator.with_coulomb`; the samples are the same either way)."""
+    coulomb = disturbances.coulomb_vector()
+    return coulomb if coulomb[2:].any() else None
 
 
 def closed_loop_start(

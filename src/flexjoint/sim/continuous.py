@@ -17,6 +17,7 @@ from .common import (
     ContinuousTables,
     cached_table,
     closed_loop_start,
+    coulomb_or_none,
     disturbance_table,
     divergence_message,
     estimate_series,
@@ -120,7 +121,7 @@ def run_continuous(
     tables = ContinuousTables(
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         disturbances.velocity_matrix(),
-        disturbances.coulomb_vector(),
+        coulomb_or_none(disturbances),
         disturbance_table(disturbances, half_key, half_times),
         reference_half,
         drive_half,

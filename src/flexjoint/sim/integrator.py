@@ -9,6 +9,7 @@ The single-run and batch kernels step the exponential Runge–Kutta method of
 from __future__ import annotations
 
 import numba
+import numba.extending
 import numpy as np
 
 STATUS_OK = 0
@@ -77,6 +78,30 @@ def coulomb_link(coulomb, q_dot):  # pragma: no cover - compiled
 def coulomb_motor(coulomb, theta_dot):  # pragma: no cover - compiled
     """ε2's Coulomb friction ``c·tanh(θ̇/w)``, as :func:`coulomb_link`."""
     return coulomb[1] * np.tanh(theta_dot * coulomb[3])
+
+
+def with_coulomb(coulomb, eps_link, eps_motor, q_dot, theta_dot):  # pragma: no cover
+    """``(ε1, ε2)`` plus the Coulomb friction of ``coulomb`` (as :func:`coulomb_link`),
+    or unchanged for ``coulomb=None``: compiled only (:func:`_with_coulomb`)."""
+    raise NotImplementedError("with_coulomb is compiled only: call it from a kernel")
+
+
+@numba.extending.overload(with_coulomb, inline="always")
+def _with_coulomb(coulomb, eps_link, eps_motor, q_dot, theta_dot):  # pragma: no cover
+    # A plant without Coulomb friction passes None and compiles no friction code at all:
+    # a branch on zero widths, never taken, made the single-run kernel 2.6 times slower
+    # (0.95 against 0.37 ms a paper-position run, measured), though batches did not slow.
+    if isinstance(coulomb, numba.types.NoneType):
+        return lambda coulomb, eps_link, eps_motor, q_dot, theta_dot: (eps_link, eps_motor)
+
+    def friction(coulomb, eps_link, eps_motor, q_dot, theta_dot):
+        if coulomb[2] != 0.0:
+            eps_link += coulomb_link(coulomb, q_dot)
+        if coulomb[3] != 0.0:
+            eps_motor += coulomb_motor(coulomb, theta_dot)
+        return eps_link, eps_motor
+
+    return friction
 
 
 # fastmath=False said explicitly: numba compiles a callee with its caller's fast-math

@@ -25,11 +25,10 @@ from .integrator import (
     STATUS_BOUND,
     STATUS_NONFINITE,
     STATUS_OK,
-    coulomb_link,
-    coulomb_motor,
     driven,
     saturate,
     state_status,
+    with_coulomb,
 )
 
 _FAST = {"contract", "arcp", "nsz"}
@@ -50,15 +49,12 @@ __all__ = [
 def plant_derivative(x, tau, j, plant, visc, coulomb, dist_tab, out, sin_q=None):
     # pragma: no cover - compiled
     """``out[:4] = d/dt [q, θ, q̇, θ̇]`` at state ``x``, torque ``tau``, table row ``j``;
-    ``coulomb`` as :attr:`~flexjoint.sim.common.ContinuousTables.coulomb` (its zero
-    widths skip the friction, so a plant without any computes what it always did);
+    ``coulomb`` as :attr:`~flexjoint.sim.common.ContinuousTables.coulomb` (``None``
+    compiles no friction code; zero widths skip one side's);
     ``sin_q``: ``sin x[0]`` where the caller computed it, ``numpy.sin`` otherwise."""
     eps_link = dist_tab[0, j] + visc[0, 0] * x[2] + visc[0, 1] * x[3]
     eps_motor = dist_tab[1, j] + visc[1, 0] * x[2] + visc[1, 1] * x[3]
-    if coulomb[2] != 0.0:
-        eps_link += coulomb_link(coulomb, x[2])
-    if coulomb[3] != 0.0:
-        eps_motor += coulomb_motor(coulomb, x[3])
+    eps_link, eps_motor = with_coulomb(coulomb, eps_link, eps_motor, x[2], x[3])
     q_ddot, theta_ddot = _plant(
         x[0], x[1], tau, eps_link, eps_motor, plant[0], plant[1], plant[2], plant[3], sin_q
     )

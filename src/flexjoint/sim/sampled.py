@@ -26,6 +26,7 @@ from . import kernel
 from .budget import check_memory
 from .common import (
     batch_result,
+    coulomb_or_none,
     divergence_message,
     fastest_plant_rate,
     kernel_threads,
@@ -78,7 +79,7 @@ def run_digital(
     model = (
         np.array([plant.mgL, plant.I, plant.J, plant.K]),
         with_back_emf(disturbances.velocity_matrix(), options),
-        disturbances.coulomb_vector(),
+        coulomb_or_none(disturbances),
         np.ascontiguousarray(disturbances.time_signals(inputs.half_times)),
     )
     announce(run_sampled, "sampled-data")
