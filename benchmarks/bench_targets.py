@@ -92,17 +92,29 @@ def other_run_times(src: str, repeats: int) -> dict[str, float]:
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
+def _read_all(scenario: flexjoint.Scenario) -> None:
+    """One run with every series read: a continuous single link derives its torque,
+    controller states and δ̃ when first read (:mod:`flexjoint.sim.deferred`)."""
+    result = flexjoint.simulate(scenario)
+    result.tau, result.controller_states, result.delta_tilde  # noqa: B018
+
+
 def run_times(repeats: int) -> dict[str, float]:
-    """Median in-process seconds of one run of each preset, after a warm-up run."""
+    """Median in-process seconds of one run of each preset, after a warm-up run, and of
+    one with every series read (``"<preset>, every series read"``, as
+    :data:`bench_versions.CHILD` times it)."""
     scenarios = {name: flexjoint.load_scenario(name) for name in RUNS}
-    times: dict[str, list[float]] = {name: [] for name in RUNS}
+    times: dict[str, list[float]] = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", flexjoint.FlexjointWarning)
         for scenario in scenarios.values():
             flexjoint.simulate(scenario)  # compile or load the kernels, fill the caches
         for _ in range(repeats):
             for name, scenario in scenarios.items():
-                times[name].append(median_time(lambda s=scenario: flexjoint.simulate(s), 3))
+                times.setdefault(name, []).append(
+                    median_time(lambda s=scenario: flexjoint.simulate(s), 3))  # fmt: skip
+                times.setdefault(f"{name}, every series read", []).append(
+                    median_time(lambda s=scenario: _read_all(s), 3))  # fmt: skip
     return {name: statistics.median(values) for name, values in times.items()}
 
 
@@ -119,7 +131,7 @@ def main() -> None:
         base = runs["paper-position"]
         print(f"{tree}: one 20 s run, in-process (median):")
         for name, seconds in runs.items():
-            print(f"  {name:18s} {seconds * 1e3:9.2f} ms   {seconds / base:8.1f}x paper-position")
+            print(f"  {name:36s} {seconds * 1e3:9.2f} ms {seconds / base:8.1f}x paper-position")
     rates = study_rates(args.repeats, trees)
     for tree, each in rates.items():
         base_rate = each["paper-position"]

@@ -6,7 +6,9 @@ then the other tree's (``--against``, the ``src`` directory of a checkout, e.g.
 fresh processes, one after the other, so that the machine's drift falls on both
 alike. Each process prints the median of ``--repeats`` in-process
 ``flexjoint.simulate`` calls per preset, after one call that compiles or loads
-the kernels.
+the kernels, and the same with every series read (a continuous single link
+derives its torque, controller states and δ̃ when first read,
+:mod:`flexjoint.sim.deferred`; elsewhere both figures time the same work).
 
 Run: ``.venv/bin/python benchmarks/bench_versions.py --against /tmp/before/src
 [--pairs 3] [--presets paper-position two-link-4096]``.
@@ -27,17 +29,26 @@ CHILD = """
 import json, statistics, sys, time
 import flexjoint
 times = {}
+def read_all(result):  # the series a continuous run derives when first read
+    return result.tau, result.controller_states, result.delta_tilde
 for name in sys.argv[2:]:
     scenario = flexjoint.load_scenario(name)
     flexjoint.simulate(scenario)
-    runs = []
+    runs, read = [], []
     for _ in range(int(sys.argv[1])):
         start = time.perf_counter()
-        flexjoint.simulate(scenario)
+        result = flexjoint.simulate(scenario)
         runs.append(time.perf_counter() - start)
+        read_all(result)
+        start = time.perf_counter()
+        read_all(flexjoint.simulate(scenario))
+        read.append(time.perf_counter() - start)
     times[name] = statistics.median(runs)
+    times[name + ", every series read"] = statistics.median(read)
 print(json.dumps(times))
 """
+"""Child process: each preset's median run, and its median run with every series read
+(``tau``, ``controller_states``, ``delta_tilde``), keyed ``"<preset>, every series read"``."""
 
 
 def _times(src: Path | None, presets: list[str], repeats: int) -> dict[str, float]:
@@ -62,20 +73,20 @@ def main() -> None:
         parser.error(f"--against must be a src directory holding flexjoint/, got {args.against}")
     if args.pairs < 1 or args.repeats < 1:
         parser.error("--pairs and --repeats must be at least 1")
-    this: dict[str, list[float]] = {name: [] for name in args.presets}
-    other: dict[str, list[float]] = {name: [] for name in args.presets}
+    this: dict[str, list[float]] = {}
+    other: dict[str, list[float]] = {}
     for _ in range(args.pairs):
         for name, value in _times(None, args.presets, args.repeats).items():
-            this[name].append(value)
+            this.setdefault(name, []).append(value)
         for name, value in _times(args.against, args.presets, args.repeats).items():
-            other[name].append(value)
+            other.setdefault(name, []).append(value)
     print(f"one 20 s run, in-process (median of {args.repeats}), {args.pairs} interleaved pairs:")
-    print(f"  {'preset':<20} {'this tree, ms':<24} {'other tree, ms':<24} ratio")
-    for name in args.presets:
-        mine = " / ".join(f"{t * 1e3:.1f}" for t in this[name])
-        theirs = " / ".join(f"{t * 1e3:.1f}" for t in other[name])
+    print(f"  {'preset':<36} {'this tree, ms':<24} {'other tree, ms':<24} ratio")
+    for name in this:
+        mine = " / ".join(f"{t * 1e3:.2f}" for t in this[name])
+        theirs = " / ".join(f"{t * 1e3:.2f}" for t in other[name])
         ratios = sorted(a / b for a, b in zip(this[name], other[name], strict=True))
-        print(f"  {name:<20} {mine:<24} {theirs:<24} {ratios[len(ratios) // 2]:.2f}")
+        print(f"  {name:<36} {mine:<24} {theirs:<24} {ratios[len(ratios) // 2]:.2f}")
 
 
 if __name__ == "__main__":

@@ -136,28 +136,41 @@ def test_same_scenario_same_result_bit_for_bit(position: flexjoint.Scenario) -> 
 
 
 def _recorded_outputs(scenario: flexjoint.Scenario) -> dict:
-    """Run ``scenario`` and keep what the output product and the torque loop were given:
-    the steps' data, coefficients and active weights, and the torque loop's inputs.
-    The two functions are wrapped for this run only (restored as they were found)."""
+    """Run ``scenario``, read its derived series, and keep what the output product and
+    the torque loop were given: the steps' data, coefficients and active weights, and
+    the torque loop's inputs. The functions are wrapped for this run only (restored as
+    they were found); the product recorded is the one of every state and linear output
+    (``split.dense``), which the run computes when its torque is first read."""
     from flexjoint.sim import continuous, kernel
 
     seen: dict = {}
-    product, torques = continuous.continuous_outputs, kernel.output_torques
+    product, torques, split_of = (continuous.continuous_outputs, kernel.output_torques,
+                                  continuous.kernel_split)  # fmt: skip
 
-    def record_product(steps_data, x0, split, up, down, emitted):  # type: ignore[no-untyped-def]
-        seen.update(steps=steps_data.copy(), dense=split.dense.copy(), up=up, down=down,
-                    active=split.active.copy(), n=x0.size)  # fmt: skip
-        return product(steps_data, x0, split, up, down, emitted)
+    def record_split(*args, **kwargs):  # type: ignore[no-untyped-def]
+        split = split_of(*args, **kwargs)
+        seen.update(active=split.active.copy(), dense=split.dense.copy())
+        return split
+
+    def record_product(steps_data, first, dense, up, down, emitted):  # type: ignore[no-untyped-def]
+        out = product(steps_data, first, dense, up, down, emitted)
+        if dense.shape == seen["dense"].shape:
+            seen.update(steps=steps_data.copy(), up=up, down=down)
+        return out
 
     def record_torques(law, out, n, feature, ref_out, drive_out, parts, tau):  # type: ignore[no-untyped-def]
-        seen.update(samples=out.copy(), torque_args=(law, n, feature, ref_out, drive_out, parts))
+        seen.update(samples=out.copy(), n=n,
+                    torque_args=(law, n, feature, ref_out, drive_out, parts))  # fmt: skip
         torques(law, out, n, feature, ref_out, drive_out, parts, tau)
 
     continuous.continuous_outputs, kernel.output_torques = record_product, record_torques
+    continuous.kernel_split = record_split
     try:
         seen["run"] = flexjoint.simulate(scenario)
+        seen["run"].tau  # noqa: B018 - reading it runs the recorded product and loop
     finally:
         continuous.continuous_outputs, kernel.output_torques = product, torques
+        continuous.kernel_split = split_of
     return seen
 
 
@@ -218,9 +231,12 @@ def test_an_output_grid_off_the_sub_steps_samples_the_same_continuous_output(
     assert coarse["run"].t.size == k + 1
     np.testing.assert_allclose(coarse["run"].t[:k], fine["run"].t[::3], rtol=0, atol=1e-12)
     _assert_same_output_within_rounding(coarse, fine, k, slice(None, None, 3))
-    # the result's series are those samples' columns
-    np.testing.assert_array_equal(coarse["run"].q, coarse["samples"][:, 0])
-    np.testing.assert_array_equal(fine["run"].theta, fine["samples"][:, 1])
+    # the result's angles are those samples' columns, to the rounding of the products
+    # (they come from the product's plant columns alone, computed before any is read)
+    for run, column in ((coarse, 0), (fine, 1)):
+        angle = (run["run"].q, run["run"].theta)[column]
+        bound = 2 * _product_bound(run)[:, column]
+        assert np.all(np.abs(angle - run["samples"][:, column]) <= bound)
 
 
 def test_output_grid_is_1_ms_and_labelled(position_run: flexjoint.SimulationResult) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -15,6 +17,7 @@ from .budget import check_memory
 from .common import (
     ContinuousGrid,
     ContinuousTables,
+    KernelController,
     cached_table,
     closed_loop_start,
     coulomb_or_none,
@@ -27,7 +30,9 @@ from .common import (
     warn_unresolved,
 )
 from .compilation import announce
+from .deferred import Deferred
 from .exponential import KernelSplit, kernel_split, reference_weights
+from .integrator import PLANT_STATES
 from .parts import RunOptions
 from .result import SimulationResult, Status
 
@@ -35,24 +40,53 @@ Array = NDArray[np.float64]
 
 
 def continuous_outputs(
-    steps_data: Array, x0: Array, split: KernelSplit, up: int, down: int, emitted: int
+    steps_data: Array, first: Array, dense: Array, up: int, down: int, emitted: int
 ) -> Array:
-    """The output samples ``[x, v_lin]`` (``emitted`` rows, every ``down/up`` of a step)
-    from the kernel's step data, by one matrix product with the continuous output's
-    coefficients (:func:`~flexjoint.sim.exponential.output_coefficients`); row 0 is
-    the start."""
-    n = x0.size
-    width = split.dense.shape[1] // up
+    """The output samples (``emitted`` rows, every ``down/up`` of a step) from the
+    kernel's step data, by one matrix product with the continuous output's
+    coefficients ``dense`` (:attr:`~flexjoint.sim.exponential.KernelSplit.dense`,
+    ``[x, v_lin]``, or its ``dense_plant`` columns); row 0 is ``first``, the start."""
+    width = first.size
     out = np.empty((emitted, width))
-    out[0, :n] = x0
-    out[0, n:] = split.output_map @ x0
+    out[0] = first
     done = steps_data.shape[0]
     if down == 1 and emitted - 1 == done * up:  # every sub-step point: straight into out
-        np.dot(steps_data, split.dense, out=out[1:].reshape(done, up * width))
+        np.dot(steps_data, dense, out=out[1:].reshape(done, up * width))
     else:
-        every_point = np.dot(steps_data, split.dense).reshape(done * up, width)
+        every_point = np.dot(steps_data, dense).reshape(done * up, width)
         out[1:] = every_point[down - 1 :: down][: emitted - 1]
     return out
+
+
+class _DerivedOutputs:
+    """The torque, the controller's states and δ̃ of a run's output samples, computed
+    together when one is first read (:mod:`flexjoint.sim.deferred`): the output
+    product over every state and linear output, then the torque loop."""
+
+    def __init__(self, steps_data: Array, x0: Array, split: KernelSplit, controller: Controller,
+                 up: int, down: int, emitted: int, reference_out: Array, drive_out: Array,
+                 parts: KernelController) -> None:  # fmt: skip
+        self._inputs = (steps_data, x0, split, controller, up, down, emitted, reference_out,
+                        drive_out, parts)  # fmt: skip
+
+    @functools.cached_property
+    def series(self) -> tuple[Array, Array, Array]:
+        """``(tau, controller_states, delta_tilde)``."""
+        steps_data, x0, split, controller, up, down, emitted, ref_out, drive_out, parts = (
+            self._inputs
+        )
+        first = np.concatenate([x0, split.output_map @ x0])
+        samples = continuous_outputs(steps_data, first, split.dense, up, down, emitted)
+        tau = np.empty(emitted)
+        n = x0.size
+        kernel.output_torques(
+            int(controller.law), samples, n, split.feature, ref_out, drive_out, parts, tau
+        )
+        return tau, samples[:, PLANT_STATES:n], estimate_series(controller, samples[:, n:])
+
+    def deferred(self, k: int) -> Deferred[Array]:
+        """Series ``k`` of :attr:`series`, when first read."""
+        return Deferred(lambda: self.series[k])
 
 
 def run_continuous(
@@ -145,13 +179,11 @@ def run_continuous(
     announce(kernel.KERNELS[controller.law], "single-run")
     steps_data, status, done = kernel.KERNELS[controller.law](x0, steps, tables, parts, split)
     emitted = min(grid.n_out + 1, (done * grid.up) // grid.down + 1)
-    samples = continuous_outputs(steps_data[:done], x0, split, grid.up, grid.down, emitted)
-    tau = np.empty(emitted)
-    n = x0.size
-    kernel.output_torques(
-        int(controller.law), samples, n, split.feature, reference_out, drive_out, parts, tau
-    )
-    states, outputs = samples[:, :n], samples[:, n:]
+    data = steps_data[:done]
+    states = continuous_outputs(data, x0[:PLANT_STATES], split.dense_plant, grid.up, grid.down,
+                                emitted)  # fmt: skip
+    derived = _DerivedOutputs(data, x0, split, controller, grid.up, grid.down, emitted,
+                              reference_out, drive_out, parts)  # fmt: skip
     message, failure_time = "", None
     if status != kernel.STATUS_OK:
         failure_time = float(emitted * options.output_step)
@@ -162,11 +194,11 @@ def run_continuous(
         theta=states[:emitted, 1],
         q_dot=states[:emitted, 2],
         theta_dot=states[:emitted, 3],
-        tau=tau[:emitted],
+        tau=derived.deferred(0),
         reference=reference_out[:emitted].T,
-        controller_states=states[:emitted, 4:],
+        controller_states=derived.deferred(1),
         controller_labels=controller.linear.states,
-        delta_tilde=estimate_series(controller, outputs[:emitted]),
+        delta_tilde=derived.deferred(2),
         status=Status.OK if failure_time is None else Status.DIVERGED,
         message=message,
         failure_time=failure_time,

@@ -39,7 +39,7 @@ from ..control.base import Controller
 from ..control.law_kernel import torque_law
 from ..errors import ParameterError
 from ..model.params import PlantParameters
-from .integrator import series_sum
+from .integrator import PLANT_STATES, series_sum
 
 Array = NDArray[np.float64]
 T = TypeVar("T")
@@ -294,6 +294,14 @@ def output_coefficients(stacked: Array, active: NDArray[np.int64], output_map: A
     return np.ascontiguousarray(full.transpose(1, 0, 2).reshape(keep.size, -1))
 
 
+def plant_columns(dense: Array, up: int) -> Array:
+    """The columns of :func:`output_coefficients`' map that give q, θ, q̇, θ̇ at each of
+    the ``up`` points of a step: (rows, up·4)."""
+    rows, columns = dense.shape
+    by_point = dense.reshape(rows, up, columns // up)[:, :, :PLANT_STATES]
+    return np.ascontiguousarray(by_point.reshape(rows, up * PLANT_STATES))
+
+
 def _law_gradient(controller: Controller, v: Array, plant: Array, reference: Array) -> Array:
     """``∂law/∂(v0..v3, q, θ, q̇, θ̇)`` of the unlimited torque law, central differences
     (relative step 1e-6: about 1e-10 relative error, and ``L`` need only be near
@@ -334,6 +342,9 @@ class KernelSplit(NamedTuple):
     the state."""
     feature: Array
     """(p,): the linear outputs' column of the feature ``sin q`` (zeros without)."""
+    dense_plant: Array
+    """``dense``'s columns of the plant's four states at each ``θ``:
+    (n + 3·len(active), up·4), the samples a run derives before any is read."""
 
 
 class Family(NamedTuple):
@@ -539,6 +550,7 @@ def kernel_split(
             dense,
             output_map,
             feature,
+            plant_columns(dense, up),
         )
 
     key = ("single", id(family), s, float(h), int(up), zero_weights)

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from .._html import html_table
 from ..errors import ParameterError
+from .deferred import DeferredSeries, settle
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -82,7 +83,10 @@ class SimulationResult:
     -----
     The series are views of the engine's arrays. A continuous run's ``t`` and
     ``reference`` are shared with every run on the same grid and reference, and
-    read-only: copy them (``np.array(result.t)``) to change them.
+    read-only: copy them (``np.array(result.t)``) to change them. A continuous
+    single-link run computes ``tau``, ``controller_states`` and ``delta_tilde`` when
+    one of them is first read, with the values it would have stored
+    (:mod:`flexjoint.sim.deferred`).
     """
 
     t: NDArray[np.float64]
@@ -90,11 +94,13 @@ class SimulationResult:
     theta: NDArray[np.float64]
     q_dot: NDArray[np.float64]
     theta_dot: NDArray[np.float64]
-    tau: NDArray[np.float64]
-    reference: NDArray[np.float64]
-    controller_states: NDArray[np.float64]
-    controller_labels: tuple[str, ...]
-    delta_tilde: NDArray[np.float64]
+    # descriptor-typed fields with no default (flexjoint.sim.deferred); mypy takes the
+    # descriptor for a default, so the required fields after them are marked
+    tau: DeferredSeries[NDArray[np.float64]] = DeferredSeries()  # noqa: RUF009
+    reference: NDArray[np.float64]  # type: ignore[misc]
+    controller_states: DeferredSeries[NDArray[np.float64]] = DeferredSeries()  # noqa: RUF009
+    controller_labels: tuple[str, ...]  # type: ignore[misc]
+    delta_tilde: DeferredSeries[NDArray[np.float64]] = DeferredSeries()  # noqa: RUF009
     status: Status = Status.OK
     message: str = ""
     failure_time: float | None = None
@@ -102,6 +108,10 @@ class SimulationResult:
     sample_times: NDArray[np.float64] | None = None
     extra: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     events: dict[str, int] = field(default_factory=dict)
+
+    def __getstate__(self) -> dict[str, object]:
+        """The state to pickle, deferred series computed (:mod:`flexjoint.sim.deferred`)."""
+        return settle(self)
 
     @classmethod
     def refused(cls, message: str, name: str = "", joints: int = 1) -> SimulationResult:
