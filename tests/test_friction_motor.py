@@ -215,6 +215,27 @@ def test_no_coulomb_friction_compiles_none_and_computes_the_same(name, monkeypat
         np.testing.assert_array_equal(getattr(zeros, field), getattr(without, field))
 
 
+@pytest.mark.parametrize("name", ["two-link-position", "two-link-4096"])
+def test_an_arm_without_coulomb_friction_computes_the_same_as_with_zeros(
+    name, monkeypatch
+) -> None:
+    """The arm kernels' ``None`` (no friction code) against the all-zero table (a branch
+    per joint past it): the same samples, to the bit."""
+    from flexjoint.sim import arm_kernel
+
+    data = _preset(name)
+    data["duration"] = 1.0
+    scenario = arm_scenario_from_mapping(data, source=name)
+    assert arm_kernel.coulomb_table(scenario.joint_disturbances) is None
+    without = simulate(scenario)
+    monkeypatch.setattr(arm_kernel, "coulomb_table",
+                        lambda ds: np.array([d.coulomb_vector() for d in ds]))  # fmt: skip
+    zeros = simulate(scenario)
+    assert without.ok and zeros.ok
+    for field in ("q", "theta", "tau"):
+        np.testing.assert_array_equal(getattr(zeros, field), getattr(without, field))
+
+
 def test_arm_engines_run_friction_and_a_dc_motor() -> None:
     """The arm's TOML reads [friction] and the drive for every joint, and its digital
     engine runs them: the run stays stable and differs from the frictionless one."""

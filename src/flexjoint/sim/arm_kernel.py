@@ -44,7 +44,7 @@ from ..model.arm import ArmParameters
 from ..model.arm_dynamics import absolute_into, inverse_dynamics_into, mass_matrix_into
 from ..model.disturbance import Disturbances
 from .common import disturbance_table
-from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, driven
+from .integrator import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, driven, with_coulomb
 
 Array = NDArray[np.float64]
 
@@ -57,9 +57,12 @@ class ArmDisturbanceTables(NamedTuple):
     eps2: Array
     """(n, ·) time part of ε2, N·m."""
     gains: Array
-    """(n, 8): ε1's gains on q̇, θ̇, then ε2's; then the joint's Coulomb friction
-    ``[c_link, c_motor, 1/w_link, 1/w_motor]``
-    (:meth:`~flexjoint.model.disturbance.Disturbances.coulomb_vector`)."""
+    """(n, 4): ε1's gains on q̇, θ̇, then ε2's."""
+    coulomb: Array | None
+    """(n, 4): each joint's Coulomb friction ``[c_link, c_motor, 1/w_link, 1/w_motor]``
+    (:meth:`~flexjoint.model.disturbance.Disturbances.coulomb_vector`), ``None`` when no
+    joint has any: the kernels then compile no friction code
+    (:func:`~flexjoint.sim.integrator.with_coulomb`)."""
 
 
 class ArmReferenceTables(NamedTuple):
@@ -103,15 +106,15 @@ def stacked_plants(arms: Sequence[ArmParameters]) -> ArmPlant:
                     K=np.stack([p.K for p in each]), I=np.stack([p.I for p in each]))
 
 
-GAIN_COLUMNS = 8
-"""Columns of :attr:`ArmDisturbanceTables.gains`: four viscous gains, four Coulomb entries."""
+GAIN_COLUMNS = 4
+"""Columns of :attr:`ArmDisturbanceTables.gains`: four viscous gains."""
 
 
 def quiet_disturbances(n: int, columns: int) -> ArmDisturbanceTables:
     """No disturbance on ``n`` joints over ``columns`` half-step columns (every table
     the kernels read, at its full width: the kernels do not check bounds)."""
     zero = np.zeros((n, columns))
-    return ArmDisturbanceTables(zero, zero, np.zeros((n, GAIN_COLUMNS)))
+    return ArmDisturbanceTables(zero, zero, np.zeros((n, GAIN_COLUMNS)), None)
 
 
 def friction_rate(arms: Sequence[ArmParameters], disturbances: Sequence[Disturbances]) -> float:
@@ -139,16 +142,22 @@ def disturbance_tables(
     as a single link's are (:func:`~flexjoint.sim.common.disturbance_table`)."""
     eps = [d.time_signals(times) if key is None else disturbance_table(d, key, times)
            for d in disturbances]  # fmt: skip
-    gains = np.array(
-        [np.concatenate([d.velocity_matrix().ravel(), d.coulomb_vector()]) for d in disturbances]
-    )
+    gains = np.array([d.velocity_matrix().ravel() for d in disturbances])
     if back_emf:
         gains[:, 3] -= back_emf
     return ArmDisturbanceTables(
         np.ascontiguousarray(np.stack([e[0] for e in eps])),
         np.ascontiguousarray(np.stack([e[1] for e in eps])),
         gains,
+        coulomb_table(disturbances),
     )
+
+
+def coulomb_table(disturbances: Sequence[Disturbances]) -> Array | None:
+    """:attr:`ArmDisturbanceTables.coulomb`: each joint's Coulomb friction, ``None``
+    when no joint has any."""
+    coulomb = np.array([d.coulomb_vector() for d in disturbances])
+    return coulomb if coulomb[:, 2:].any() else None
 
 
 
@@ -289,7 +298,7 @@ def _plant_rate(x, col, tau, plant, dist, work, mats, dx, ready):  # pragma: no 
     """``dx`` of the plant under the torques ``tau``; ``ready``: the workspace's
     trigonometric tables already hold ``q``'s (:func:`fill_trig`)."""
     Kt, It = plant.K, plant.I
-    eps1, eps2, gains = dist
+    eps1, eps2, gains, coulomb = dist
     n = Kt.shape[0]
     q, theta = x[:n], x[n : 2 * n]
     q1, theta1 = x[2 * n : 3 * n], x[3 * n : 4 * n]
@@ -304,10 +313,7 @@ def _plant_rate(x, col, tau, plant, dist, work, mats, dx, ready):  # pragma: no 
         spring = Kt[i] * (q[i] - theta[i])
         e1 = eps1[i, col] + gains[i, 0] * q1[i] + gains[i, 1] * theta1[i]
         e2 = eps2[i, col] + gains[i, 2] * q1[i] + gains[i, 3] * theta1[i]
-        if gains[i, 6] != 0.0:
-            e1 += gains[i, 4] * np.tanh(q1[i] * gains[i, 6])
-        if gains[i, 7] != 0.0:
-            e2 += gains[i, 5] * np.tanh(theta1[i] * gains[i, 7])
+        e1, e2 = with_coulomb(coulomb, e1, e2, q1[i], theta1[i], i)
         work[RHS, i] = e1 - spring - work[BIAS, i]
         dx[i] = q1[i]
         dx[n + i] = theta1[i]

@@ -118,7 +118,7 @@ def run_arm_sampled_batch(
     # apart here and built again inside it
     disc, law = flat_disc(step.disc), flat_law(step.ctrl)
     cH, cG, cIc, cg, cK, cI = step.conv
-    eps1, eps2, gains = dist
+    eps1, eps2, gains, coulomb = dist
     bias, noise, kind, corrupt, quantum = encoders
     m, h, plant_bound, motor = held_plant
     xi0, held0, ref, ff, out0 = step.xi, step.held, step.ref, step.ff, step.out
@@ -140,7 +140,7 @@ def run_arm_sampled_batch(
         x = x0.copy()
         code, written = run_arm_sampled(
             x, 0, samples - 1, HeldPlant(m, h, plant_bound, motor), plant,
-            ArmDisturbanceTables(eps1, eps2, gains),
+            ArmDisturbanceTables(eps1, eps2, gains, coulomb),
             ArmEncoders(bias, noise, kind, corrupt, quantum), own, work, angles[r], tau[r],
             np.zeros((4, n)),
         )

@@ -80,21 +80,33 @@ def coulomb_motor(coulomb, theta_dot):  # pragma: no cover - compiled
     return coulomb[1] * np.tanh(theta_dot * coulomb[3])
 
 
-def with_coulomb(coulomb, eps_link, eps_motor, q_dot, theta_dot):  # pragma: no cover
-    """``(ε1, ε2)`` plus the Coulomb friction of ``coulomb`` (as :func:`coulomb_link`),
-    or unchanged for ``coulomb=None``: compiled only (:func:`_with_coulomb`)."""
+def with_coulomb(coulomb, eps_link, eps_motor, q_dot, theta_dot, row=0):  # pragma: no cover
+    """``(ε1, ε2)`` plus the Coulomb friction of ``coulomb`` (as :func:`coulomb_link`; an
+    arm's (n, 4) table at joint ``row``), or unchanged for ``coulomb=None``: compiled
+    only (:func:`_with_coulomb`)."""
     raise NotImplementedError("with_coulomb is compiled only: call it from a kernel")
 
 
 @numba.extending.overload(with_coulomb, inline="always")
-def _with_coulomb(coulomb, eps_link, eps_motor, q_dot, theta_dot):  # pragma: no cover
+def _with_coulomb(coulomb, eps_link, eps_motor, q_dot, theta_dot, row=0):  # pragma: no cover
     # A plant without Coulomb friction passes None and compiles no friction code at all:
     # a branch on zero widths, never taken, made the single-run kernel 2.6 times slower
     # (0.95 against 0.37 ms a paper-position run, measured), though batches did not slow.
     if isinstance(coulomb, numba.types.NoneType):
-        return lambda coulomb, eps_link, eps_motor, q_dot, theta_dot: (eps_link, eps_motor)
+        return lambda coulomb, eps_link, eps_motor, q_dot, theta_dot, row=0: (eps_link,
+                                                                              eps_motor)
+    if coulomb.ndim == 2:  # an arm's joints, one row each (indexed: a slice costs a count)
 
-    def friction(coulomb, eps_link, eps_motor, q_dot, theta_dot):
+        def joint(coulomb, eps_link, eps_motor, q_dot, theta_dot, row=0):
+            if coulomb[row, 2] != 0.0:
+                eps_link += coulomb[row, 0] * np.tanh(q_dot * coulomb[row, 2])
+            if coulomb[row, 3] != 0.0:
+                eps_motor += coulomb[row, 1] * np.tanh(theta_dot * coulomb[row, 3])
+            return eps_link, eps_motor
+
+        return joint
+
+    def friction(coulomb, eps_link, eps_motor, q_dot, theta_dot, row=0):
         if coulomb[2] != 0.0:
             eps_link += coulomb_link(coulomb, q_dot)
         if coulomb[3] != 0.0:
