@@ -35,9 +35,9 @@ def test_any_first_read_computes_all_three_once(first: str, monkeypatch) -> None
     calls: list[int] = []
     product = continuous.continuous_outputs
 
-    def counting(steps_data, start, dense, up, down, emitted):  # type: ignore[no-untyped-def]
+    def counting(steps_data, start, dense, up, down, out):  # type: ignore[no-untyped-def]
         calls.append(start.size)
-        return product(steps_data, start, dense, up, down, emitted)
+        return product(steps_data, start, dense, up, down, out)
 
     monkeypatch.setattr(continuous, "continuous_outputs", counting)
     run = flexjoint.simulate(_short())

@@ -152,8 +152,8 @@ def _recorded_outputs(scenario: flexjoint.Scenario) -> dict:
         seen.update(active=split.active.copy(), dense=split.dense.copy())
         return split
 
-    def record_product(steps_data, first, dense, up, down, emitted):  # type: ignore[no-untyped-def]
-        out = product(steps_data, first, dense, up, down, emitted)
+    def record_product(steps_data, first, dense, up, down, out):  # type: ignore[no-untyped-def]
+        out = product(steps_data, first, dense, up, down, out)
         if dense.shape == seen["dense"].shape:
             seen.update(steps=steps_data.copy(), up=up, down=down)
         return out

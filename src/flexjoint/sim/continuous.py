@@ -40,14 +40,13 @@ Array = NDArray[np.float64]
 
 
 def continuous_outputs(
-    steps_data: Array, first: Array, dense: Array, up: int, down: int, emitted: int
+    steps_data: Array, first: Array, dense: Array, up: int, down: int, out: Array
 ) -> Array:
-    """The output samples (``emitted`` rows, every ``down/up`` of a step) from the
+    """The output samples into ``out`` (its rows, every ``down/up`` of a step) from the
     kernel's step data, by one matrix product with the continuous output's
     coefficients ``dense`` (:attr:`~flexjoint.sim.exponential.KernelSplit.dense`,
     ``[x, v_lin]``, or its ``dense_plant`` columns); row 0 is ``first``, the start."""
-    width = first.size
-    out = np.empty((emitted, width))
+    emitted, width = out.shape
     out[0] = first
     done = steps_data.shape[0]
     if down == 1 and emitted - 1 == done * up:  # every sub-step point: straight into out
@@ -66,18 +65,21 @@ class _DerivedOutputs:
     def __init__(self, steps_data: Array, x0: Array, split: KernelSplit, controller: Controller,
                  up: int, down: int, emitted: int, reference_out: Array, drive_out: Array,
                  parts: KernelController) -> None:  # fmt: skip
-        self._inputs = (steps_data, x0, split, controller, up, down, emitted, reference_out,
-                        drive_out, parts)  # fmt: skip
+        self._inputs = (steps_data, x0, split, controller, up, down, reference_out, drive_out,
+                        parts)  # fmt: skip
+        # allocated now, written when read: taken with the run's own arrays, the memory
+        # is reused from run to run; taken at the first read, it was returned to the
+        # system and faulted in again every run (770 page faults, 1.5 ms, measured)
+        self._samples = np.empty((emitted, split.dense.shape[1] // up))
+        self._tau = np.empty(emitted)
 
     @functools.cached_property
     def series(self) -> tuple[Array, Array, Array]:
         """``(tau, controller_states, delta_tilde)``."""
-        steps_data, x0, split, controller, up, down, emitted, ref_out, drive_out, parts = (
-            self._inputs
-        )
+        steps_data, x0, split, controller, up, down, ref_out, drive_out, parts = self._inputs
         first = np.concatenate([x0, split.output_map @ x0])
-        samples = continuous_outputs(steps_data, first, split.dense, up, down, emitted)
-        tau = np.empty(emitted)
+        samples = continuous_outputs(steps_data, first, split.dense, up, down, self._samples)
+        tau = self._tau
         n = x0.size
         kernel.output_torques(
             int(controller.law), samples, n, split.feature, ref_out, drive_out, parts, tau
@@ -181,7 +183,7 @@ def run_continuous(
     emitted = min(grid.n_out + 1, (done * grid.up) // grid.down + 1)
     data = steps_data[:done]
     states = continuous_outputs(data, x0[:PLANT_STATES], split.dense_plant, grid.up, grid.down,
-                                emitted)  # fmt: skip
+                                np.empty((emitted, PLANT_STATES)))  # fmt: skip
     derived = _DerivedOutputs(data, x0, split, controller, grid.up, grid.down, emitted,
                               reference_out, drive_out, parts)  # fmt: skip
     message, failure_time = "", None
