@@ -160,7 +160,6 @@ def coulomb_table(disturbances: Sequence[Disturbances]) -> Array | None:
     return coulomb if coulomb[:, 2:].any() else None
 
 
-
 @inline_leaf_jit
 def arm_derivative(x, col, ctrl, conv, plant, dist, refs, limit, motor, ws, dx):
     # pragma: no cover - compiled
