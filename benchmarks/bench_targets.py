@@ -8,7 +8,8 @@ hold better than absolute times):
   measured as (N + M runs) minus (M runs) so that start-up and compilation cancel,
   against ``paper-position``'s.
 * **One run**: the median in-process time of one ``flexjoint.simulate`` of each
-  preset (20 s), against ``paper-position``'s.
+  preset (20 s), and of one with every series read, in a fresh process per tree
+  (the same script for both), against ``paper-position``'s.
 
 Targets (issue 28): ``position-4096`` study ≥ 0.5×, ``two-link-position`` study
 ≥ 0.2×, one ``two-link-4096`` run ≤ 20× and one ``paper-position`` run ≤ 1 ms.
@@ -18,8 +19,9 @@ Targets (issue 28): ``position-4096`` study ≥ 0.5×, ``two-link-position`` stu
 its processes right after this tree's, and prints both: the before/after figures of
 a change in one session.
 
-Run: ``.venv/bin/python benchmarks/bench_targets.py [--repeats 3] [--against SRC]``
-(a few minutes; twice that with ``--against``).
+Run: ``.venv/bin/python benchmarks/bench_targets.py [--repeats 3] [--against SRC]
+[--one-run-only]`` (a few minutes; twice that with ``--against``; one run only: one
+minute).
 """
 
 from __future__ import annotations
@@ -32,13 +34,9 @@ import subprocess
 import sys
 import tempfile
 import time
-import warnings
 from pathlib import Path
 
 from bench_versions import CHILD
-from timing import median_time
-
-import flexjoint
 
 STUDIES = {  # preset -> (extra runs N, base runs M): N takes a few seconds, well above the
     # noise of a process's start (imports, kernel loading, the report: about 4 s)
@@ -85,53 +83,34 @@ def study_rates(repeats: int, trees: dict[str, str | None]) -> dict[str, dict[st
             for tree, each in rates.items()}  # fmt: skip
 
 
-def other_run_times(src: str, repeats: int) -> dict[str, float]:
-    """:func:`run_times` of the tree at ``src``, in a process of its own."""
-    done = subprocess.run([sys.executable, "-c", CHILD, str(3 * repeats), *RUNS], check=True,
+def run_times(src: str | None, repeats: int) -> dict[str, float]:
+    """Median seconds of one run of each preset, and of one with every series read
+    (``"<preset>, every series read"``: a continuous single link derives its torque,
+    controller states and δ̃ when first read), in a process of its own running the tree
+    at ``src`` (``None``: this one). Both trees are timed by the same script
+    (:data:`bench_versions.CHILD`), so that they are timed alike."""
+    done = subprocess.run([sys.executable, "-c", CHILD, str(15 * repeats), *RUNS], check=True,
                           capture_output=True, text=True, env=tree_env(src))  # fmt: skip
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
-
-
-def _read_all(scenario: flexjoint.Scenario) -> None:
-    """One run with every series read: a continuous single link derives its torque,
-    controller states and δ̃ when first read (:mod:`flexjoint.sim.deferred`)."""
-    result = flexjoint.simulate(scenario)
-    result.tau, result.controller_states, result.delta_tilde  # noqa: B018
-
-
-def run_times(repeats: int) -> dict[str, float]:
-    """Median in-process seconds of one run of each preset, after a warm-up run, and of
-    one with every series read (``"<preset>, every series read"``, as
-    :data:`bench_versions.CHILD` times it)."""
-    scenarios = {name: flexjoint.load_scenario(name) for name in RUNS}
-    times: dict[str, list[float]] = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", flexjoint.FlexjointWarning)
-        for scenario in scenarios.values():
-            flexjoint.simulate(scenario)  # compile or load the kernels, fill the caches
-        for _ in range(repeats):
-            for name, scenario in scenarios.items():
-                times.setdefault(name, []).append(
-                    median_time(lambda s=scenario: flexjoint.simulate(s), 3))  # fmt: skip
-                times.setdefault(f"{name}, every series read", []).append(
-                    median_time(lambda s=scenario: _read_all(s), 3))  # fmt: skip
-    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--against", help="the src directory of another checkout")
+    parser.add_argument("--one-run-only", action="store_true", help="skip the studies")
     args = parser.parse_args()
     trees: dict[str, str | None] = {"this tree": None}
     if args.against:
         trees["--against"] = str(Path(args.against).resolve())
     for tree, src in trees.items():
-        runs = run_times(args.repeats) if src is None else other_run_times(src, args.repeats)
+        runs = run_times(src, args.repeats)
         base = runs["paper-position"]
         print(f"{tree}: one 20 s run, in-process (median):")
         for name, seconds in runs.items():
             print(f"  {name:36s} {seconds * 1e3:9.2f} ms {seconds / base:8.1f}x paper-position")
+    if args.one_run_only:
+        return
     rates = study_rates(args.repeats, trees)
     for tree, each in rates.items():
         base_rate = each["paper-position"]
